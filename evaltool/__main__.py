@@ -1,0 +1,3 @@
+from evaltool.cli.main import main
+
+raise SystemExit(main())

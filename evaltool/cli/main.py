@@ -1,0 +1,52 @@
+"""Entry point of the ``evaltool`` console script and ``python -m evaltool``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from evaltool import __version__
+from evaltool.errors import EvaltoolError
+
+#: command modules, in the order ``evaltool --help`` lists them
+COMMANDS: tuple[str, ...] = (
+    "evaltool.cli.score_cmd",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="evaltool",
+        description="Offline evaluation and ablation toolkit for vision-language navigation (VLN-CE).",
+    )
+    parser.add_argument("--version", action="version", version=f"evaltool {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module_name in COMMANDS:
+        importlib.import_module(module_name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except EvaltoolError as exc:
+        if args.debug:
+            raise
+        print(f"evaltool {args.command}: error: {exc.format()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"evaltool {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,54 @@
+"""Metric results: per-episode rows and the aggregate of a scoring run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+RESULT_SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """Metric values of one episode (``float('nan')`` where a value could not be computed)."""
+
+    episode_id: str
+    metrics: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"episode_id": self.episode_id, **self.metrics}
+
+
+@dataclass(frozen=True)
+class ScoreResult:
+    """The aggregate of one scoring run.
+
+    ``metrics`` holds means over the episodes with a finite value; ``ci95`` the seeded bootstrap
+    95% interval of each mean; ``excluded`` how many episodes had a non-finite value per metric.
+    Rates are fractions in [0, 1]; distances are metres.
+    """
+
+    episodes: int
+    distance: str
+    dtw: str
+    metrics: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    excluded: dict[str, int]
+    per_episode: list[EpisodeResult] = field(default_factory=list)
+    subset: bool = False
+    notes: list[str] = field(default_factory=list)
+    bootstrap: dict[str, Any] = field(default_factory=dict)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        return {
+            "schema_version": RESULT_SCHEMA_VERSION,
+            "episodes": self.episodes,
+            "distance": self.distance,
+            "dtw": self.dtw,
+            "subset": self.subset,
+            "metrics": self.metrics,
+            "ci95": {k: [lo, hi] for k, (lo, hi) in self.ci95.items()},
+            "excluded": self.excluded,
+            "bootstrap": self.bootstrap,
+            "notes": self.notes,
+        }

@@ -1,0 +1,56 @@
+"""Distance providers: how far a point is from an episode's goal.
+
+A provider is selected by a spec string ``name[:argument]`` (``euclidean``, ``graph:DIR``; the mesh
+simulator adds ``geodesic:...``). Factories are registered in :data:`DISTANCES` and called with the
+argument (or ``None``). Logged simulator distances, where a trajectory carries them, take precedence
+over any provider (see :mod:`evaltool.metrics.navigation`).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+
+import numpy as np
+
+from evaltool.data.episode import Episode
+from evaltool.errors import ConfigError
+from evaltool.registry import Registry
+
+
+class DistanceProvider(abc.ABC):
+    """Distance (metres) from points to an episode's goal; minimum over the episode's goals."""
+
+    #: the spec string that selected this provider, reported in results
+    spec: str = ""
+
+    @abc.abstractmethod
+    def to_goal(self, episode: Episode, points: np.ndarray) -> np.ndarray:
+        """(N,) distances from ``points`` (N, 3) to the nearest goal of ``episode``."""
+
+
+DistanceFactory = Callable[[str | None], DistanceProvider]
+DISTANCES: Registry[DistanceFactory] = Registry("distance provider")
+
+
+@DISTANCES.register("euclidean")
+class EuclideanDistance(DistanceProvider):
+    """Straight-line 3-D distance."""
+
+    def __init__(self, argument: str | None = None):
+        if argument:
+            raise ConfigError(f"distance 'euclidean' takes no argument, got {argument!r}")
+        self.spec = "euclidean"
+
+    def to_goal(self, episode: Episode, points: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        goals = episode.goal_positions
+        d = np.linalg.norm(pts[:, None, :] - goals[None, :, :], axis=-1)
+        return d.min(axis=1)
+
+
+def make_distance(spec: str) -> DistanceProvider:
+    """Build the provider a spec string names, e.g. ``"euclidean"`` or ``"graph:/data/graphs"``."""
+    name, _, argument = spec.partition(":")
+    factory = DISTANCES.get(name)
+    return factory(argument or None)
