@@ -38,3 +38,57 @@ def wrap_angle(theta):
     wrapped = np.remainder(np.asarray(theta, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
     wrapped = np.where(wrapped == -np.pi, np.pi, wrapped)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+# --- frames ---------------------------------------------------------------------------------------
+# Habitat world: x right, y up, z backwards (heading 0 faces -Z).
+# Plane (the 2-D frame of BEV maps): X2 = -z, Y2 = -x. Heading theta then faces
+# (cos theta, sin theta) in the plane, counter-clockwise = turning left, exactly the frame in which
+# the paper writes l_i = p_t + d_l [cos(theta + phi_i), sin(theta + phi_i)]. It equals the ground
+# plane of a ROS (REP-103, z up, x forward, y left) world frame.
+# Camera: OpenCV optical frame (x right, y down, z forward), as open3d ray casting and ROS
+# ``*_optical_frame`` use; ``T_world_camera`` maps camera coordinates to world coordinates.
+
+
+def habitat_to_plane(points) -> np.ndarray:
+    """(..., 3) Habitat points -> (..., 2) plane coordinates ``(-z, -x)``."""
+    p = np.asarray(points, dtype=float)
+    return np.stack([-p[..., 2], -p[..., 0]], axis=-1)
+
+
+def plane_to_habitat(points_2d, height: float | np.ndarray = 0.0) -> np.ndarray:
+    """(..., 2) plane coordinates (and a height, y) -> (..., 3) Habitat points."""
+    q = np.asarray(points_2d, dtype=float)
+    y = np.broadcast_to(np.asarray(height, dtype=float), q.shape[:-1])
+    return np.stack([-q[..., 1], y, -q[..., 0]], axis=-1)
+
+
+def ros_to_habitat(points) -> np.ndarray:
+    """(..., 3) points of a ROS z-up world frame -> Habitat ``(-y, z, -x)``."""
+    p = np.asarray(points, dtype=float)
+    return np.stack([-p[..., 1], p[..., 2], -p[..., 0]], axis=-1)
+
+
+#: rotation taking ROS-world vectors to Habitat-world vectors (``ros_to_habitat`` as a matrix)
+R_HABITAT_FROM_ROS = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+
+
+def camera_pose_habitat(position, heading: float, pitch: float = 0.0) -> np.ndarray:
+    """4x4 ``T_world_camera`` of an OpenCV-convention camera at ``position`` (Habitat frame).
+
+    The camera looks along the agent's facing direction (tilted up by ``pitch`` radians), image
+    x to the agent's right, image y down.
+    """
+    forward = facing_direction(heading)
+    up = np.array([0.0, 1.0, 0.0])
+    if pitch:
+        forward = np.cos(pitch) * forward + np.sin(pitch) * up
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    T = np.eye(4)
+    T[:3, 0] = right
+    T[:3, 1] = down
+    T[:3, 2] = forward
+    T[:3, 3] = np.asarray(position, dtype=float)
+    return T
