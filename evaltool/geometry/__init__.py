@@ -1,0 +1,1 @@
+"""Persistent geometric memory (BEV maps), candidates, planning; depends on observations and poses only."""

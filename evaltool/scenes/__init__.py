@@ -1,0 +1,1 @@
+"""Scenes: triangle meshes with labelled object instances; loaders, the procedural generator, export."""
