@@ -1,0 +1,251 @@
+"""Load GLB/GLTF, PLY and OBJ scene meshes through trimesh into a :class:`Scene` (Habitat frame).
+
+Where the labels come from, in order:
+- PLY: a face property ``object_id`` (also ``objectId``/``instance_id``), read from
+  ``metadata["_ply_raw"]`` because trimesh does not put it back into ``face_attributes``.
+- GLB/GLTF/OBJ: one node (OBJ: one ``o`` object) per object, labelled by the node's ``extras``
+  ``{"object_id", "category"}`` (what :mod:`evaltool.scenes.export` writes) or by a node name
+  ``obj_<id>_<category>``.
+- A JSON sidecar ``<scene>.objects.json`` (:mod:`evaltool.scenes.sidecar`) gives categories and
+  boxes; a mesh without per-face ids but with sidecar boxes gets its faces labelled by box.
+A mesh with none of these loads as geometry only.
+
+Up axis: glTF is y-up by its specification; PLY scans (MP3D, Replica, ScanNet) are usually z-up;
+OBJ exporters default to y-up. ``LoadConfig.up_axis`` (or the sidecar's ``up_axis``) overrides the
+format default. A z-up file is turned into the Habitat frame as Habitat does for MP3D:
+``(x, y, z) -> (x, z, -y)``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from evaltool.errors import SceneError
+from evaltool.registry import Registry
+from evaltool.scenes.floor import FloorConfig, estimate_floor_heights
+from evaltool.scenes.labels import face_boxes, faces_in_boxes
+from evaltool.scenes.scene import NO_OBJECT, Scene, SceneObject
+from evaltool.scenes.sidecar import find_sidecar, read_sidecar
+from evaltool.scenes.validate import check_mesh
+
+#: category given to labelled faces whose id no sidecar names
+UNNAMED_CATEGORY = "object"
+PLY_ID_FIELDS = ("object_id", "objectId", "instance_id")
+_NODE_NAME = re.compile(r"^obj_(\d+)_(.+)$")
+
+
+@dataclass(frozen=True)
+class LoadConfig:
+    """How a mesh file becomes a Scene.
+
+    Attributes:
+        up_axis: ``"y"`` or ``"z"``: the file's up axis; ``None`` = the sidecar's, else the format's
+            default (glb/gltf/obj ``y``, ply ``z``).
+        max_degenerate_fraction: share of zero-area triangles (0-1) dropped silently; more is an error.
+        use_sidecar: read ``<scene>.objects.json`` next to the file when present.
+        floor: floor-height estimation (used when no sidecar gives the heights).
+    """
+
+    up_axis: str | None = None
+    max_degenerate_fraction: float = 0.01
+    use_sidecar: bool = True
+    floor: FloorConfig = field(default_factory=FloorConfig)
+
+
+@dataclass
+class RawMesh:
+    """What a format reader returns, in the file's own frame."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_ids: np.ndarray | None = None
+    vertex_colors: np.ndarray | None = None
+    categories: dict[int, str] = field(default_factory=dict)
+
+
+MeshReader = Callable[[Path], RawMesh]
+#: readers by lower-case file suffix
+MESH_READERS: Registry[MeshReader] = Registry("scene mesh reader")
+DEFAULT_UP_AXIS = {".glb": "y", ".gltf": "y", ".obj": "y", ".ply": "z"}
+
+
+def _trimesh():
+    import trimesh
+
+    return trimesh
+
+
+def _vertex_colors(mesh) -> np.ndarray | None:
+    try:
+        vis = mesh.visual
+        if vis.kind == "texture":
+            material = vis.material
+            image = getattr(material, "image", None) or getattr(material, "baseColorTexture", None)
+            if image is None or vis.uv is None:
+                return None  # UVs without an image: no colour to sample
+            vis = vis.to_color()
+        if vis.kind in ("vertex", "face"):
+            return np.asarray(vis.vertex_colors, dtype=np.uint8)[:, :3].copy()
+    except Exception:  # noqa: BLE001 - a texture trimesh cannot sample leaves the mesh uncoloured
+        return None
+    return None
+
+
+@MESH_READERS.register(".ply")
+def read_ply(path: Path) -> RawMesh:
+    trimesh = _trimesh()
+    try:
+        m = trimesh.load(str(path), process=False)
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for a broken file
+        raise SceneError(f"cannot read PLY mesh: {exc}", path=path) from None
+    if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
+        raise SceneError(f"PLY file holds no triangles (loaded {type(m).__name__})", path=path)
+    face_ids = None
+    raw = (m.metadata or {}).get("_ply_raw", {}).get("face", {}).get("data")
+    if raw is not None and raw.dtype.names:
+        for name in PLY_ID_FIELDS:
+            if name in raw.dtype.names:
+                face_ids = np.asarray(raw[name]).reshape(-1).astype(np.int32)
+                break
+    if face_ids is not None and len(face_ids) != len(m.faces):
+        raise SceneError(f"PLY face property has {len(face_ids)} values for {len(m.faces)} faces", path=path)
+    if face_ids is not None:
+        face_ids = np.where(face_ids < 0, NO_OBJECT, face_ids).astype(np.int32)
+    return RawMesh(
+        vertices=np.asarray(m.vertices, dtype=float),
+        faces=np.asarray(m.faces, dtype=np.int64),
+        face_ids=face_ids,
+        vertex_colors=_vertex_colors(m),
+    )
+
+
+def _node_label(name: str, extras: dict) -> tuple[int, str | None] | None:
+    if isinstance(extras, dict) and isinstance(extras.get("object_id"), int):
+        return int(extras["object_id"]), extras.get("category")
+    match = _NODE_NAME.match(name)
+    if match:
+        return int(match.group(1)), match.group(2)
+    return None
+
+
+def read_scene_graph(path: Path) -> RawMesh:
+    """GLB/GLTF/OBJ: every mesh node in world coordinates, concatenated; labels from nodes."""
+    trimesh = _trimesh()
+    kwargs = {"split_object": True, "group_material": False} if path.suffix.lower() == ".obj" else {}
+    try:
+        scene = trimesh.load(str(path), force="scene", process=False, **kwargs)
+    except Exception as exc:  # noqa: BLE001
+        raise SceneError(f"cannot read mesh: {exc}", path=path) from None
+    verts, faces, ids, colors, cats = [], [], [], [], {}
+    any_label = any_color = False
+    offset = 0
+    edge_data = scene.graph.transforms.edge_data
+    for node in scene.graph.nodes_geometry:
+        transform, geom_name = scene.graph[node]
+        mesh = scene.geometry.get(geom_name)
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            continue
+        extras = {}
+        for (_, child), data in edge_data.items():
+            if child == node:
+                extras = data.get("metadata") or {}
+        label = _node_label(str(node), extras) or _node_label(str(geom_name), mesh.metadata.get("extras") or {})
+        v = np.asarray(mesh.vertices, dtype=float) @ transform[:3, :3].T + transform[:3, 3]
+        verts.append(v)
+        faces.append(np.asarray(mesh.faces, dtype=np.int64) + offset)
+        oid = NO_OBJECT if label is None or label[0] < 0 else label[0]
+        ids.append(np.full(len(mesh.faces), oid, dtype=np.int32))
+        if label is not None and label[0] >= 0:
+            any_label = True
+            if label[1]:
+                cats[label[0]] = str(label[1])
+        c = _vertex_colors(mesh)
+        any_color |= c is not None
+        colors.append(c if c is not None else np.full((len(v), 3), 180, dtype=np.uint8))
+        offset += len(v)
+    if not faces:
+        raise SceneError("file holds no triangle meshes", path=path)
+    return RawMesh(
+        vertices=np.concatenate(verts),
+        faces=np.concatenate(faces),
+        face_ids=np.concatenate(ids) if any_label else None,
+        vertex_colors=np.concatenate(colors) if any_color else None,
+        categories=cats,
+    )
+
+
+for _suffix in (".glb", ".gltf", ".obj"):
+    MESH_READERS.add(_suffix, read_scene_graph)
+
+
+def z_up_to_habitat(points: np.ndarray) -> np.ndarray:
+    """(N, 3) points of a z-up file -> Habitat (y up): ``(x, y, z) -> (x, z, -y)``."""
+    p = np.asarray(points, dtype=float)
+    return np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1)
+
+
+def load_scene(path: str | Path, *, scene_id: str | None = None, config: LoadConfig = LoadConfig()) -> Scene:
+    """Read a mesh file (and its sidecar) into a Scene in the Habitat frame.
+
+    Raises:
+        SceneError: unreadable file, unknown format, NaN/degenerate triangles, no floor; the message
+            names the file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError("scene file does not exist", path=path)
+    suffix = path.suffix.lower()
+    if suffix not in MESH_READERS:
+        raise SceneError(f"unknown scene format {suffix!r}; readable: {', '.join(MESH_READERS.names())}", path=path)
+    raw = MESH_READERS.get(suffix)(path)
+    side = read_sidecar(sc) if config.use_sidecar and (sc := find_sidecar(path)) else None
+
+    up = config.up_axis or (side or {}).get("up_axis") or DEFAULT_UP_AXIS[suffix]
+    if up not in ("y", "z"):
+        raise SceneError(f"up axis must be 'y' or 'z', got {up!r}", path=path)
+    check_vertices = raw.vertices
+    keep = check_mesh(check_vertices, raw.faces, path=path, max_degenerate_fraction=config.max_degenerate_fraction)
+    vertices = z_up_to_habitat(raw.vertices) if up == "z" else np.asarray(raw.vertices, dtype=float)
+    faces = raw.faces[keep]
+    face_ids = None if raw.face_ids is None else raw.face_ids[keep]
+
+    categories = dict(raw.categories)
+    side_objects: dict[int, SceneObject] = {}
+    if side:
+        side_objects = side["objects"]
+        categories.update({oid: o.category for oid, o in side_objects.items()})
+        if face_ids is None and side_objects:
+            boxed = {oid: o for oid, o in side_objects.items() if oid not in side["boxless"]}
+            face_ids = faces_in_boxes(vertices, faces, boxed)
+    if face_ids is None:
+        face_ids = np.full(len(faces), NO_OBJECT, dtype=np.int32)
+
+    objects: dict[int, SceneObject] = {}
+    for oid, (center, extents) in face_boxes(vertices, faces, face_ids).items():
+        so = side_objects.get(oid)
+        if so is not None and oid not in side["boxless"]:
+            objects[oid] = so
+        else:
+            kw = {"color": so.color, "room": so.room} if so is not None else {}
+            objects[oid] = SceneObject(oid, categories.get(oid, UNNAMED_CATEGORY), center, extents, **kw)
+    for oid, so in side_objects.items():  # objects the sidecar boxes but no face carries
+        if oid not in objects and oid not in side["boxless"]:
+            objects[oid] = so
+
+    floors = (side or {}).get("floor_heights") or estimate_floor_heights(vertices, faces, config=config.floor, path=path)
+    return Scene(
+        scene_id=scene_id or (side or {}).get("scene_id") or path.name,
+        vertices=vertices,
+        faces=faces,
+        face_object_ids=face_ids.astype(np.int32),
+        objects=dict(sorted(objects.items())),
+        floor_heights=tuple(floors),
+        vertex_colors=raw.vertex_colors,
+        source=str(path),
+        rooms=(side or {}).get("rooms") or {},
+    )
