@@ -4,13 +4,65 @@ from __future__ import annotations
 
 import argparse
 
+_FORMATS = ("table", "json", "csv", "md", "tex")
+_PRED_FORMATS = ("auto", "leaderboard", "leaderboard-dedup", "rxr-jsonl")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("score", help="score navigation runs offline (SR, SPL, NE, OSR, nDTW, SDTW, CLS)")
+    p = sub.add_parser(
+        "score",
+        help="score navigation runs offline (SR, SPL, NE, OSR, nDTW, SDTW, CLS)",
+        description="Score predictions against VLN-CE episodes and gt files with VLN-CE's metric definitions.",
+    )
+    p.add_argument("run_dir", nargs="?", help="a run folder of episode logs (*.mcap) to score instead of files")
+    p.add_argument("--episodes", metavar="FILE", help="VLN-CE episode file (.json or .json.gz)")
+    p.add_argument("--gt", metavar="FILE", help="VLN-CE gt file ({episode_id: {locations, actions, forward_steps}})")
+    p.add_argument("--predictions", metavar="FILE", action="append", default=[], help="prediction file; repeat to merge several")
+    p.add_argument("--prediction-format", choices=_PRED_FORMATS, default="auto", help="prediction file format (default: detect)")
+    p.add_argument("--distance", default="euclidean", metavar="SPEC", help="euclidean | graph:DIR | geodesic:SCENES_DIR (default euclidean)")
+    p.add_argument("--dtw", choices=("exact", "fastdtw"), default="exact", help="DTW for nDTW/SDTW: exact (default) or fastdtw (VLN-CE's numbers)")
+    p.add_argument("--format", choices=_FORMATS, default="table", help="output format (default table; json has fractions in [0, 1])")
+    p.add_argument("--per-episode", metavar="OUT.jsonl", help="also write one JSON row of metrics per episode")
+    p.add_argument("--subset", action="store_true", help="score only the episodes that have predictions")
+    p.add_argument("--success-distance", type=float, default=3.0, metavar="M", help="success threshold in metres (default 3.0)")
+    p.add_argument("--bootstrap", type=int, default=1000, metavar="N", help="bootstrap resamples for 95%% intervals (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from evaltool.errors import ConfigError
+    from pathlib import Path
 
-    raise ConfigError("score is not wired yet")
+    from evaltool.errors import ConfigError
+    from evaltool.reports.score_format import format_result, per_episode_jsonl
+    from evaltool.scoring import ScoreOptions, score, score_files
+
+    opts = ScoreOptions(
+        distance=args.distance,
+        dtw=args.dtw,
+        subset=args.subset,
+        success_distance=args.success_distance,
+        n_boot=args.bootstrap,
+        seed=args.seed,
+    )
+    if args.run_dir:
+        if args.episodes or args.predictions:
+            raise ConfigError("give either RUN_DIR or --episodes/--predictions, not both")
+        try:
+            from evaltool.logs.scoring import load_run_dir
+        except ImportError as exc:
+            raise ConfigError(f"scoring episode logs needs evaltool.logs ({exc})") from None
+        episodes, trajectories = load_run_dir(Path(args.run_dir))
+        result = score(episodes, trajectories, opts)
+    else:
+        if not args.episodes or not args.predictions:
+            raise ConfigError("--episodes and at least one --predictions are required (or a RUN_DIR of episode logs)")
+        if not args.gt:
+            raise ConfigError("--gt is required: nDTW, SDTW and CLS need the gt locations")
+        result = score_files(args.episodes, args.gt, args.predictions, opts, prediction_format=args.prediction_format)
+    if args.per_episode:
+        out = Path(args.per_episode)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(per_episode_jsonl(result.per_episode))
+    print(format_result(result, args.format))
+    return 0

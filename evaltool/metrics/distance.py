@@ -49,8 +49,19 @@ class EuclideanDistance(DistanceProvider):
         return d.min(axis=1)
 
 
+#: providers whose modules are imported only when a spec names them (they need scipy or open3d)
+LAZY_PROVIDERS: dict[str, str] = {
+    "graph": "evaltool.metrics.graph",
+    "geodesic": "evaltool.sim.distance_provider",
+}
+
+
 def make_distance(spec: str) -> DistanceProvider:
     """Build the provider a spec string names, e.g. ``"euclidean"`` or ``"graph:/data/graphs"``."""
     name, _, argument = spec.partition(":")
+    if name not in DISTANCES and name in LAZY_PROVIDERS:
+        import importlib
+
+        importlib.import_module(LAZY_PROVIDERS[name])
     factory = DISTANCES.get(name)
     return factory(argument or None)

@@ -1,0 +1,1 @@
+"""Readers and writers of episode, ground-truth and prediction files (VLN-CE formats)."""

@@ -1,0 +1,65 @@
+"""Navigation metrics with VLN-CE semantics (habitat-lab / VLN-CE measures).
+
+p_0 is the start, p_t the position after action t, d the distance provider's distance to goal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evaltool.metrics.context import MetricContext
+from evaltool.metrics.registry import metric
+
+
+@metric("ne", unit="m", higher_is_better=False, description="navigation error d(p_T, g)")
+def navigation_error(ctx: MetricContext) -> np.ndarray:
+    return np.array([d[-1] for d in ctx.distances_to_goal])
+
+
+@metric("sr", unit="fraction", higher_is_better=True, needs=("ne",), description="success: STOP called and NE < 3 m")
+def success(ctx: MetricContext) -> np.ndarray:
+    ne = ctx.value("ne")
+    stopped = np.array([t.stop_called for t in ctx.trajectories], dtype=bool)
+    with np.errstate(invalid="ignore"):
+        out = (stopped & (ne < ctx.success_distance)).astype(float)
+    out[~np.isfinite(ne)] = np.nan
+    return out
+
+
+@metric("oracle_ne", unit="m", higher_is_better=False, description="oracle navigation error min_t d(p_t, g)")
+def oracle_navigation_error(ctx: MetricContext) -> np.ndarray:
+    return np.array([np.min(d) for d in ctx.distances_to_goal])
+
+
+@metric("osr", unit="fraction", higher_is_better=True, needs=("oracle_ne",), description="oracle success: min_t d(p_t, g) < 3 m")
+def oracle_success(ctx: MetricContext) -> np.ndarray:
+    one = ctx.value("oracle_ne")
+    with np.errstate(invalid="ignore"):
+        out = (one < ctx.success_distance).astype(float)
+    out[~np.isfinite(one)] = np.nan
+    return out
+
+
+@metric("pl", unit="m", higher_is_better=False, description="path length: sum of 3-D step lengths")
+def path_length(ctx: MetricContext) -> np.ndarray:
+    return np.array([float(np.linalg.norm(np.diff(t.positions, axis=0), axis=1).sum()) for t in ctx.trajectories])
+
+
+@metric("steps", unit="steps", higher_is_better=False, description="actions taken")
+def steps_taken(ctx: MetricContext) -> np.ndarray:
+    return np.array([t.steps for t in ctx.trajectories], dtype=float)
+
+
+@metric("d0", unit="m", higher_is_better=False, description="start-to-goal distance d(p_0, g)")
+def start_distance(ctx: MetricContext) -> np.ndarray:
+    return np.array([d[0] for d in ctx.distances_to_goal])
+
+
+@metric("spl", unit="fraction", higher_is_better=True, needs=("sr", "d0", "pl"), description="success weighted by path length")
+def spl(ctx: MetricContext) -> np.ndarray:
+    sr, d0, pl = ctx.value("sr"), ctx.value("d0"), ctx.value("pl")
+    denom = np.maximum(d0, pl)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = sr * d0 / denom
+    out[(denom == 0) & np.isfinite(sr)] = 0.0
+    return out

@@ -1,0 +1,1 @@
+"""Reports: formatting saved results as terminal tables, JSON, CSV, Markdown and LaTeX."""

@@ -1,0 +1,126 @@
+"""Formatting a :class:`~evaltool.data.results.ScoreResult` for ``evaltool score --format``.
+
+``json`` carries fractions in [0, 1] and metres; the human formats show rates in percent.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+
+from evaltool.data.results import EpisodeResult, ScoreResult
+from evaltool.metrics.registry import METRICS
+
+FORMATS = ("table", "json", "csv", "md", "tex")
+
+_LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "oracle_ne": "oracle NE", "ndtw": "nDTW",
+           "sdtw": "SDTW", "cls": "CLS", "pl": "PL", "steps": "steps", "dtw": "DTW", "d0": "d0"}
+
+
+def _json_value(v):
+    return v if not isinstance(v, float) or math.isfinite(v) else None
+
+
+def label(name: str) -> str:
+    return _LABELS.get(name, name)
+
+
+def arrow(name: str) -> str:
+    return "↑" if METRICS.get(name).higher_is_better else "↓"
+
+
+def _scaled(name: str, value: float) -> float:
+    return value * 100.0 if METRICS.get(name).is_rate else value
+
+
+def _unit(name: str) -> str:
+    spec = METRICS.get(name)
+    return "%" if spec.is_rate else ("m" if spec.unit == "m" else "")
+
+
+def _rows(result: ScoreResult) -> list[tuple[str, str, str, str, str]]:
+    rows = []
+    for name, value in result.metrics.items():
+        lo, hi = result.ci95[name]
+        fmt = "{:.2f}"
+        rows.append(
+            (
+                f"{label(name)} {arrow(name)}",
+                fmt.format(_scaled(name, value)),
+                f"[{fmt.format(_scaled(name, lo))}, {fmt.format(_scaled(name, hi))}]",
+                _unit(name),
+                str(result.excluded.get(name, 0)),
+            )
+        )
+    return rows
+
+
+def _header(result: ScoreResult) -> str:
+    return f"{result.episodes} episodes · distance {result.distance} · dtw {result.dtw}" + (" · subset" if result.subset else "")
+
+
+def format_table(result: ScoreResult) -> str:
+    head = ("metric", "value", "95% CI", "unit", "excluded")
+    rows = [head, *_rows(result)]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    lines = [_header(result)]
+    for k, r in enumerate(rows):
+        lines.append("  ".join(c.ljust(w) if i in (0, 3) else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))))
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    lines.extend(f"note: {n}" for n in result.notes)
+    return "\n".join(lines)
+
+
+def format_json(result: ScoreResult) -> str:
+    d = result.to_json_dict()
+    d["metrics"] = {k: _json_value(v) for k, v in d["metrics"].items()}
+    d["ci95"] = {k: [_json_value(v) for v in pair] for k, pair in d["ci95"].items()}
+    return json.dumps(d, indent=2)
+
+
+def format_csv(result: ScoreResult) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["metric", "value", "ci95_lo", "ci95_hi", "unit", "higher_is_better", "excluded", "episodes", "distance", "dtw"])
+    for name, value in result.metrics.items():
+        lo, hi = result.ci95[name]
+        spec = METRICS.get(name)
+        w.writerow([name, value, lo, hi, spec.unit, spec.higher_is_better, result.excluded.get(name, 0), result.episodes, result.distance, result.dtw])
+    return buf.getvalue().rstrip("\n")
+
+
+def format_md(result: ScoreResult) -> str:
+    lines = [f"*{_header(result)}*", "", "| metric | value | 95% CI | unit | excluded |", "|---|---:|---:|---|---:|"]
+    lines += [f"| {' | '.join(r)} |" for r in _rows(result)]
+    return "\n".join(lines)
+
+
+def _tex_escape(s: str) -> str:
+    return s.replace("%", r"\%").replace("_", r"\_").replace("↑", r"$\uparrow$").replace("↓", r"$\downarrow$")
+
+
+def format_tex(result: ScoreResult) -> str:
+    lines = [
+        r"\begin{tabular}{lrrl}",
+        r"\toprule",
+        r"Metric & Value & 95\% CI & Unit \\",
+        r"\midrule",
+    ]
+    for name, value, ci, unit, _ in _rows(result):
+        lines.append(f"{_tex_escape(name)} & {value} & {ci} & {_tex_escape(unit)} \\\\")
+    lines += [r"\bottomrule", r"\end{tabular}", f"% {_tex_escape(_header(result))}"]
+    return "\n".join(lines)
+
+
+def format_result(result: ScoreResult, fmt: str) -> str:
+    return {"table": format_table, "json": format_json, "csv": format_csv, "md": format_md, "tex": format_tex}[fmt](result)
+
+
+def per_episode_jsonl(rows: list[EpisodeResult]) -> str:
+    """One JSON object per episode; non-finite values are ``null``."""
+    return "".join(
+        json.dumps({"episode_id": r.episode_id, **{k: _json_value(v) for k, v in r.metrics.items()}}) + "\n" for r in rows
+    )

@@ -1,0 +1,169 @@
+"""``score(...)``: VLN-CE metrics of a run, the library function behind ``evaltool score``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from evaltool.data.episode import Episode
+from evaltool.data.results import EpisodeResult, ScoreResult
+from evaltool.data.trajectory import Trajectory
+from evaltool.errors import ConfigError, DataError
+from evaltool.metrics import fidelity, navigation  # noqa: F401  (register the metrics)
+from evaltool.metrics.aggregate import aggregate
+from evaltool.metrics.context import MetricContext
+from evaltool.metrics.distance import DistanceProvider, make_distance
+from evaltool.metrics.dtw import DTW_MODES
+from evaltool.metrics.registry import METRICS
+
+#: the metrics ``evaltool score`` reports, in its output order
+DEFAULT_METRICS: tuple[str, ...] = ("sr", "spl", "ne", "osr", "oracle_ne", "ndtw", "sdtw", "cls", "pl", "steps")
+
+#: a prediction whose first position is farther than this from the episode's start belongs elsewhere (m)
+START_TOLERANCE = 0.5
+
+
+@dataclass(frozen=True)
+class ScoreOptions:
+    """Settings of a scoring run.
+
+    Attributes:
+        distance: distance provider spec (``euclidean``, ``graph:DIR``, ``geodesic:DIR``) or instance.
+        dtw: ``exact`` (Ilharco et al.) or ``fastdtw`` (VLN-CE's default numbers).
+        subset: score only the episodes that have predictions (else a missing one is an error).
+        metrics: metric names, in output order.
+        success_distance: success threshold in metres (strict ``<``).
+        n_boot: bootstrap resamples for the 95% intervals.
+        seed: bootstrap seed.
+    """
+
+    distance: str | DistanceProvider = "euclidean"
+    dtw: str = "exact"
+    subset: bool = False
+    metrics: tuple[str, ...] = DEFAULT_METRICS
+    success_distance: float = 3.0
+    n_boot: int = 1000
+    seed: int = 0
+
+
+def match_predictions(
+    episodes: Sequence[Episode], predictions: dict[str, Trajectory], *, key: str = "episode_id", subset: bool = False
+) -> tuple[list[Episode], list[Trajectory]]:
+    """Pair each episode with its trajectory; unknown keys are an error, missing ones too unless ``subset``."""
+    if key == "instruction_id":
+        by_key = {e.instruction.instruction_id: e for e in episodes if e.instruction.instruction_id is not None}
+        if not by_key:
+            raise DataError("predictions are keyed by instruction_id but the episodes carry none (RxR-CE episodes needed)")
+    else:
+        by_key = {e.episode_id: e for e in episodes}
+    unknown = [k for k in predictions if k not in by_key]
+    if unknown:
+        shown = ", ".join(sorted(unknown)[:5]) + (", ..." if len(unknown) > 5 else "")
+        raise DataError(f"predictions for {len(unknown)} unknown {key}s: {shown}")
+    if not subset:
+        missing = [k for k in by_key if k not in predictions]
+        if missing:
+            shown = ", ".join(missing[:5]) + (", ..." if len(missing) > 5 else "")
+            raise DataError(
+                f"no prediction for {len(missing)} of {len(by_key)} episodes ({key}s {shown}); "
+                "use --subset to score only the predicted ones"
+            )
+    eps, trajs = [], []
+    for k, ep in by_key.items():
+        traj = predictions.get(k)
+        if traj is None:
+            continue
+        offset = float(np.linalg.norm(traj.positions[0] - ep.start_position))
+        if offset > START_TOLERANCE:
+            raise DataError(
+                f"prediction starts {offset:.2f} m from the episode's start position (expected the start pose first): "
+                "predictions for another split?",
+                record=f"episode {ep.episode_id}",
+            )
+        eps.append(ep)
+        trajs.append(traj)
+    if not eps:
+        raise DataError("no episode has a prediction")
+    return eps, trajs
+
+
+def score(
+    episodes: Sequence[Episode],
+    predictions: dict[str, Trajectory],
+    options: ScoreOptions | None = None,
+    *,
+    key: str = "episode_id",
+) -> ScoreResult:
+    """Score ``predictions`` (trajectories keyed by ``key``) against ``episodes``."""
+    opts = options or ScoreOptions()
+    if opts.dtw not in DTW_MODES:
+        raise ConfigError(f"unknown DTW mode {opts.dtw!r}; valid: {', '.join(DTW_MODES)}")
+    for name in opts.metrics:
+        METRICS.get(name)
+    provider = make_distance(opts.distance) if isinstance(opts.distance, str) else opts.distance
+    eps, trajs = match_predictions(episodes, predictions, key=key, subset=opts.subset)
+    ctx = MetricContext(eps, trajs, provider, dtw=opts.dtw, success_distance=opts.success_distance)
+    names = [n for n in opts.metrics if not (METRICS.get(n).requires_gt and not ctx.has_gt.any())]
+    notes = []
+    skipped = [n for n in opts.metrics if n not in names]
+    if skipped:
+        notes.append(f"no gt locations: {', '.join(skipped)} not computed")
+    if opts.subset and len(eps) < len(episodes):
+        notes.append(f"--subset: scored {len(eps)} of {len(episodes)} episodes (those with predictions)")
+    values = {n: ctx.value(n) for n in names}
+    metrics, ci95, excluded = {}, {}, {}
+    for n in names:
+        agg = aggregate(values[n], n_boot=opts.n_boot, seed=opts.seed)
+        metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
+    per_episode = [
+        EpisodeResult(ep.episode_id, {n: float(values[n][i]) for n in names}) for i, ep in enumerate(eps)
+    ]
+    n_logged = int(ctx.logged_distance_mask.sum())
+    if n_logged:
+        notes.append(f"{n_logged} episodes used simulator-logged distances to goal")
+    for n, count in excluded.items():
+        if count:
+            notes.append(f"{n}: {count} episodes with a non-finite value excluded from the mean")
+    return ScoreResult(
+        episodes=len(eps),
+        distance=ctx.distance_label(),
+        dtw=opts.dtw,
+        metrics=metrics,
+        ci95=ci95,
+        excluded=excluded,
+        per_episode=per_episode,
+        subset=opts.subset,
+        notes=notes,
+        bootstrap={"resamples": opts.n_boot, "seed": opts.seed, "level": 0.95},
+    )
+
+
+def score_files(
+    episodes_path: str | Path,
+    gt_path: str | Path | None,
+    prediction_paths: Sequence[str | Path],
+    options: ScoreOptions | None = None,
+    *,
+    prediction_format: str = "auto",
+) -> ScoreResult:
+    """Read a VLN-CE episode file, its gt file and prediction files, then :func:`score` them."""
+    from evaltool.io.predictions import read_predictions
+    from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+
+    episodes = read_episodes(episodes_path)
+    if gt_path is not None:
+        episodes = attach_gt(episodes, read_gt(gt_path), gt_path=gt_path)
+    preds = read_predictions(prediction_paths, prediction_format)
+    result = score(episodes, preds.trajectories, options, key=preds.key)
+    formats = sorted(set(preds.formats.values()))
+    result.notes.insert(0, f"prediction format: {', '.join(formats)}")
+    return result
+
+
+def finite_or_none(value: float) -> float | None:
+    """JSON-safe value: NaN and infinities become ``None``."""
+    return value if isinstance(value, float) and math.isfinite(value) else (None if isinstance(value, float) else value)

@@ -1,0 +1,163 @@
+"""The ``evaltool score`` contract: JSON keys, exit status 2 with one line, the real-data perfect agent."""
+
+import gzip
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from evaltool.cli.main import main
+from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+
+
+def run_cli(*args):
+    proc = subprocess.run([sys.executable, "-m", "evaltool", *args], capture_output=True, text=True)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@pytest.fixture(scope="module")
+def val_unseen(shared_data):
+    base = shared_data / "r2r_ce" / "val_unseen"
+    return base / "val_unseen.json.gz", base / "val_unseen_gt.json.gz"
+
+
+@pytest.fixture(scope="module")
+def perfect_predictions(val_unseen, tmp_path_factory):
+    """A perfect agent replaying the real gt locations and calling STOP at the end."""
+    gt = json.loads(gzip.open(val_unseen[1]).read())
+    preds = {
+        k: [{"position": p, "heading": 0.0, "stop": i == len(v["locations"]) - 1} for i, p in enumerate(v["locations"])]
+        for k, v in gt.items()
+    }
+    path = tmp_path_factory.mktemp("pred") / "perfect.json"
+    path.write_text(json.dumps(preds))
+    return path
+
+
+def test_perfect_agent_scores_sr_1_and_ndtw_1_on_every_real_episode(val_unseen, perfect_predictions, tmp_path):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]),
+                             "--predictions", str(perfect_predictions), "--format", "json", "--per-episode", str(rows))
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["episodes"] == 1839 and result["distance"] == "euclidean" and result["dtw"] == "exact"
+    assert set(result["metrics"]) == {"sr", "spl", "ne", "osr", "oracle_ne", "ndtw", "sdtw", "cls", "pl", "steps"}
+    assert set(result["ci95"]) == set(result["metrics"]) and set(result["excluded"]) == set(result["metrics"])
+    per = [json.loads(line) for line in rows.read_text().splitlines()]
+    assert len(per) == 1839
+    assert all(r["sr"] == 1.0 for r in per)
+    assert all(r["ndtw"] == pytest.approx(1.0, abs=1e-12) for r in per)
+    assert result["metrics"]["sdtw"] == pytest.approx(1.0)
+    # PL is the 3-D length: 0.25 m per forward step on the flat, more where the follower climbs stairs
+    gt = json.loads(gzip.open(val_unseen[1]).read())
+    lengths = [np.linalg.norm(np.diff(np.array(v["locations"]), axis=0), axis=1).sum() for v in gt.values()]
+    assert result["metrics"]["pl"] == pytest.approx(float(np.mean(lengths)), rel=1e-9)
+    assert result["metrics"]["pl"] > 0.25 * result["metrics"]["steps"]
+
+
+def test_fastdtw_reproduces_vlnce_on_real_episodes(val_unseen):
+    fastdtw_pkg = pytest.importorskip("fastdtw")
+    from evaltool.data.trajectory import Trajectory
+    from evaltool.scoring import ScoreOptions, score
+
+    episodes = attach_gt(read_episodes(val_unseen[0])[:60], read_gt(val_unseen[1]), gt_path=val_unseen[1])
+    rng = np.random.default_rng(0)
+    preds = {}
+    for ep in episodes:  # a noisy agent that wanders off the gt path and stops short
+        locs = ep.gt_locations[: max(2, int(len(ep.gt_locations) * 0.7))]
+        noisy = locs + rng.normal(scale=0.4, size=locs.shape) * np.array([1, 0, 1])
+        noisy[0] = ep.start_position
+        preds[ep.episode_id] = Trajectory(ep.episode_id, noisy, stop_called=True)
+    result = score(episodes, preds, ScoreOptions(dtw="fastdtw", n_boot=10))
+
+    def euclid(a, b):
+        return np.linalg.norm(np.array(a) - np.array(b), ord=2)
+
+    for row, ep in zip(result.per_episode, episodes, strict=True):
+        dist = fastdtw_pkg.fastdtw(preds[ep.episode_id].positions.tolist(), ep.gt_locations.tolist(), dist=euclid)[0]
+        expected = np.exp(-dist / (len(ep.gt_locations) * 3.0))
+        assert row.metrics["ndtw"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_graph_distance_on_real_graphs(val_unseen, perfect_predictions, shared_data):
+    code, out, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]),
+                             "--predictions", str(perfect_predictions), "--format", "json",
+                             "--distance", f"graph:{shared_data / 'mp3d_graphs'}")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["distance"].startswith("graph:")
+    # the perfect agent's endpoint snaps to another node than the goal in a few episodes: the graph
+    # provider then measures a detour through the graph (see docs/scoring.md)
+    assert 0.99 < result["metrics"]["sr"] <= 1.0
+    assert result["metrics"]["spl"] > 0.98
+
+
+def _one_line_error(code, err, *fragments):
+    assert code == 2
+    lines = [line for line in err.strip().splitlines() if line]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for f in fragments:
+        assert f in lines[0]
+
+
+def test_missing_predictions_need_subset(val_unseen, tmp_path):
+    gt = json.loads(gzip.open(val_unseen[1]).read())
+    some = {k: [{"position": v["locations"][0], "stop": False}, {"position": v["locations"][-1], "stop": True}]
+            for k, v in list(gt.items())[:5]}
+    pred = tmp_path / "some.json"
+    pred.write_text(json.dumps(some))
+    args = ["score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]), "--predictions", str(pred)]
+    code, _, err = run_cli(*args)
+    _one_line_error(code, err, "no prediction for 1834 of 1839 episodes", "--subset")
+    code, out, err = run_cli(*args, "--subset", "--format", "json")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["episodes"] == 5 and result["subset"] is True and result["metrics"]["sr"] == 1.0
+    assert any("scored 5 of 1839" in n for n in result["notes"])
+
+
+def test_unknown_episode_and_bad_file_errors(val_unseen, tmp_path):
+    pred = tmp_path / "unknown.json"
+    pred.write_text(json.dumps({"999999": [{"position": [0, 0, 0], "stop": True}]}))
+    code, _, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]),
+                           "--predictions", str(pred), "--subset")
+    _one_line_error(code, err, "unknown episode_ids: 999999")
+    trunc = tmp_path / "trunc.json"
+    trunc.write_text('{"1": [{"position": [0, 0')
+    code, _, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]), "--predictions", str(trunc))
+    _one_line_error(code, err, "trunc.json", "invalid JSON")
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    code, _, err = run_cli("--debug", "score", "--episodes", str(tmp_path / "nope.json"), "--gt", "x", "--predictions", "y")
+    assert code != 0 and "Traceback" in err
+
+
+def test_formats_render(val_unseen, perfect_predictions):
+    for fmt, marker in (("table", "SR ↑"), ("md", "| SR ↑ |"), ("csv", "metric,value,ci95_lo"), ("tex", r"\begin{tabular}")):
+        code, out, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]),
+                                 "--predictions", str(perfect_predictions), "--format", fmt, "--bootstrap", "20")
+        assert code == 0, err
+        assert marker in out
+    assert "100.00" in out  # rates in percent in the human formats
+
+
+def test_score_does_not_import_heavy_libraries(val_unseen, perfect_predictions):
+    code = (
+        "import sys\nfrom evaltool.cli.main import main\n"
+        f"rc = main(['score', '--episodes', {str(val_unseen[0])!r}, '--gt', {str(val_unseen[1])!r}, "
+        f"'--predictions', {str(perfect_predictions)!r}, '--format', 'json', '--bootstrap', '10'])\n"
+        "heavy = [m for m in ('torch', 'open3d', 'cv2', 'trimesh', 'scipy') if m in sys.modules]\n"
+        "assert rc == 0 and not heavy, heavy\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_help_lists_commands(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "score" in capsys.readouterr().out
