@@ -1,0 +1,178 @@
+"""Depth back-projection, input checks, and the free-space polygon carved by the depth rays.
+
+Pixel ``(u, v)`` has its centre at ``(u + 0.5, v + 0.5)`` in the intrinsics' coordinates, so with
+``cx = W / 2`` the principal ray passes through the image centre (Habitat's pinhole model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from evaltool.data.observation import CameraIntrinsics
+from evaltool.data.pose import habitat_to_plane
+from evaltool.errors import GeometryError
+
+
+@dataclass(frozen=True)
+class DepthCounts:
+    """What happened to the pixels of one depth frame (counts of pixels)."""
+
+    total: int
+    valid: int
+    non_finite: int
+    non_positive: int
+    too_near: int
+    no_return: int
+
+    @property
+    def ignored(self) -> int:
+        return self.total - self.valid
+
+
+def check_depth(depth, intrinsics: CameraIntrinsics) -> np.ndarray:
+    """The depth image as float32 (H, W); a size that differs from the intrinsics is an error."""
+    d = np.asarray(depth)
+    if d.ndim == 3 and d.shape[2] == 1:
+        d = d[..., 0]
+    if d.ndim != 2:
+        raise GeometryError(f"depth image: expected a 2-D (H, W) array, found shape {d.shape}")
+    if d.shape != (intrinsics.height, intrinsics.width):
+        raise GeometryError(
+            f"depth image is {d.shape[1]}x{d.shape[0]} (WxH) but the intrinsics are "
+            f"{intrinsics.width}x{intrinsics.height}"
+        )
+    if not np.issubdtype(d.dtype, np.number):
+        raise GeometryError(f"depth image: expected numbers, found dtype {d.dtype}")
+    return d.astype(np.float32, copy=False)
+
+
+def check_pose(T, tolerance: float = 1e-3) -> np.ndarray:
+    """A 4x4 rigid transform as float64; a non-rigid or non-finite matrix is an error."""
+    M = np.asarray(T, dtype=float)
+    if M.shape != (4, 4):
+        raise GeometryError(f"camera pose: expected a 4x4 matrix, found shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise GeometryError("camera pose contains NaN or inf")
+    if not np.allclose(M[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
+        raise GeometryError(f"camera pose: last row must be [0, 0, 0, 1], found {M[3].tolist()}")
+    R = M[:3, :3]
+    err = float(np.abs(R.T @ R - np.eye(3)).max())
+    if err > tolerance or np.linalg.det(R) <= 0:
+        raise GeometryError(
+            f"camera pose rotation is not a rotation (max |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.3g}); "
+            "a non-unit quaternion upstream?"
+        )
+    return M
+
+
+def quaternion_to_matrix(q, tolerance: float = 1e-2) -> np.ndarray:
+    """3x3 rotation of a quaternion ``(x, y, z, w)``.
+
+    A norm within ``tolerance`` of 1 is renormalised (float round-off in logs); a farther norm, zero
+    or non-finite components are an error rather than a silently skewed map.
+    """
+    x, y, z, w = (float(v) for v in np.asarray(q, dtype=float).reshape(4))
+    n = float(np.sqrt(x * x + y * y + z * z + w * w))
+    if not np.isfinite(n) or abs(n - 1.0) > tolerance:
+        raise GeometryError(f"quaternion (x, y, z, w) = {(x, y, z, w)} has norm {n:.6g}; expected 1 (+-{tolerance})")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def pose_matrix(position, quaternion, tolerance: float = 1e-2) -> np.ndarray:
+    """4x4 transform from a position (3,) and a quaternion ``(x, y, z, w)`` (see ``quaternion_to_matrix``)."""
+    T = np.eye(4)
+    T[:3, :3] = quaternion_to_matrix(quaternion, tolerance)
+    T[:3, 3] = np.asarray(position, dtype=float).reshape(3)
+    return T
+
+
+@lru_cache(maxsize=8)
+def _rays(intrinsics: CameraIntrinsics) -> np.ndarray:
+    """(H*W, 3) camera-frame ray directions with z = 1 (cached per intrinsics)."""
+    u = (np.arange(intrinsics.width) + 0.5 - intrinsics.cx) / intrinsics.fx
+    v = (np.arange(intrinsics.height) + 0.5 - intrinsics.cy) / intrinsics.fy
+    uu, vv = np.meshgrid(u, v)
+    rays = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1)
+    rays.setflags(write=False)
+    return rays
+
+
+def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
+                min_depth: float, max_depth: float) -> tuple[np.ndarray, DepthCounts]:
+    """World points (N, 3) of the valid pixels of a checked depth image, and the pixel counts.
+
+    Invalid pixels (NaN, inf, <= 0, nearer than ``min_depth``, at or beyond ``max_depth``) are
+    dropped and counted, never projected.
+    """
+    d = depth.ravel()
+    finite = np.isfinite(d)
+    dz = np.where(finite, d, 0.0)
+    positive = finite & (dz > 0)
+    near = positive & (dz < min_depth)
+    far = positive & (dz >= max_depth)
+    valid = positive & ~near & ~far
+    counts = DepthCounts(
+        total=int(d.size), valid=int(valid.sum()), non_finite=int((~finite).sum()),
+        non_positive=int((finite & ~positive).sum()), too_near=int(near.sum()), no_return=int(far.sum()),
+    )
+    pts_cam = _rays(intrinsics)[valid] * dz[valid, None]
+    pts_world = pts_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
+    return pts_world, counts
+
+
+def camera_plane_forward(T_world_camera: np.ndarray) -> np.ndarray:
+    """Unit plane direction the camera looks along (its optical axis, or image-up when looking straight down)."""
+    for axis, sign in ((2, 1.0), (1, -1.0)):
+        f = habitat_to_plane(sign * T_world_camera[:3, axis])
+        n = float(np.hypot(f[0], f[1]))
+        if n > 1e-6:
+            return f / n
+    raise GeometryError("camera pose has no horizontal direction")  # unreachable for a rotation
+
+
+def free_space_polygon(origin, forward, points_2d: np.ndarray, is_obstacle: np.ndarray,
+                       is_floor: np.ndarray, angle_step: float) -> np.ndarray | None:
+    """The plane polygon (M, 2) swept by the depth rays: free space seen by one frame.
+
+    Points are binned by bearing around ``origin`` (relative to ``forward``, bins ``angle_step``
+    radians wide). A bin's free range is its nearest obstacle point's distance, or, with no obstacle,
+    its farthest floor point's distance; bins with neither carve nothing. The polygon is star-shaped
+    around ``origin``, so ``cv2.fillPoly`` fills it exactly. ``None`` when nothing is carved.
+    """
+    o = np.asarray(origin, dtype=float)
+    rel = points_2d - o
+    fwd = np.asarray(forward, dtype=float)
+    bearing = np.arctan2(fwd[0] * rel[:, 1] - fwd[1] * rel[:, 0], rel @ fwd)
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    n_bins = int(np.ceil(2 * np.pi / angle_step))
+    b = np.clip(((bearing + np.pi) / angle_step).astype(np.int64), 0, n_bins - 1)
+    obst = np.full(n_bins, np.inf)
+    np.minimum.at(obst, b[is_obstacle], dist[is_obstacle])
+    floor = np.zeros(n_bins)
+    np.maximum.at(floor, b[is_floor], dist[is_floor])
+    rng = np.where(np.isfinite(obst), obst, floor)
+    used = np.nonzero(rng > 0)[0]
+    if used.size == 0:
+        return None
+    # a frame spans < 360 degrees: start the sweep after the largest empty gap so it never wraps
+    gaps = np.diff(np.concatenate([used, [used[0] + n_bins]]))
+    start = (int(np.argmax(gaps)) + 1) % used.size
+    lo = used[start]
+    order = (np.arange(n_bins) + lo) % n_bins
+    hi_count = int(((used[start - 1] - lo) % n_bins) + 1)
+    bins = order[:hi_count]
+    r = rng[bins]
+    a0 = bins * angle_step - np.pi
+    angles = np.stack([a0, a0 + angle_step], axis=1).ravel()
+    radii = np.repeat(r, 2)
+    ang = np.arctan2(fwd[1], fwd[0]) + angles
+    verts = o + radii[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return np.vstack([o[None], verts])
