@@ -13,7 +13,7 @@ import numpy as np
 
 from evaltool.data.actions import Action
 from evaltool.data.pose import plane_to_habitat, wrap_angle
-from evaltool.geometry.astar import astar, component_labels, nearest_cell, simplify_path
+from evaltool.geometry.astar import astar, component_labels, line_clear, nearest_cell, simplify_path
 from evaltool.geometry.config import FollowerConfig
 from evaltool.geometry.obstacle_map import ObstacleMap
 
@@ -135,7 +135,7 @@ class PathFollower:
                 if self.status != MOVING:
                     return res
             self._map_version = omap.version
-        aim = self._aim(p)
+        aim = self._aim(omap, p)
         err = wrap_angle(np.arctan2(aim[1] - p[1], aim[0] - p[0]) - heading)
         half = np.deg2rad(cfg.turn_angle_deg) / 2.0
         if err > half:
@@ -148,13 +148,26 @@ class PathFollower:
         self._last_action, self._last_pos = action, p
         return FollowStep(action, MOVING)
 
-    def _aim(self, p: np.ndarray) -> np.ndarray:
-        """The path point ``lookahead`` ahead of the path point nearest the agent (monotone progress)."""
+    def _aim(self, omap: ObstacleMap, p: np.ndarray) -> np.ndarray:
+        """The farthest path point within ``lookahead`` that the agent sees along a navigable line.
+
+        Progress along the path is monotone (the nearest path point from the last progress on);
+        requiring a clear line keeps the agent from cutting corners into the inflation.
+        """
         pts = self.plan.plane
         d = np.hypot(*(pts[self._progress:] - p).T)
         self._progress += int(np.argmin(d))
-        ahead = np.nonzero(np.hypot(*(pts[self._progress:] - p).T) >= self.config.lookahead)[0]
-        return pts[-1] if ahead.size == 0 else pts[self._progress + int(ahead[0])]
+        rest = pts[self._progress:]
+        within = np.nonzero(np.hypot(*(rest - p).T) <= self.config.lookahead)[0]
+        last = int(within[-1]) if within.size else 0
+        if last == len(rest) - 1:
+            return rest[-1]
+        nav = omap.navigable
+        a = omap.frame.to_cell(p)
+        for k in range(last, 0, -1):
+            if line_clear(nav, a, omap.frame.to_cell(rest[k])):
+                return rest[k]
+        return rest[min(1, len(rest) - 1)]
 
     def goto_waypoints(self, omap: ObstacleMap) -> np.ndarray:
         """(K, 3) Habitat waypoints of the current plan with straight clear segments (for a ``goto`` executor)."""

@@ -1,0 +1,123 @@
+import numpy as np
+import pytest
+
+from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.pose import camera_pose_habitat, plane_to_habitat
+from evaltool.errors import GeometryError
+from evaltool.geometry.config import MapConfig
+from evaltool.geometry.grid import GridFrame
+from evaltool.geometry.obstacle_map import ObstacleMap
+from tests.geometry.synthetic import CAMERA_HEIGHT, box_walls, depth_image, look_around, scan, walls_grid
+
+K = CameraIntrinsics.from_hfov(90.0, 256, 256)
+
+
+def test_inflation_of_one_obstacle_cell_has_radius_ceil_ra_over_rho():
+    cfg = MapConfig(dilation_kernel=1, closing_kernel=1, agent_radius=0.1)  # 2 cells at 5 cm
+    frame = GridFrame((0.0, 0.0), 0.05, (21, 21))
+    hits = np.zeros(frame.shape, bool)
+    hits[10, 10] = True
+    m = ObstacleMap.from_grids(hits, np.ones(frame.shape, bool), frame, config=cfg)
+    rr, cc = np.nonzero(m.inflated)
+    dist = np.hypot(rr - 10, cc - 10)
+    assert dist.max() == 2.0 and m.inflated.sum() == 13  # the radius-2 disk: 1 + 4 + 4 + 4
+    assert m.obstacles.sum() == 1 and not m.navigable[rr, cc].any() and m.navigable.sum() == 21 * 21 - 13
+    cfg3 = MapConfig(dilation_kernel=1, closing_kernel=1, agent_radius=0.11)  # ceil(2.2) = 3
+    assert ObstacleMap.from_grids(hits, np.ones(frame.shape, bool), frame, config=cfg3).inflated.sum() == 29
+
+
+def test_room_scan_marks_walls_free_floor_and_unknown_outside():
+    walls = box_walls(-2.0, -2.0, 2.0, 2.0)
+    m = ObstacleMap()
+    stats = scan(m, walls, (0.0, 0.0), look_around())
+    assert stats.pixels.valid == 256 * 256 and stats.free_carved
+    truth = walls_grid(walls, m.frame)
+    inner = np.zeros(m.frame.shape, bool)
+    rr, cc = np.meshgrid(np.arange(m.frame.shape[0]), np.arange(m.frame.shape[1]), indexing="ij")
+    p = m.frame.to_plane(np.stack([rr, cc], -1))
+    inner = (np.abs(p[..., 0]) < 1.8) & (np.abs(p[..., 1]) < 1.8)
+    outside = (np.abs(p[..., 0]) > 2.5) | (np.abs(p[..., 1]) > 2.5)
+    assert m.free[inner].mean() == 1.0  # the whole room floor, carved by the rays
+    assert m.unknown[outside].mean() == 1.0  # nothing behind the walls
+    # the inner faces of the walls are obstacle cells
+    face = truth & (np.abs(p[..., 0]) < 2.05) & (np.abs(p[..., 1]) < 2.05)
+    assert m.obstacles[face].mean() > 0.95
+    assert np.allclose(m.trajectory, [[0.0, 0.0]] * 4)
+
+
+def test_nan_inf_zero_pixels_leave_the_map_as_without_them():
+    walls = box_walls(-2.0, -2.0, 2.0, 2.0)
+    T = camera_pose_habitat([0.0, CAMERA_HEIGHT, 0.0], 0.0)
+    d = depth_image(walls, K, T)
+    bad = d.copy()
+    rng = np.random.default_rng(0)
+    idx = rng.choice(d.size, 3000, replace=False)
+    bad.ravel()[idx[:1000]] = np.nan
+    bad.ravel()[idx[1000:2000]] = np.inf
+    bad.ravel()[idx[2000:]] = 0.0
+    clean, noisy = ObstacleMap(), ObstacleMap()
+    clean.integrate(d, K, T, 0.0)
+    stats = noisy.integrate(bad, K, T, 0.0)
+    assert stats.pixels.non_finite == 2000 and stats.pixels.non_positive == 1000 and stats.pixels.valid == d.size - 3000
+    assert clean.frame == noisy.frame
+    # random missing pixels cost at most a few cells on the far wall, never add any
+    assert not (noisy.obstacles & ~clean.obstacles).any()
+    assert (clean.obstacles & ~noisy.obstacles).sum() <= 3
+    assert (noisy.explored ^ clean.explored).sum() <= 10
+
+
+def test_mismatched_depth_and_bad_pose_are_errors_and_leave_the_map_unchanged():
+    m = ObstacleMap()
+    T = camera_pose_habitat([0.0, CAMERA_HEIGHT, 0.0], 0.0)
+    d = depth_image(box_walls(-2, -2, 2, 2), K, T)
+    m.integrate(d, K, T, 0.0)
+    before = (m.version, m.hits.copy(), m.explored_raw.copy())
+    with pytest.raises(GeometryError, match="intrinsics"):
+        m.integrate(d[:, :200], K, T, 0.0)
+    skew = T.copy()
+    skew[:3, :3] *= 1.02
+    with pytest.raises(GeometryError, match="rotation"):
+        m.integrate(d, K, skew, 0.0)
+    assert m.version == before[0] and (m.hits == before[1]).all() and (m.explored_raw == before[2]).all()
+
+
+def test_map_grows_and_keeps_earlier_cells_in_place():
+    cfg = MapConfig(initial_size=4.0, grow_chunk=4.0)
+    walls = box_walls(-2.0, -2.0, 2.0, 2.0) + box_walls(20.0, -2.0, 24.0, 2.0)
+    m = ObstacleMap(cfg)
+    scan(m, walls, (0.0, 0.0), look_around())
+    first = m.frame
+    hits_plane = first.to_plane(np.argwhere(m.hits))
+    scan(m, walls, (22.0, 0.0), look_around())
+    assert m.frame.shape[1] > first.shape[1] and m.frame.shape[1] * 0.05 >= 26.0
+    # grown in whole chunks, origin moved by whole cells
+    assert (m.frame.shape[1] - first.shape[1]) % 80 == 0
+    shift = (np.array(first.origin) - np.array(m.frame.origin)) / 0.05
+    assert np.allclose(shift, np.round(shift))
+    assert m.hits[tuple(m.frame.to_cell(hits_plane).T)].all()
+    assert m.free[tuple(m.frame.to_cell(np.array([[22.0, 0.0], [0.0, 0.0]])).T)].all()
+
+
+def test_far_pose_beyond_max_size_is_refused():
+    m = ObstacleMap(MapConfig(max_size=40.0))
+    T = camera_pose_habitat([0.0, CAMERA_HEIGHT, 0.0], 0.0)
+    d = depth_image(box_walls(-2, -2, 2, 2), K, T)
+    m.integrate(d, K, T, 0.0)
+    far = camera_pose_habitat([0.0, CAMERA_HEIGHT, -500.0], 0.0)
+    with pytest.raises(GeometryError, match="max_size"):
+        m.integrate(d, K, far, 0.0)
+
+
+def test_update_from_observation_uses_agent_floor_and_position():
+    T = camera_pose_habitat(plane_to_habitat(np.array([0.5, 0.0]), 3.0 + CAMERA_HEIGHT), 0.0)
+    walls = box_walls(-2, -2, 2, 2)
+    T_floor0 = T.copy()
+    T_floor0[1, 3] -= 3.0  # the synthetic layout stands on y = 0; the agent's floor is at y = 3
+    d = depth_image(walls, K, T_floor0)
+    obs = Observation(depth=d, intrinsics=K, T_world_camera=T, agent_position=plane_to_habitat(np.array([0.5, 0.0]), 3.0))
+    m = ObstacleMap()
+    stats = m.update(obs)
+    assert m.floor_height == 3.0 and stats.obstacle_points > 0 and stats.below_floor_points == 0
+    assert np.allclose(m.trajectory, [[0.5, 0.0]])
+    with pytest.raises(GeometryError, match="floor_height"):
+        ObstacleMap().update(Observation(depth=d, intrinsics=K, T_world_camera=T))

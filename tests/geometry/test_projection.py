@@ -1,0 +1,84 @@
+import math
+
+import numpy as np
+import pytest
+
+from evaltool.data.observation import CameraIntrinsics
+from evaltool.data.pose import camera_pose_habitat, heading_to_quaternion
+from evaltool.errors import GeometryError
+from evaltool.geometry.projection import (
+    backproject,
+    check_depth,
+    check_pose,
+    free_space_polygon,
+    pose_matrix,
+    quaternion_to_matrix,
+)
+
+K = CameraIntrinsics.from_hfov(90.0, 4, 4)
+
+
+def test_depth_size_must_match_intrinsics():
+    with pytest.raises(GeometryError, match="4x4"):
+        check_depth(np.ones((3, 4)), K)
+    with pytest.raises(GeometryError, match="2-D"):
+        check_depth(np.ones(16), K)
+    assert check_depth(np.ones((4, 4, 1)), K).shape == (4, 4)
+
+
+def test_invalid_pixels_are_counted_and_never_projected():
+    d = np.full((4, 4), 2.0, dtype=np.float32)
+    d[0, 0], d[0, 1], d[0, 2], d[0, 3] = np.nan, np.inf, 0.0, -1.0
+    d[1, 0] = 0.01  # nearer than min_depth
+    d[1, 1] = 10.0  # no return at max_depth
+    pts, counts = backproject(d, K, np.eye(4), 0.05, 10.0)
+    assert (counts.non_finite, counts.non_positive, counts.too_near, counts.no_return) == (2, 2, 1, 1)
+    assert counts.valid == 10 and counts.ignored == 6 and pts.shape == (10, 3)
+    assert np.all(np.isfinite(pts)) and np.allclose(pts[:, 2], 2.0)
+
+
+def test_backprojection_of_a_pixel_is_analytic():
+    # 90 deg HFOV, 4 px: fx = 2; pixel (u=3, v=1) centre is at x = (3.5 - 2) / 2 = 0.75, y = -0.25
+    d = np.zeros((4, 4), dtype=np.float32)
+    d[1, 3] = 2.0
+    T = camera_pose_habitat([1.0, 1.5, 0.0], 0.0)  # looking along -Z, image right = +X
+    pts, _ = backproject(d, K, T, 0.05, 10.0)
+    assert np.allclose(pts, [[1.0 + 1.5, 1.5 + 0.5, -2.0]])
+
+
+def test_pose_checks():
+    T = camera_pose_habitat([0, 1, 0], 0.3)
+    assert np.allclose(check_pose(T), T)
+    bad = T.copy()
+    bad[:3, :3] *= 1.1  # scaled rotation (a non-unit quaternion turned into a matrix)
+    with pytest.raises(GeometryError, match="not a rotation"):
+        check_pose(bad)
+    nan = T.copy()
+    nan[0, 3] = np.nan
+    with pytest.raises(GeometryError, match="NaN"):
+        check_pose(nan)
+    with pytest.raises(GeometryError, match="4x4"):
+        check_pose(np.eye(3))
+
+
+def test_quaternions_renormalised_within_tolerance_else_refused():
+    q = np.array(heading_to_quaternion(0.7))
+    R = quaternion_to_matrix(q * 1.001)
+    assert np.allclose(R, quaternion_to_matrix(q)) and np.allclose(R.T @ R, np.eye(3))
+    assert np.isclose(math.atan2(R[0, 2], R[0, 0]), 0.7)  # rotation about +Y by 0.7
+    with pytest.raises(GeometryError, match="norm 2"):
+        pose_matrix([0, 0, 0], q * 2.0)
+    with pytest.raises(GeometryError, match="norm"):
+        quaternion_to_matrix([0, 0, 0, 0])
+
+
+def test_free_polygon_stops_at_obstacles_and_reaches_far_floor():
+    # two points straight ahead: floor at 3 m, obstacle at 2 m -> the bin carves to 2 m
+    pts = np.array([[3.0, 0.0], [2.0, 0.0], [0.0, 4.0]])
+    poly = free_space_polygon([0, 0], [1, 0], pts, np.array([False, True, False]), np.array([True, False, True]),
+                              np.deg2rad(1.0))
+    r = np.hypot(*poly.T)
+    assert np.isclose(r.max(), 4.0)  # the floor point to the left
+    ahead = poly[np.abs(np.arctan2(poly[:, 1], poly[:, 0])) < np.deg2rad(1.01)]
+    assert np.isclose(np.hypot(*ahead.T).max(), 2.0)
+    assert free_space_polygon([0, 0], [1, 0], pts[:0], np.zeros(0, bool), np.zeros(0, bool), 0.01) is None
