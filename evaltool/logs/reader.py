@@ -1,0 +1,348 @@
+"""Read an episode log: the episode, the trajectory (never touching image chunks) and observations.
+
+``recover=True`` reads a truncated or damaged log linearly and keeps every message before the damage;
+otherwise damage is one LogError naming the file, the topic and the time where reading stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaltool.data.episode import Episode
+from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.trajectory import Trajectory
+from evaltool.errors import LogError
+from evaltool.logs import schemas as S
+from evaltool.logs.protobuf import decode_compressed_image, decode_raw_image
+from evaltool.logs.records import episode_from_record
+from evaltool.logs.transforms import make_T, quat_to_matrix
+
+
+def _damage_errors() -> tuple[type[BaseException], ...]:
+    from mcap.exceptions import McapError
+
+    errs: list[type[BaseException]] = [McapError, struct.error, EOFError, ValueError, RuntimeError, OSError]
+    try:
+        import zstandard
+
+        errs.append(zstandard.ZstdError)
+    except ImportError:  # pragma: no cover - mcap pulls zstandard in
+        pass
+    return tuple(errs)
+
+
+@dataclass
+class ReadStats:
+    """What a reader did: images decoded (depth, RGB, BEV) and image bytes handed to decoders."""
+
+    images_decoded: int = 0
+    image_bytes: int = 0
+    small_messages: int = 0
+
+
+@dataclass(frozen=True)
+class ChunkPlan:
+    """The chunks a query on some topics must decompress (from the chunk index)."""
+
+    chunks: int
+    compressed_bytes: int
+    uncompressed_bytes: int
+    image_chunks: int
+
+
+def depth_from_raw(encoding: str, width: int, height: int, step: int, data, *, where: str = "") -> np.ndarray:
+    """(H, W) float32 metres from a RawImage payload: ``16UC1``/``mono16`` mm (0 invalid) or ``32FC1`` m."""
+    if encoding in ("16UC1", "mono16"):
+        dtype, scale = np.dtype("<u2"), 0.001
+    elif encoding == "32FC1":
+        dtype, scale = np.dtype("<f4"), None
+    else:
+        raise LogError(f"{where}unexpected depth encoding {encoding!r} (expected 16UC1, mono16 or 32FC1)")
+    row = step // dtype.itemsize if step else width
+    if row < width or len(data) < row * height * dtype.itemsize:
+        raise LogError(f"{where}depth payload of {len(data)} bytes does not hold {height}x{width} {encoding} (step {step})")
+    arr = np.frombuffer(data, dtype=dtype, count=row * height).reshape(height, row)[:, :width]
+    if scale is None:
+        return arr
+    return np.multiply(arr, np.float32(scale), dtype=np.float32)
+
+
+def _intrinsics(msg: dict) -> CameraIntrinsics:
+    K = msg["K"]
+    return CameraIntrinsics(fx=K[0], fy=K[4], cx=K[2], cy=K[5], width=int(msg["width"]), height=int(msg["height"]))
+
+
+@dataclass
+class _Recovered:
+    """Messages of a damaged log read linearly up to the damage."""
+
+    topics: dict[int, tuple[str, str]] = field(default_factory=dict)  # channel id -> (topic, schema name)
+    messages: list[tuple[str, int, bytes]] = field(default_factory=list)
+    damage: str = ""
+
+
+class EpisodeLogReader:
+    """Reader of one episode log (``.mcap``)."""
+
+    def __init__(self, path: str | Path, recover: bool = False):
+        from mcap.reader import SeekingReader
+
+        self.path = Path(path)
+        self.recover = recover
+        self.stats = ReadStats()
+        self.damage: str | None = None
+        self._recovered: _Recovered | None = None
+        self._small_cache: dict[str, list[tuple[int, dict]]] = {}
+        if not self.path.is_file():
+            raise LogError("no such episode log", path=self.path)
+        self._file = open(self.path, "rb")  # noqa: SIM115 - closed in close()
+        try:
+            self._mcap = SeekingReader(self._file)
+            self._summary = self._mcap.get_summary()
+            if self._summary is None:
+                raise LogError("the log has no summary section (not written by a finished writer)")
+        except _damage_errors() + (LogError,) as exc:
+            if not recover:
+                self._file.close()
+                raise LogError(
+                    f"truncated or corrupt MCAP ({exc}); pass recover=True (--recover) to read the messages before the damage",
+                    path=self.path,
+                ) from None
+            self._recovered = self._scan_linear()
+            self.damage = self._recovered.damage
+
+    # --- low level --------------------------------------------------------------------------------
+    def _scan_linear(self) -> _Recovered:
+        from mcap.records import Channel, Message, Schema
+        from mcap.stream_reader import StreamReader
+
+        rec = _Recovered()
+        schemas: dict[int, str] = {}
+        self._file.seek(0)
+        last = "the start of the file"
+        try:
+            for record in StreamReader(self._file, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    rec.topics[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+                elif isinstance(record, Message):
+                    topic = rec.topics.get(record.channel_id, ("?", ""))[0]
+                    rec.messages.append((topic, record.log_time, record.data))
+                    last = f"{topic} at t={record.log_time} ns"
+        except _damage_errors() as exc:
+            rec.damage = f"damaged after {len(rec.messages)} messages (last good: {last}): {exc}"
+        rec.messages.sort(key=lambda m: m[1])
+        return rec
+
+    def iter_raw(self, topics: Iterable[str]) -> Iterator[tuple[str, int, bytes]]:
+        """(topic, log_time ns, payload) of the given topics in log-time order."""
+        wanted = list(topics)
+        if self._recovered is not None:
+            want = set(wanted)
+            for m in self._recovered.messages:
+                if m[0] in want:
+                    yield m
+            return
+        last = "the first message"
+        try:
+            for _, channel, message in self._mcap.iter_messages(topics=wanted):
+                last = f"{channel.topic} at t={message.log_time} ns"
+                yield channel.topic, message.log_time, message.data
+        except _damage_errors() as exc:
+            raise LogError(f"corrupt chunk after {last} ({exc}); pass --recover to keep what reads", path=self.path) from None
+
+    def topics(self) -> dict[str, tuple[str, int]]:
+        """topic -> (schema name, message count)."""
+        if self._recovered is not None:
+            counts: dict[str, int] = {}
+            for m in self._recovered.messages:
+                counts[m[0]] = counts.get(m[0], 0) + 1
+            return {t: (sch, counts.get(t, 0)) for t, sch in self._recovered.topics.values()}
+        s = self._summary
+        counts_by_id = s.statistics.channel_message_counts if s.statistics else {}
+        return {
+            ch.topic: (s.schemas[ch.schema_id].name if ch.schema_id in s.schemas else "", counts_by_id.get(cid, 0))
+            for cid, ch in s.channels.items()
+        }
+
+    def chunk_plan(self, topics: Iterable[str]) -> ChunkPlan:
+        """The chunks a read of ``topics`` decompresses, from the chunk index (what the mcap reader opens)."""
+        if self._recovered is not None:
+            raise LogError("a recovered log has no chunk index", path=self.path)
+        want = set(topics)
+        s = self._summary
+        image_ids = {cid for cid, ch in s.channels.items() if not S.BY_TOPIC.get(ch.topic, S.DEPTH).small}
+        chunks = comp = uncomp = img = 0
+        for ci in s.chunk_indexes:
+            ids = set(ci.message_index_offsets)
+            if ids and not any(s.channels[i].topic in want for i in ids):
+                continue
+            chunks += 1
+            comp += ci.compressed_size
+            uncomp += ci.uncompressed_size
+            img += bool(ids & image_ids)
+        return ChunkPlan(chunks, comp, uncomp, img)
+
+    def metadata(self) -> dict[str, str]:
+        if self._recovered is not None:
+            return {}
+        for m in self._mcap.iter_metadata():
+            if m.name == S.METADATA_NAME:
+                return dict(m.metadata)
+        return {}
+
+    def load(self, topics: Iterable[str]) -> None:
+        """Read and cache the JSON messages of several small channels in one pass."""
+        todo = [t for t in topics if t not in self._small_cache]
+        if not todo:
+            return
+        out: dict[str, list[tuple[int, dict]]] = {t: [] for t in todo}
+        for topic, t, data in self.iter_raw(todo):
+            try:
+                out[topic].append((t, json.loads(data)))
+            except (ValueError, UnicodeDecodeError) as exc:
+                raise LogError(f"{topic} at t={t} ns: malformed JSON message ({exc})", path=self.path) from None
+            self.stats.small_messages += 1
+        self._small_cache.update(out)
+
+    def messages(self, topic: str) -> list[tuple[int, dict]]:
+        """(log_time ns, decoded JSON) of a small channel, cached."""
+        self.load([topic])
+        return self._small_cache[topic]
+
+    def _require(self, topic: str) -> list[tuple[int, dict]]:
+        msgs = self.messages(topic)
+        if not msgs:
+            have = ", ".join(sorted(self.topics())) or "none"
+            raise LogError(f"no messages on {topic} (topics in the log: {have})", path=self.path)
+        return msgs
+
+    # --- records ----------------------------------------------------------------------------------
+    def episode(self) -> Episode:
+        return episode_from_record(self._require(S.EPISODE.topic)[0][1], path=self.path)
+
+    def steps(self) -> list[dict]:
+        steps = [m for _, m in self._require(S.STEP.topic)]
+        steps.sort(key=lambda m: m["step_index"])
+        return steps
+
+    def decisions(self) -> list[dict]:
+        return [m for _, m in self.messages(S.DECISION.topic)]
+
+    def trajectory(self, episode_id: str | None = None) -> Trajectory:
+        """Poses of the step channel as a Trajectory; reads no image chunk."""
+        self.load(S.TRAJECTORY_TOPICS)
+        steps = self.steps()
+        eid = episode_id if episode_id is not None else self.episode().episode_id
+        idx = [s["step_index"] for s in steps]
+        if len(set(idx)) != len(idx):
+            raise LogError(f"{S.STEP.topic}: repeated step_index values", path=self.path)
+        positions = np.array([s["position"] for s in steps], dtype=float).reshape(-1, 3)
+        headings = None
+        if all(s.get("heading") is not None for s in steps):
+            headings = np.array([s["heading"] for s in steps], dtype=float)
+        dist = None
+        if all(s.get("distance_to_goal") is not None for s in steps):
+            dist = np.array([s["distance_to_goal"] for s in steps], dtype=float)
+        return Trajectory(
+            episode_id=str(eid),
+            positions=positions,
+            stop_called=bool(steps[-1].get("stop")),
+            headings=headings,
+            num_actions=len(steps) - 1,
+            distance_to_goal=dist,
+            extras={"timestamp_ns": np.array([S.from_foxglove_time(s["timestamp"]) for s in steps], dtype=np.int64)},
+        )
+
+    # --- observations -----------------------------------------------------------------------------
+    def _camera_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        rows = [(t, m) for t, m in self.messages(S.TF.topic) if m["child_frame_id"] == S.CAMERA_FRAME]
+        times = np.array([t for t, _ in rows], dtype=np.int64)
+        if not rows:
+            return times, np.zeros((0, 4, 4))
+        q = np.array([[m["rotation"][k] for k in "xyzw"] for _, m in rows], dtype=float)
+        p = np.array([[m["translation"][k] for k in "xyz"] for _, m in rows], dtype=float)
+        return times, make_T(quat_to_matrix(q), p)
+
+    def observations(self, decode_rgb: bool = True) -> Iterator[Observation]:
+        """Every logged frame as an Observation (depth float32 metres, read-only views where possible)."""
+        if decode_rgb:
+            import cv2
+
+        self.load([S.TF.topic, S.DEPTH_CALIBRATION.topic, S.RGB_CALIBRATION.topic, S.STEP.topic])
+        cam_t, cam_T = self._camera_poses()
+        cal = [(t, _intrinsics(m)) for t, m in self.messages(S.DEPTH_CALIBRATION.topic)]
+        rgb_cal = [(t, _intrinsics(m)) for t, m in self.messages(S.RGB_CALIBRATION.topic)]
+        steps = self.messages(S.STEP.topic)
+        step_t = np.array([t for t, _ in steps], dtype=np.int64)
+        if not cal:
+            self._require(S.DEPTH_CALIBRATION.topic)
+        cal_t = np.array([t for t, _ in cal], dtype=np.int64)
+        rgb_t = np.array([t for t, _ in rgb_cal], dtype=np.int64)
+        topics = [S.DEPTH.topic] + ([S.RGB.topic] if decode_rgb else [])
+        pending_rgb: tuple[int, np.ndarray] | None = None
+        for topic, t, data in self.iter_raw(topics):
+            if topic == S.RGB.topic:
+                img = decode_compressed_image(data)
+                bgr = cv2.imdecode(np.frombuffer(img.data, np.uint8), cv2.IMREAD_COLOR)
+                if bgr is None:
+                    raise LogError(f"{topic} at t={t} ns: undecodable {img.format} image", path=self.path)
+                self.stats.images_decoded += 1
+                self.stats.image_bytes += len(img.data)
+                pending_rgb = (t, bgr[..., ::-1])
+                continue
+            raw = decode_raw_image(data)
+            where = f"{topic} at t={t} ns: "
+            try:
+                depth = depth_from_raw(raw.encoding, raw.width, raw.height, raw.step, raw.data, where=where)
+            except LogError as exc:
+                raise LogError(exc.message, path=self.path) from None
+            self.stats.images_decoded += 1
+            self.stats.image_bytes += len(raw.data)
+            k = int(np.searchsorted(cam_t, t, side="right")) - 1
+            if k < 0:
+                raise LogError(f"{where}no camera pose ({S.TF.topic} {S.WORLD_FRAME}->{S.CAMERA_FRAME}) at or before this frame", path=self.path)
+            intr = cal[max(int(np.searchsorted(cal_t, t, side="right")) - 1, 0)][1]
+            extras: dict[str, Any] = {"source": f"replay:{self.path.name}"}
+            rgb = None
+            if pending_rgb is not None and pending_rgb[0] == t:
+                rgb = pending_rgb[1]
+                if rgb_cal:
+                    r_intr = rgb_cal[max(int(np.searchsorted(rgb_t, t, side="right")) - 1, 0)][1]
+                    if r_intr != intr:
+                        extras["rgb_intrinsics"] = r_intr
+            pending_rgb = None
+            pos = heading = None
+            j = int(np.searchsorted(step_t, t, side="right")) - 1
+            if j >= 0:
+                step = steps[j][1]
+                pos = np.asarray(step["position"], dtype=float)
+                heading = step.get("heading")
+                extras["step_index"] = step["step_index"]
+            yield Observation(
+                depth=depth,
+                intrinsics=intr,
+                T_world_camera=cam_T[k],
+                timestamp_ns=int(t),
+                rgb=rgb,
+                agent_position=pos,
+                agent_heading=heading,
+                extras=extras,
+            )
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> EpisodeLogReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

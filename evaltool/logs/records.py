@@ -1,0 +1,50 @@
+"""Episode <-> the JSON record of the ``/episode`` channel.
+
+The record is the VLN-CE episode record that :mod:`evaltool.io.vlnce` reads and writes, plus
+``schema_version`` and ``gt_locations``. An imported robot log may have no goal; VLN-CE files always do,
+so the parser is given a placeholder goal that is removed again (a local adapter over ``parse_episode``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaltool.data.episode import Episode
+from evaltool.errors import DataError, LogError
+from evaltool.logs.schemas import LOG_SCHEMA_VERSION
+
+
+def episode_record(episode: Episode) -> dict[str, Any]:
+    from evaltool.io.vlnce import episode_to_dict
+
+    rec = episode_to_dict(episode)
+    rec["schema_version"] = LOG_SCHEMA_VERSION
+    rec["split"] = episode.split
+    rec["goals"] = [{"position": [float(v) for v in g.position], "radius": g.radius} for g in episode.goals]
+    rec["gt_locations"] = None if episode.gt_locations is None else np.asarray(episode.gt_locations, float).tolist()
+    return rec
+
+
+def episode_from_record(raw: dict[str, Any], *, path: str | Path) -> Episode:
+    from evaltool.io.vlnce import parse_episode
+
+    if not isinstance(raw, dict):
+        raise LogError("/episode: expected a JSON object", path=path)
+    raw = dict(raw)
+    version = raw.pop("schema_version", None)
+    if not isinstance(version, int) or version > LOG_SCHEMA_VERSION:
+        raise LogError(f"/episode: log schema version {version!r}, this reader knows <= {LOG_SCHEMA_VERSION}", path=path)
+    gt = raw.pop("gt_locations", None)
+    no_goal = not raw.get("goals")
+    if no_goal:
+        raw["goals"] = [{"position": raw.get("start_position"), "radius": None}]
+    try:
+        episode = parse_episode(raw, path=Path(path), index=0, split=raw.get("split"))
+        gt_arr = None if gt is None else np.asarray(gt, dtype=float).reshape(-1, 3)
+    except (DataError, ValueError) as exc:
+        raise LogError(f"/episode: {exc}", path=path) from None
+    return replace(episode, goals=() if no_goal else episode.goals, gt_locations=gt_arr)

@@ -1,0 +1,387 @@
+"""Write one episode log (``.mcap``): Foxglove well-known schemas where one exists, ours otherwise.
+
+Chunk layout: image messages (depth, RGB, BEV) go into image chunks; all small messages are buffered and
+written in chunks of their own (``LogConfig.small_batch_bytes``), so the chunk index lets a trajectory
+pass skip every image chunk without decompressing it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaltool.data.episode import Episode
+from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.pose import heading_to_quaternion
+from evaltool.errors import ConfigError, LogError
+from evaltool.logs import schemas as S
+from evaltool.logs.protobuf import encode_compressed_image, encode_raw_image
+from evaltool.logs.records import episode_record
+from evaltool.logs.transforms import T_HABITAT_FROM_ROS, matrix_to_quat
+
+DEPTH_ENCODINGS = ("16UC1", "32FC1")
+RGB_FORMATS = ("jpeg", "png")
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    """How an episode log is written.
+
+    Attributes:
+        compression: chunk compression, ``zstd`` (smaller) or ``lz4`` (faster) or ``none``.
+        chunk_size_bytes: uncompressed bytes after which an image chunk is closed (bytes).
+        small_batch_bytes: buffered bytes of small (non-image) messages after which they are written
+            as their own chunk(s) (bytes); a crash loses at most this much of the small channels.
+        depth_encoding: ``16UC1`` (uint16 millimetres, 0 = invalid, 1 mm quantization, max 65.535 m)
+            or ``32FC1`` (float32 metres, exact).
+        rgb_format: ``jpeg`` (lossy, small) or ``png`` (lossless).
+        jpeg_quality: JPEG quality (0-100, unitless).
+        metadata: extra key/value strings for the log's ``evaltool`` metadata record (e.g. stand-ins).
+    """
+
+    compression: str = "zstd"
+    chunk_size_bytes: int = 4 << 20
+    small_batch_bytes: int = 256 << 10
+    depth_encoding: str = "16UC1"
+    rgb_format: str = "jpeg"
+    jpeg_quality: int = 90
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name, value, allowed in (
+            ("compression", self.compression, COMPRESSIONS),
+            ("depth_encoding", self.depth_encoding, DEPTH_ENCODINGS),
+            ("rgb_format", self.rgb_format, RGB_FORMATS),
+        ):
+            if value not in allowed:
+                raise ConfigError(f"log config: {name} must be one of {', '.join(allowed)}, got {value!r}")
+
+
+def _vec(v) -> dict[str, float]:
+    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+
+def _quat(q) -> dict[str, float]:
+    return {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}
+
+
+def _opt_float(v) -> float | None:
+    return None if v is None else float(v)
+
+
+def depth_to_16uc1(depth: np.ndarray) -> np.ndarray:
+    """float metres -> uint16 millimetres (little endian); invalid (<= 0, NaN, inf) -> 0, clipped at 65535."""
+    d = np.asarray(depth, dtype=np.float32)
+    mm = np.rint(np.where(np.isfinite(d) & (d > 0), d, 0.0) * 1000.0)
+    return np.clip(mm, 0, 65535).astype("<u2")
+
+
+def calibration_message(t_ns: int, intr: CameraIntrinsics, frame_id: str) -> dict[str, Any]:
+    K = intr.K
+    P = np.hstack([K, np.zeros((3, 1))])
+    return {
+        "timestamp": S.foxglove_time(t_ns),
+        "frame_id": frame_id,
+        "width": int(intr.width),
+        "height": int(intr.height),
+        "distortion_model": "plumb_bob",
+        "D": [0.0] * 5,
+        "K": K.reshape(-1).tolist(),
+        "R": np.eye(3).reshape(-1).tolist(),
+        "P": P.reshape(-1).tolist(),
+    }
+
+
+class EpisodeLogWriter:
+    """Writes one episode to an MCAP file; use as a context manager or call :meth:`close`.
+
+    Times are integer nanoseconds (``t_ns``); positions metres in the Habitat world frame (y up).
+    """
+
+    def __init__(self, path: str | Path, config: LogConfig | None = None, *, compression: str | None = None):
+        from mcap.writer import CompressionType, Writer
+
+        cfg = config or LogConfig()
+        if compression is not None:
+            cfg = LogConfig(**{**cfg.__dict__, "compression": compression})
+        self.config = cfg
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[cfg.compression]
+        self._mcap = Writer(self._file, chunk_size=cfg.chunk_size_bytes, compression=comp)
+        self._mcap.start(profile=S.LOG_PROFILE, library="evaltool")
+        self._channel_ids: dict[str, int] = {}
+        self._small: list[tuple[int, int, bytes]] = []
+        self._small_bytes = 0
+        self._last_calibration: dict[str, CameraIntrinsics] = {}
+        self._closed = False
+        self.counts: dict[str, int] = {}
+        meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), "depth_encoding": cfg.depth_encoding, **cfg.metadata}
+        self._mcap.add_metadata(S.METADATA_NAME, {str(k): str(v) for k, v in meta.items()})
+
+    # --- plumbing ---------------------------------------------------------------------------------
+    def _channel(self, ch: S.Channel) -> int:
+        cid = self._channel_ids.get(ch.topic)
+        if cid is None:
+            sid = self._mcap.register_schema(name=ch.schema, encoding=ch.schema_encoding, data=S.schema_bytes(ch))
+            cid = self._mcap.register_channel(topic=ch.topic, message_encoding=ch.encoding, schema_id=sid)
+            self._channel_ids[ch.topic] = cid
+        return cid
+
+    def _check_open(self):
+        if self._closed:
+            raise LogError("log is closed", path=self.path)
+
+    def _write_small(self, ch: S.Channel, t_ns: int, msg: dict[str, Any]) -> None:
+        self._check_open()
+        data = json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
+        self._small.append((self._channel(ch), int(t_ns), data))
+        self._small_bytes += len(data)
+        self.counts[ch.topic] = self.counts.get(ch.topic, 0) + 1
+        if self._small_bytes >= self.config.small_batch_bytes:
+            self.flush_small()
+
+    def _write_image(self, ch: S.Channel, t_ns: int, data: bytes) -> None:
+        self._check_open()
+        cid = self._channel(ch)
+        # the pending chunk must hold images only: small messages wait in their buffer
+        self._mcap.add_message(cid, log_time=int(t_ns), publish_time=int(t_ns), data=data)
+        self.counts[ch.topic] = self.counts.get(ch.topic, 0) + 1
+
+    def flush_small(self) -> None:
+        """Close the pending image chunk and write the buffered small messages as chunk(s) of their own."""
+        if not self._small:
+            return
+        self._mcap.flush()
+        for cid, t, data in self._small:
+            self._mcap.add_message(cid, log_time=t, publish_time=t, data=data)
+        self._mcap.flush()
+        self._small.clear()
+        self._small_bytes = 0
+
+    # --- records ----------------------------------------------------------------------------------
+    def write_episode(self, episode: Episode, t_ns: int = 0) -> None:
+        """The episode record (instruction, goals, split, scene, reference path, gt locations)."""
+        self._write_small(S.EPISODE, t_ns, episode_record(episode))
+        # z-up display frame for Foxglove's 3-D panel: map (ROS) -> world (Habitat)
+        T = np.linalg.inv(T_HABITAT_FROM_ROS)
+        self.write_transform(t_ns, S.ROS_MAP_FRAME, S.WORLD_FRAME, T)
+        self.flush_small()
+
+    def write_transform(self, t_ns: int, parent: str, child: str, T: np.ndarray) -> None:
+        """A ``foxglove.FrameTransform``: pose of ``child`` in ``parent`` (4x4)."""
+        T = np.asarray(T, dtype=float)
+        msg = {
+            "timestamp": S.foxglove_time(t_ns),
+            "parent_frame_id": parent,
+            "child_frame_id": child,
+            "translation": _vec(T[:3, 3]),
+            "rotation": _quat(matrix_to_quat(T[:3, :3])),
+        }
+        self._write_small(S.TF, t_ns, msg)
+
+    def write_step(
+        self,
+        t_ns: int,
+        step_index: int,
+        position,
+        heading: float | None,
+        action: str | None = None,
+        stop: bool = False,
+        distance_to_goal: float | None = None,
+    ) -> None:
+        """One step record (the start pose is step 0) and its ``world -> base`` transform."""
+        pos = [float(v) for v in np.asarray(position, dtype=float).reshape(3)]
+        self._write_small(
+            S.STEP,
+            t_ns,
+            {
+                "timestamp": S.foxglove_time(t_ns),
+                "step_index": int(step_index),
+                "position": pos,
+                "heading": _opt_float(heading),
+                "action": None if action is None else str(action),
+                "stop": bool(stop),
+                "distance_to_goal": _opt_float(distance_to_goal),
+            },
+        )
+        if heading is not None:
+            # base frame: the Habitat agent body (y up, facing -z), rotated by the heading about +y
+            q = heading_to_quaternion(float(heading))
+            msg = {
+                "timestamp": S.foxglove_time(t_ns),
+                "parent_frame_id": S.WORLD_FRAME,
+                "child_frame_id": S.BASE_FRAME,
+                "translation": _vec(pos),
+                "rotation": _quat(q),
+            }
+            self._write_small(S.TF, t_ns, msg)
+
+    def write_calibration(self, t_ns: int, intr: CameraIntrinsics, *, rgb: bool = False) -> None:
+        ch = S.RGB_CALIBRATION if rgb else S.DEPTH_CALIBRATION
+        frame = "camera_rgb" if rgb else S.CAMERA_FRAME
+        self._write_small(ch, t_ns, calibration_message(t_ns, intr, frame))
+        self._last_calibration[ch.topic] = intr
+
+    def write_observation(self, obs: Observation, t_ns: int | None = None) -> None:
+        """Depth (RawImage), RGB (CompressedImage), calibration when it changes, and the camera transform.
+
+        ``obs.extras["rgb_intrinsics"]`` (a CameraIntrinsics) marks RGB that is not registered to depth.
+        """
+        import cv2
+
+        t = int(obs.timestamp_ns if t_ns is None else t_ns)
+        intr = obs.intrinsics
+        if self._last_calibration.get(S.DEPTH_CALIBRATION.topic) != intr:
+            self.write_calibration(t, intr)
+        self.write_transform(t, S.WORLD_FRAME, S.CAMERA_FRAME, obs.T_world_camera)
+        if obs.rgb is not None:
+            rgb_intr = obs.extras.get("rgb_intrinsics") or intr
+            if self._last_calibration.get(S.RGB_CALIBRATION.topic) != rgb_intr:
+                self.write_calibration(t, rgb_intr, rgb=True)
+            bgr = np.ascontiguousarray(np.asarray(obs.rgb, dtype=np.uint8)[..., ::-1])
+            if self.config.rgb_format == "jpeg":
+                ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(self.config.jpeg_quality)])
+            else:
+                ok, buf = cv2.imencode(".png", bgr)
+            if not ok:
+                raise LogError(f"/camera/rgb: could not encode the image at t={t} ns", path=self.path)
+            self._write_image(S.RGB, t, encode_compressed_image(t, "camera_rgb", self.config.rgb_format, buf.tobytes()))
+        depth = np.asarray(obs.depth)
+        if depth.ndim != 2:
+            raise LogError(f"/camera/depth: expected an (H, W) depth image, got shape {depth.shape}", path=self.path)
+        if self.config.depth_encoding == "16UC1":
+            raw = depth_to_16uc1(depth)
+        else:
+            raw = np.ascontiguousarray(depth, dtype="<f4")
+        h, w = raw.shape
+        msg = encode_raw_image(t, S.CAMERA_FRAME, w, h, self.config.depth_encoding, w * raw.itemsize, raw)
+        self._write_image(S.DEPTH, t, msg)
+
+    def write_bev(self, t_ns: int, image_rgb: np.ndarray) -> None:
+        """The BEV render shown to the decision maker, as a PNG CompressedImage."""
+        import cv2
+
+        ok, buf = cv2.imencode(".png", np.ascontiguousarray(np.asarray(image_rgb, dtype=np.uint8)[..., ::-1]))
+        if not ok:
+            raise LogError(f"/agent/bev: could not encode the image at t={t_ns} ns", path=self.path)
+        self._write_image(S.BEV, t_ns, encode_compressed_image(t_ns, "bev", "png", buf.tobytes()))
+
+    def write_landmarks(self, t_ns: int, entries: list[dict[str, Any]]) -> None:
+        """Landmark memory M_S as a ``foxglove.SceneUpdate``: one entity per entry.
+
+        Each entry: ``id``, ``label``, ``center`` (3, m) and optionally ``extents`` (3, m) and ``count``.
+        """
+        ts = S.foxglove_time(t_ns)
+        entities = []
+        for e in entries:
+            center = np.asarray(e["center"], dtype=float)
+            size = np.asarray(e.get("extents") if e.get("extents") is not None else (0.3, 0.3, 0.3), dtype=float)
+            pose = {"position": _vec(center), "orientation": _quat((0, 0, 0, 1))}
+            color = {"r": 1.0, "g": 0.6, "b": 0.1, "a": 0.6}
+            ent: dict[str, Any] = {
+                "timestamp": ts,
+                "frame_id": S.WORLD_FRAME,
+                "id": str(e["id"]),
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": False,
+                "metadata": [{"key": "label", "value": str(e["label"])}, {"key": "count", "value": str(e.get("count", 1))}],
+                **{name: [] for name in S._ENTITY_ARRAYS},
+            }
+            ent["cubes"] = [{"pose": pose, "size": _vec(size), "color": color}]
+            ent["texts"] = [
+                {"pose": pose, "billboard": True, "font_size": 14.0, "scale_invariant": True, "color": color, "text": str(e["label"])}
+            ]
+            entities.append(ent)
+        self._write_small(S.LANDMARKS, t_ns, {"deletions": [{"timestamp": ts, "type": 1, "id": ""}], "entities": entities})
+
+    def write_candidates(self, t_ns: int, step_index: int, candidates: list[dict[str, Any]]) -> None:
+        """Candidates ``[{id, kind ("frontier" | "local"), position (3, m)}]``."""
+        cands = [{"id": c["id"], "kind": str(c["kind"]), "position": [float(v) for v in c["position"]]} for c in candidates]
+        self._write_small(S.CANDIDATES, t_ns, {"timestamp": S.foxglove_time(t_ns), "step_index": int(step_index), "candidates": cands})
+
+    def write_decision(
+        self,
+        t_ns: int,
+        step_index: int,
+        candidate_id: int | str | None,
+        rationale: str = "",
+        *,
+        cache_key: str | None = None,
+        target=None,
+        subinstruction_complete: bool = False,
+        stop: bool = False,
+        decision_maker: str = "",
+    ) -> None:
+        """One decision: the chosen candidate, the VLM rationale and its cache key."""
+        self._write_small(
+            S.DECISION,
+            t_ns,
+            {
+                "timestamp": S.foxglove_time(t_ns),
+                "step_index": int(step_index),
+                "candidate_id": candidate_id,
+                "target": None if target is None else [float(v) for v in target],
+                "rationale": str(rationale),
+                "cache_key": cache_key,
+                "subinstruction_complete": bool(subinstruction_complete),
+                "stop": bool(stop),
+                "decision_maker": str(decision_maker),
+            },
+        )
+
+    def write_progress(self, t_ns: int, step_index: int, active_index: int, completed, query=()) -> None:
+        msg = {
+            "timestamp": S.foxglove_time(t_ns),
+            "step_index": int(step_index),
+            "active_index": int(active_index),
+            "completed": [bool(c) for c in completed],
+            "query": [str(q) for q in query],
+        }
+        self._write_small(S.PROGRESS, t_ns, msg)
+
+    def write_trigger(self, t_ns: int, step_index: int, trigger: str, fired: bool, query=(), reason: str = "") -> None:
+        msg = {
+            "timestamp": S.foxglove_time(t_ns),
+            "step_index": int(step_index),
+            "trigger": str(trigger),
+            "fired": bool(fired),
+            "query": [str(q) for q in query],
+            "reason": str(reason),
+        }
+        self._write_small(S.TRIGGER, t_ns, msg)
+
+    def write_segmentation(
+        self, t_ns: int, step_index: int, segmenter: str, query, pixels: int, masks: int, seconds: float
+    ) -> None:
+        msg = {
+            "timestamp": S.foxglove_time(t_ns),
+            "step_index": int(step_index),
+            "segmenter": str(segmenter),
+            "query": [str(q) for q in query],
+            "pixels": int(pixels),
+            "masks": int(masks),
+            "seconds": float(seconds),
+        }
+        self._write_small(S.SEGMENTATION, t_ns, msg)
+
+    # --- lifetime ---------------------------------------------------------------------------------
+    def close(self) -> None:
+        if self._closed:
+            return
+        self.flush_small()
+        self._mcap.finish()
+        self._file.close()
+        self._closed = True
+
+    def __enter__(self) -> EpisodeLogWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
