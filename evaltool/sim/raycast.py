@@ -1,0 +1,47 @@
+"""The open3d ray caster shared by the renderer and the navigable-map builder (open3d imported lazily)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evaltool.scenes.scene import Scene
+from evaltool.sim.meshcheck import check_scene
+
+
+class RayCaster:
+    """All triangles of a scene in one open3d ``RaycastingScene`` (geometry 0; primitive id = face index)."""
+
+    def __init__(self, scene: Scene):
+        import open3d as o3d
+
+        check_scene(scene)
+        self._o3d = o3d
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(
+            o3d.core.Tensor(np.ascontiguousarray(scene.vertices, dtype=np.float32)),
+            o3d.core.Tensor(np.ascontiguousarray(scene.faces, dtype=np.uint32)),
+        )
+
+    def rays_pinhole(self, K: np.ndarray, T_world_camera: np.ndarray, width: int, height: int):
+        """(H, W, 6) open3d rays of a pinhole camera; direction camera-z is 1, so t_hit is planar depth."""
+        extrinsic = np.linalg.inv(np.asarray(T_world_camera, dtype=np.float64))
+        return self.scene.create_rays_pinhole(
+            self._o3d.core.Tensor(np.asarray(K, dtype=np.float64)), self._o3d.core.Tensor(extrinsic), int(width), int(height)
+        )
+
+    def cast(self, rays) -> dict:
+        """``cast_rays`` on open3d rays, or on a (..., 6) float32 numpy array; returns the open3d dict."""
+        if isinstance(rays, np.ndarray):
+            rays = self._o3d.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32))
+        return self.scene.cast_rays(rays)
+
+    def hit_distance(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """(N,) ray parameter of the first hit (inf on a miss) for numpy origins/directions (N, 3)."""
+        rays = np.concatenate([origins, np.broadcast_to(directions, origins.shape)], axis=1).astype(np.float32)
+        return self.cast(rays)["t_hit"].numpy()
+
+    def hit_with_normals(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Like :meth:`hit_distance`, also returning the (N, 3) normals of the hit triangles."""
+        rays = np.concatenate([origins, np.broadcast_to(directions, origins.shape)], axis=1).astype(np.float32)
+        ans = self.cast(rays)
+        return ans["t_hit"].numpy(), ans["primitive_normals"].numpy()

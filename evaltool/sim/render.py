@@ -1,0 +1,122 @@
+"""Rendering by ray casting (open3d ``RaycastingScene``): planar depth, instance ids, shaded RGB.
+
+All triangles of the scene are added once; the hit primitive id indexes ``Scene.face_object_ids``,
+which gives the instance image. RGB is the instance colour (structure: :data:`STRUCTURE_COLOR`) with
+Lambert shading under a head light (the light sits at the camera, so shading is ``|cos|`` of the
+angle between the ray and the hit normal), or, where the mesh carries vertex colours, those colours
+interpolated with the hit's barycentric coordinates and left unshaded. Depth noise is applied by the
+caller (:class:`DepthNoise`) so that the renderer itself stays deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from evaltool.data.observation import CameraIntrinsics
+from evaltool.errors import ConfigError
+from evaltool.scenes.scene import NO_OBJECT, Scene
+from evaltool.sim.raycast import RayCaster
+
+#: RGB of faces that belong to no object (walls, floor, unlabelled meshes)
+STRUCTURE_COLOR = (200, 200, 200)
+#: share of the light that reaches a surface regardless of its orientation
+AMBIENT = 0.35
+
+
+@dataclass(frozen=True)
+class DepthNoise:
+    """Seeded depth noise: Gaussian with ``sigma = sigma_base + sigma_quadratic * z**2`` and dropout.
+
+    Attributes:
+        sigma_base: constant part of the standard deviation (m).
+        sigma_quadratic: depth-squared part (1/m): a RealSense-like sensor is about 0.002-0.005.
+        dropout: fraction of valid pixels set to 0 (invalid), uniformly at random.
+        seed: seed of the generator the simulator makes from this config.
+    """
+
+    sigma_base: float = 0.0
+    sigma_quadratic: float = 0.0025
+    dropout: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.sigma_base < 0 or self.sigma_quadratic < 0 or not 0.0 <= self.dropout <= 1.0:
+            raise ConfigError(f"invalid depth noise {self}: sigmas must be >= 0 and dropout in [0, 1]")
+
+    def generator(self) -> np.random.Generator:
+        return np.random.default_rng(self.seed)
+
+    def apply(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """A noisy copy of ``depth`` (float32); invalid pixels (0) stay 0, negative results become 0."""
+        valid = depth > 0
+        sigma = self.sigma_base + self.sigma_quadratic * np.square(depth, dtype=np.float32)
+        noisy = depth + rng.standard_normal(depth.shape, dtype=np.float32) * sigma
+        if self.dropout > 0:
+            valid &= rng.random(depth.shape, dtype=np.float32) >= self.dropout
+        return np.where(valid, np.maximum(noisy, 0.0), 0.0).astype(np.float32)
+
+
+class Renderer:
+    """Renders a :class:`~evaltool.scenes.scene.Scene` from OpenCV-convention camera poses."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        self.caster = RayCaster(scene)
+        ids = np.asarray(scene.face_object_ids, dtype=np.int32)
+        # one extra slot at the end: the primitive id of a miss (INVALID_ID) is clamped onto it
+        self._face_ids = np.append(ids, np.int32(NO_OBJECT))
+        palette = {oid: np.asarray(obj.color, dtype=np.uint8) for oid, obj in scene.objects.items()}
+        colors = np.tile(np.asarray(STRUCTURE_COLOR, dtype=np.float32), (len(ids) + 1, 1))
+        for oid, color in palette.items():  # one assignment per object, not per face
+            colors[np.append(ids == oid, False)] = color
+        self._face_colors = colors
+        self._vertex_colors = None
+        if scene.vertex_colors is not None:
+            self._vertex_colors = np.asarray(scene.vertex_colors, dtype=np.float32)[:, :3]
+            self._faces = np.asarray(scene.faces, dtype=np.int64)
+
+    def rays(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray):
+        """The open3d rays of one frame (H, W, 6)."""
+        return self.caster.rays_pinhole(intrinsics.K, T_world_camera, intrinsics.width, intrinsics.height)
+
+    def render(
+        self,
+        intrinsics: CameraIntrinsics,
+        T_world_camera: np.ndarray,
+        min_depth: float = 0.0,
+        max_depth: float = 10.0,
+        *,
+        with_rgb: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """One frame: ``(depth, instance_ids, rgb)``.
+
+        ``depth`` (H, W) float32 is planar z-depth (m), 0 outside ``[min_depth, max_depth]`` and on
+        misses; ``instance_ids`` (H, W) int32 is the object each pixel's ray hits (-1: structure or
+        nothing), whatever the depth range; ``rgb`` (H, W, 3) uint8, or ``None`` without ``with_rgb``.
+        """
+        rays = self.rays(intrinsics, T_world_camera)
+        ans = self.caster.cast(rays)
+        t_hit = ans["t_hit"].numpy()
+        prim = ans["primitive_ids"].numpy()
+        depth = np.where((t_hit >= min_depth) & (t_hit <= max_depth), t_hit, np.float32(0.0))
+        face = np.minimum(prim, len(self._face_ids) - 1)
+        ids = self._face_ids[face]
+        rgb = self._shade(ans, rays, face) if with_rgb else None
+        return depth, ids, rgb
+
+    def _shade(self, ans: dict, rays, face: np.ndarray) -> np.ndarray:
+        hit = face < len(self._face_ids) - 1
+        if self._vertex_colors is not None:
+            uv = ans["primitive_uvs"].numpy()
+            corners = self._vertex_colors[self._faces[np.where(hit, face, 0)]]  # (H, W, 3 corners, 3)
+            w = np.stack([1.0 - uv[..., 0] - uv[..., 1], uv[..., 0], uv[..., 1]], axis=-1)
+            color = np.einsum("hwk,hwkc->hwc", w, corners)
+        else:
+            normals = ans["primitive_normals"].numpy()
+            d = rays.numpy()[..., 3:]
+            cos = np.abs(np.einsum("hwc,hwc->hw", normals, d)) / np.linalg.norm(d, axis=-1)
+            color = self._face_colors[face] * (AMBIENT + (1.0 - AMBIENT) * cos)[..., None]
+        color = np.where(hit[..., None], color, 0.0)
+        return np.clip(np.rint(color), 0, 255).astype(np.uint8)
