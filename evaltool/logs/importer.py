@@ -115,15 +115,27 @@ def _decode_frame(msg: Any, msgtype: str, where: str, depth: bool) -> np.ndarray
 
 def import_log(
     src: str | Path,
-    profile: ImportProfile,
+    profile: ImportProfile | str | Path | None,
     instruction: str,
     output: str | Path,
     *,
+    overrides: dict[str, Any] | None = None,
     episode_id: str | None = None,
     goal: tuple[float, float, float] | None = None,
     log_config: LogConfig | None = None,
 ) -> ImportReport:
-    """Write an episode log from a robot log; returns what it wrote."""
+    """Write an episode log from a robot log; returns what it wrote.
+
+    ``profile`` is an ImportProfile, a shipped profile name (``realsense``, ``nav2``), a YAML path or
+    ``None`` (defaults); ``overrides`` (profile field -> value, ``None`` ignored) take precedence.
+    ``goal`` is a Habitat-frame position (m) recorded as the episode's goal (radius 3 m).
+    """
+    from evaltool.logs.profiles import load_profile
+
+    if not isinstance(profile, ImportProfile):
+        profile = load_profile(profile, overrides)
+    elif overrides:
+        profile = load_profile(None, {**profile.__dict__, **{k: v for k, v in overrides.items() if v is not None}})
     src = Path(src)
     stand_ins: list[str] = []
     if profile.pose == "static":

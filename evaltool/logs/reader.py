@@ -173,6 +173,18 @@ class EpisodeLogReader:
             for cid, ch in s.channels.items()
         }
 
+    def time_range(self) -> tuple[int, int]:
+        """(first, last) log time of any message, ns."""
+        if self._recovered is not None:
+            times = [m[1] for m in self._recovered.messages] or [0]
+            return min(times), max(times)
+        st = self._summary.statistics
+        return (st.message_start_time, st.message_end_time) if st else (0, 0)
+
+    def profile(self) -> str:
+        """The MCAP header's profile (``evaltool.episode`` for our logs, ``ros2`` for ROS 2 recordings)."""
+        return "" if self._recovered is not None else self._mcap.get_header().profile
+
     def chunk_plan(self, topics: Iterable[str]) -> ChunkPlan:
         """The chunks a read of ``topics`` decompresses, from the chunk index (what the mcap reader opens)."""
         if self._recovered is not None:
@@ -283,8 +295,6 @@ class EpisodeLogReader:
         rgb_cal = [(t, _intrinsics(m)) for t, m in self.messages(S.RGB_CALIBRATION.topic)]
         steps = self.messages(S.STEP.topic)
         step_t = np.array([t for t, _ in steps], dtype=np.int64)
-        if not cal:
-            self._require(S.DEPTH_CALIBRATION.topic)
         cal_t = np.array([t for t, _ in cal], dtype=np.int64)
         rgb_t = np.array([t for t, _ in rgb_cal], dtype=np.int64)
         topics = [S.DEPTH.topic] + ([S.RGB.topic] if decode_rgb else [])
@@ -301,6 +311,8 @@ class EpisodeLogReader:
                 continue
             raw = decode_raw_image(data)
             where = f"{topic} at t={t} ns: "
+            if not cal:
+                self._require(S.DEPTH_CALIBRATION.topic)
             try:
                 depth = depth_from_raw(raw.encoding, raw.width, raw.height, raw.step, raw.data, where=where)
             except LogError as exc:
