@@ -1,0 +1,135 @@
+import math
+
+import numpy as np
+import pytest
+
+import evaltool.metrics.navigation  # noqa: F401  (registers the navigation metrics)
+from evaltool.data.actions import Action
+from evaltool.errors import SimulationError
+from evaltool.metrics.context import MetricContext
+from evaltool.metrics.distance import EuclideanDistance
+from evaltool.scenes.scene import NO_OBJECT
+from evaltool.sim.env import SimEnv
+from evaltool.sim.geodesic import geodesic_distance
+from evaltool.sim.navigable import compute_navigable_map
+from evaltool.sim.render import DepthNoise
+from tests.sim.factories import box, box_room, episode, room_parts, scene_from_parts
+
+ROOM = dict(size_x=6.02, size_z=8.02, thickness=0.12)
+
+
+@pytest.fixture(scope="module")
+def room():
+    return box_room(**ROOM)
+
+
+@pytest.fixture(scope="module")
+def room_map(room):
+    return compute_navigable_map(room, agent_radius=0.1, agent_height=1.5)
+
+
+def test_observation_follows_the_preset_and_the_pose(room, room_map):
+    env = SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map)
+    obs = env.reset()
+    assert obs.depth.shape == (256, 256) and obs.rgb.shape == (224, 224, 3) and obs.instance_ids.shape == (256, 256)
+    np.testing.assert_allclose(obs.T_world_camera[:3, 3], [0.0, 1.5, 2.0])
+    assert obs.depth[128, 128] == pytest.approx(6.01, abs=1e-4)  # the z = -4.01 wall, 6.01 m ahead
+    assert obs.agent_heading == 0.0 and obs.extras["rgb_intrinsics"].width == 224
+    rxr = SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "rxr")
+    o = rxr.reset()
+    assert o.depth.shape == (480, 640) and o.depth[240, 320] == 0.0  # 6.01 m is beyond rxr's 5 m
+    o = rxr.step(Action.LOOK_DOWN)
+    assert o.T_world_camera[1, 2] == pytest.approx(-math.sin(math.radians(30)))  # optical axis tilts down
+    with pytest.raises(SimulationError, match="preset 'r2r' has no LOOK_UP"):
+        env.step(Action.LOOK_UP)
+
+
+def test_forward_and_turns_follow_the_vln_ce_conventions(room, room_map):
+    env = SimEnv(room, episode([0.0, 0.0, 0.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map)
+    env.reset()
+    env.act(Action.FORWARD)
+    np.testing.assert_allclose(env.position, [0.0, 0.0, -0.25], atol=1e-12)  # heading 0 faces -Z
+    for _ in range(6):
+        env.act(Action.LEFT)  # 6 x 15 deg = 90 deg left: faces -X
+    env.act(Action.FORWARD)
+    np.testing.assert_allclose(env.position, [-0.25, 0.0, -0.25], atol=1e-12)
+    assert env.heading == pytest.approx(math.pi / 2)
+
+
+def test_wall_hit_slides_with_sliding_and_stays_without(room, room_map):
+    start = np.array([0.0, 0.0, -3.75])  # 0.26 m from the z = -4.01 wall; the map ends ~0.15 m before it
+    ep = episode(start, [0.0, 0.0, 0.0], heading=math.pi / 4)  # faces (-x, -z) diagonally into the wall
+    slide = SimEnv(room, ep, "r2r", navmap=room_map)
+    slide.reset()
+    assert slide.act(Action.FORWARD) is True
+    moved = slide.position - start
+    assert moved[0] == pytest.approx(-0.25 * math.sqrt(0.5), abs=0.03)  # the along-wall part is kept
+    assert -0.12 < moved[2] < 0.0 and room_map.is_navigable(slide.position)
+    from dataclasses import replace
+
+    from evaltool.sim.presets import get_preset
+
+    stay = SimEnv(room, ep, replace(get_preset("r2r"), allow_sliding=False), navmap=room_map)
+    stay.reset()
+    assert stay.act(Action.FORWARD) is True
+    np.testing.assert_array_equal(stay.position, start)
+    assert stay.trajectory().extras["collisions"].tolist() == [False, True]
+    free = SimEnv(room, episode([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), "rxr")
+    free.reset()
+    assert free.act(Action.FORWARD) is False
+
+
+def test_500_step_limit_ends_the_episode_without_stop(room, room_map):
+    env = SimEnv(room, episode([0.0, 0.0, 0.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map)
+    env.reset()
+    for _ in range(499):
+        env.act(Action.LEFT)
+    assert not env.done
+    env.act(Action.RIGHT)
+    assert env.done
+    with pytest.raises(SimulationError, match="500-step limit"):
+        env.act(Action.STOP)
+    traj = env.trajectory()
+    assert traj.num_actions == 500 and len(traj.positions) == 501 and not traj.stop_called
+    assert traj.extras["actions"][-1] == int(Action.RIGHT)
+
+
+def test_goto_drives_around_a_wall_and_the_metrics_score_the_run():
+    wall = box([-1.0, 1.25, 0.005], [4.02, 2.5, 0.04])
+    scene = scene_from_parts(room_parts(**ROOM) + [(wall, NO_OBJECT, "wall")])
+    start, goal = np.array([-0.3, 0.0, -1.5]), np.array([-0.3, 0.0, 1.5])
+    env = SimEnv(scene, episode(start, goal), "r2r")
+    env.reset()
+    result = env.goto(goal)
+    assert result.reached and result.distance <= 0.125
+    env.step(Action.STOP)
+    traj = env.trajectory()
+    assert len(traj.positions) == traj.num_actions + 1 == result.actions + 2
+    assert env.navmap.is_navigable(traj.positions).all()
+    assert traj.positions[:, 0].max() > 1.01  # went around the wall end
+    geo = geodesic_distance(env.navmap, start, goal)
+    assert traj.distance_to_goal[0] == pytest.approx(geo)
+    assert traj.distance_to_goal[-1] < 0.15
+    walked = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1).sum()
+    assert geo <= walked + 0.1 and walked < 1.25 * geo
+    ctx = MetricContext([env.episode], [traj], EuclideanDistance())
+    assert ctx.value("sr").tolist() == [1.0]
+    assert ctx.value("ne")[0] == pytest.approx(traj.distance_to_goal[-1])
+    assert ctx.value("spl")[0] == pytest.approx(geo / max(geo, walked))
+
+
+def test_start_outside_navigable_space_names_episode_and_scene(room, room_map):
+    with pytest.raises(SimulationError, match=r"test/box: record 7: .*outside navigable space"):
+        SimEnv(room, episode([2.99, 0.0, 0.0], [0.0, 0.0, 0.0], episode_id="7"), "r2r")
+    with pytest.raises(SimulationError, match=r"record 8: start .* outside navigable space of scene test/box"):
+        SimEnv(room, episode([2.99, 0.0, 0.0], [0.0, 0.0, 0.0], episode_id="8"), "r2r", navmap=room_map)
+
+
+def test_depth_noise_repeats_after_reset(room, room_map):
+    env = SimEnv(room, episode([0.0, 0.0, 0.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map,
+                 noise=DepthNoise(sigma_quadratic=0.003, seed=3))
+    a = env.reset().depth
+    b = env.reset().depth
+    np.testing.assert_array_equal(a, b)
+    assert 0.0 < float(np.abs(a[a > 0] - env.renderer.render(env.preset.depth_intrinsics, env.camera_pose(),
+                                                                0.0, 10.0, with_rgb=False)[0][a > 0]).mean())
