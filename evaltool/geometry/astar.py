@@ -15,6 +15,11 @@ import cv2
 import numpy as np
 
 SQRT2 = math.sqrt(2.0)
+#: f is quantised to 1e-6 cell before it keys the heap: sums of sqrt 2 differ from the octile
+#: heuristic by float round-off, which otherwise breaks ties at random and floods every equally
+#: short path (a 10 x 12 m diagonal expanded 8,300 cells instead of ~250); equal keys then pop the
+#: deeper node (larger g) first
+QUANT = 1e6
 
 
 def component_labels(passable: np.ndarray) -> np.ndarray:
@@ -88,14 +93,15 @@ def astar(passable: np.ndarray, start, goal, labels: np.ndarray | None = None) -
     cost = {si: 0.0}
     parent = {si: -1}
     closed = set()
-    heap = [(h(si), 0.0, si)]
+    heap = [(round(h(si) * QUANT), -0.0, si)]
     while heap:
-        _, gcur, i = heapq.heappop(heap)
+        i = heapq.heappop(heap)[2]
         if i in closed:
             continue
         if i == gi:
             break
         closed.add(i)
+        gcur = cost[i]
         for o in orth:
             j = i + o
             if free[j] and j not in closed:
@@ -103,7 +109,7 @@ def astar(passable: np.ndarray, start, goal, labels: np.ndarray | None = None) -
                 if nc < cost.get(j, math.inf):
                     cost[j] = nc
                     parent[j] = i
-                    heapq.heappush(heap, (nc + h(j), nc, j))
+                    heapq.heappush(heap, (round((nc + h(j)) * QUANT), -nc, j))
         for o, a, b in diag:
             j = i + o
             if free[j] and free[i + a] and free[i + b] and j not in closed:
@@ -111,7 +117,7 @@ def astar(passable: np.ndarray, start, goal, labels: np.ndarray | None = None) -
                 if nc < cost.get(j, math.inf):
                     cost[j] = nc
                     parent[j] = i
-                    heapq.heappush(heap, (nc + h(j), nc, j))
+                    heapq.heappush(heap, (round((nc + h(j)) * QUANT), -nc, j))
     if gi not in parent:
         return None
     chain = []

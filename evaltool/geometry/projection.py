@@ -124,8 +124,17 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera:
         non_positive=int((finite & ~positive).sum()), too_near=int(near.sum()), no_return=int(far.sum()),
     )
     pts_cam = _rays(intrinsics)[valid] * dz[valid, None]
-    pts_world = pts_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
-    return pts_world, counts
+    return transform_points(T_world_camera, pts_cam), counts
+
+
+def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N, 3) points mapped by a 4x4 transform.
+
+    Written as three broadcast products: ``points @ R.T`` with an inner dimension of 3 ran 10x
+    slower here (a BLAS call per small row block, worse under CPU contention).
+    """
+    R, t = T[:3, :3], T[:3, 3]
+    return points[:, 0:1] * R[:, 0] + points[:, 1:2] * R[:, 1] + points[:, 2:3] * R[:, 2] + t
 
 
 def camera_plane_forward(T_world_camera: np.ndarray) -> np.ndarray:
