@@ -139,16 +139,12 @@ class FollowerConfig:
         _require(self.max_actions >= 1, "max_actions", self.max_actions, ">= 1")
         _require(self.stuck_limit >= 1, "stuck_limit", self.stuck_limit, ">= 1")
 
-
-#: the VLN-CE action presets (forward step, turn angle); see METHOD.md "Standard VLN-CE settings"
-FOLLOWER_PRESETS: dict[str, FollowerConfig] = {
-    "r2r": FollowerConfig(forward_step=0.25, turn_angle_deg=15.0),
-    "rxr": FollowerConfig(forward_step=0.25, turn_angle_deg=30.0),
-}
-
-
-def follower_preset(name: str) -> FollowerConfig:
-    try:
-        return FOLLOWER_PRESETS[name]
-    except KeyError:
-        raise ConfigError(f"unknown action preset {name!r}; valid: {', '.join(sorted(FOLLOWER_PRESETS))}") from None
+    @classmethod
+    def from_preset(cls, preset, **overrides) -> FollowerConfig:
+        """The follower for a task preset: anything with ``forward_step`` (m) and ``turn_angle_deg``
+        (degrees), e.g. ``evaltool.sim.presets.get_preset("r2r")``; other fields from ``overrides``."""
+        try:
+            step, turn = float(preset.forward_step), float(preset.turn_angle_deg)
+        except AttributeError as exc:
+            raise ConfigError(f"action preset {preset!r} has no forward_step / turn_angle_deg") from exc
+        return cls(forward_step=step, turn_angle_deg=turn, **overrides)

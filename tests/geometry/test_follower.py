@@ -1,10 +1,13 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from evaltool.data.actions import Action
 from evaltool.data.pose import habitat_to_plane
+from evaltool.errors import ConfigError
 from evaltool.geometry.astar import line_clear
-from evaltool.geometry.config import FollowerConfig, follower_preset
+from evaltool.geometry.config import FollowerConfig
 from evaltool.geometry.follower import ARRIVED, STUCK, UNREACHABLE, PathFollower, plan_path
 from evaltool.geometry.grid import GridFrame
 from evaltool.geometry.obstacle_map import ObstacleMap
@@ -39,10 +42,10 @@ def drive(omap, follower, pos, heading, max_steps=400, move=True):
     pytest.fail("follower did not finish")
 
 
-@pytest.mark.parametrize("preset", ["r2r", "rxr"])
-def test_agent_reaches_the_other_room_through_the_door(preset):
+@pytest.mark.parametrize("turn_deg", [15.0, 30.0])  # R2R-CE and RxR-CE turns
+def test_agent_reaches_the_other_room_through_the_door(turn_deg):
     m = rooms_map(two_rooms_with_door(door_y=(1.0, 2.0)))
-    f = PathFollower(follower_preset(preset))
+    f = PathFollower(FollowerConfig.from_preset(SimpleNamespace(forward_step=0.25, turn_angle_deg=turn_deg)))
     start, goal = np.array([1.0, 3.0]), np.array([7.0, 3.0])
     assert f.start(m, start, goal).status == "moving"
     st, path = drive(m, f, start, 0.0)
@@ -95,3 +98,10 @@ def test_goto_waypoints_are_clear_straight_segments():
     assert np.allclose(plane[-1], [7.0, 3.0]) and np.hypot(*(plane[0] - [1.0, 3.0])) < 0.05
     cells = m.frame.to_cell(plane)
     assert all(line_clear(m.navigable, a, b) for a, b in zip(cells[:-1], cells[1:], strict=True))
+
+
+def test_config_from_a_preset_object():
+    cfg = FollowerConfig.from_preset(SimpleNamespace(forward_step=0.5, turn_angle_deg=30.0), lookahead=1.0)
+    assert (cfg.forward_step, cfg.turn_angle_deg, cfg.lookahead) == (0.5, 30.0, 1.0)
+    with pytest.raises(ConfigError, match="turn_angle_deg"):
+        FollowerConfig.from_preset(SimpleNamespace(forward_step=0.5))

@@ -62,3 +62,11 @@ def test_without_the_wall_dilation_the_map_is_closer_but_leaks():
     iou, false_navigable, truth_cells = explored_iou(0, MapConfig(dilation_kernel=1))
     assert iou == pytest.approx(0.963, abs=0.02)
     assert false_navigable > 0.005 * truth_cells
+
+
+def test_follower_config_from_the_simulator_presets():
+    from evaltool.geometry.config import FollowerConfig
+    from evaltool.sim.presets import get_preset
+
+    assert FollowerConfig.from_preset(get_preset("r2r")).turn_angle_deg == 15.0
+    assert FollowerConfig.from_preset(get_preset("rxr")).turn_angle_deg == 30.0
