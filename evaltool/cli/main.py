@@ -14,6 +14,7 @@ COMMANDS: tuple[str, ...] = (
     "evaltool.cli.score_cmd",
     "evaltool.cli.inspect_cmd",
     "evaltool.cli.import_cmd",
+    "evaltool.cli.datasets_cmd",
 )
 
 

@@ -1,0 +1,41 @@
+"""``evaltool datasets``: build and list the embedded generated benchmarks."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("datasets", help="build or list the embedded generated benchmarks (datasets/*.yaml)")
+    p.add_argument("--manifests", default=None, help="folder of benchmark manifests (default: the repo's datasets/)")
+    actions = p.add_subparsers(dest="datasets_action", metavar="ACTION", required=True)
+    b = actions.add_parser("build", help="generate scenes and VLN-CE splits into datasets/build (cached)")
+    b.add_argument("--benchmark", default=None, help="only this benchmark (default: all)")
+    b.add_argument("--split", default=None, help="only this split (default: every split marked default)")
+    b.add_argument("--force", action="store_true", help="rebuild even when the cache is current")
+    b.add_argument("--out", default=None, help="output root (default: <manifests>/build)")
+    b.set_defaults(run=run)
+    ls = actions.add_parser("list", help="list benchmarks, their splits and build state")
+    ls.add_argument("--out", default=None, help="output root (default: <manifests>/build)")
+    ls.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.datasets_action == "build":
+        from evaltool.datasets.builder import build_datasets
+
+        results = build_datasets(
+            benchmark=args.benchmark, split=args.split, force=args.force, manifest_dir=args.manifests, out_root=args.out
+        )
+        for r in results:
+            rep = r.report
+            state = f"built in {rep['seconds']:.1f} s" if r.built else "up to date"
+            rejected = sum(rep["rejections"].values())
+            print(f"{r.benchmark}/{r.split}: {rep['episodes']} episodes, {rep['scenes']} scenes, "
+                  f"{rejected} candidates rejected; {state} -> {r.episodes_path}")
+        return 0
+    from evaltool.datasets.builder import list_datasets
+
+    for line in list_datasets(manifest_dir=args.manifests, out_root=args.out):
+        print(line)
+    return 0

@@ -1,0 +1,1 @@
+"""The embedded benchmarks: manifests, routes, instructions, episode generation, the cached builder."""

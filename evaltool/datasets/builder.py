@@ -1,0 +1,214 @@
+"""``evaltool datasets build``: generate a benchmark's scenes and splits, deterministically, cached.
+
+Output under ``<out_root>/<benchmark>/`` (default ``datasets/build``, gitignored)::
+
+    scenes/scene_<seed>.glb, scene_<seed>.objects.json   (scene id gen/<benchmark>/scene_<seed>.glb)
+    <split>/<split>.json.gz, <split>/<split>_gt.json.gz  (VLN-CE episodes + gt)
+    <split>/build_report.json                            (counts, rejection reasons, timing, cache key)
+
+A split is rebuilt only when its cache key (manifest hash + generator version) differs from the one
+in its report or a file is missing; ``force`` rebuilds anyway. Episodes are generated on the scene
+as reloaded from its GLB, i.e. exactly what a simulator run later loads.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
+from evaltool.errors import ConfigError
+
+#: bump when the builder's output for an unchanged manifest changes
+BUILDER_VERSION = 1
+DEFAULT_MANIFEST_DIR = Path(__file__).resolve().parents[2] / "datasets"
+REPORT_NAME = "build_report.json"
+
+
+@dataclass(frozen=True)
+class SplitBuild:
+    """Outcome of one split: where it is, whether it was rebuilt, its report."""
+
+    benchmark: str
+    split: str
+    episodes_path: Path
+    gt_path: Path
+    built: bool
+    report: dict[str, Any]
+
+
+def scene_name(seed: int) -> str:
+    return f"scene_{int(seed):05d}"
+
+
+def scene_id_of(benchmark: str, seed: int) -> str:
+    return f"gen/{benchmark}/{scene_name(seed)}.glb"
+
+
+def cache_key(manifest: BenchmarkManifest, split: str) -> str:
+    from evaltool.scenes.generator import GENERATOR_VERSION
+
+    return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}"
+
+
+def _check_version(manifest: BenchmarkManifest) -> None:
+    from evaltool.scenes.generator import GENERATOR_VERSION
+
+    if manifest.generator_version != GENERATOR_VERSION:
+        raise ConfigError(
+            f"manifest is for generator version {manifest.generator_version}, this evaltool has {GENERATOR_VERSION}: "
+            "update generator_version after checking the scenes",
+            path=manifest.source,
+        )
+
+
+def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path):
+    """The scene of ``seed``, generated and exported once, then loaded back from its GLB."""
+    from evaltool.scenes.export import export_scene
+    from evaltool.scenes.generator import GENERATOR_VERSION, GeneratorConfig, generate_scene
+    from evaltool.scenes.generator.layout import LayoutConfig
+    from evaltool.scenes.loaders import load_scene
+
+    sid = scene_id_of(manifest.name, seed)
+    glb = scenes_dir / f"{scene_name(seed)}.glb"
+    config = GeneratorConfig(layout=replace(LayoutConfig(), **manifest.layout))
+    side = glb.with_name(f"{scene_name(seed)}.objects.json")
+    stamp = {"generator": {"version": GENERATOR_VERSION, "seed": int(seed), "layout": manifest.layout}}
+    current = side.is_file() and glb.is_file() and json.loads(side.read_text()).get("generator") == stamp["generator"]
+    if not current:
+        export_scene(generate_scene(seed, scene_id=sid, config=config), glb, extra=stamp)
+    return load_scene(glb, scene_id=sid)
+
+
+def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *, force: bool = False) -> SplitBuild:
+    """Build (or reuse) one split."""
+    from evaltool.datasets.episodes import scene_episodes
+    from evaltool.io.vlnce import write_episodes, write_gt
+    from evaltool.sim.navigable import compute_navigable_map
+    from evaltool.sim.presets import get_preset
+
+    _check_version(manifest)
+    bench_dir = out_root / manifest.name
+    split_dir = bench_dir / spec.name
+    ep_path, gt_path = split_dir / f"{spec.name}.json.gz", split_dir / f"{spec.name}_gt.json.gz"
+    report_path = split_dir / REPORT_NAME
+    key = cache_key(manifest, spec.name)
+    if not force and report_path.is_file() and ep_path.is_file() and gt_path.is_file():
+        old = json.loads(report_path.read_text())
+        if old.get("cache_key") == key:
+            return SplitBuild(manifest.name, spec.name, ep_path, gt_path, False, old)
+
+    t0 = time.perf_counter()
+    preset = get_preset(manifest.preset)
+    episodes, gt = [], {}
+    rejections: Counter = Counter()
+    per_scene, candidates = [], 0
+    for index, seed in enumerate(spec.scene_seeds):
+        ts = time.perf_counter()
+        scene = ensure_scene(manifest, seed, bench_dir / "scenes")
+        navmap = compute_navigable_map(scene, preset.agent_radius, preset.agent_height)
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), index, 0xE915]))
+        got = scene_episodes(
+            scene, navmap, spec, style=manifest.style, preset=preset, rng=rng,
+            first_id=len(episodes) + 1, split=spec.name,
+        )
+        episodes += got.episodes
+        gt.update(got.gt)
+        rejections.update(got.rejections)
+        candidates += got.candidates
+        per_scene.append({"scene_id": scene.scene_id, "seed": int(seed), "episodes": len(got.episodes),
+                          "candidates": got.candidates, "navigable_area_m2": round(navmap.area, 2),
+                          "objects": len(scene.objects), "seconds": round(time.perf_counter() - ts, 2)})
+    write_episodes(ep_path, episodes)
+    write_gt(gt_path, gt)
+    geo = np.array([e.info["geodesic_distance"] for e in episodes]) if episodes else np.zeros(0)
+    subs = np.array([len(e.sub_instructions) for e in episodes]) if episodes else np.zeros(0)
+    from evaltool.scenes.generator import GENERATOR_VERSION
+
+    report = {
+        "benchmark": manifest.name,
+        "split": spec.name,
+        "cache_key": key,
+        "manifest": manifest.source,
+        "manifest_hash": manifest.hash(),
+        "generator_version": GENERATOR_VERSION,
+        "builder_version": BUILDER_VERSION,
+        "style": manifest.style,
+        "preset": manifest.preset,
+        "scenes": len(spec.scene_seeds),
+        "seeds": list(spec.seeds),
+        "episodes": len(episodes),
+        "episodes_requested": spec.episodes_per_scene * len(spec.scene_seeds),
+        "candidates": candidates,
+        "rejections": dict(sorted(rejections.items())),
+        "geodesic_m": _stats(geo),
+        "sub_instructions": _stats(subs),
+        "per_scene": per_scene,
+        "seconds": round(time.perf_counter() - t0, 2),
+        "files": {"episodes": ep_path.name, "gt": gt_path.name, "scenes_root": str(bench_dir / "scenes")},
+    }
+    report_path.write_text(json.dumps(report, indent=1) + "\n")
+    return SplitBuild(manifest.name, spec.name, ep_path, gt_path, True, report)
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    if len(values) == 0:
+        return {}
+    return {"min": round(float(values.min()), 3), "mean": round(float(values.mean()), 3), "max": round(float(values.max()), 3)}
+
+
+def build_datasets(
+    *,
+    benchmark: str | None = None,
+    split: str | None = None,
+    force: bool = False,
+    manifest_dir: str | Path | None = None,
+    out_root: str | Path | None = None,
+) -> list[SplitBuild]:
+    """Build every default split of every benchmark (or the one named); returns what each did."""
+    manifests = find_manifests(manifest_dir or DEFAULT_MANIFEST_DIR)
+    if not manifests:
+        raise ConfigError("no benchmark manifests (*.yaml) found", path=manifest_dir or DEFAULT_MANIFEST_DIR)
+    if benchmark is not None and benchmark not in manifests:
+        raise ConfigError(f"unknown benchmark {benchmark!r}; defined: {', '.join(manifests)}", path=manifest_dir or DEFAULT_MANIFEST_DIR)
+    out = Path(out_root) if out_root is not None else Path(manifest_dir or DEFAULT_MANIFEST_DIR) / "build"
+    results = []
+    for name, manifest in manifests.items():
+        if benchmark is not None and name != benchmark:
+            continue
+        if split is not None and split not in manifest.splits:
+            if benchmark is not None:
+                raise ConfigError(f"benchmark {name!r} has no split {split!r}; splits: {', '.join(manifest.splits)}", path=manifest.source)
+            continue
+        for spec in manifest.splits.values():
+            if (split is None and spec.default) or spec.name == split:
+                results.append(build_split(manifest, spec, out, force=force))
+    if split is not None and not results:
+        raise ConfigError(f"no benchmark has a split {split!r}")
+    return results
+
+
+def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None) -> list[str]:
+    """One line per benchmark split: seeds, sizes, default flag, build state."""
+    mdir = Path(manifest_dir or DEFAULT_MANIFEST_DIR)
+    out = Path(out_root) if out_root is not None else mdir / "build"
+    lines = []
+    for name, m in find_manifests(mdir).items():
+        lines.append(f"{name}: {m.description} (style {m.style}, preset {m.preset}, generator {m.generator_version})")
+        for spec in m.splits.values():
+            report = out / name / spec.name / REPORT_NAME
+            state = "not built"
+            if report.is_file():
+                rep = json.loads(report.read_text())
+                state = f"built, {rep['episodes']} episodes" + ("" if rep.get("cache_key") == cache_key(m, spec.name) else " (stale)")
+            lines.append(
+                f"  {spec.name}: seeds [{spec.seeds[0]}, {spec.seeds[1]}), {spec.episodes_per_scene} episodes/scene, "
+                f"geodesic {spec.geodesic_range[0]:g}-{spec.geodesic_range[1]:g} m{'' if spec.default else ', not default'}: {state}"
+            )
+    return lines
