@@ -60,6 +60,11 @@ class UpdateStats:
     grew: bool
 
 
+def _layer(name: str, doc: str) -> property:
+    """A read-only derived layer of :class:`ObstacleMap` (recomputed once per map version)."""
+    return property(lambda self: self._derived(name), doc=doc)
+
+
 class ObstacleMap:
     """M_G over the BEV plane (see :mod:`evaltool.geometry.grid` for the cell convention)."""
 
@@ -236,32 +241,12 @@ class ObstacleMap:
             self._cache_version = self.version
         return self._cache[name]
 
-    @property
-    def obstacles(self) -> np.ndarray:
-        """B''_t: the dilated and closed obstacle map (bool)."""
-        return self._derived("obstacles")
-
-    @property
-    def inflated(self) -> np.ndarray:
-        """B''_t inflated by ceil(r_a / rho) cells (bool)."""
-        return self._derived("inflated")
-
-    @property
-    def explored(self) -> np.ndarray:
-        return self._derived("explored")
-
-    @property
-    def free(self) -> np.ndarray:
-        return self._derived("free")
-
-    @property
-    def unknown(self) -> np.ndarray:
-        return self._derived("unknown")
-
-    @property
-    def navigable(self) -> np.ndarray:
-        """Free cells outside the inflation: where the agent's centre may go."""
-        return self._derived("navigable")
+    obstacles = _layer("obstacles", "B''_t: the dilated and closed obstacle map (bool).")
+    inflated = _layer("inflated", "B''_t inflated by ceil(r_a / rho) cells (bool).")
+    explored = _layer("explored", "Cells swept by depth rays or holding an obstacle (bool).")
+    free = _layer("free", "Explored cells that are not obstacles (bool).")
+    unknown = _layer("unknown", "Cells never observed (bool).")
+    navigable = _layer("navigable", "Free cells outside the inflation: where the agent's centre may go (bool).")
 
     def habitat_height(self) -> float:
         return 0.0 if self.floor_height is None else self.floor_height
