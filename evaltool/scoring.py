@@ -14,7 +14,7 @@ from evaltool.data.results import EpisodeResult, ScoreResult
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import ConfigError, DataError
 from evaltool.metrics import fidelity, navigation  # noqa: F401  (register the metrics)
-from evaltool.metrics.aggregate import aggregate
+from evaltool.metrics.aggregate import aggregate_many
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.distance import DistanceProvider, make_distance
 from evaltool.metrics.dtw import DTW_MODES
@@ -116,8 +116,7 @@ def score(
         notes.append(f"--subset: scored {len(eps)} of {len(episodes)} episodes (those with predictions)")
     values = {n: ctx.value(n) for n in names}
     metrics, ci95, excluded = {}, {}, {}
-    for n in names:
-        agg = aggregate(values[n], n_boot=opts.n_boot, seed=opts.seed)
+    for n, agg in aggregate_many(values, n_boot=opts.n_boot, seed=opts.seed).items():
         metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
     per_episode = [
         EpisodeResult(ep.episode_id, {n: float(values[n][i]) for n in names}) for i, ep in enumerate(eps)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import re
 import zlib
 from pathlib import Path
 from typing import Any
@@ -60,14 +61,24 @@ class _DuplicateKey(ValueError):
         self.key = key
 
 
+# a key followed by a list of objects: the top-level entries of prediction files ``{"id": [{...}, ...]}``
+_ENTRY_KEY = re.compile(r'"[^"\\]*"\s*:\s*\[\s*\{')
+
+
 def load_json(path: str | Path, *, reject_duplicate_keys: bool = False) -> Any:
-    """Parse a JSON (or gzipped JSON) file; errors name the file, line and column."""
+    """Parse a JSON (or gzipped JSON) file; errors name the file, line and column.
+
+    ``reject_duplicate_keys``: a top-level key given twice is an error (``json`` would keep the last
+    silently). The check counts ``"key": [{`` entries in the text (fast) and re-parses with a
+    duplicate-refusing hook only when there are more than the parsed object holds.
+    """
     p = Path(path)
     text = _decode(read_bytes(p), p)
     try:
-        if reject_duplicate_keys:
-            return json.loads(text, object_pairs_hook=_reject_duplicates)
-        return json.loads(text)
+        data = json.loads(text)
+        if reject_duplicate_keys and isinstance(data, dict) and len(_ENTRY_KEY.findall(text)) > len(data):
+            json.loads(text, object_pairs_hook=_reject_duplicates)
+        return data
     except _DuplicateKey as exc:
         raise DataError(f"duplicate key {exc.key!r}", path=p) from None
     except json.JSONDecodeError as exc:

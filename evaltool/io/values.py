@@ -3,6 +3,7 @@ non-finite coordinate, naming the file, the record and the field."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -30,31 +31,37 @@ def as_points(value: Any, *, path: str | Path, record: object, what: str, allow_
     return arr
 
 
+def _floats(value: Any, n: int) -> list[float] | None:
+    """``value`` as a list of ``n`` floats, or None when it is not such a list (pure Python: fast for
+    the short vectors an episode file holds thousands of)."""
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        return None
+    try:
+        return [float(v) for v in value]
+    except (TypeError, ValueError):
+        return None
+
+
 def as_point(value: Any, *, path: str | Path, record: object, what: str) -> np.ndarray:
     """(3,) float64 array from [x, y, z]."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise DataError(f"{what}: expected [x, y, z] numbers", path=path, record=record) from None
-    if arr.shape != (3,):
-        raise DataError(f"{what}: expected 3 numbers, found shape {arr.shape}", path=path, record=record)
-    if not np.isfinite(arr).all():
-        raise DataError(f"{what}: non-finite coordinate {arr.tolist()}", path=path, record=record)
-    return arr
+    vals = _floats(value, 3)
+    if vals is None:
+        shape = np.shape(value) if isinstance(value, (list, tuple)) else type(value).__name__
+        raise DataError(f"{what}: expected 3 numbers [x, y, z], found {shape}", path=path, record=record)
+    if not all(math.isfinite(v) for v in vals):
+        raise DataError(f"{what}: non-finite coordinate {vals}", path=path, record=record)
+    return np.array(vals)
 
 
 def as_quaternion(value: Any, *, path: str | Path, record: object, what: str) -> tuple[float, float, float, float]:
     """Unit quaternion (x, y, z, w); a norm off by more than 1e-3 is an error."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise DataError(f"{what}: expected a quaternion [x, y, z, w]", path=path, record=record) from None
-    if arr.shape != (4,) or not np.isfinite(arr).all():
+    vals = _floats(value, 4)
+    if vals is None or not all(math.isfinite(v) for v in vals):
         raise DataError(f"{what}: expected 4 finite numbers [x, y, z, w], found {value!r}", path=path, record=record)
-    norm = float(np.linalg.norm(arr))
+    norm = math.sqrt(sum(v * v for v in vals))
     if abs(norm - 1.0) > 1e-3:
         raise DataError(f"{what}: quaternion norm is {norm:.6f}, expected 1", path=path, record=record)
-    return tuple(float(v) for v in arr / norm)  # type: ignore[return-value]
+    return tuple(v / norm for v in vals)  # type: ignore[return-value]
 
 
 def require(obj: Any, key: str, *, path: str | Path, record: object, kind: type | tuple[type, ...] = object) -> Any:

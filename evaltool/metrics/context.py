@@ -64,18 +64,34 @@ class MetricContext:
     @cached_property
     def distances_to_goal(self) -> list[np.ndarray]:
         """Per episode, the distance to goal (m) of every recorded position, start included."""
-        out = []
-        for ep, traj in zip(self.episodes, self.trajectories, strict=True):
-            if traj.distance_to_goal is not None:
-                out.append(np.asarray(traj.distance_to_goal, dtype=float))
-            else:
-                out.append(np.asarray(self.distance.to_goal(ep, traj.positions), dtype=float))
+        out = [None if t.distance_to_goal is None else np.asarray(t.distance_to_goal, dtype=float) for t in self.trajectories]
+        todo = [i for i, d in enumerate(out) if d is None]
+        if todo:
+            computed = self.distance.to_goal_many([self.episodes[i] for i in todo], [self.trajectories[i].positions for i in todo])
+            for i, d in zip(todo, computed, strict=True):
+                out[i] = np.asarray(d, dtype=float)
         return out
 
     @cached_property
     def unique_paths(self) -> list[np.ndarray]:
         """Positions with consecutive duplicates removed (nDTW's P)."""
         return [t.unique_positions() for t in self.trajectories]
+
+    @cached_property
+    def path_reference(self) -> tuple[np.ndarray, list[np.ndarray | None]]:
+        """One pass over the (path, gt locations) cost matrices: exact DTW per episode (NaN without
+        gt) and, per episode, each gt location's distance to its nearest path point (CLS coverage)."""
+        from evaltool.metrics.dtw import path_reference_pass
+
+        idx = np.flatnonzero(self.has_gt)
+        dtw = np.full(len(self), np.nan)
+        coverage: list[np.ndarray | None] = [None] * len(self)
+        if len(idx):
+            d, cov = path_reference_pass([self.unique_paths[i] for i in idx], [self.episodes[i].gt_locations for i in idx])
+            dtw[idx] = d
+            for k, i in enumerate(idx):
+                coverage[i] = cov[k]
+        return dtw, coverage
 
     @cached_property
     def has_gt(self) -> np.ndarray:

@@ -28,6 +28,10 @@ class DistanceProvider(abc.ABC):
     def to_goal(self, episode: Episode, points: np.ndarray) -> np.ndarray:
         """(N,) distances from ``points`` (N, 3) to the nearest goal of ``episode``."""
 
+    def to_goal_many(self, episodes: list[Episode], points: list[np.ndarray]) -> list[np.ndarray]:
+        """:meth:`to_goal` for many episodes (providers may override it with a vectorized pass)."""
+        return [self.to_goal(e, p) for e, p in zip(episodes, points, strict=True)]
+
 
 DistanceFactory = Callable[[str | None], DistanceProvider]
 DISTANCES: Registry[DistanceFactory] = Registry("distance provider")
@@ -47,6 +51,15 @@ class EuclideanDistance(DistanceProvider):
         goals = episode.goal_positions
         d = np.linalg.norm(pts[:, None, :] - goals[None, :, :], axis=-1)
         return d.min(axis=1)
+
+    def to_goal_many(self, episodes: list[Episode], points: list[np.ndarray]) -> list[np.ndarray]:
+        if not episodes or any(len(e.goals) != 1 for e in episodes):
+            return super().to_goal_many(episodes, points)
+        counts = [len(p) for p in points]
+        pts = np.concatenate(points).reshape(-1, 3)
+        goals = np.repeat(np.stack([e.goals[0].position for e in episodes]), counts, axis=0)
+        d = np.sqrt(((pts - goals) ** 2).sum(axis=1))
+        return np.split(d, np.cumsum(counts)[:-1])
 
 
 #: providers whose modules are imported only when a spec names them (they need scipy or open3d)

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 DTW_MODES = ("exact", "fastdtw")
-_BATCH = 256
+_BATCH = 128
 
 
 def pairwise_euclidean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -30,49 +30,90 @@ def dtw_from_cost(cost: np.ndarray) -> float:
     c = np.asarray(cost, dtype=float)
     if c.ndim != 2 or 0 in c.shape:
         raise ValueError(f"cost matrix must be 2-D and non-empty, got shape {c.shape}")
-    return float(_scan_batch(c[None], np.array([c.shape[0]]), np.array([c.shape[1]]))[0])
+    return float(_scan_batch(c[:, None, :], np.array([c.shape[0]]), np.array([c.shape[1]]))[0])
+
+
+_PAD = 1.0e6  # coordinate of padding points: far from everything, finite (no inf - inf in the scan)
 
 
 def _scan_batch(cost: np.ndarray, n: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Exact DTW for a padded batch ``cost`` (B, N, M); episode b uses ``cost[b, :n[b], :m[b]]``."""
-    B, N, M = cost.shape
+    """Exact DTW for a padded batch ``cost`` laid out (N, B, M): episode b uses ``cost[:n[b], b, :m[b]]``."""
+    N, B, M = cost.shape
     out = np.empty(B)
     rows = np.arange(B)
-    inf_col = np.full((B, 1), np.inf)
+    # S[i, j], running sums along every row of every episode at once; a loop of M vector additions
+    # is several times faster than np.cumsum along the short last axis
+    prefix = np.empty_like(cost)
+    prefix[:, :, 0] = cost[:, :, 0]
+    for j in range(1, M):
+        np.add(prefix[:, :, j - 1], cost[:, :, j], out=prefix[:, :, j])
+    shifted = prefix - cost  # S[i, j-1]
+    t = np.empty((B, M))
+    d = np.empty((B, M))
     a = np.full((B, M), np.inf)
     a[:, 0] = 0.0
     for i in range(N):
-        c = cost[:, i, :]
-        s = np.cumsum(c, axis=1)
-        d = s + np.minimum.accumulate(a - (s - c), axis=1)
+        np.subtract(a, shifted[i], out=t)
+        np.minimum.accumulate(t, axis=1, out=t)
+        np.add(t, prefix[i], out=d)
         done = n == i + 1
         if done.any():
             out[done] = d[rows[done], m[done] - 1]
-        a = np.minimum(d, np.concatenate([inf_col, d[:, :-1]], axis=1))
+        a[:, 0] = d[:, 0]
+        np.minimum(d[:, 1:], d[:, :-1], out=a[:, 1:])
     return np.maximum(out, 0.0)
+
+
+def _batches(n_all: np.ndarray, m_all: np.ndarray, size: int = _BATCH, n_bin: int = 8) -> list[np.ndarray]:
+    """Index groups of similar path and reference lengths (little padding)."""
+    groups = []
+    bins = n_all // n_bin
+    for b in np.unique(bins):
+        idx = np.flatnonzero(bins == b)
+        idx = idx[np.argsort(m_all[idx], kind="stable")]
+        groups.extend(idx[k : k + size] for k in range(0, len(idx), size))
+    return groups
+
+
+def path_reference_pass(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """One pass over the Euclidean cost matrices of many (path, reference) pairs.
+
+    Returns the exact DTW of each pair and, per pair, the distance from each reference point to its
+    nearest path point (the coverage term of CLS).
+    """
+    k = len(paths)
+    dtw = np.full(k, np.nan)
+    coverage: list[np.ndarray] = [np.empty(0)] * k
+    if k == 0:
+        return dtw, coverage
+    n_all = np.array([len(p) for p in paths])
+    m_all = np.array([len(r) for r in refs])
+    for idx in _batches(n_all, m_all):
+        n, m = n_all[idx], m_all[idx]
+        N, M, B = int(n.max()), int(m.max()), len(idx)
+        P = np.full((3, N, B, 1), _PAD)
+        R = np.full((3, 1, B, M), -_PAD)
+        for col, j in enumerate(idx):
+            P[:, : n[col], col, 0] = paths[j].T
+            R[:, 0, col, : m[col]] = refs[j].T
+        cost = np.subtract(P[0], R[0])
+        np.square(cost, out=cost)
+        diff = np.empty_like(cost)
+        for axis in (1, 2):
+            np.subtract(P[axis], R[axis], out=diff)
+            np.square(diff, out=diff)
+            cost += diff
+        np.sqrt(cost, out=cost)
+        dtw[idx] = _scan_batch(cost, n, m)
+        nearest = cost.min(axis=0)
+        for col, j in enumerate(idx):
+            coverage[j] = nearest[col, : m[col]]
+    return dtw, coverage
 
 
 def dtw_exact_many(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray]) -> np.ndarray:
     """Exact DTW with Euclidean point cost for many (path, reference) pairs at once."""
-    k = len(paths)
-    out = np.full(k, np.nan)
-    if k == 0:
-        return out
-    n_all = np.array([len(p) for p in paths])
-    m_all = np.array([len(r) for r in refs])
-    order = np.argsort(n_all, kind="stable")
-    for start in range(0, k, _BATCH):
-        idx = order[start : start + _BATCH]
-        n, m = n_all[idx], m_all[idx]
-        N, M = int(n.max()), int(m.max())
-        P = np.zeros((len(idx), N, 3))
-        R = np.zeros((len(idx), M, 3))
-        for row, j in enumerate(idx):
-            P[row, : n[row]] = paths[j]
-            R[row, : m[row]] = refs[j]
-        cost = np.sqrt(((P[:, :, None, :] - R[:, None, :, :]) ** 2).sum(axis=-1))
-        out[idx] = _scan_batch(cost, n, m)
-    return out
+    return path_reference_pass(paths, refs)[0]
 
 
 # --- fastdtw (radius r), as the fastdtw package computes it ----------------------------------------

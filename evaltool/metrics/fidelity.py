@@ -7,6 +7,7 @@ import numpy as np
 
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.dtw import dtw_many, normalized_dtw, pairwise_euclidean
+from evaltool.metrics.navigation import polyline_lengths
 from evaltool.metrics.registry import metric
 
 
@@ -16,12 +17,12 @@ def _with_gt(ctx: MetricContext) -> np.ndarray:
 
 @metric("dtw", unit="m", higher_is_better=False, requires_gt=True, description="DTW(P, R) of the de-duplicated path P to the gt locations R")
 def dtw_distance(ctx: MetricContext) -> np.ndarray:
+    if ctx.dtw == "exact":
+        return ctx.path_reference[0]
     out = np.full(len(ctx), np.nan)
     idx = _with_gt(ctx)
     if len(idx):
-        paths = [ctx.unique_paths[i] for i in idx]
-        refs = [ctx.episodes[i].gt_locations for i in idx]
-        out[idx] = dtw_many(paths, refs, ctx.dtw)
+        out[idx] = dtw_many([ctx.unique_paths[i] for i in idx], [ctx.episodes[i].gt_locations for i in idx], ctx.dtw)
     return out
 
 
@@ -36,13 +37,15 @@ def sdtw(ctx: MetricContext) -> np.ndarray:
     return ctx.value("sr") * ctx.value("ndtw")
 
 
-def coverage_weighted_length_score(path: np.ndarray, ref: np.ndarray, threshold: float) -> float:
+def coverage_weighted_length_score(path: np.ndarray, ref: np.ndarray, threshold: float, nearest: np.ndarray | None = None) -> float:
     """CLS(P, R) = PC(P, R) * LS(P, R), Jain et al. (2019).
 
     PC = mean over r in R of exp(-d(r, P) / threshold); EPL = PC * PL(R);
-    LS = EPL / (EPL + |EPL - PL(P)|) (1 when both are 0).
+    LS = EPL / (EPL + |EPL - PL(P)|) (1 when both are 0). ``nearest``: d(r, P) for each r, if known.
     """
-    pc = float(np.exp(-pairwise_euclidean(ref, path).min(axis=1) / threshold).mean())
+    if nearest is None:
+        nearest = pairwise_euclidean(ref, path).min(axis=1)
+    pc = float(np.exp(-nearest / threshold).mean())
     pl_ref = float(np.linalg.norm(np.diff(ref, axis=0), axis=1).sum())
     pl_path = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     epl = pc * pl_ref
@@ -53,7 +56,21 @@ def coverage_weighted_length_score(path: np.ndarray, ref: np.ndarray, threshold:
 
 @metric("cls", unit="fraction", higher_is_better=True, requires_gt=True, description="coverage weighted by length score")
 def cls(ctx: MetricContext) -> np.ndarray:
+    """CLS for every episode with gt, vectorized over episodes (see coverage_weighted_length_score)."""
     out = np.full(len(ctx), np.nan)
-    for i in _with_gt(ctx):
-        out[i] = coverage_weighted_length_score(ctx.unique_paths[i], ctx.episodes[i].gt_locations, ctx.success_distance)
+    idx = _with_gt(ctx)
+    if not len(idx):
+        return out
+    coverage = ctx.path_reference[1]
+    cov = [coverage[i] for i in idx]
+    counts = np.array([len(c) for c in cov])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pc = np.add.reduceat(np.exp(-np.concatenate(cov) / ctx.success_distance), starts) / counts
+    pl_ref = polyline_lengths([ctx.episodes[i].gt_locations for i in idx])
+    pl_path = polyline_lengths([ctx.unique_paths[i] for i in idx])
+    epl = pc * pl_ref
+    denom = epl + np.abs(epl - pl_path)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ls = np.where(denom == 0, 1.0, epl / np.where(denom == 0, 1.0, denom))
+    out[idx] = pc * ls
     return out

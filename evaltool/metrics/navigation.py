@@ -42,7 +42,20 @@ def oracle_success(ctx: MetricContext) -> np.ndarray:
 
 @metric("pl", unit="m", higher_is_better=False, description="path length: sum of 3-D step lengths")
 def path_length(ctx: MetricContext) -> np.ndarray:
-    return np.array([float(np.linalg.norm(np.diff(t.positions, axis=0), axis=1).sum()) for t in ctx.trajectories])
+    return polyline_lengths([t.positions for t in ctx.trajectories])
+
+
+def polyline_lengths(paths: list[np.ndarray]) -> np.ndarray:
+    """Total 3-D length of each polyline, in one vectorized pass over all of them."""
+    if not paths:
+        return np.zeros(0)
+    counts = np.array([len(p) for p in paths])
+    pts = np.concatenate(paths)
+    seg = np.sqrt((np.diff(pts, axis=0) ** 2).sum(axis=1))
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    ends = np.cumsum(counts) - 1
+    starts = ends - counts + 1
+    return cum[ends] - cum[starts]
 
 
 @metric("steps", unit="steps", higher_is_better=False, description="actions taken")
