@@ -29,6 +29,10 @@ class RayCaster:
             self._o3d.core.Tensor(np.asarray(K, dtype=np.float64)), self._o3d.core.Tensor(extrinsic), int(width), int(height)
         )
 
+    def tensor(self, array: np.ndarray):
+        """An open3d tensor sharing ``array``'s memory (float32, C-contiguous)."""
+        return self._o3d.core.Tensor.from_numpy(array)
+
     def cast(self, rays) -> dict:
         """``cast_rays`` on open3d rays, or on a (..., 6) float32 numpy array; returns the open3d dict."""
         if isinstance(rays, np.ndarray):

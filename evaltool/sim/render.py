@@ -72,14 +72,34 @@ class Renderer:
         for oid, color in palette.items():  # one assignment per object, not per face
             colors[np.append(ids == oid, False)] = color
         self._face_colors = colors
+        self._ray_buffers: dict = {}
         self._vertex_colors = None
         if scene.vertex_colors is not None:
             self._vertex_colors = np.asarray(scene.vertex_colors, dtype=np.float32)[:, :3]
             self._faces = np.asarray(scene.faces, dtype=np.int64)
 
     def rays(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray):
-        """The open3d rays of one frame (H, W, 6)."""
-        return self.caster.rays_pinhole(intrinsics.K, T_world_camera, intrinsics.width, intrinsics.height)
+        """The open3d rays (H, W, 6) of one frame, in a buffer reused per intrinsics: valid until the
+        next :meth:`render` with the same intrinsics (copy to keep them).
+
+        Same rays as open3d's ``create_rays_pinhole(K, extrinsic, w, h)`` (direction camera-z = 1,
+        so ``t_hit`` is planar depth): the camera-frame directions are made once per intrinsics and
+        rotated per pose into a buffer allocated once, which spares the allocation of a fresh
+        (H, W, 6) tensor per frame (about a quarter of a 640x480 ``cast_rays`` here).
+        """
+        cached = self._ray_buffers.get(intrinsics)
+        if cached is None:
+            u, v = np.meshgrid(np.arange(intrinsics.width) + 0.5, np.arange(intrinsics.height) + 0.5)
+            x, y = (u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy
+            d_cam = np.stack([x, y, np.ones_like(u)], axis=-1)
+            buf = np.empty((intrinsics.height, intrinsics.width, 6), dtype=np.float32)
+            cached = (d_cam.astype(np.float32), buf, self.caster.tensor(buf))
+            self._ray_buffers[intrinsics] = cached
+        d_cam, buf, tensor = cached
+        T = np.asarray(T_world_camera, dtype=np.float64)
+        buf[..., :3] = T[:3, 3].astype(np.float32)
+        np.matmul(d_cam, T[:3, :3].T.astype(np.float32), out=buf[..., 3:])
+        return tensor
 
     def render(
         self,

@@ -142,3 +142,14 @@ def test_depth_noise_is_seeded_and_has_the_configured_sigma():
     assert 0.23 < frac < 0.27
     with pytest.raises(ConfigError):
         DepthNoise(dropout=2.0)
+
+
+def test_rays_equal_open3d_create_rays_pinhole(big_room):
+    T = camera_pose_habitat([0.3, 1.2, -0.4], 0.7, pitch=0.2)
+    ours = big_room.rays(INTR, T).numpy().copy()
+    ref = big_room.caster.rays_pinhole(INTR.K, T, INTR.width, INTR.height).numpy()
+    np.testing.assert_allclose(ours, ref, atol=1e-5)
+    T2 = camera_pose_habitat([1.0, 1.0, 1.0], -0.3)
+    np.testing.assert_allclose(
+        big_room.rays(INTR, T2).numpy(), big_room.caster.rays_pinhole(INTR.K, T2, 64, 48).numpy(), atol=1e-5
+    )
