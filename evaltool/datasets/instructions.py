@@ -25,7 +25,7 @@ from evaltool.scenes.scene import Scene
 TEMPLATES: dict[str, tuple[str, ...]] = {
     "turn": ("turn {dir} at the {lm}", "at the {lm}, turn {dir}", "take a {dir} by the {lm}", "make a {dir} turn near the {lm}"),
     "enter": ("enter the {room} and head toward the {lm}", "go into the {room}, toward the {lm}",
-              "walk into the {room} where the {lm} is", "head into the {room} and approach the {lm}"),
+              "walk into the {room} and look for the {lm}", "head into the {room} and approach the {lm}"),
     "enter_any": ("go through the door toward the {lm}", "walk through the doorway to the {lm}"),
     "via": ("walk to the {lm}", "head over to the {lm}", "go to the {lm}", "make your way to the {lm}"),
     "between": ("walk between the {a} and the {b}", "pass between the {a} and the {b}",
@@ -163,7 +163,7 @@ class RouteDescriber:
             p, h = pts[i], headings[i]
             close = []
             for oid in self.ids:
-                if oid in self.used:
+                if oid in self.used or self.scene.objects[oid].category == "rug":  # walked over, not between
                     continue
                 if float(footprint_distance(self.scene.objects[oid], p[None])[0]) <= self.cfg.between_radius:
                     close.append(oid)

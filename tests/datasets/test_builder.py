@@ -134,3 +134,14 @@ def test_unknown_benchmark_is_a_clear_error(built):
     root, _ = built
     with pytest.raises(ConfigError, match="unknown benchmark 'nope'"):
         build_datasets(manifest_dir=root, benchmark="nope")
+
+
+def test_cli_list_and_build_up_to_date(built, capsys):
+    from evaltool.cli.main import main
+
+    root, _ = built
+    assert main(["datasets", "--manifests", str(root), "list"]) == 0
+    assert "tiny-r2r" in capsys.readouterr().out
+    assert main(["datasets", "--manifests", str(root), "build", "--benchmark", "tiny-r2r"]) == 0
+    assert "up to date" in capsys.readouterr().out
+    assert main(["datasets", "--manifests", str(root), "build", "--benchmark", "nope"]) == 2

@@ -95,14 +95,17 @@ def flat(w, d, h):
     return box(w, d, h)
 
 
+def _legs(w, d, leg, top) -> list[Primitive]:
+    """Four square legs of side ``leg`` from the floor to height ``top``, inset at the corners."""
+    return [
+        ("box", (sx * (w / 2 - leg), top / 2, sz * (d / 2 - leg)), (leg, top, leg)) for sx in (-1, 1) for sz in (-1, 1)
+    ]
+
+
 @SHAPES.register("table")
 def table(w, d, h):
-    t, leg = 0.04, 0.05
-    prims = [("box", (0, h - t / 2, 0), (w, t, d))]
-    for sx in (-1, 1):
-        for sz in (-1, 1):
-            prims.append(("box", (sx * (w / 2 - leg), (h - t) / 2, sz * (d / 2 - leg)), (leg, h - t, leg)))
-    return prims
+    t = 0.04
+    return [("box", (0, h - t / 2, 0), (w, t, d)), *_legs(w, d, 0.05, h - t)]
 
 
 @SHAPES.register("sofa")
@@ -118,12 +121,9 @@ def sofa(w, d, h):
 
 @SHAPES.register("chair")
 def chair(w, d, h):
-    seat, leg, t = 0.46, 0.04, 0.04
-    prims = [("box", (0, seat - t / 2, 0), (w, t, d)), ("box", (0, (seat + h) / 2, d / 2 - t / 2), (w, h - seat, t))]
-    for sx in (-1, 1):
-        for sz in (-1, 1):
-            prims.append(("box", (sx * (w / 2 - leg), (seat - t) / 2, sz * (d / 2 - leg)), (leg, seat - t, leg)))
-    return prims
+    seat, t = 0.46, 0.04
+    return [("box", (0, seat - t / 2, 0), (w, t, d)), ("box", (0, (seat + h) / 2, d / 2 - t / 2), (w, h - seat, t)),
+            *_legs(w, d, 0.04, seat - t)]
 
 
 @SHAPES.register("stool")
