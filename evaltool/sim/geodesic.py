@@ -110,8 +110,7 @@ def _field_at(navmap: NavigableMap, field: np.ndarray, points: np.ndarray) -> np
     """(N,) field value at points: the point joins the navigable cells around its nearest navigable
     cell (3 x 3) by straight legs, and the shortest total wins."""
     cells = navmap.nearest_cells(points)[:, None, :] + _NEIGHBOURS[None]  # (N, 9, 2)
-    rows = np.clip(cells[..., 0], 0, navmap.frame.shape[0] - 1)
-    cols = np.clip(cells[..., 1], 0, navmap.frame.shape[1] - 1)
+    rows, cols = navmap.clip_cells(cells)
     legs = _leg(navmap, points[:, None, :], np.stack([rows, cols], axis=-1))
     return np.min(field[rows, cols] + legs, axis=1)
 

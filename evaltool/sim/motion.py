@@ -23,21 +23,13 @@ from evaltool.sim.navigable import NavigableMap
 COLLISION_EPS = 1e-6
 
 
-def _free(navmap: NavigableMap, plane_points: np.ndarray) -> np.ndarray:
-    cells = navmap.frame.to_cell(plane_points)
-    inside = navmap.frame.contains(cells)
-    rows = np.clip(cells[..., 0], 0, navmap.frame.shape[0] - 1)
-    cols = np.clip(cells[..., 1], 0, navmap.frame.shape[1] - 1)
-    return inside & navmap.grid[rows, cols]
-
-
 def advance(navmap: NavigableMap, p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """The farthest free plane point on the segment ``p`` -> ``q`` reachable from ``p`` (``p`` itself
     when the first sample past it is blocked)."""
     length = float(np.linalg.norm(q - p))
     n = max(1, int(np.ceil(length / (0.25 * navmap.frame.resolution))))
     t = np.arange(1, n + 1) / n
-    free = _free(navmap, p[None] + t[:, None] * (q - p)[None])
+    free = navmap.is_navigable_plane(p[None] + t[:, None] * (q - p)[None])
     if free.all():
         return q.copy()
     first_blocked = int(np.argmin(free))
@@ -57,10 +49,8 @@ def _boundary_normal(navmap: NavigableMap, point: np.ndarray) -> np.ndarray:
         g_row, g_col = np.gradient(sdf)
         grad = np.stack([g_col, g_row], axis=-1)  # plane order (X2, Y2): columns grow along X2
         navmap._cache["sdf_gradient"] = grad
-    r, c = navmap.frame.to_cell(point)
-    r = int(np.clip(r, 0, navmap.frame.shape[0] - 1))
-    c = int(np.clip(c, 0, navmap.frame.shape[1] - 1))
-    g = grad[r, c]
+    r, c = navmap.clip_cells(navmap.frame.to_cell(point))
+    g = grad[int(r), int(c)]
     norm = float(np.linalg.norm(g))
     return g / norm if norm > 0 else np.zeros(2)
 

@@ -100,11 +100,19 @@ class NavigableMap:
 
     def is_navigable(self, points_habitat) -> np.ndarray:
         """(...,) bool: the cell under each point (plane position; height ignored) is navigable."""
-        cells = self.cells_of(points_habitat)
-        inside = self.frame.contains(cells)
+        return self.is_navigable_plane(habitat_to_plane(points_habitat))
+
+    def is_navigable_plane(self, points_2d) -> np.ndarray:
+        """(...,) bool for (..., 2) plane points."""
+        cells = self.frame.to_cell(points_2d)
+        rows, cols = self.clip_cells(cells)
+        return self.frame.contains(cells) & self.grid[rows, cols]
+
+    def clip_cells(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of (..., 2) cells clamped into the grid."""
         rows = np.clip(cells[..., 0], 0, self.frame.shape[0] - 1)
         cols = np.clip(cells[..., 1], 0, self.frame.shape[1] - 1)
-        return inside & self.grid[rows, cols]
+        return rows, cols
 
     def nearest_cells(self, points_habitat) -> np.ndarray:
         """(..., 2) ``(row, col)`` of the navigable cell nearest to each point's cell."""
@@ -114,9 +122,7 @@ class NavigableMap:
 
             _, index = distance_transform_edt(~self.grid, return_indices=True)
             self._cache["nearest"] = index
-        cells = self.cells_of(points_habitat)
-        rows = np.clip(cells[..., 0], 0, self.frame.shape[0] - 1)
-        cols = np.clip(cells[..., 1], 0, self.frame.shape[1] - 1)
+        rows, cols = self.clip_cells(self.cells_of(points_habitat))
         return np.stack([index[0][rows, cols], index[1][rows, cols]], axis=-1)
 
     def snap(self, point_habitat) -> np.ndarray:
