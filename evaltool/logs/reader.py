@@ -70,8 +70,10 @@ def depth_from_raw(encoding: str, width: int, height: int, step: int, data, *, w
         raise LogError(f"{where}depth payload of {len(data)} bytes does not hold {height}x{width} {encoding} (step {step})")
     arr = np.frombuffer(data, dtype=dtype, count=row * height).reshape(height, row)[:, :width]
     if scale is None:
-        return arr
-    return np.multiply(arr, np.float32(scale), dtype=np.float32)
+        return arr  # zero copy, read-only
+    out = arr.astype(np.float32)
+    out *= np.float32(scale)
+    return out
 
 
 def _intrinsics(msg: dict) -> CameraIntrinsics:
