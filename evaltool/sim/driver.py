@@ -1,11 +1,13 @@
 """Driving the agent to a waypoint with discrete actions (what a planner's executor calls).
 
-At every decision the geodesic path from the agent to the waypoint is looked up (the waypoint's
-distance field is cached on the map), the farthest path corner in straight view is the local
-target, and the agent turns toward it when the heading error exceeds half a turn, else moves
-forward. It stops when within ``tolerance`` of the waypoint, when a forward step would no longer get
-closer, after ``max_actions`` actions, after three collisions in a row without progress, or when the
-episode ends.
+The agent can only move along the headings its turns reach (current heading + k * turn angle), so
+the driver plans over exactly those: at every decision it scores each reachable heading by the
+geodesic distance to the waypoint (its cached distance field) at the end of one forward step, keeping
+only steps whose whole segment is navigable, plus :data:`TURN_PENALTY` per turn needed. It then turns
+toward the best heading (the shorter way round) or, when already facing it, moves forward. Where no
+collision-free step gets closer (coarse turns beside an obstacle), up to :data:`MAX_ESCAPES` steps in
+a row may go to cells not visited yet. It stops within ``tolerance`` of the waypoint, when no step
+is left, after ``max_actions`` actions, or when the episode ends.
 """
 
 from __future__ import annotations
@@ -16,12 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from evaltool.data.actions import Action
-from evaltool.data.pose import habitat_to_plane, wrap_angle
-from evaltool.sim.geodesic import shortest_path
-from evaltool.sim.motion import advance
+from evaltool.data.pose import habitat_to_plane, plane_to_habitat
+from evaltool.sim.geodesic import distances_to_goal
 
-#: collisions in a row without moving after which the driver gives up
-MAX_STUCK = 3
+#: metres of geodesic progress one turn is worth (ties go to fewer turns)
+TURN_PENALTY = 0.01
+#: a step must bring the agent this much closer (m) to count as progress
+MIN_PROGRESS = 1e-3
+#: forward steps in a row that may not get closer (into cells not visited yet), to leave a pocket
+MAX_ESCAPES = 4
 
 
 @dataclass(frozen=True)
@@ -33,52 +38,58 @@ class GotoResult:
     distance: float
 
 
-def _local_target(env, waypoint_plane: np.ndarray, waypoint_habitat: np.ndarray) -> np.ndarray:
-    path = habitat_to_plane(shortest_path(env.navmap, env.position, waypoint_habitat))
-    path[-1] = waypoint_plane
+def _best_turns(env, waypoint: np.ndarray, escape: bool = False, avoid: frozenset = frozenset()) -> int | None:
+    """Signed number of turns (+ left) to the best heading for the next step; None: no progress.
+    With ``escape``, steps that do not get closer count too, except into cells in ``avoid``."""
+    preset, navmap = env.preset, env.navmap
+    n = max(1, round(2 * math.pi / preset.turn_angle))
+    k = np.arange(n)
+    k = np.where(k > n // 2, k - n, k)  # signed turns, the shorter way round
+    headings = env.heading + k * preset.turn_angle
     here = env.plane_position
-    far = path[1:][np.linalg.norm(path[1:] - here, axis=1) > env.navmap.frame.resolution]
-    if len(far) == 0:
-        return waypoint_plane
-    target = far[0]
-    for corner in far:  # a path has few corners; each check is one vectorized segment test
-        if np.linalg.norm(advance(env.navmap, here, corner) - corner) > 1e-9:
-            break
-        target = corner
-    return target
+    ends = here + preset.forward_step * np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    samples = max(1, math.ceil(preset.forward_step / (0.25 * navmap.frame.resolution)))
+    t = np.arange(1, samples + 1) / samples
+    segment = here[None, None] + t[None, :, None] * (ends - here)[:, None, :]
+    free = navmap.is_navigable_plane(segment).all(axis=1)
+    height = navmap.floor_height
+    now = distances_to_goal(navmap, plane_to_habitat(here, height), waypoint)[0]
+    after = distances_to_goal(navmap, plane_to_habitat(ends, height), waypoint)
+    ok = free & (after < now - MIN_PROGRESS)
+    if escape:
+        cells = navmap.frame.to_cell(ends)
+        fresh = np.array([(int(r), int(c)) not in avoid for r, c in cells])
+        ok = free & fresh & np.isfinite(after)
+    score = np.where(ok, after + TURN_PENALTY * np.abs(k), np.inf)
+    if not np.isfinite(score).any():
+        return None
+    return int(k[int(np.argmin(score))])
 
 
 def drive_to(env, waypoint_habitat, tolerance: float | None = None, max_actions: int | None = None) -> GotoResult:
-    """Drive ``env``'s agent toward ``waypoint_habitat``; a non-navigable waypoint is replaced by
-    the nearest navigable cell centre. Default tolerance: half a forward step."""
-    preset = env.preset
-    tol = preset.forward_step / 2 if tolerance is None else float(tolerance)
+    """Drive ``env``'s agent toward ``waypoint_habitat`` (a non-navigable waypoint is replaced by the
+    nearest navigable cell centre); every action is recorded. Default tolerance: half a forward step."""
+    tol = env.preset.forward_step / 2 if tolerance is None else float(tolerance)
     waypoint = np.asarray(waypoint_habitat, dtype=float).reshape(3)
     if not bool(env.navmap.is_navigable(waypoint)):
         waypoint = env.navmap.snap(waypoint)
     goal = habitat_to_plane(waypoint)
     budget = math.inf if max_actions is None else int(max_actions)
-    taken, stuck = 0, 0
+    taken, escapes = 0, 0
+    visited: set = set()
     while not env.done and taken < budget:
-        here = env.plane_position
-        dist = float(np.linalg.norm(goal - here))
-        if dist <= tol:
+        if float(np.linalg.norm(goal - env.plane_position)) <= tol:
             break
-        target = _local_target(env, goal, waypoint)
-        error = wrap_angle(math.atan2(target[1] - here[1], target[0] - here[0]) - env.heading)
-        if abs(error) > preset.turn_angle / 2:
-            env.act(Action.LEFT if error > 0 else Action.RIGHT)
-        else:
-            ahead = here + preset.forward_step * np.array([math.cos(env.heading), math.sin(env.heading)])
-            final_leg = np.allclose(target, goal)
-            if final_leg and np.linalg.norm(goal - ahead) >= dist:
-                break
-            env.act(Action.FORWARD)
-            moved = float(np.linalg.norm(env.plane_position - here))
-            stuck = stuck + 1 if moved < 1e-6 else 0
-            if stuck >= MAX_STUCK:
-                taken += 1
-                break
+        r, c = env.navmap.frame.to_cell(env.plane_position)
+        visited.add((int(r), int(c)))
+        turns = progress = _best_turns(env, waypoint)
+        if turns is None and escapes < MAX_ESCAPES:
+            turns = _best_turns(env, waypoint, escape=True, avoid=frozenset(visited))
+        if turns is None:
+            break
+        if turns == 0:
+            escapes = escapes + 1 if progress is None else 0
+        env.act(Action.FORWARD if turns == 0 else Action.LEFT if turns > 0 else Action.RIGHT)
         taken += 1
     final = float(np.linalg.norm(goal - env.plane_position))
     return GotoResult(reached=final <= tol, actions=taken, distance=final)

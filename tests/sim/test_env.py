@@ -133,3 +133,21 @@ def test_depth_noise_repeats_after_reset(room, room_map):
     np.testing.assert_array_equal(a, b)
     assert 0.0 < float(np.abs(a[a > 0] - env.renderer.render(env.preset.depth_intrinsics, env.camera_pose(),
                                                                 0.0, 10.0, with_rgb=False)[0][a > 0]).mean())
+
+
+def test_goto_reaches_random_waypoints_in_a_generated_apartment():
+    from evaltool.scenes.generator import generate_scene
+
+    scene = generate_scene(0)
+    env_map = compute_navigable_map(scene, agent_radius=0.1, agent_height=1.5)
+    cells = np.argwhere(env_map.grid)
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        a, b = env_map.cell_centers(cells[rng.choice(len(cells), 2)])
+        env = SimEnv(scene, episode(a, b, scene_id=scene.scene_id), "r2r", navmap=env_map)
+        env.reset()
+        assert env.goto(b).reached
+        traj = env.trajectory()
+        walked = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1).sum()
+        assert walked < 1.1 * geodesic_distance(env_map, a, b) + 0.25
+        assert not traj.extras["collisions"].any()

@@ -98,7 +98,6 @@ def test_nan_and_degenerate_triangles_are_clear_errors():
         compute_navigable_map(replace(scene, faces=f))
 
 
-@pytest.mark.slow
 def test_van_gogh_room_has_a_real_navigable_region(shared_data):
     from tests.sim.factories import load_van_gogh
 
