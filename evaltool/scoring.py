@@ -77,6 +77,9 @@ def match_predictions(
         traj = predictions.get(k)
         if traj is None:
             continue
+        if not ep.goals:
+            raise DataError("episode has no goal: distance-based metrics need one (give the log a goal, e.g. import --goal)",
+                            record=f"episode {ep.episode_id}")
         offset = float(np.linalg.norm(traj.positions[0] - ep.start_position))
         if offset > START_TOLERANCE:
             raise DataError(

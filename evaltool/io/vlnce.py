@@ -94,16 +94,20 @@ _KNOWN_FIELDS = {
 }
 
 
-def parse_episode(raw: Any, *, path: Path, index: int, split: str | None) -> Episode:
-    """One episode record -> Episode (raises DataError naming file and episode)."""
+def parse_episode(raw: Any, *, path: Path, index: int, split: str | None, require_goals: bool = True) -> Episode:
+    """One episode record -> Episode (raises DataError naming file and episode).
+
+    ``require_goals=False`` accepts a record without goals (an imported robot log); VLN-CE files
+    always have one, and scoring refuses an episode without.
+    """
     if not isinstance(raw, dict):
         raise DataError(f"episodes[{index}]: expected an object", path=path)
     if "episode_id" not in raw:
         raise DataError(f"episodes[{index}]: missing field 'episode_id'", path=path)
     eid = str(raw["episode_id"])
     rec = f"episode {eid}"
-    goals_raw = require(raw, "goals", path=path, record=rec, kind=list)
-    if not goals_raw:
+    goals_raw = require(raw, "goals", path=path, record=rec, kind=list) if require_goals else (raw.get("goals") or [])
+    if not goals_raw and require_goals:
         raise DataError("field 'goals' is empty", path=path, record=rec)
     goals = tuple(
         Goal(

@@ -1,8 +1,8 @@
 """Episode <-> the JSON record of the ``/episode`` channel.
 
 The record is the VLN-CE episode record that :mod:`evaltool.io.vlnce` reads and writes, plus
-``schema_version`` and ``gt_locations``. An imported robot log may have no goal; VLN-CE files always do,
-so the parser is given a placeholder goal that is removed again (a local adapter over ``parse_episode``).
+``schema_version`` and ``gt_locations``. An imported robot log may have no goal (VLN-CE files always do),
+so the record is parsed with ``require_goals=False``.
 """
 
 from __future__ import annotations
@@ -39,12 +39,9 @@ def episode_from_record(raw: dict[str, Any], *, path: str | Path) -> Episode:
     if not isinstance(version, int) or version > LOG_SCHEMA_VERSION:
         raise LogError(f"/episode: log schema version {version!r}, this reader knows <= {LOG_SCHEMA_VERSION}", path=path)
     gt = raw.pop("gt_locations", None)
-    no_goal = not raw.get("goals")
-    if no_goal:
-        raw["goals"] = [{"position": raw.get("start_position"), "radius": None}]
     try:
-        episode = parse_episode(raw, path=Path(path), index=0, split=raw.get("split"))
+        episode = parse_episode(raw, path=Path(path), index=0, split=raw.get("split"), require_goals=False)
         gt_arr = None if gt is None else np.asarray(gt, dtype=float).reshape(-1, 3)
     except (DataError, ValueError) as exc:
         raise LogError(f"/episode: {exc}", path=path) from None
-    return replace(episode, goals=() if no_goal else episode.goals, gt_locations=gt_arr)
+    return replace(episode, gt_locations=gt_arr)

@@ -109,3 +109,13 @@ def test_bootstrap_interval_is_seeded_and_brackets_the_mean():
     lo, hi = a.ci95["sr"]
     assert lo < a.metrics["sr"] < hi
     assert a.metrics["sr"] == pytest.approx(np.mean([1 if (1 + i % 7) > 2 else 0 for i in range(40)]))
+
+
+def test_an_episode_without_goal_cannot_be_scored():
+    from dataclasses import replace
+
+    from evaltool.errors import DataError
+
+    ep = replace(make_episode("9"), goals=())
+    with pytest.raises(DataError, match="episode 9: episode has no goal"):
+        score([ep], {"9": make_trajectory("9", [(0, 0, 0)])}, ScoreOptions(n_boot=10))
