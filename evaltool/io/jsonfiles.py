@@ -65,6 +65,13 @@ class _DuplicateKey(ValueError):
 _ENTRY_KEY = re.compile(r'"[^"\\]*"\s*:\s*\[\s*\{')
 
 
+def _entry_count(text: str, expected: int) -> int:
+    """How many ``"key": [{`` entries the text holds: ``[{`` counted directly (compact or default
+    ``json.dumps`` output), the regex where that undercounts (pretty-printed files)."""
+    quick = text.count("[{")
+    return quick if quick >= expected else len(_ENTRY_KEY.findall(text))
+
+
 def load_json(path: str | Path, *, reject_duplicate_keys: bool = False) -> Any:
     """Parse a JSON (or gzipped JSON) file; errors name the file, line and column.
 
@@ -76,7 +83,7 @@ def load_json(path: str | Path, *, reject_duplicate_keys: bool = False) -> Any:
     text = _decode(read_bytes(p), p)
     try:
         data = json.loads(text)
-        if reject_duplicate_keys and isinstance(data, dict) and len(_ENTRY_KEY.findall(text)) > len(data):
+        if reject_duplicate_keys and isinstance(data, dict) and _entry_count(text, len(data)) > len(data):
             json.loads(text, object_pairs_hook=_reject_duplicates)
         return data
     except _DuplicateKey as exc:

@@ -52,12 +52,15 @@ def _leaderboard_trajectory(key: str, records, path: Path) -> tuple[Trajectory, 
         raise DataError("empty trajectory (expected at least the start pose)", path=path, record=rec)
     try:
         positions = [r["position"] for r in records]
-        stops = [bool(r.get("stop", False)) for r in records]
+        stops = [r.get("stop", False) for r in records]
         headings = [r.get("heading") for r in records]
     except (TypeError, KeyError) as exc:
         bad = next(i for i, r in enumerate(records) if not isinstance(r, dict) or "position" not in r)
         raise DataError(f"step {bad}: expected an object with a 'position' ({exc!r} missing)", path=path, record=rec) from None
     pos = as_points(positions, path=path, record=rec, what="position")
+    not_bool = [i for i, v in enumerate(stops) if type(v) is not bool]
+    if not_bool:
+        raise DataError(f"step {not_bool[0]}: 'stop' must be true or false, found {stops[not_bool[0]]!r}", path=path, record=rec)
     stop_idx = [i for i, s in enumerate(stops) if s]
     if stop_idx and stop_idx != [len(records) - 1]:
         raise DataError(
@@ -75,6 +78,42 @@ def _leaderboard_trajectory(key: str, records, path: Path) -> tuple[Trajectory, 
     return traj, has_repeats
 
 
+def _read_all_at_once(data: dict, path: Path) -> tuple[dict[str, Trajectory], bool] | None:
+    """Vectorized reading of a well-formed leaderboard file; ``None`` when anything is off (the
+    per-episode reader then finds and names the problem)."""
+    lists = list(data.values())
+    if not all(type(r) is list and r for r in lists):
+        return None
+    try:
+        flat = [r["position"] for recs in lists for r in recs]
+        stops = [r.get("stop", False) for recs in lists for r in recs]
+        heads = [r.get("heading") for recs in lists for r in recs]
+        pos = np.array(flat, dtype=float)
+        head = np.array(heads, dtype=float)
+    except (TypeError, KeyError, ValueError, AttributeError):
+        return None
+    if pos.ndim != 2 or pos.shape[1] != 3 or head.shape != (len(pos),):
+        return None
+    if not (np.isfinite(pos).all() and np.isfinite(head).all() and set(map(type, stops)) <= {bool}):
+        return None
+    counts = np.fromiter((len(r) for r in lists), dtype=np.int64, count=len(lists))
+    ends = np.cumsum(counts) - 1
+    stop_at = np.flatnonzero(np.asarray(stops, dtype=bool))
+    if not np.isin(stop_at, ends).all():
+        return None
+    stopped = np.zeros(len(pos), dtype=bool)
+    stopped[stop_at] = True
+    same = np.all(pos[1:] == pos[:-1], axis=1)
+    same[ends[:-1]] = False  # the next episode's start is not a repeat
+    out = {}
+    starts = ends - counts + 1
+    for key, a, b in zip(data, starts, ends + 1, strict=True):
+        out[str(key)] = Trajectory(
+            episode_id=str(key), positions=pos[a:b], stop_called=bool(stopped[b - 1]), headings=head[a:b], num_actions=int(b - a - 1)
+        )
+    return out, bool(same.any())
+
+
 def read_leaderboard(path: str | Path, fmt: str = "auto") -> tuple[dict[str, Trajectory], str]:
     """A leaderboard-style JSON file -> ({episode_id: Trajectory}, format found)."""
     p = Path(path)
@@ -83,12 +122,15 @@ def read_leaderboard(path: str | Path, fmt: str = "auto") -> tuple[dict[str, Tra
         raise DataError("expected a JSON object {episode_id: [step records]}", path=p)
     if not data:
         raise DataError("the file holds no predictions", path=p)
-    out: dict[str, Trajectory] = {}
-    any_repeats = False
-    for key, records in data.items():
-        traj, repeats = _leaderboard_trajectory(str(key), records, p)
-        any_repeats |= repeats
-        out[str(key)] = traj
+    fast = _read_all_at_once(data, p)
+    if fast is not None:
+        out, any_repeats = fast
+    else:
+        out, any_repeats = {}, False
+        for key, records in data.items():
+            traj, repeats = _leaderboard_trajectory(str(key), records, p)
+            any_repeats |= repeats
+            out[str(key)] = traj
     if fmt == "auto":
         fmt = "leaderboard" if any_repeats else "leaderboard-dedup"
         if fmt == "leaderboard-dedup" and not all(t.stop_called for t in out.values()):

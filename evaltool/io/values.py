@@ -31,6 +31,22 @@ def as_points(value: Any, *, path: str | Path, record: object, what: str, allow_
     return arr
 
 
+def bulk_points(lists: list[Any]) -> list[np.ndarray] | None:
+    """Many lists of [x, y, z] as (N_k, 3) arrays (views into one array), converted in one call;
+    ``None`` when any list is empty, malformed or non-finite, so that the caller can check record by
+    record and name the bad one."""
+    if not lists or not all(type(v) is list and v for v in lists):
+        return None
+    try:
+        flat = np.array([p for v in lists for p in v], dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if flat.ndim != 2 or flat.shape[1] != 3 or not np.isfinite(flat).all():
+        return None
+    ends = np.cumsum([len(v) for v in lists])
+    return np.split(flat, ends[:-1])
+
+
 def _floats(value: Any, n: int) -> list[float] | None:
     """``value`` as a list of ``n`` floats, or None when it is not such a list (pure Python: fast for
     the short vectors an episode file holds thousands of)."""

@@ -19,7 +19,7 @@ import numpy as np
 from evaltool.data.episode import Episode, Goal, Instruction, LandmarkAnnotation, SubInstruction
 from evaltool.errors import DataError
 from evaltool.io.jsonfiles import load_json, write_json
-from evaltool.io.values import as_point, as_points, as_quaternion, require
+from evaltool.io.values import as_point, as_points, as_quaternion, bulk_points, require
 
 #: gt locations must start at the episode's start position (metres)
 GT_START_TOLERANCE = 1e-3
@@ -94,7 +94,9 @@ _KNOWN_FIELDS = {
 }
 
 
-def parse_episode(raw: Any, *, path: Path, index: int, split: str | None, require_goals: bool = True) -> Episode:
+def parse_episode(
+    raw: Any, *, path: Path, index: int, split: str | None, require_goals: bool = True, reference_path: np.ndarray | None = None
+) -> Episode:
     """One episode record -> Episode (raises DataError naming file and episode).
 
     ``require_goals=False`` accepts a record without goals (an imported robot log); VLN-CE files
@@ -118,7 +120,9 @@ def parse_episode(raw: Any, *, path: Path, index: int, split: str | None, requir
     )
     info = dict(raw.get("info") or {})
     info.update({k: v for k, v in raw.items() if k not in _KNOWN_FIELDS})
-    ref = raw.get("reference_path")
+    if reference_path is None:
+        ref = raw.get("reference_path")
+        reference_path = as_points(ref if ref is not None else [], path=path, record=rec, what="reference_path", allow_empty=True)
     return Episode(
         episode_id=eid,
         scene_id=str(require(raw, "scene_id", path=path, record=rec, kind=str)),
@@ -126,7 +130,7 @@ def parse_episode(raw: Any, *, path: Path, index: int, split: str | None, requir
         start_rotation=as_quaternion(require(raw, "start_rotation", path=path, record=rec), path=path, record=rec, what="start_rotation"),
         goals=goals,
         instruction=_instruction(require(raw, "instruction", path=path, record=rec), path, rec),
-        reference_path=as_points(ref if ref is not None else [], path=path, record=rec, what="reference_path", allow_empty=True),
+        reference_path=reference_path,
         sub_instructions=_sub_instructions(raw.get("sub_instructions"), path, rec),
         split=raw.get("split") or split,
         landmarks=_landmarks(raw.get("landmarks"), path, rec),
@@ -142,7 +146,14 @@ def read_episodes(path: str | Path) -> list[Episode]:
     if not isinstance(data, dict) or not isinstance(data.get("episodes"), list):
         raise DataError("not a VLN-CE episode file: expected an object with an 'episodes' list", path=p)
     split = split_from_filename(p)
-    episodes = [parse_episode(raw, path=p, index=i, split=split) for i, raw in enumerate(data["episodes"])]
+    raws = data["episodes"]
+    refs = None
+    if all(type(r) is dict for r in raws):
+        refs = bulk_points([r.get("reference_path") for r in raws])  # one conversion for all episodes
+    episodes = [
+        parse_episode(raw, path=p, index=i, split=split, reference_path=None if refs is None else refs[i])
+        for i, raw in enumerate(raws)
+    ]
     seen: dict[str, int] = {}
     for i, ep in enumerate(episodes):
         if ep.episode_id in seen:
@@ -160,9 +171,16 @@ def read_gt(path: str | Path) -> dict[str, dict[str, Any]]:
     if not isinstance(data, dict):
         raise DataError("not a VLN-CE gt file: expected an object keyed by episode id", path=p)
     out: dict[str, dict[str, Any]] = {}
-    for key, entry in data.items():
+    entries = list(data.values())
+    bulk = None
+    if all(type(e) is dict and "locations" in e for e in entries):
+        bulk = bulk_points([e["locations"] for e in entries])
+    for k, (key, entry) in enumerate(data.items()):
         rec = f"episode {key}"
-        locs = as_points(require(entry, "locations", path=p, record=rec), path=p, record=rec, what="locations")
+        if bulk is not None:
+            locs = bulk[k]
+        else:
+            locs = as_points(require(entry, "locations", path=p, record=rec), path=p, record=rec, what="locations")
         fwd = entry.get("forward_steps")
         if fwd is not None and int(fwd) + 1 != len(locs):
             raise DataError(f"forward_steps={fwd} but {len(locs)} locations (expected forward_steps + 1)", path=p, record=rec)

@@ -75,7 +75,16 @@ class MetricContext:
     @cached_property
     def unique_paths(self) -> list[np.ndarray]:
         """Positions with consecutive duplicates removed (nDTW's P)."""
-        return [t.unique_positions() for t in self.trajectories]
+        if not self.trajectories:
+            return []
+        counts = np.array([len(t.positions) for t in self.trajectories])
+        pts = np.concatenate([t.positions for t in self.trajectories])
+        keep = np.ones(len(pts), dtype=bool)
+        keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
+        starts = np.cumsum(counts) - counts
+        keep[starts] = True  # each trajectory's first position always stays
+        kept = np.add.reduceat(keep, starts)
+        return np.split(pts[keep], np.cumsum(kept)[:-1])
 
     @cached_property
     def path_reference(self) -> tuple[np.ndarray, list[np.ndarray | None]]:

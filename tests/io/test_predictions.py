@@ -79,3 +79,34 @@ def test_duplicate_episode_keys_in_one_file(tmp_path):
     p.write_text('{"1": [{"position": [0,0,0], "stop": true}], "1": [{"position": [0,0,0], "stop": true}]}')
     with pytest.raises(DataError, match="dup.json: duplicate key '1'"):
         read_predictions([p])
+
+
+def test_stop_must_be_a_boolean(tmp_path):
+    p = write(tmp_path, "pred.json", {"1": [rec((0, 0, 0)), {"position": [0, 0, -1], "stop": "false"}]})
+    with pytest.raises(DataError, match="episode 1: step 1: 'stop' must be true or false"):
+        read_predictions([p])
+
+
+def test_fast_and_per_episode_readers_agree(tmp_path):
+    rng = np.random.default_rng(0)
+    payload = {}
+    for k in range(30):
+        n = int(rng.integers(1, 12))
+        pts = np.round(rng.normal(size=(n, 3)), 2)
+        pts[1::3] = pts[0::3][: len(pts[1::3])]  # some repeats, as turns make
+        payload[str(k)] = [rec(p, stop=(i == n - 1 and k % 3 > 0), heading=float(i)) for i, p in enumerate(pts)]
+    fast = read_predictions([write(tmp_path, "a.json", payload)]).trajectories
+    payload["0"][0].pop("heading")  # one record without heading sends the file down the per-episode path
+    slow = read_predictions([write(tmp_path, "b.json", payload)]).trajectories
+    for k, t in fast.items():
+        np.testing.assert_array_equal(t.positions, slow[k].positions)
+        assert t.stop_called == slow[k].stop_called == (k != "0" and int(k) % 3 > 0)
+        assert t.steps == slow[k].steps
+    assert slow["0"].headings is None and fast["1"].headings is not None
+
+
+def test_duplicate_keys_in_a_pretty_printed_file(tmp_path):
+    p = tmp_path / "dup.json"
+    p.write_text('{\n  "1": [\n    {"position": [0, 0, 0], "stop": true}\n  ],\n  "1": [\n    {"position": [0, 0, 0], "stop": true}\n  ]\n}')
+    with pytest.raises(DataError, match="duplicate key '1'"):
+        read_predictions([p])

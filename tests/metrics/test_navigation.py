@@ -119,3 +119,20 @@ def test_an_episode_without_goal_cannot_be_scored():
     ep = replace(make_episode("9"), goals=())
     with pytest.raises(DataError, match="episode 9: episode has no goal"):
         score([ep], {"9": make_trajectory("9", [(0, 0, 0)])}, ScoreOptions(n_boot=10))
+
+
+def test_unique_paths_match_the_per_trajectory_dedup():
+    from evaltool.metrics.context import MetricContext
+
+    rng = np.random.default_rng(2)
+    trajs, eps = [], []
+    for k in range(20):
+        pts = np.round(rng.normal(size=(int(rng.integers(1, 9)), 3)), 1)
+        pts[1::2] = pts[0::2][: len(pts[1::2])]
+        trajs.append(make_trajectory(str(k), pts))
+        eps.append(make_episode(str(k)))
+    trajs.append(make_trajectory("same-as-previous-end", trajs[-1].positions[-1:]))
+    eps.append(make_episode("same-as-previous-end"))
+    ctx = MetricContext(eps, trajs, EuclideanDistance())
+    for t, u in zip(trajs, ctx.unique_paths, strict=True):
+        np.testing.assert_array_equal(u, t.unique_positions())
