@@ -12,6 +12,7 @@ from evaltool.errors import EvaltoolError
 #: command modules, in the order ``evaltool --help`` lists them
 COMMANDS: tuple[str, ...] = (
     "evaltool.cli.score_cmd",
+    "evaltool.cli.report_cmd",
     "evaltool.cli.inspect_cmd",
     "evaltool.cli.import_cmd",
     "evaltool.cli.datasets_cmd",

@@ -1,0 +1,169 @@
+"""Comparison tables built only from saved run folders (``summary.json`` + ``manifest.json``).
+
+A run folder's ``summary.json`` is the ``evaltool score --format json`` object. Runs whose metric
+definitions differ (DTW variant, distance provider, success distance) are refused, never merged.
+Reference values (e.g. the paper's) are shown in their own labelled columns, never as ours.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from evaltool.errors import ConfigError, DataError
+from evaltool.metrics.registry import METRICS
+from evaltool.reports.score_format import arrow, label
+
+RESULT_FILE = "summary.json"
+MANIFEST_FILE = "manifest.json"
+TABLE_FORMATS = ("table", "md", "csv", "tex")
+
+
+@dataclass(frozen=True)
+class RunRow:
+    """One row of a comparison table: a saved run's aggregate metrics and its description."""
+
+    name: str
+    metrics: dict[str, float | None]
+    ci95: dict[str, tuple[float | None, float | None]]
+    episodes: int
+    definition: dict[str, Any]
+    stand_ins: tuple[str, ...] = ()
+    reference: dict[str, float] = field(default_factory=dict)
+
+
+def _dotted(obj: Any, key: str) -> Any:
+    for part in key.split("."):
+        if not isinstance(obj, dict) or part not in obj:
+            return None
+        obj = obj[part]
+    return obj
+
+
+def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
+    """Read a run folder's summary (and manifest, where present)."""
+    d = Path(run_dir)
+    path = d / RESULT_FILE
+    if not path.is_file():
+        raise DataError(f"no {RESULT_FILE}: not a run folder (or the run has not finished)", path=d)
+    try:
+        summary = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=path) from None
+    if not isinstance(summary, dict) or "metrics" not in summary:
+        raise DataError("not a score summary: no 'metrics'", path=path)
+    manifest: dict[str, Any] = {}
+    if (d / MANIFEST_FILE).is_file():
+        try:
+            manifest = json.loads((d / MANIFEST_FILE).read_text())
+        except json.JSONDecodeError as exc:
+            raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=d / MANIFEST_FILE) from None
+    name = d.name
+    if label_key:
+        found = _dotted(manifest, label_key)
+        if found is None:
+            raise DataError(f"manifest has no field {label_key!r} for the row label", path=d / MANIFEST_FILE)
+        name = str(found)
+    definition = {
+        "dtw": summary.get("dtw"),
+        "distance": _distance_kind(summary.get("distance")),
+        "success_distance": _dotted(manifest, "score.success_distance") or 3.0,
+        "schema_version": summary.get("schema_version"),
+    }
+    return RunRow(
+        name=name,
+        metrics=dict(summary["metrics"]),
+        ci95={k: tuple(v) for k, v in summary.get("ci95", {}).items()},
+        episodes=int(summary.get("episodes", 0)),
+        definition=definition,
+        stand_ins=tuple(manifest.get("stand_ins", ())),
+    )
+
+
+def _distance_kind(spec: str | None) -> str | None:
+    """The distance's kind, not its folder: ``geodesic:/a/b`` and ``geodesic:/c`` define the same metric."""
+    if spec is None:
+        return None
+    return ",".join(part.split(":", 1)[0] for part in spec.split("+"))
+
+
+def check_comparable(rows: Sequence[RunRow]) -> None:
+    """Refuse rows whose metric definitions differ."""
+    if not rows:
+        raise ConfigError("no runs to compare")
+    first = rows[0].definition
+    for row in rows[1:]:
+        diff = {k: (first.get(k), row.definition.get(k)) for k in first if first.get(k) != row.definition.get(k)}
+        if diff:
+            what = "; ".join(f"{k}: {a!r} in {rows[0].name} vs {b!r} in {row.name}" for k, (a, b) in diff.items())
+            raise ConfigError(f"runs are not comparable (metric definitions differ): {what}")
+
+
+def _cell(name: str, value: float | None, ci: tuple[float | None, float | None] | None, with_ci: bool) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    scale = 100.0 if METRICS.get(name).is_rate else 1.0
+    text = f"{value * scale:.1f}" if scale == 100.0 else f"{value:.2f}"
+    if with_ci and ci and ci[0] is not None and ci[1] is not None:
+        text += f" [{ci[0] * scale:.1f}, {ci[1] * scale:.1f}]" if scale == 100.0 else f" [{ci[0]:.2f}, {ci[1]:.2f}]"
+    return text
+
+
+def table_rows(rows: Sequence[RunRow], metrics: Sequence[str], *, with_ci: bool = True) -> tuple[list[str], list[list[str]]]:
+    refs = sorted({k for r in rows for k in r.reference})
+    head = ["run", "episodes"] + [f"{label(m)} {arrow(m)}" for m in metrics] + [f"{label(m)} (paper)" for m in refs]
+    body = []
+    for r in rows:
+        cells = [r.name, str(r.episodes)]
+        cells += [_cell(m, r.metrics.get(m), r.ci95.get(m), with_ci) for m in metrics]
+        cells += [_cell(m, r.reference.get(m), None, False) for m in refs]
+        body.append(cells)
+    return head, body
+
+
+def format_run_table(rows: Sequence[RunRow], metrics: Sequence[str], fmt: str = "md", *, title: str = "") -> str:
+    """A comparison table of saved runs: rates in percent with 95% CIs, arrows for direction."""
+    for m in metrics:
+        METRICS.get(m)
+    check_comparable(rows)
+    head, body = table_rows(rows, metrics, with_ci=fmt != "csv")
+    d = rows[0].definition
+    caption = f"{title + ': ' if title else ''}distance {d['distance']}, dtw {d['dtw']}; rates in %, 95% bootstrap CI in brackets"
+    stand_ins = sorted({s for r in rows for s in r.stand_ins})
+    notes = [caption] + ([f"stand-ins: {'; '.join(stand_ins)}"] if stand_ins else [])
+    if fmt == "csv":
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["run", "episodes", *metrics, *[f"{m}_ci95_lo" for m in metrics], *[f"{m}_ci95_hi" for m in metrics]])
+        for r in rows:
+            w.writerow([r.name, r.episodes, *[r.metrics.get(m) for m in metrics],
+                        *[r.ci95.get(m, (None, None))[0] for m in metrics], *[r.ci95.get(m, (None, None))[1] for m in metrics]])
+        return buf.getvalue().rstrip("\n")
+    if fmt == "tex":
+        esc = {"%": r"\%", "_": r"\_", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"}
+
+        def tex(s: str) -> str:
+            for a, b in esc.items():
+                s = s.replace(a, b)
+            return s
+
+        lines = [r"\begin{tabular}{l" + "r" * (len(head) - 1) + "}", r"\toprule", " & ".join(tex(h) for h in head) + r" \\", r"\midrule"]
+        lines += [" & ".join(tex(c) for c in row) + r" \\" for row in body]
+        lines += [r"\bottomrule", r"\end{tabular}"] + [f"% {tex(n)}" for n in notes]
+        return "\n".join(lines)
+    if fmt == "md":
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(row) + " |" for row in body]
+        return "\n".join(lines + [""] + [f"*{n}*" for n in notes])
+    if fmt == "table":
+        widths = [max(len(x) for x in col) for col in zip(head, *body, strict=True)]
+        lines = ["  ".join(c.ljust(w) for c, w in zip(head, widths, strict=True)), "  ".join("-" * w for w in widths)]
+        lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in body]
+        return "\n".join(lines + notes)
+    raise ConfigError(f"unknown table format {fmt!r}; valid: {', '.join(TABLE_FORMATS)}")
