@@ -16,6 +16,7 @@ COMMANDS: tuple[str, ...] = (
     "evaltool.cli.inspect_cmd",
     "evaltool.cli.import_cmd",
     "evaltool.cli.datasets_cmd",
+    "evaltool.cli.run_cmd",
 )
 
 

@@ -1,0 +1,8 @@
+"""Closed-loop policies for simulator runs (``evaltool run``) and the decision makers they consult.
+
+Importing this package registers every policy in :data:`evaltool.agent.policy.POLICIES` and every
+decision maker in :data:`evaltool.agent.decision.DECISION_MAKERS`. Nothing here is imported by
+``evaltool score``.
+"""
+
+from evaltool.agent import oracle, reference, sparsenav  # noqa: F401  (register the components)

@@ -1,0 +1,108 @@
+"""Building config dataclasses from YAML mappings, validated against their fields.
+
+Unknown keys, wrong types and nested dataclasses are checked recursively; the error names the file
+and the dotted key (``policy_config.candidates.local_distance``). Configs are frozen dataclasses, so
+they are read-only once built; an override mapping replaces only the keys it names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from evaltool.errors import ConfigError
+
+_SCALARS = (bool, int, float, str)
+
+
+def _check_scalar(tp: type, value: Any, where: str, path) -> Any:
+    if tp is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if tp is int and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    if tp in (bool, str) and isinstance(value, tp):
+        return value
+    raise ConfigError(f"{where} = {value!r}: expected {tp.__name__}", path=path)
+
+
+def _convert(tp: Any, value: Any, where: str, path) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(arg, value, where, path)
+            except ConfigError as exc:
+                errors.append(exc.message)
+        raise ConfigError(f"{where} = {value!r}: expected {' or '.join(getattr(a, '__name__', str(a)) for a in args)}", path=path)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} = {value!r}: expected a list", path=path)
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{where}[{i}]", path) for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"{where} = {value!r}: expected {len(args)} values", path=path)
+        return tuple(_convert(a, v, f"{where}[{i}]", path) for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        return build_dataclass(tp, value, path=path, where=where)
+    if tp is Any:
+        return value
+    if tp in _SCALARS:
+        return _check_scalar(tp, value, where, path)
+    raise ConfigError(f"{where}: unsupported config field type {tp!r}", path=path)
+
+
+def build_dataclass(cls: type, mapping: Mapping[str, Any] | None, *, base: Any = None, path: str | Path | None = None,
+                    where: str = "") -> Any:
+    """An instance of the dataclass ``cls`` from ``mapping``; keys not given keep ``base``'s values
+    (or the defaults). Nested dataclass fields take nested mappings, merged the same way."""
+    if mapping is None:
+        mapping = {}
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(f"{where or cls.__name__}: expected a mapping, found {type(mapping).__name__}", path=path)
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        key = f"{where}.{unknown[0]}" if where else unknown[0]
+        raise ConfigError(f"unknown key {key!r}; valid keys: {', '.join(sorted(fields))}", path=path)
+    values = {}
+    for name, value in mapping.items():
+        key = f"{where}.{name}" if where else name
+        tp = hints[name]
+        if dataclasses.is_dataclass(tp) and isinstance(value, Mapping):
+            nested_base = getattr(base, name) if base is not None else None
+            values[name] = build_dataclass(tp, value, base=nested_base, path=path, where=key)
+        else:
+            values[name] = _convert(tp, value, key, path)
+    try:
+        if base is not None:
+            return dataclasses.replace(base, **values)
+        return cls(**values)
+    except ConfigError as exc:
+        raise ConfigError(f"{where + ': ' if where else ''}{exc.message}", path=path) from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where or cls.__name__}: {exc}", path=path) from None
+
+
+def to_plain(obj: Any) -> Any:
+    """A JSON-ready copy of a (nested) config dataclass: tuples become lists."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_plain(v) for v in obj]
+    if isinstance(obj, Mapping):
+        return {str(k): to_plain(v) for k, v in obj.items()}
+    return obj

@@ -1,0 +1,72 @@
+"""The privileged decision maker (a stand-in): it knows the goal and the simulator's distance field.
+
+Each decision it picks the unvisited candidate with the smallest geodesic distance to the goal (all
+candidates when every one is visited) and asks to stop once the agent's own geodesic distance is
+below ``stop_radius``. With ``check_every_step`` the stop test also runs after every executed action,
+so the agent stops where it passes the goal instead of walking on to the chosen candidate. It is
+the upper bound of choosing well among the geometry's candidates, not an agent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, DecisionMaker
+from evaltool.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """Attributes:
+    stop_radius: stop when the agent's geodesic distance to the goal is below this (m).
+    check_every_step: also test the stop radius after every action of an execution (bool); else
+        only at decisions.
+    """
+
+    stop_radius: float = 1.0
+    check_every_step: bool = True
+
+    def __post_init__(self):
+        if not self.stop_radius > 0:
+            raise ConfigError(f"stop_radius = {self.stop_radius!r}: expected > 0 m")
+
+
+def _agent_distance(ctx: DecisionContext) -> float:
+    from evaltool.data.pose import plane_to_habitat
+
+    here = plane_to_habitat(ctx.agent_plane, ctx.omap.habitat_height())
+    return float(ctx.goal_distance(here.reshape(1, 3))[0])
+
+
+@DECISION_MAKERS.register("oracle")
+class OracleDecisionMaker(DecisionMaker):
+    name = "oracle"
+    Config = OracleConfig
+    privileged = True
+    stand_ins = ("decision maker: privileged oracle (geodesic distance to the goal from the simulator's "
+                 "distance field) instead of a VLM",)
+
+    def decide(self, ctx: DecisionContext) -> Decision:
+        here = _agent_distance(ctx)
+        if here < self.config.stop_radius:
+            return Decision(None, stop=True, rationale=f"geodesic distance to goal {here:.2f} m < {self.config.stop_radius:g} m: stop")
+        if not ctx.candidates:
+            return Decision(None, rationale=f"no candidates; geodesic distance to goal {here:.2f} m")
+        pool = [c for c in ctx.candidates if not c.visited] or list(ctx.candidates)
+        dist = ctx.goal_distance(np.stack([c.position for c in pool]))
+        best = int(np.argmin(dist))
+        chosen = pool[best]
+        others = ", ".join(f"{c.id}:{d:.2f}" for c, d in zip(pool, dist, strict=True))
+        return Decision(chosen.id, rationale=(
+            f"candidate {chosen.id} ({chosen.kind.value}) is {dist[best]:.2f} m from the goal (geodesic), "
+            f"agent {here:.2f} m; candidates id:m {others}"))
+
+    def check_stop(self, ctx: DecisionContext) -> str | None:
+        if not self.config.check_every_step:
+            return None
+        here = _agent_distance(ctx)
+        if here < self.config.stop_radius:
+            return f"geodesic distance to goal {here:.2f} m < {self.config.stop_radius:g} m: stop"
+        return None

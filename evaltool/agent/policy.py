@@ -1,0 +1,82 @@
+"""What a closed-loop policy is: it drives one :class:`~evaltool.sim.env.SimEnv` episode to its end.
+
+A policy class carries its config dataclass as ``Config`` and registers in :data:`POLICIES`. The
+runner calls :meth:`Policy.run_episode` with a reset-free env (the policy resets it) and an
+:class:`EpisodeHooks` that records decisions; the actions themselves are seen by the runner through
+the env, so a policy never writes logs.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from evaltool.agent.configs import build_dataclass, to_plain
+from evaltool.registry import Registry
+
+
+class EpisodeHooks:
+    """Receives a policy's decisions; this base ignores them (the recorder overrides it)."""
+
+    def on_decision(self, index: int, *, candidates: list[dict[str, Any]], candidate_id: int | None,
+                    rationale: str, target=None, stop: bool = False, decision_maker: str = "",
+                    bev: Callable[[], np.ndarray] | None = None) -> None:
+        """Decision ``index`` (0-based) at the current step: the candidates offered (JSON-ready dicts
+        with ``id``, ``kind``, ``position``), the choice, its rationale, and a callable that renders
+        the BEV the decision maker saw (called only when the hook keeps that image)."""
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """How a policy's episode ended.
+
+    Attributes:
+        reason: ``stop`` (STOP called), ``step-limit`` (the simulator's limit ended it) or a
+            policy-specific reason (e.g. ``no-candidates``).
+        decisions: decisions made (the reference policy makes none).
+        stats: counters for the per-episode row (e.g. follower outcomes), JSON-ready.
+    """
+
+    reason: str
+    decisions: int = 0
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+class Policy(ABC):
+    """A closed-loop policy. Subclasses set ``name``, ``Config`` and implement :meth:`run_episode`."""
+
+    name: ClassVar[str] = ""
+    Config: ClassVar[type] = object
+
+    def __init__(self, config: Any = None):
+        self.config = config if config is not None else self.Config()
+
+    @property
+    @abstractmethod
+    def stand_ins(self) -> tuple[str, ...]:
+        """What in this policy is not the real component (for the run manifest)."""
+
+    def describe(self) -> dict[str, Any]:
+        """The manifest's view of the policy: name, decision maker, candidate set, semantics, config."""
+        return {"policy": self.name, "decision_maker": None, "candidate_set": None, "semantic_scope": None,
+                "stand_ins": list(self.stand_ins), "config": to_plain(self.config)}
+
+    @abstractmethod
+    def run_episode(self, env, hooks: EpisodeHooks) -> EpisodeOutcome:
+        """Reset ``env`` and act until it is done (STOP or the step limit)."""
+
+
+#: closed-loop policies by name (classes; :func:`make_policy` builds one)
+POLICIES: Registry[type[Policy]] = Registry("policy")
+
+
+def make_policy(name: str, config: Mapping[str, Any] | Any = None, *, path=None) -> Policy:
+    """A policy by name; ``config`` is its ``Config`` instance or a mapping validated against it."""
+    cls = POLICIES.get(name)
+    if config is None or isinstance(config, cls.Config):
+        return cls(config)
+    return cls(build_dataclass(cls.Config, config, path=path, where="policy_config"))

@@ -1,0 +1,52 @@
+"""``evaltool run``: a closed-loop policy over a benchmark split in the simulator, into a run folder."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a policy closed-loop on a benchmark split and write a run folder (manifest, predictions, scores)",
+        description="Run a policy in the simulator on every (selected) episode of a benchmark split. "
+                    "Settings: defaults < --config FILE.yaml < the flags given here. See docs/runs.md.",
+    )
+    p.add_argument("--benchmark", help="benchmark name (default gen-r2r)")
+    p.add_argument("--split", help="split name (default val_unseen)")
+    p.add_argument("--policy", help="reference | sparsenav-oracle | sparsenav (default reference)")
+    p.add_argument("--candidates", metavar="SET", help="candidate set: frontier | local | frontier+front | frontier+front+sides")
+    p.add_argument("--limit", type=int, metavar="N", help="run only the first N episodes")
+    p.add_argument("--episodes", metavar="ID,ID", help="run only these episode ids")
+    p.add_argument("--out", metavar="DIR", help="run folder (default runs/<benchmark>/<split>/<policy>/<UTC time>)")
+    p.add_argument("--overwrite", action="store_true", default=None, help="replace a run already in --out")
+    p.add_argument("--record", action="store_true", default=None, help="write one episode log per episode (episodes/<id>.mcap)")
+    p.add_argument("--seed", type=int, help="run seed (depth noise; default 0)")
+    p.add_argument("--config", metavar="FILE.yaml", help="run settings (validated; flags override them)")
+    p.add_argument("--quiet", action="store_true", help="no per-episode progress lines on stderr")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from evaltool.reports.score_format import format_result
+    from evaltool.runs.config import load_run_config
+    from evaltool.runs.runner import run_benchmark
+
+    overrides = {k: getattr(args, k) for k in ("benchmark", "split", "policy", "candidates", "limit", "episodes",
+                                               "out", "overwrite", "seed")}
+    if args.record:
+        overrides["record"] = {"enabled": True}
+    config = load_run_config(args.config, overrides)
+
+    def progress(rep) -> None:
+        r = rep.row
+        score = "" if r.get("ne") is None else f", NE {r['ne']:.2f} m, SR {r['sr']:.0f}"
+        error = f" ({r['error']})" if r["error"] else ""
+        print(f"[{rep.index + 1}/{rep.total}] episode {rep.episode_id}: {r['reason']}{score}, {r.get('steps')} steps, "
+              f"{r['seconds']:.1f} s{error}", file=sys.stderr, flush=True)
+
+    result = run_benchmark(config, progress=None if args.quiet else progress)
+    print(format_result(result.summary, "table"))
+    print(f"run folder: {result.out_dir} ({result.completed} completed, {result.failed} failed, {result.seconds:.1f} s)")
+    return 0

@@ -1,0 +1,153 @@
+"""The configuration of one ``evaltool run``: defaults < YAML file < command line.
+
+Every field is documented with its unit; :func:`load_run_config` validates a YAML file against these
+dataclasses (unknown keys and wrong types are :class:`ConfigError`s naming the file and the key).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from evaltool.agent.configs import build_dataclass
+from evaltool.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """``--record``: one episode log (MCAP) per episode under ``episodes/``.
+
+    Attributes:
+        enabled: write the logs (``--record``).
+        observation_every: log the observation of every k-th step (steps; 1 = every step, 0 = none).
+        bev_every: log the BEV render of every k-th decision (decisions; 0 = none).
+        rgb: include RGB frames with the depth frames.
+        depth_encoding: ``16UC1`` (uint16 mm) or ``32FC1`` (float32 m).
+        compression: ``zstd`` or ``lz4``.
+    """
+
+    enabled: bool = False
+    observation_every: int = 1
+    bev_every: int = 1
+    rgb: bool = True
+    depth_encoding: str = "16UC1"
+    compression: str = "zstd"
+
+    def __post_init__(self):
+        if self.observation_every < 0 or self.bev_every < 0:
+            raise ConfigError(f"record: observation_every / bev_every must be >= 0 (0 = none), got {self}")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Seeded depth noise (``evaltool.sim.render.DepthNoise``); the seed comes from the run's seed.
+
+    Attributes:
+        sigma_base: constant standard deviation (m).
+        sigma_quadratic: depth-squared part of the standard deviation (1/m).
+        dropout: fraction of valid pixels set invalid (0-1).
+    """
+
+    sigma_base: float = 0.0
+    sigma_quadratic: float = 0.0025
+    dropout: float = 0.0
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One closed-loop run of a policy over a benchmark split.
+
+    Attributes:
+        benchmark: benchmark manifest name (``datasets/<benchmark>.yaml``), e.g. ``gen-r2r``.
+        split: split name, e.g. ``val_unseen``.
+        policy: a name of ``evaltool.agent.policy.POLICIES``.
+        policy_config: mapping validated against the policy's config dataclass (``None``: defaults).
+        candidates: shorthand for ``policy_config.candidate_set`` (SparseNav policies only).
+        limit: run only the first N selected episodes (``None``: all).
+        episodes: run only these episode ids, in the split's order (empty: all).
+        out: the run folder; ``None``: ``runs/<benchmark>/<split>/<policy>[-<candidates>]/<UTC time>``.
+        overwrite: allow an ``out`` that already holds a run (its files are replaced).
+        record: episode-log settings.
+        preset: simulator preset name; ``None``: the benchmark manifest's preset.
+        max_steps: step limit per episode (actions); ``None``: the preset's (500).
+        seed: run seed; seeds the depth noise of each episode (with the episode id).
+        depth_noise: depth noise settings; ``None``: clean depth.
+        datasets_root: where built benchmarks live (built there when missing); ``None``: ``datasets/build``
+            of the checkout.
+        manifest_dir: where benchmark manifests live; ``None``: ``datasets/`` of the checkout.
+        success_distance: success threshold for scoring (m).
+        bootstrap: bootstrap resamples for the summary's 95% intervals (count).
+    """
+
+    benchmark: str = "gen-r2r"
+    split: str = "val_unseen"
+    policy: str = "reference"
+    policy_config: Any = None
+    candidates: str | None = None
+    limit: int | None = None
+    episodes: tuple[str, ...] = ()
+    out: str | None = None
+    overwrite: bool = False
+    record: RecordConfig = field(default_factory=RecordConfig)
+    preset: str | None = None
+    max_steps: int | None = None
+    seed: int = 0
+    depth_noise: NoiseConfig | None = None
+    datasets_root: str | None = None
+    manifest_dir: str | None = None
+    success_distance: float = 3.0
+    bootstrap: int = 1000
+
+    def __post_init__(self):
+        if self.limit is not None and self.limit < 1:
+            raise ConfigError(f"limit = {self.limit}: expected >= 1 episodes")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ConfigError(f"max_steps = {self.max_steps}: expected >= 1 actions")
+        if self.success_distance <= 0 or self.bootstrap < 0:
+            raise ConfigError("success_distance must be > 0 m and bootstrap >= 0")
+
+    def policy_mapping(self) -> Any:
+        """``policy_config`` with ``candidates`` folded in as ``candidate_set``."""
+        if self.candidates is None:
+            return self.policy_config
+        if self.policy_config is not None and not isinstance(self.policy_config, Mapping):
+            raise ConfigError("candidates: policy_config must be a mapping to take a candidate_set")
+        return {**(self.policy_config or {}), "candidate_set": self.candidates}
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    import yaml
+
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read the run config ({exc.strerror})", path=path) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"invalid YAML: {exc}", path=path) from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise ConfigError(f"expected a mapping of run settings, found {type(doc).__name__}", path=path)
+    return doc
+
+
+def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> RunConfig:
+    """Defaults < the YAML file at ``path`` < ``overrides`` (e.g. the command line; ``None`` values
+    are ignored, a ``record`` mapping merges into the file's)."""
+    cfg = RunConfig()
+    if path is not None:
+        cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path))), path=path)
+    given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
+    return build_dataclass(RunConfig, given, base=cfg)
+
+
+def _episode_ids(doc: dict[str, Any]) -> dict[str, Any]:
+    """``episodes`` as a list of id strings: ``"1,2"`` and YAML integers are accepted."""
+    ids = doc.get("episodes")
+    if isinstance(ids, str):
+        ids = [e.strip() for e in ids.split(",") if e.strip()]
+    if isinstance(ids, (list, tuple)):
+        doc = {**doc, "episodes": [str(e) if isinstance(e, int) and not isinstance(e, bool) else e for e in ids]}
+    return doc

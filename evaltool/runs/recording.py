@@ -1,0 +1,94 @@
+"""``--record``: the episode log of a run, written while the episode runs.
+
+:class:`RecordingEnv` wraps a :class:`~evaltool.sim.env.SimEnv`: each action is logged as a step
+with the simulator's geodesic distance to goal, and the observation of every k-th step (rendered
+here when the policy did not render it, e.g. the reference policy's ``goto``). :class:`RecordingHooks`
+logs a policy's decisions: candidates, the choice with its rationale, the BEV of every k-th decision.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from evaltool.agent.policy import EpisodeHooks
+from evaltool.runs.config import RecordConfig
+
+
+def make_recorder(path: Path, episode, cfg: RecordConfig, metadata: dict[str, str] | None = None):
+    """An ``EpisodeRecorder`` for ``episode`` at ``path``; ``metadata`` goes into the log's metadata record."""
+    from evaltool.logs.recorder import EpisodeRecorder, RecorderConfig
+    from evaltool.logs.writer import LogConfig
+
+    log = LogConfig(compression=cfg.compression, depth_encoding=cfg.depth_encoding, metadata=dict(metadata or {}))
+    return EpisodeRecorder(path, episode, RecorderConfig(log=log, record_rgb=cfg.rgb, record_depth=cfg.observation_every > 0))
+
+
+class RecordingEnv:
+    """A SimEnv whose actions and observations also go to an ``EpisodeRecorder``."""
+
+    def __init__(self, env, recorder, cfg: RecordConfig):
+        self._env = env
+        self._recorder = recorder
+        self._every = cfg.observation_every
+        self._last_obs_step = -1
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+    def _log_step(self, action) -> None:
+        env = self._env
+        self._recorder.on_step(env.position, env.heading, action, float(env.distance_to_goal(env.position)[0]))
+
+    def _log_observation(self, obs=None):
+        k = self._env.num_actions
+        if self._every and k % self._every == 0 and k != self._last_obs_step:
+            obs = obs if obs is not None else self._env.observe()
+            self._recorder.on_observation(obs, k)
+            self._last_obs_step = k
+        return obs
+
+    def reset(self):
+        obs = self._env.reset()
+        self._last_obs_step = -1
+        self._log_step(None)
+        self._log_observation(obs)
+        return obs
+
+    def act(self, action) -> bool:
+        collided = self._env.act(action)
+        self._log_step(action)
+        if not self._env.done:
+            self._log_observation()
+        return collided
+
+    def step(self, action):
+        self._env.act(action)
+        self._log_step(action)
+        obs = self._env.observe()
+        self._log_observation(obs)
+        return obs
+
+    def observe(self):
+        return self._log_observation(self._env.observe())
+
+    def goto(self, waypoint_habitat, tolerance: float | None = None, max_actions: int | None = None):
+        from evaltool.sim.driver import drive_to
+
+        return drive_to(self, waypoint_habitat, tolerance=tolerance, max_actions=max_actions)
+
+
+class RecordingHooks(EpisodeHooks):
+    """Decisions into the episode log; the BEV of every ``bev_every``-th decision."""
+
+    def __init__(self, recorder, cfg: RecordConfig):
+        self._recorder = recorder
+        self._bev_every = cfg.bev_every
+
+    def on_decision(self, index, *, candidates, candidate_id, rationale, target=None, stop=False,
+                    decision_maker="", bev=None) -> None:
+        rec = self._recorder
+        if candidates:
+            rec.on_candidates(candidates)
+        rec.on_decision(candidate_id, rationale, target=target, stop=stop, decision_maker=decision_maker)
+        if bev is not None and self._bev_every and index % self._bev_every == 0:
+            rec.on_bev(bev())

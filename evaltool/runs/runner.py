@@ -1,0 +1,240 @@
+"""``run_benchmark(config) -> RunResult``: a policy over a benchmark split in the simulator.
+
+The split is built when missing (``build_datasets``, cached), each scene is loaded once (with its
+navigable map and renderer), each episode runs in a fresh :class:`~evaltool.sim.env.SimEnv`, and its
+results reach the run folder as soon as it ends (see :mod:`evaltool.runs.folder`). An episode that
+raises is recorded with its reason and counted; its partial trajectory (if the env started) is
+scored like any other (it did not STOP, so it fails). Deterministic: the same config gives the same
+predictions.json.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from evaltool.agent.configs import to_plain
+from evaltool.agent.policy import EpisodeHooks, make_policy
+from evaltool.data.results import ScoreResult
+from evaltool.errors import ConfigError
+from evaltool.runs.config import RunConfig
+from evaltool.runs.folder import RUN_SCHEMA_VERSION, RunFolder, git_state
+
+CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run produced: its folder, the summary score, completed and failed episode counts."""
+
+    out_dir: Path
+    summary: ScoreResult
+    completed: int
+    failed: int
+    seconds: float
+
+
+@dataclass(frozen=True)
+class EpisodeReport:
+    """One finished episode, as the progress callback sees it."""
+
+    index: int
+    total: int
+    episode_id: str
+    row: dict[str, Any]
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _default_out(cfg: RunConfig) -> Path:
+    tag = cfg.policy + (f"-{cfg.candidates}" if cfg.candidates else "")
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / cfg.benchmark / cfg.split / tag / stamp
+
+
+def episode_seed(seed: int, episode_id: str) -> int:
+    """The depth-noise seed of one episode: a function of the run seed and the episode id only."""
+    return int(zlib.crc32(f"{seed}:{episode_id}".encode()))
+
+
+def _select(episodes: list, cfg: RunConfig, path) -> list:
+    if cfg.episodes:
+        by_id = {e.episode_id: e for e in episodes}
+        unknown = [i for i in cfg.episodes if i not in by_id]
+        if unknown:
+            raise ConfigError(f"unknown episode ids {', '.join(unknown[:5])} in split {cfg.split}", path=path)
+        wanted = set(cfg.episodes)
+        episodes = [e for e in episodes if e.episode_id in wanted]
+    return episodes[: cfg.limit] if cfg.limit is not None else episodes
+
+
+class _Scenes:
+    """Each scene loaded once, with the navigable map of the preset's body and a renderer."""
+
+    def __init__(self, root: Path, preset):
+        self.root, self.preset = root, preset
+        self._items: dict[str, tuple] = {}
+
+    def get(self, episode):
+        import numpy as np
+
+        from evaltool.scenes.resolve import open_scene
+        from evaltool.sim.navigable import compute_navigable_map
+        from evaltool.sim.render import Renderer
+
+        start = np.asarray(episode.start_position, dtype=float)
+        item = self._items.get(episode.scene_id)
+        if item is None or not bool(item[1].is_navigable(start)):
+            scene = item[0] if item is not None else open_scene(episode.scene_id, self.root)
+            navmap = compute_navigable_map(scene, self.preset.agent_radius, self.preset.agent_height, start=start)
+            item = (scene, navmap, item[2] if item is not None else Renderer(scene))
+            self._items[episode.scene_id] = item
+        return item
+
+
+def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder, log_meta: dict[str, str]):
+    """(trajectory or None, outcome or None, error or None, seconds) of one episode."""
+    from evaltool.sim.env import SimEnv
+    from evaltool.sim.render import DepthNoise
+
+    t0 = time.perf_counter()
+    env = recorder = None
+    try:
+        scene, navmap, renderer = scenes.get(episode)
+        noise = None
+        if cfg.depth_noise is not None:
+            noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
+        env = SimEnv(scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps)
+        driven, hooks = env, EpisodeHooks()
+        if cfg.record.enabled:
+            from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder
+
+            recorder = make_recorder(folder.episodes_dir / f"{episode.episode_id}.mcap", episode, cfg.record, log_meta)
+            driven, hooks = RecordingEnv(env, recorder, cfg.record), RecordingHooks(recorder, cfg.record)
+        outcome = policy.run_episode(driven, hooks)
+        return env.trajectory(), outcome, None, time.perf_counter() - t0
+    except Exception as exc:  # noqa: BLE001  (a failed episode is recorded and counted, never dropped)
+        traj = None
+        if env is not None and getattr(env, "_started", False):
+            traj = env.trajectory()
+        error = exc.format() if hasattr(exc, "format") and callable(exc.format) else f"{type(exc).__name__}: {exc}"
+        return traj, None, error, time.perf_counter() - t0
+    finally:
+        if recorder is not None:
+            recorder.close()
+
+
+def _row(episode, traj, outcome, error, seconds, score_fn) -> dict[str, Any]:
+    from evaltool.scoring import finite_or_none
+
+    row: dict[str, Any] = {"episode_id": episode.episode_id, "status": "failed" if error else "ok",
+                           "reason": outcome.reason if outcome else "error", "error": error}
+    if traj is not None:
+        metrics = score_fn([episode], {episode.episode_id: traj}).per_episode[0].metrics
+        row.update({k: finite_or_none(v) for k, v in metrics.items()})
+        row["collisions"] = int(traj.extras["collisions"].sum()) if "collisions" in traj.extras else None
+    row["decisions"] = outcome.decisions if outcome else None
+    row["stats"] = outcome.stats if outcome else {}
+    row["seconds"] = round(seconds, 3)
+    return row
+
+
+def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
+    """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
+    from evaltool.datasets.builder import build_datasets
+    from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+    from evaltool.reports.score_format import format_json
+    from evaltool.scoring import ScoreOptions, score
+    from evaltool.sim.presets import get_preset
+
+    t_start = time.perf_counter()
+    started = _now()
+    cfg = config
+    policy = make_policy(cfg.policy, cfg.policy_mapping())
+    root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
+    (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
+    all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
+    episodes = _select(all_eps, cfg, build.episodes_path)
+    preset = get_preset(cfg.preset or build.report["preset"])
+    out = Path(cfg.out) if cfg.out else _default_out(cfg)
+    folder = RunFolder(out, overwrite=cfg.overwrite)
+    described = policy.describe()
+    manifest: dict[str, Any] = {
+        "schema_version": RUN_SCHEMA_VERSION,
+        "kind": "evaltool.run",
+        "evaltool_version": _version(),
+        "git": git_state(CHECKOUT),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "config": to_plain(cfg),
+        "seeds": {"run": cfg.seed, "depth_noise": "crc32(f'{run}:{episode_id}')" if cfg.depth_noise else None,
+                  "bootstrap": 0},
+        "preset": to_plain(preset),
+        **{k: described[k] for k in ("policy", "decision_maker", "candidate_set", "semantic_scope")},
+        "policy_config": described["config"],
+        "stand_ins": described["stand_ins"],
+        "dataset": {"benchmark": cfg.benchmark, "split": cfg.split, "manifest_hash": build.report.get("manifest_hash"),
+                    "cache_key": build.report.get("cache_key"), "episodes_file": str(build.episodes_path),
+                    "gt_file": str(build.gt_path), "scenes_root": str(root), "episodes_in_split": len(all_eps),
+                    "episodes_selected": len(episodes)},
+        "distance": f"logged (simulator geodesic); fallback geodesic:{root}",
+        "start_time": started, "end_time": None, "status": "running",
+        "counts": {"completed": 0, "failed": 0}, "failed": [],
+    }
+    folder.write_manifest(manifest)
+    options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
+    scored_eps, trajectories, unscored = [], {}, []
+    scenes = _Scenes(root, preset)
+    log_meta = {"policy": described["policy"], "stand_ins": json.dumps(described["stand_ins"])}
+    try:
+        for i, ep in enumerate(episodes):
+            traj, outcome, error, secs = _run_one(policy, ep, scenes, cfg, folder, log_meta)
+            row = _row(ep, traj, outcome, error, secs, lambda e, t: score(e, t, options))
+            if traj is not None:
+                folder.add_prediction(ep.episode_id, traj)
+                scored_eps.append(ep)
+                trajectories[ep.episode_id] = traj
+            else:
+                unscored.append(ep.episode_id)
+            folder.add_row(row)
+            manifest["counts"]["completed" if not error else "failed"] += 1
+            if error:
+                manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
+            if progress is not None:
+                progress(EpisodeReport(i, len(episodes), ep.episode_id, row))
+        if not scored_eps:
+            raise ConfigError("no episode produced a trajectory: nothing to score (see per_episode.jsonl)", path=out)
+        summary = score(scored_eps, trajectories, ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance,
+                                                               n_boot=cfg.bootstrap, seed=0))
+        if manifest["counts"]["failed"]:
+            summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
+        if unscored:
+            summary.notes.append(f"{len(unscored)} failed episodes have no trajectory and are not scored: {', '.join(unscored[:10])}")
+        folder.write_summary(format_json(summary))
+        manifest["status"] = "complete"
+    except BaseException as exc:
+        manifest["status"] = "interrupted"
+        manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        manifest["end_time"] = _now()
+        manifest["seconds"] = round(time.perf_counter() - t_start, 2)
+        folder.write_manifest(manifest)
+        folder.close()
+    return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"])
+
+
+def _version() -> str:
+    from evaltool import __version__
+
+    return __version__
