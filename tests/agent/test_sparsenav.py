@@ -1,0 +1,109 @@
+"""The SparseNav geometric loop with the privileged oracle: measured SR, candidate-set switch, configs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evaltool.agent.decision import DECISION_MAKERS, DecisionContext
+from evaltool.agent.policy import POLICIES, EpisodeHooks, make_policy
+from evaltool.agent.sparsenav import SparseNavConfig
+from evaltool.errors import ConfigError, RegistryError
+from evaltool.scenes.resolve import open_scene
+from evaltool.scoring import ScoreOptions, score
+from evaltool.sim.env import SimEnv
+from tests.runs.bench import load_tiny
+
+
+class KindHooks(EpisodeHooks):
+    def __init__(self):
+        self.kinds: set[str] = set()
+        self.decisions = []
+
+    def on_decision(self, index, *, candidates, candidate_id, rationale, **kw):
+        self.kinds.update(c["kind"] for c in candidates)
+        self.decisions.append((candidate_id, rationale, kw.get("stop")))
+
+
+def _run(tiny_bench, candidate_set, episodes=None):
+    _, root, build = tiny_bench
+    eps = load_tiny(build)[: episodes or None]
+    policy = make_policy("sparsenav-oracle", {"candidate_set": candidate_set})
+    trajs, hooks = {}, KindHooks()
+    for ep in eps:
+        env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r")
+        policy.run_episode(env, hooks)
+        trajs[ep.episode_id] = env.trajectory()
+    return eps, trajs, hooks, root
+
+
+def test_oracle_loop_reaches_the_goals(tiny_bench):
+    eps, trajs, hooks, root = _run(tiny_bench, "frontier+front+sides")
+    result = score(eps, trajs, ScoreOptions(distance=f"geodesic:{root}", n_boot=0))
+    # measured on this 4-episode apartment (4-6.5 m paths): 4/4, each stopping 0.8-1.0 m from the goal
+    assert result.metrics["sr"] == 1.0
+    assert max(t.num_actions for t in trajs.values()) < 500
+    for t in trajs.values():
+        assert t.stop_called and t.distance_to_goal[-1] < 1.0  # the oracle's stop radius
+    assert any("geodesic" in r for _, r, _ in hooks.decisions)
+    assert hooks.decisions[-1][2] is True  # the last decision is the stop
+
+
+@pytest.mark.parametrize(("candidate_set", "allowed", "required"), [
+    ("frontier", {"frontier"}, {"frontier"}),
+    ("local", {"local-front", "local-left", "local-right"}, {"local-front"}),
+    ("frontier+front", {"frontier", "local-front"}, {"local-front"}),
+    ("frontier+front+sides", {"frontier", "local-front", "local-left", "local-right"}, {"local-left", "local-right"}),
+])
+def test_candidate_set_switch_changes_the_kinds_offered(tiny_bench, candidate_set, allowed, required):
+    _, _, hooks, _ = _run(tiny_bench, candidate_set, episodes=1)
+    assert hooks.kinds <= allowed
+    assert required <= hooks.kinds
+
+
+class _Cand:
+    def __init__(self, cid, position, visited=False):
+        from evaltool.geometry.candidates import CandidateKind
+
+        self.id, self.position, self.visited, self.kind = cid, np.asarray(position, float), visited, CandidateKind.FRONTIER
+
+
+class _Map:
+    def habitat_height(self):
+        return 0.0
+
+
+def _ctx(cands, agent_plane=(0.0, 0.0)):
+    goal = np.array([0.0, 0.0, -5.0])  # plane (5, 0)
+    return DecisionContext(episode=None, index=0, step=0, agent_plane=np.asarray(agent_plane, float), heading=0.0,
+                           candidates=cands, omap=_Map(),
+                           goal_distance=lambda pts: np.linalg.norm(np.asarray(pts) - goal, axis=1))
+
+
+def test_oracle_picks_the_nearest_unvisited_candidate_and_stops_inside_the_radius():
+    maker = DECISION_MAKERS.get("oracle")()
+    near_visited = _Cand(0, [0, 0, -4.5], visited=True)
+    mid, far = _Cand(1, [0, 0, -3.0]), _Cand(2, [0, 0, 2.0])
+    d = maker.decide(_ctx([far, near_visited, mid]))
+    assert d.candidate_id == 1 and not d.stop
+    assert "2.00 m" in d.rationale  # candidate 1 is 2 m from the goal
+    assert maker.decide(_ctx([near_visited])).candidate_id == 0  # all visited: the nearest of all
+    stop = maker.decide(_ctx([mid], agent_plane=(4.2, 0.0)))
+    assert stop.stop and stop.candidate_id is None
+    assert maker.check_stop(_ctx([], agent_plane=(4.5, 0.0)))
+    assert maker.check_stop(_ctx([], agent_plane=(3.0, 0.0))) is None
+
+
+def test_configs_are_validated():
+    with pytest.raises(RegistryError, match="did you mean 'frontier'"):
+        make_policy("sparsenav-oracle", {"candidate_set": "frontiers"})
+    with pytest.raises(ConfigError, match="only none"):
+        SparseNavConfig(semantic_scope="dense")
+    with pytest.raises(ConfigError, match="stop_radius"):
+        make_policy("sparsenav-oracle", {"decision_maker_config": {"stop_radius": 0}})
+    with pytest.raises(ConfigError, match="unknown key 'policy_config.candidate'"):
+        make_policy("sparsenav-oracle", {"candidate": "frontier"})
+    assert {"reference", "sparsenav", "sparsenav-oracle"} <= set(POLICIES.names())
+    d = make_policy("sparsenav-oracle", {"candidate_set": "local"}).describe()
+    assert (d["decision_maker"], d["candidate_set"], d["semantic_scope"]) == ("oracle", "local", "none")
+    assert any("oracle" in s for s in d["stand_ins"]) and any("semantics: none" in s for s in d["stand_ins"])

@@ -1,0 +1,139 @@
+"""run_benchmark: the run folder round trip, determinism, --record logs, interrupted and failed runs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaltool.agent.policy import POLICIES
+from evaltool.agent.reference import ReferencePolicy
+from evaltool.cli.main import main
+from evaltool.errors import SimulationError
+from evaltool.runs.config import RecordConfig, RunConfig
+from evaltool.runs.runner import run_benchmark
+
+METRICS = ("sr", "spl", "ne", "osr", "ndtw", "cls", "pl", "steps")
+
+
+def _config(tiny_bench, out, **kw) -> RunConfig:
+    mdir, root, _ = tiny_bench
+    return RunConfig(benchmark="test-tiny", split="val_unseen", manifest_dir=str(mdir), datasets_root=str(root),
+                     out=str(out), bootstrap=50, **kw)
+
+
+def _score_json(capsys, argv) -> dict:
+    capsys.readouterr()
+    assert main(["score", *argv, "--format", "json", "--bootstrap", "50"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _same_metrics(a: dict, b: dict) -> None:
+    for m in METRICS:
+        assert a["metrics"][m] == pytest.approx(b["metrics"][m], abs=1e-9), m
+
+
+@pytest.fixture(scope="module")
+def oracle_run(tiny_bench, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "oracle"
+    cfg = _config(tiny_bench, out, policy="sparsenav-oracle", candidates="frontier+front",
+                  record=RecordConfig(enabled=True, observation_every=5, bev_every=2))
+    return cfg, run_benchmark(cfg)
+
+
+def test_run_folder_round_trip(oracle_run, tiny_bench, capsys):
+    cfg, result = oracle_run
+    _, root, build = tiny_bench
+    out = result.out_dir
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["schema_version"] == 1 and manifest["status"] == "complete"
+    assert manifest["policy"] == "sparsenav-oracle" and manifest["decision_maker"] == "oracle"
+    assert manifest["candidate_set"] == "frontier+front" and manifest["semantic_scope"] == "none"
+    assert manifest["preset"]["name"] == "r2r" and manifest["preset"]["turn_angle_deg"] == 15.0
+    assert manifest["dataset"]["manifest_hash"] == build.report["manifest_hash"]
+    assert manifest["counts"] == {"completed": 4, "failed": 0}
+    assert manifest["config"]["candidates"] == "frontier+front" and manifest["seeds"]["run"] == 0
+    assert manifest["start_time"] <= manifest["end_time"]
+    assert any("oracle" in s for s in manifest["stand_ins"])
+    assert "commit" in manifest["git"] and manifest["evaltool_version"]
+
+    rows = [json.loads(line) for line in (out / "per_episode.jsonl").read_text().splitlines()]
+    assert [r["episode_id"] for r in rows] == ["1", "2", "3", "4"] and all(r["status"] == "ok" for r in rows)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 4 and summary["distance"] == "logged"
+    assert summary["metrics"]["sr"] == pytest.approx(sum(r["sr"] for r in rows) / 4)
+
+    preds = json.loads((out / "predictions.json").read_text())
+    for r in rows:
+        recs = preds[r["episode_id"]]
+        assert len(recs) == r["steps"] + 1 and recs[-1]["stop"] and not any(x["stop"] for x in recs[:-1])
+    scored = _score_json(capsys, ["--episodes", str(build.episodes_path), "--gt", str(build.gt_path),
+                                  "--predictions", str(out / "predictions.json"), "--distance", f"geodesic:{root}"])
+    _same_metrics(scored, summary)
+
+
+def test_recorded_logs_score_like_the_summary(oracle_run, capsys):
+    from evaltool.logs.reader import EpisodeLogReader
+
+    _, result = oracle_run
+    out = result.out_dir
+    summary = json.loads((out / "summary.json").read_text())
+    _same_metrics(_score_json(capsys, [str(out / "episodes")]), summary)
+    _same_metrics(_score_json(capsys, [str(out)]), summary)  # the run folder itself works too
+    with EpisodeLogReader(out / "episodes" / "1.mcap") as r:
+        decisions = r.decisions()
+        steps = r.trajectory().num_actions
+        frames = sum(1 for _ in r.observations(decode_rgb=False))
+    assert decisions and decisions[-1]["stop"] and decisions[0]["decision_maker"] == "oracle"
+    assert "geodesic" in decisions[0]["rationale"]
+    assert frames == steps // 5 + 1  # every 5th step, start included, none after STOP
+
+
+def test_same_config_same_predictions(tiny_bench, tmp_path):
+    a = run_benchmark(_config(tiny_bench, tmp_path / "a", policy="sparsenav-oracle", limit=2))
+    b = run_benchmark(_config(tiny_bench, tmp_path / "b", policy="sparsenav-oracle", limit=2))
+    assert (a.out_dir / "predictions.json").read_bytes() == (b.out_dir / "predictions.json").read_bytes()
+
+
+def test_interrupted_run_keeps_finished_episodes(tiny_bench, tmp_path):
+    def stop_after_two(rep):
+        if rep.index == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(_config(tiny_bench, tmp_path / "r", policy="reference"), progress=stop_after_two)
+    rows = (tmp_path / "r" / "per_episode.jsonl").read_text().splitlines()
+    assert len(rows) == 2
+    assert set(json.loads((tmp_path / "r" / "predictions.json").read_text())) == {"1", "2"}
+    manifest = json.loads((tmp_path / "r" / "manifest.json").read_text())
+    assert manifest["status"] == "interrupted" and manifest["end_time"]
+
+
+class _FailingSecond(ReferencePolicy):
+    name = "test-failing-second"
+
+    def run_episode(self, env, hooks):
+        if env.episode.episode_id == "2":
+            env.reset()
+            raise SimulationError("the test's policy gives up", record=env.episode.episode_id)
+        return super().run_episode(env, hooks)
+
+
+def test_failed_episode_is_recorded_and_counted(tiny_bench, tmp_path):
+    if "test-failing-second" not in POLICIES:
+        POLICIES.add("test-failing-second", _FailingSecond)
+    result = run_benchmark(_config(tiny_bench, tmp_path / "f", policy="test-failing-second", limit=3))
+    assert (result.completed, result.failed) == (2, 1)
+    rows = [json.loads(x) for x in (tmp_path / "f" / "per_episode.jsonl").read_text().splitlines()]
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
+    assert "gives up" in rows[1]["error"] and rows[1]["sr"] == 0.0  # scored where it stood (no STOP)
+    assert result.summary.episodes == 3 and result.summary.metrics["sr"] == pytest.approx(2 / 3)
+    assert any("1 episodes failed" in n for n in result.summary.notes)
+
+
+def test_existing_run_folder_is_refused(tiny_bench, tmp_path):
+    from evaltool.errors import ConfigError
+
+    run_benchmark(_config(tiny_bench, tmp_path / "x", policy="reference", limit=1))
+    with pytest.raises(ConfigError, match="already holds a run"):
+        run_benchmark(_config(tiny_bench, tmp_path / "x", policy="reference", limit=1))
