@@ -20,6 +20,7 @@ import numpy as np
 from evaltool.data.actions import Action
 from evaltool.data.pose import habitat_to_plane, plane_to_habitat
 from evaltool.sim.geodesic import distances_to_goal
+from evaltool.sim.motion import segment_samples
 
 #: metres of geodesic progress one turn is worth (ties go to fewer turns)
 TURN_PENALTY = 0.01
@@ -48,7 +49,7 @@ def _best_turns(env, waypoint: np.ndarray, escape: bool = False, avoid: frozense
     headings = env.heading + k * preset.turn_angle
     here = env.plane_position
     ends = here + preset.forward_step * np.stack([np.cos(headings), np.sin(headings)], axis=1)
-    samples = max(1, math.ceil(preset.forward_step / (0.25 * navmap.frame.resolution)))
+    samples = segment_samples(preset.forward_step, navmap.frame.resolution)
     t = np.arange(1, samples + 1) / samples
     segment = here[None, None] + t[None, :, None] * (ends - here)[:, None, :]
     free = navmap.is_navigable_plane(segment).all(axis=1)

@@ -23,11 +23,17 @@ from evaltool.sim.navigable import NavigableMap
 COLLISION_EPS = 1e-6
 
 
+def segment_samples(length: float, resolution: float) -> int:
+    """Samples (past the start) that check a segment of ``length`` m: one per quarter cell. Round-off
+    of a length (0.25 m + 1e-17) must not add a sample: the driver checks a forward step with the
+    nominal length and the motion with the actual one, and both must test the same points."""
+    return max(1, int(np.ceil(length / (0.25 * resolution) - 1e-9)))
+
+
 def advance(navmap: NavigableMap, p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """The farthest free plane point on the segment ``p`` -> ``q`` reachable from ``p`` (``p`` itself
     when the first sample past it is blocked)."""
-    length = float(np.linalg.norm(q - p))
-    n = max(1, int(np.ceil(length / (0.25 * navmap.frame.resolution))))
+    n = segment_samples(float(np.linalg.norm(q - p)), navmap.frame.resolution)
     t = np.arange(1, n + 1) / n
     free = navmap.is_navigable_plane(p[None] + t[:, None] * (q - p)[None])
     if free.all():
