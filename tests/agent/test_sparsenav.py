@@ -25,13 +25,13 @@ class KindHooks(EpisodeHooks):
         self.decisions.append((candidate_id, rationale, kw.get("stop")))
 
 
-def _run(tiny_bench, candidate_set, episodes=None):
+def _run(tiny_bench, candidate_set, episodes=None, max_steps=None):
     _, root, build = tiny_bench
     eps = load_tiny(build)[: episodes or None]
     policy = make_policy("sparsenav-oracle", {"candidate_set": candidate_set})
     trajs, hooks = {}, KindHooks()
     for ep in eps:
-        env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r")
+        env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r", max_steps=max_steps)
         policy.run_episode(env, hooks)
         trajs[ep.episode_id] = env.trajectory()
     return eps, trajs, hooks, root
@@ -56,7 +56,7 @@ def test_oracle_loop_reaches_the_goals(tiny_bench):
     ("frontier+front+sides", {"frontier", "local-front", "local-left", "local-right"}, {"local-left", "local-right"}),
 ])
 def test_candidate_set_switch_changes_the_kinds_offered(tiny_bench, candidate_set, allowed, required):
-    _, _, hooks, _ = _run(tiny_bench, candidate_set, episodes=1)
+    _, _, hooks, _ = _run(tiny_bench, candidate_set, episodes=1, max_steps=150)
     assert hooks.kinds <= allowed
     assert required <= hooks.kinds
 
