@@ -16,13 +16,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--format", choices=("table", "md", "csv", "tex"), default="table", help="output format (default table)")
     p.add_argument("--label", metavar="FIELD", help="manifest field (dotted path) naming each row; default: the folder name")
     p.add_argument("--title", default="", help="caption prefix")
+    p.add_argument("--reference", metavar="FILE.yaml", help="reference values to show beside the rows, e.g. the paper's ({source, rows})")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from evaltool.reports.run_table import format_run_table, load_run
+    from evaltool.reports.run_table import attach_reference, format_run_table, load_reference, load_run
 
     rows = [load_run(d, label_key=args.label) for d in args.runs]
+    source = ""
+    if args.reference:
+        source, ref = load_reference(args.reference)
+        rows = attach_reference(rows, ref)
     metrics = [m.strip() for m in args.metrics.split(",") if m.strip()]
-    print(format_run_table(rows, metrics, args.format, title=args.title))
+    print(format_run_table(rows, metrics, args.format, title=args.title, reference_source=source))
     return 0

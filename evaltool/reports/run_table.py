@@ -93,6 +93,37 @@ def _distance_kind(spec: str | None) -> str | None:
     return ",".join(part.split(":", 1)[0] for part in spec.split("+"))
 
 
+def load_reference(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
+    """Reference values to show beside measured rows: a YAML file ``{source: str, rows: {row label:
+    {metric: value}}}`` with rates as fractions and distances in metres (e.g. the paper's table)."""
+    import yaml
+
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise DataError(f"cannot read reference values ({exc})", path=p) from None
+    if not isinstance(data, dict) or not isinstance(data.get("rows"), dict) or not isinstance(data.get("source"), str):
+        raise DataError("expected {source: text, rows: {label: {metric: value}}}", path=p)
+    rows: dict[str, dict[str, float]] = {}
+    for name, values in data["rows"].items():
+        if not isinstance(values, dict):
+            raise DataError(f"row {name!r}: expected {{metric: value}}", path=p)
+        for metric_name, v in values.items():
+            METRICS.get(metric_name)
+            if not isinstance(v, (int, float)) or (METRICS.get(metric_name).is_rate and not 0 <= v <= 1):
+                raise DataError(f"row {name!r}, {metric_name}: expected a number (rates as fractions in [0, 1]), found {v!r}", path=p)
+        rows[str(name)] = {k: float(v) for k, v in values.items()}
+    return data["source"], rows
+
+
+def attach_reference(rows: Sequence[RunRow], reference: dict[str, dict[str, float]]) -> list[RunRow]:
+    """Rows with their reference values (matched by row name)."""
+    from dataclasses import replace
+
+    return [replace(r, reference=reference.get(r.name, {})) for r in rows]
+
+
 def check_comparable(rows: Sequence[RunRow]) -> None:
     """Refuse rows whose metric definitions differ."""
     if not rows:
@@ -127,7 +158,9 @@ def table_rows(rows: Sequence[RunRow], metrics: Sequence[str], *, with_ci: bool 
     return head, body
 
 
-def format_run_table(rows: Sequence[RunRow], metrics: Sequence[str], fmt: str = "md", *, title: str = "") -> str:
+def format_run_table(
+    rows: Sequence[RunRow], metrics: Sequence[str], fmt: str = "md", *, title: str = "", reference_source: str = ""
+) -> str:
     """A comparison table of saved runs: rates in percent with 95% CIs, arrows for direction."""
     for m in metrics:
         METRICS.get(m)
@@ -137,6 +170,8 @@ def format_run_table(rows: Sequence[RunRow], metrics: Sequence[str], fmt: str = 
     caption = f"{title + ': ' if title else ''}distance {d['distance']}, dtw {d['dtw']}; rates in %, 95% bootstrap CI in brackets"
     stand_ins = sorted({s for r in rows for s in r.stand_ins})
     notes = [caption] + ([f"stand-ins: {'; '.join(stand_ins)}"] if stand_ins else [])
+    if reference_source:
+        notes.append(f"(paper) columns: {reference_source}; reported values, not measured here")
     if fmt == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")

@@ -44,3 +44,28 @@ def test_runs_with_different_metric_definitions_are_refused(tmp_path):
 def test_not_a_run_folder(tmp_path):
     with pytest.raises(DataError, match="no summary.json"):
         load_run(tmp_path)
+
+
+def test_reference_values_get_their_own_labelled_column(tmp_path):
+    from evaltool.reports.run_table import attach_reference, load_reference
+
+    a = _run_folder(tmp_path, "frontier", [5, 5, 1, 1])
+    ref = tmp_path / "paper.yaml"
+    ref.write_text("source: the paper\nrows:\n  frontier: {sr: 0.352}\n")
+    source, values = load_reference(ref)
+    md = format_run_table(attach_reference([load_run(a)], values), ["sr"], "md", reference_source=source)
+    assert "| run | episodes | SR ↑ | SR (paper) |" in md
+    assert "| frontier | 4 | 50.0 [" in md and "| 35.2 |" in md
+    assert "(paper) columns: the paper; reported values, not measured here" in md
+    ref.write_text("source: x\nrows:\n  frontier: {sr: 35.2}\n")
+    with pytest.raises(DataError, match="rates as fractions"):
+        load_reference(ref)
+
+
+def test_the_shipped_paper_reference_file_loads():
+    from pathlib import Path
+
+    from evaltool.reports.run_table import load_reference
+
+    source, rows = load_reference(Path(__file__).resolve().parents[2] / "ablations" / "paper_waypoints.yaml")
+    assert rows["frontier+front+sides"]["sr"] == 0.428 and "paper" in source
