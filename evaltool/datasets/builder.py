@@ -53,8 +53,9 @@ def scene_id_of(benchmark: str, seed: int) -> str:
 
 def cache_key(manifest: BenchmarkManifest, split: str) -> str:
     from evaltool.scenes.generator import GENERATOR_VERSION
+    from evaltool.sim import SIM_VERSION
 
-    return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}"
+    return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}:sim{SIM_VERSION}"
 
 
 def _check_version(manifest: BenchmarkManifest) -> None:

@@ -114,7 +114,10 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
         noise = None
         if cfg.depth_noise is not None:
             noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
-        env = SimEnv(scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps)
+        env = SimEnv(
+            scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
+            render_rgb=cfg.record.enabled and cfg.record.rgb,  # no policy reads RGB yet; logs may
+        )
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:
             from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder

@@ -41,6 +41,8 @@ class SimEnv:
         renderer: a :class:`Renderer` of the scene to reuse.
         noise: depth noise, seeded from ``noise.seed`` at every :meth:`reset`; ``None``: clean depth.
         max_steps: overrides the preset's step limit.
+        render_rgb: render the RGB image in :meth:`observe` (``False`` leaves ``Observation.rgb``
+            ``None`` and saves the shading and, where the cameras differ, a second cast).
     """
 
     def __init__(
@@ -53,8 +55,10 @@ class SimEnv:
         renderer: Renderer | None = None,
         noise: DepthNoise | None = None,
         max_steps: int | None = None,
+        render_rgb: bool = True,
     ):
         self.scene = scene
+        self.render_rgb = bool(render_rgb)
         self.episode = episode
         self.preset = get_preset(preset)
         self.max_steps = self.preset.max_steps if max_steps is None else int(max_steps)
@@ -185,8 +189,8 @@ class SimEnv:
         T = self.camera_pose()
         d_intr, c_intr = p.depth_intrinsics, p.rgb_intrinsics
         same = d_intr == c_intr
-        depth, ids, rgb = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=same)
-        if not same:
+        depth, ids, rgb = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=same and self.render_rgb)
+        if not same and self.render_rgb:
             _, _, rgb = self.renderer.render(c_intr, T, p.min_depth, p.max_depth)
         if self._rng is not None:
             depth = self.noise.apply(depth, self._rng)

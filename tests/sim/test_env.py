@@ -151,3 +151,12 @@ def test_goto_reaches_random_waypoints_in_a_generated_apartment():
         walked = np.linalg.norm(np.diff(traj.positions, axis=0), axis=1).sum()
         assert walked < 1.1 * geodesic_distance(env_map, a, b) + 0.25
         assert not traj.extras["collisions"].any()
+
+
+def test_observe_without_rgb_keeps_depth_and_ids(room, room_map):
+    ep = episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0])
+    full = SimEnv(room, ep, "r2r", navmap=room_map).reset()
+    bare = SimEnv(room, ep, "r2r", navmap=room_map, render_rgb=False).reset()
+    assert bare.rgb is None
+    np.testing.assert_array_equal(bare.depth, full.depth)
+    np.testing.assert_array_equal(bare.instance_ids, full.instance_ids)
