@@ -8,7 +8,7 @@ SHARED_DATA ?= $(abspath ../shared/data)
 export EVALTOOL_SHARED_DATA ?= $(SHARED_DATA)
 SYSTEM_LIBS := libgl1 libegl1 libusb-1.0-0 libgomp1 libx11-6
 
-.PHONY: all setup system-libs ablations test test-fast bench lint clean
+.PHONY: all setup system-libs ablations ablation-reference test test-fast bench lint clean
 
 all: test
 
@@ -30,8 +30,37 @@ $(STAMP): pyproject.toml | system-libs
 
 setup: system-libs $(STAMP)
 
+# The main job on the embedded benchmark. Until the ablation runner exists (a later issue), it runs
+# the one ablation axis that needs no semantics: the waypoint candidate sets of SparseNav's loop, with
+# the privileged oracle decision maker as a named stand-in for the VLM, plus the reference policy
+# (the executor's upper bound). Tables come only from the saved run folders; the paper's values stand
+# in their own labelled column. JOBS runs in parallel; LIMIT=N runs the first N episodes only.
+EVALTOOL := $(VENV)/bin/evaltool
+ABL_OUT := reports/out/ablations
+ABL_SPLIT := --benchmark gen-r2r --split val_unseen
+WAYPOINT_SETS := local frontier frontier+front frontier+front+sides
+JOBS ?= 2
+LIMIT ?=
+ABL_LIMIT := $(if $(LIMIT),--limit $(LIMIT),)
+
 ablations: setup
-	$(VENV)/bin/evaltool ablations run --out reports/out
+	$(EVALTOOL) datasets build
+	$(MAKE) --no-print-directory -j$(JOBS) ablation-reference $(addprefix ablation-waypoints-,$(WAYPOINT_SETS))
+	@for fmt in md csv tex; do \
+	  $(EVALTOOL) report $(addprefix $(ABL_OUT)/waypoints/,$(WAYPOINT_SETS)) --label candidate_set \
+	    --reference ablations/paper_waypoints.yaml --metrics sr,spl,ne,osr,ndtw --format $$fmt \
+	    --title "Waypoint candidate sets, gen-r2r val_unseen, oracle decisions" > $(ABL_OUT)/waypoints.$$fmt || exit 2; \
+	done
+	$(EVALTOOL) report $(ABL_OUT)/reference --label policy --metrics sr,spl,ne,osr,ndtw --format md \
+	  --title "Reference policy (executor upper bound), gen-r2r val_unseen" > $(ABL_OUT)/reference.md
+	@echo; cat $(ABL_OUT)/waypoints.md; echo; cat $(ABL_OUT)/reference.md
+	@echo; echo "tables: $(ABL_OUT)/waypoints.{md,csv,tex}, $(ABL_OUT)/reference.md; run folders under $(ABL_OUT)/"
+
+ablation-reference:
+	$(EVALTOOL) run $(ABL_SPLIT) --policy reference $(ABL_LIMIT) --out $(ABL_OUT)/reference --overwrite --quiet > /dev/null
+
+ablation-waypoints-%:
+	$(EVALTOOL) run $(ABL_SPLIT) --policy sparsenav-oracle --candidates $* $(ABL_LIMIT) --out $(ABL_OUT)/waypoints/$* --overwrite --quiet > /dev/null
 
 test: setup
 	$(VENV)/bin/ruff check evaltool tests benchmarks

@@ -13,7 +13,6 @@ from evaltool.data.episode import Episode
 from evaltool.data.results import EpisodeResult, ScoreResult
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import ConfigError, DataError
-from evaltool.metrics import fidelity, navigation  # noqa: F401  (register the metrics)
 from evaltool.metrics.aggregate import aggregate_many
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.distance import DistanceProvider, make_distance

@@ -1,4 +1,7 @@
 """Metrics (VLN-CE navigation metrics, DTW family, distance providers, aggregation).
 
-Depends only on numpy and the standard library (the graph provider imports scipy lazily).
+Depends only on numpy and the standard library (the graph provider imports scipy lazily). Importing
+the package registers the built-in metrics in :data:`evaltool.metrics.registry.METRICS`.
 """
+
+from evaltool.metrics import fidelity, navigation  # noqa: F401  (register the built-in metrics)
