@@ -39,14 +39,30 @@ def run(args: argparse.Namespace) -> int:
         overrides["record"] = {"enabled": True}
     config = load_run_config(args.config, overrides)
 
+    from tqdm import tqdm
+
+    bar = None
+    successes = []
+
     def progress(rep) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(total=rep.total, file=sys.stderr, unit="episode", dynamic_ncols=True)
         r = rep.row
         score = "" if r.get("ne") is None else f", NE {r['ne']:.2f} m, SR {r['sr']:.0f}"
         error = f" ({r['error']})" if r["error"] else ""
-        print(f"[{rep.index + 1}/{rep.total}] episode {rep.episode_id}: {r['reason']}{score}, {r.get('steps')} steps, "
-              f"{r['seconds']:.1f} s{error}", file=sys.stderr, flush=True)
+        bar.write(f"[{rep.index + 1}/{rep.total}] episode {rep.episode_id}: {r['reason']}{score}, {r.get('steps')} steps, "
+                  f"{r['seconds']:.1f} s{error}", file=sys.stderr)
+        if r.get("sr") is not None:
+            successes.append(r["sr"])
+        bar.set_postfix(SR=f"{100 * sum(successes) / max(len(successes), 1):.1f}%")
+        bar.update(1)
 
-    result = run_benchmark(config, progress=None if args.quiet else progress)
+    try:
+        result = run_benchmark(config, progress=None if args.quiet else progress)
+    finally:
+        if bar is not None:
+            bar.close()
     print(format_result(result.summary, "table"))
     print(f"run folder: {result.out_dir} ({result.completed} completed, {result.failed} failed, {result.seconds:.1f} s)")
     return 0
