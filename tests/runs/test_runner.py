@@ -137,3 +137,30 @@ def test_existing_run_folder_is_refused(tiny_bench, tmp_path):
     run_benchmark(_config(tiny_bench, tmp_path / "x", policy="reference", limit=1))
     with pytest.raises(ConfigError, match="already holds a run"):
         run_benchmark(_config(tiny_bench, tmp_path / "x", policy="reference", limit=1))
+
+
+def test_log_replay_reproduces_a_recorded_run(oracle_run, tiny_bench, tmp_path):
+    cfg, result = oracle_run
+    replay = run_benchmark(_config(
+        tiny_bench, tmp_path / "replay", policy="sparsenav", candidates="frontier+front",
+        policy_config={"decision_maker": "log-replay", "decision_maker_config": {"log_dir": str(result.out_dir / "episodes")}},
+    ))
+    assert replay.failed == 0
+    original = json.loads((result.out_dir / "predictions.json").read_text())
+    replayed = json.loads((replay.out_dir / "predictions.json").read_text())
+    assert replayed == original  # same actions, same poses, same stops, without the oracle
+    manifest = json.loads((replay.out_dir / "manifest.json").read_text())
+    assert manifest["decision_maker"] == "log-replay"
+    assert any("log replay" in s for s in manifest["stand_ins"])
+
+
+def test_log_replay_without_a_log_fails_the_episode_with_the_reason(tiny_bench, tmp_path):
+    from evaltool.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="no episode produced a trajectory"):
+        run_benchmark(_config(
+            tiny_bench, tmp_path / "replay", policy="sparsenav", limit=1,
+            policy_config={"decision_maker": "log-replay", "decision_maker_config": {"log_dir": str(tmp_path / "none")}},
+        ))
+    row = json.loads((tmp_path / "replay" / "per_episode.jsonl").read_text().splitlines()[0])
+    assert row["status"] == "failed" and "no episode log to replay" in row["error"]
