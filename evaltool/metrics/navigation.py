@@ -28,7 +28,9 @@ def success(ctx: MetricContext) -> np.ndarray:
 
 @metric("oracle_ne", unit="m", higher_is_better=False, description="oracle navigation error min_t d(p_t, g)")
 def oracle_navigation_error(ctx: MetricContext) -> np.ndarray:
-    return np.array([np.min(d) for d in ctx.distances_to_goal])
+    dists = ctx.distances_to_goal
+    counts = np.array([len(d) for d in dists])
+    return np.minimum.reduceat(np.concatenate(dists), np.cumsum(counts) - counts)
 
 
 @metric("osr", unit="fraction", higher_is_better=True, needs=("oracle_ne",), description="oracle success: min_t d(p_t, g) < 3 m")
