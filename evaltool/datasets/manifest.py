@@ -168,16 +168,10 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
 
 def load_manifest(path: str | Path) -> BenchmarkManifest:
     """Read and validate ``datasets/<benchmark>.yaml``."""
-    import yaml
+    from evaltool.io.yamlfiles import load_yaml
 
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read manifest ({exc.strerror or exc})", path=path) from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"invalid YAML: {exc}", path=path) from None
-    return parse_manifest(doc, path=path)
+    return parse_manifest(load_yaml(path, "manifest"), path=path)
 
 
 def find_manifests(directory: str | Path) -> dict[str, BenchmarkManifest]:

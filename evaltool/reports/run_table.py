@@ -96,13 +96,10 @@ def _distance_kind(spec: str | None) -> str | None:
 def load_reference(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
     """Reference values to show beside measured rows: a YAML file ``{source: str, rows: {row label:
     {metric: value}}}`` with rates as fractions and distances in metres (e.g. the paper's table)."""
-    import yaml
+    from evaltool.io.yamlfiles import load_yaml
 
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise DataError(f"cannot read reference values ({exc})", path=p) from None
+    data = load_yaml(p, "reference values")
     if not isinstance(data, dict) or not isinstance(data.get("rows"), dict) or not isinstance(data.get("source"), str):
         raise DataError("expected {source: text, rows: {label: {metric: value}}}", path=p)
     rows: dict[str, dict[str, float]] = {}

@@ -118,14 +118,9 @@ class RunConfig:
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
-    import yaml
+    from evaltool.io.yamlfiles import load_yaml
 
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read the run config ({exc.strerror})", path=path) from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"invalid YAML: {exc}", path=path) from None
+    doc = load_yaml(path, "the run config")
     if doc is None:
         return {}
     if not isinstance(doc, dict):
