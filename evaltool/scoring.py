@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -164,7 +163,3 @@ def score_files(
     result.notes.insert(0, f"prediction format: {', '.join(formats)}")
     return result
 
-
-def finite_or_none(value: float) -> float | None:
-    """JSON-safe value: NaN and infinities become ``None``."""
-    return value if isinstance(value, float) and math.isfinite(value) else (None if isinstance(value, float) else value)

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 RESULT_SCHEMA_VERSION = 1
+
+
+def finite_or_none(value: Any) -> Any:
+    """JSON-safe value: a NaN or infinite float becomes ``None``; anything else is returned as is."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 @dataclass(frozen=True)

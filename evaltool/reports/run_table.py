@@ -18,7 +18,7 @@ from typing import Any
 
 from evaltool.errors import ConfigError, DataError
 from evaltool.metrics.registry import METRICS
-from evaltool.reports.score_format import arrow, label
+from evaltool.reports.score_format import arrow, label, tex_escape
 
 RESULT_FILE = "summary.json"
 MANIFEST_FILE = "manifest.json"
@@ -178,16 +178,9 @@ def format_run_table(
                         *[r.ci95.get(m, (None, None))[0] for m in metrics], *[r.ci95.get(m, (None, None))[1] for m in metrics]])
         return buf.getvalue().rstrip("\n")
     if fmt == "tex":
-        esc = {"%": r"\%", "_": r"\_", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"}
-
-        def tex(s: str) -> str:
-            for a, b in esc.items():
-                s = s.replace(a, b)
-            return s
-
-        lines = [r"\begin{tabular}{l" + "r" * (len(head) - 1) + "}", r"\toprule", " & ".join(tex(h) for h in head) + r" \\", r"\midrule"]
-        lines += [" & ".join(tex(c) for c in row) + r" \\" for row in body]
-        lines += [r"\bottomrule", r"\end{tabular}"] + [f"% {tex(n)}" for n in notes]
+        lines = [r"\begin{tabular}{l" + "r" * (len(head) - 1) + "}", r"\toprule", " & ".join(tex_escape(h) for h in head) + r" \\", r"\midrule"]
+        lines += [" & ".join(tex_escape(c) for c in row) + r" \\" for row in body]
+        lines += [r"\bottomrule", r"\end{tabular}"] + [f"% {tex_escape(n)}" for n in notes]
         return "\n".join(lines)
     if fmt == "md":
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]

@@ -8,19 +8,14 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 
-from evaltool.data.results import EpisodeResult, ScoreResult
+from evaltool.data.results import EpisodeResult, ScoreResult, finite_or_none
 from evaltool.metrics.registry import METRICS
 
 FORMATS = ("table", "json", "csv", "md", "tex")
 
 _LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "oracle_ne": "oracle NE", "ndtw": "nDTW",
            "sdtw": "SDTW", "cls": "CLS", "pl": "PL", "steps": "steps", "dtw": "DTW", "d0": "d0"}
-
-
-def _json_value(v):
-    return v if not isinstance(v, float) or math.isfinite(v) else None
 
 
 def label(name: str) -> str:
@@ -76,8 +71,8 @@ def format_table(result: ScoreResult) -> str:
 
 def format_json(result: ScoreResult) -> str:
     d = result.to_json_dict()
-    d["metrics"] = {k: _json_value(v) for k, v in d["metrics"].items()}
-    d["ci95"] = {k: [_json_value(v) for v in pair] for k, pair in d["ci95"].items()}
+    d["metrics"] = {k: finite_or_none(v) for k, v in d["metrics"].items()}
+    d["ci95"] = {k: [finite_or_none(v) for v in pair] for k, pair in d["ci95"].items()}
     return json.dumps(d, indent=2)
 
 
@@ -98,8 +93,14 @@ def format_md(result: ScoreResult) -> str:
     return "\n".join(lines)
 
 
-def _tex_escape(s: str) -> str:
-    return s.replace("%", r"\%").replace("_", r"\_").replace("↑", r"$\uparrow$").replace("↓", r"$\downarrow$")
+_TEX = {"%": r"\%", "_": r"\_", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"}
+
+
+def tex_escape(s: str) -> str:
+    """Text for a LaTeX table cell: %, _ escaped; the direction arrows and the missing-value dash as LaTeX."""
+    for a, b in _TEX.items():
+        s = s.replace(a, b)
+    return s
 
 
 def format_tex(result: ScoreResult) -> str:
@@ -110,8 +111,8 @@ def format_tex(result: ScoreResult) -> str:
         r"\midrule",
     ]
     for name, value, ci, unit, _ in _rows(result):
-        lines.append(f"{_tex_escape(name)} & {value} & {ci} & {_tex_escape(unit)} \\\\")
-    lines += [r"\bottomrule", r"\end{tabular}", f"% {_tex_escape(_header(result))}"]
+        lines.append(f"{tex_escape(name)} & {value} & {ci} & {tex_escape(unit)} \\\\")
+    lines += [r"\bottomrule", r"\end{tabular}", f"% {tex_escape(_header(result))}"]
     return "\n".join(lines)
 
 
@@ -122,5 +123,5 @@ def format_result(result: ScoreResult, fmt: str) -> str:
 def per_episode_jsonl(rows: list[EpisodeResult]) -> str:
     """One JSON object per episode; non-finite values are ``null``."""
     return "".join(
-        json.dumps({"episode_id": r.episode_id, **{k: _json_value(v) for k, v in r.metrics.items()}}) + "\n" for r in rows
+        json.dumps({"episode_id": r.episode_id, **{k: finite_or_none(v) for k, v in r.metrics.items()}}) + "\n" for r in rows
     )

@@ -138,7 +138,7 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
 
 
 def _row(episode, traj, outcome, error, seconds, score_fn) -> dict[str, Any]:
-    from evaltool.scoring import finite_or_none
+    from evaltool.data.results import finite_or_none
 
     row: dict[str, Any] = {"episode_id": episode.episode_id, "status": "failed" if error else "ok",
                            "reason": outcome.reason if outcome else "error", "error": error}
