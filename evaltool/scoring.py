@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,9 @@ DEFAULT_METRICS: tuple[str, ...] = ("sr", "spl", "ne", "osr", "oracle_ne", "ndtw
 
 #: a prediction whose first position is farther than this from the episode's start belongs elsewhere (m)
 START_TOLERANCE = 0.5
+
+#: most bootstrap resamples accepted (more add nothing to a 95% interval and cost memory)
+MAX_BOOTSTRAP = 100_000
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,26 @@ class ScoreOptions:
     success_distance: float = 3.0
     n_boot: int = 1000
     seed: int = 0
+
+    def __post_init__(self):
+        check_score_settings(self.success_distance, self.n_boot, self.seed)
+        if self.dtw not in DTW_MODES:
+            raise ConfigError(f"unknown DTW mode {self.dtw!r}; valid: {', '.join(DTW_MODES)}")
+
+
+def check_score_settings(success_distance: object, n_boot: object, seed: object = 0, *, prefix: str = "--",
+                         path: str | Path | None = None) -> None:
+    """The scoring settings' ranges: a finite success distance > 0 m, 0 <= bootstrap <= MAX_BOOTSTRAP
+    resamples, a seed >= 0 (integers, never booleans); ``prefix`` names them as flags or config keys."""
+    sd_name, boot_name = ("--success-distance", "--bootstrap") if prefix == "--" else ("success_distance", "bootstrap")
+    if isinstance(success_distance, bool) or not isinstance(success_distance, (int, float)) or not (
+        math.isfinite(success_distance) and success_distance > 0
+    ):
+        raise ConfigError(f"{sd_name} = {success_distance!r}: expected a finite distance > 0 m", path=path)
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or not 0 <= n_boot <= MAX_BOOTSTRAP:
+        raise ConfigError(f"{boot_name} = {n_boot!r}: expected 0 to {MAX_BOOTSTRAP} resamples (0 = no interval)", path=path)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"{'--seed' if prefix == '--' else 'seed'} = {seed!r}: expected an integer >= 0", path=path)
 
 
 def match_predictions(
@@ -101,8 +125,6 @@ def score(
 ) -> ScoreResult:
     """Score ``predictions`` (trajectories keyed by ``key``) against ``episodes``."""
     opts = options or ScoreOptions()
-    if opts.dtw not in DTW_MODES:
-        raise ConfigError(f"unknown DTW mode {opts.dtw!r}; valid: {', '.join(DTW_MODES)}")
     for name in opts.metrics:
         METRICS.get(name)
     provider = make_distance(opts.distance) if isinstance(opts.distance, str) else opts.distance
@@ -156,7 +178,7 @@ def score_files(
 
     episodes = read_episodes(episodes_path)
     if gt_path is not None:
-        episodes = attach_gt(episodes, read_gt(gt_path), gt_path=gt_path)
+        episodes = attach_gt(episodes, read_gt(gt_path), gt_path=gt_path, episodes_path=episodes_path)
     preds = read_predictions(prediction_paths, prediction_format)
     result = score(episodes, preds.trajectories, options, key=preds.key)
     formats = sorted(set(preds.formats.values()))

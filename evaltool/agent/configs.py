@@ -8,6 +8,7 @@ they are read-only once built; an override mapping replaces only the keys it nam
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -21,6 +22,8 @@ _SCALARS = (bool, int, float, str)
 
 def _check_scalar(tp: type, value: Any, where: str, path) -> Any:
     if tp is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} = {value!r}: expected a finite number", path=path)
         return float(value)
     if tp is int and isinstance(value, int) and not isinstance(value, bool):
         return value
@@ -43,6 +46,8 @@ def _convert(tp: Any, value: Any, where: str, path) -> Any:
                 return _convert(arg, value, where, path)
             except ConfigError as exc:
                 errors.append(exc.message)
+        if len(errors) == 1 and "finite" in errors[0]:
+            raise ConfigError(errors[0], path=path)
         raise ConfigError(f"{where} = {value!r}: expected {' or '.join(getattr(a, '__name__', str(a)) for a in args)}", path=path)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):

@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", help="shipped profile (realsense, nav2) or a YAML file")
     p.add_argument("--instruction", required=True, help="the episode's instruction text")
     p.add_argument("-o", "--output", required=True, help="episode log to write (.mcap)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --output that is not an evaltool episode log")
     p.add_argument("--episode-id", help="episode id (default: the source's file name)")
     p.add_argument("--goal", help="goal position x,y,z in metres, Habitat frame (y up)")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd", help="chunk compression")
@@ -37,18 +38,30 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import math
+    from pathlib import Path
+
     from evaltool.errors import ConfigError
+    from evaltool.io.outputs import check_output_file, is_episode_log
     from evaltool.logs.importer import import_log
     from evaltool.logs.writer import LogConfig
 
     goal = None
-    if args.goal:
+    if args.goal is not None:
         try:
             goal = tuple(float(v) for v in args.goal.split(","))
         except ValueError:
             goal = ()
-        if len(goal) != 3:
-            raise ConfigError(f"--goal: expected x,y,z numbers, got {args.goal!r}")
+        if len(goal) != 3 or not all(math.isfinite(v) for v in goal):
+            raise ConfigError(f"--goal: expected three finite numbers x,y,z (m), got {args.goal!r}")
+    if args.max_frames is not None and args.max_frames < 1:
+        raise ConfigError(f"--max-frames = {args.max_frames}: expected >= 1 (omit it to import every frame)")
+    for flag, value in (("--sync-tolerance", args.sync_tolerance), ("--pose-tolerance", args.pose_tolerance)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"{flag} = {value}: expected a finite number of seconds >= 0")
+    profile_file = args.profile if args.profile and Path(args.profile).is_file() else None
+    check_output_file(args.output, inputs=[args.src, profile_file], overwrite=args.overwrite, what="--output",
+                      ours=is_episode_log)
     overrides = {key: getattr(args, key) for _, key, _ in _OVERRIDES}
     overrides.update(max_frames=args.max_frames, sync_tolerance_s=args.sync_tolerance, pose_tolerance_s=args.pose_tolerance)
     report = import_log(

@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dtw", choices=("exact", "fastdtw"), default="exact", help="DTW for nDTW/SDTW: exact (default) or fastdtw (VLN-CE's numbers)")
     p.add_argument("--format", choices=_FORMATS, default="table", help="output format (default table; json has fractions in [0, 1])")
     p.add_argument("--per-episode", metavar="OUT.jsonl", help="also write one JSON row of metrics per episode")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --per-episode file that evaltool did not write")
     p.add_argument("--subset", action="store_true", help="score only the episodes that have predictions")
     p.add_argument("--success-distance", type=float, default=3.0, metavar="M", help="success threshold in metres (default 3.0)")
     p.add_argument("--bootstrap", type=int, default=1000, metavar="N", help="bootstrap resamples for 95%% intervals (default 1000)")
@@ -34,9 +35,13 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from evaltool.errors import ConfigError
+    from evaltool.io.outputs import check_output_file, is_per_episode_jsonl
     from evaltool.reports.score_format import format_result, per_episode_jsonl
     from evaltool.scoring import ScoreOptions, score, score_files
 
+    if args.per_episode:  # checked before any work: never an input, never someone else's file
+        check_output_file(args.per_episode, inputs=[args.run_dir, args.episodes, args.gt, *args.predictions],
+                          overwrite=args.overwrite, what="--per-episode", ours=is_per_episode_jsonl)
     opts = ScoreOptions(
         distance=args.distance,
         dtw=args.dtw,

@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
-from evaltool.errors import ConfigError
+from evaltool.errors import ConfigError, DataError
+from evaltool.io.outputs import check_output_dir
 
 #: bump when the builder's output for an unchanged manifest changes
 BUILDER_VERSION = 1
@@ -69,6 +70,25 @@ def _check_version(manifest: BenchmarkManifest) -> None:
         )
 
 
+def read_build_report(path: Path) -> dict[str, Any]:
+    """A split's ``build_report.json``; unreadable, invalid JSON or not a report is one DataError."""
+    from evaltool.io.jsonfiles import load_json
+
+    rep = load_json(path)
+    if not isinstance(rep, dict) or not isinstance(rep.get("episodes"), int) or isinstance(rep.get("episodes"), bool):
+        raise DataError("not a build report (expected an object with an integer 'episodes'); "
+                        "rebuild the split with `evaltool datasets build --force`", path=path)
+    return rep
+
+
+def _read_sidecar_stamp(side: Path) -> Any:
+    try:
+        doc = json.loads(side.read_text())
+    except (OSError, ValueError):
+        return None  # unreadable: regenerate the scene (the builder wrote it)
+    return doc.get("generator") if isinstance(doc, dict) else None
+
+
 def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path):
     """The scene of ``seed``, generated and exported once, then loaded back from its GLB."""
     from evaltool.scenes.export import export_scene
@@ -81,7 +101,7 @@ def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path):
     config = GeneratorConfig(layout=replace(LayoutConfig(), **manifest.layout))
     side = glb.with_name(f"{scene_name(seed)}.objects.json")
     stamp = {"generator": {"version": GENERATOR_VERSION, "seed": int(seed), "layout": manifest.layout}}
-    current = side.is_file() and glb.is_file() and json.loads(side.read_text()).get("generator") == stamp["generator"]
+    current = side.is_file() and glb.is_file() and _read_sidecar_stamp(side) == stamp["generator"]
     if not current:
         export_scene(generate_scene(seed, scene_id=sid, config=config), glb, extra=stamp)
     return load_scene(glb, scene_id=sid)
@@ -100,8 +120,14 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
     ep_path, gt_path = split_dir / f"{spec.name}.json.gz", split_dir / f"{spec.name}_gt.json.gz"
     report_path = split_dir / REPORT_NAME
     key = cache_key(manifest, spec.name)
+    if not force and not report_path.is_file() and (ep_path.exists() or gt_path.exists()):
+        raise ConfigError(f"{ep_path.name} / {gt_path.name} exist without a {REPORT_NAME}: not written by "
+                          "`evaltool datasets build`; pass --force to replace them", path=split_dir)
+    for p in (ep_path, gt_path, report_path):
+        if p.is_dir():
+            raise ConfigError("is a folder where the build writes a file", path=p)
     if not force and report_path.is_file() and ep_path.is_file() and gt_path.is_file():
-        old = json.loads(report_path.read_text())
+        old = read_build_report(report_path)
         if old.get("cache_key") == key:
             return SplitBuild(manifest.name, spec.name, ep_path, gt_path, False, old)
 
@@ -173,12 +199,14 @@ def build_datasets(
     out_root: str | Path | None = None,
 ) -> list[SplitBuild]:
     """Build every default split of every benchmark (or the one named); returns what each did."""
+    _check_manifest_dir(Path(manifest_dir or DEFAULT_MANIFEST_DIR))
     manifests = find_manifests(manifest_dir or DEFAULT_MANIFEST_DIR)
     if not manifests:
         raise ConfigError("no benchmark manifests (*.yaml) found", path=manifest_dir or DEFAULT_MANIFEST_DIR)
     if benchmark is not None and benchmark not in manifests:
         raise ConfigError(f"unknown benchmark {benchmark!r}; defined: {', '.join(manifests)}", path=manifest_dir or DEFAULT_MANIFEST_DIR)
     out = Path(out_root) if out_root is not None else Path(manifest_dir or DEFAULT_MANIFEST_DIR) / "build"
+    check_output_dir(out, inputs=[m.source for m in manifests.values()], what="--out")
     results = []
     for name, manifest in manifests.items():
         if benchmark is not None and name != benchmark:
@@ -195,18 +223,31 @@ def build_datasets(
     return results
 
 
+def _check_manifest_dir(mdir: Path) -> None:
+    if not mdir.exists():
+        raise ConfigError("manifest folder not found", path=mdir)
+    if not mdir.is_dir():
+        raise ConfigError("--manifests is a file; give the folder of benchmark manifests (*.yaml)", path=mdir)
+
+
 def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None) -> list[str]:
     """One line per benchmark split: seeds, sizes, default flag, build state."""
     mdir = Path(manifest_dir or DEFAULT_MANIFEST_DIR)
+    _check_manifest_dir(mdir)
     out = Path(out_root) if out_root is not None else mdir / "build"
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out is an existing file; give the build folder", path=out)
     lines = []
-    for name, m in find_manifests(mdir).items():
+    manifests = find_manifests(mdir)
+    if not manifests:
+        raise ConfigError("no benchmark manifests (*.yaml) found", path=mdir)
+    for name, m in manifests.items():
         lines.append(f"{name}: {m.description} (style {m.style}, preset {m.preset}, generator {m.generator_version})")
         for spec in m.splits.values():
             report = out / name / spec.name / REPORT_NAME
             state = "not built"
             if report.is_file():
-                rep = json.loads(report.read_text())
+                rep = read_build_report(report)
                 state = f"built, {rep['episodes']} episodes" + ("" if rep.get("cache_key") == cache_key(m, spec.name) else " (stale)")
             lines.append(
                 f"  {spec.name}: seeds [{spec.seeds[0]}, {spec.seeds[1]}), {spec.episodes_per_scene} episodes/scene, "

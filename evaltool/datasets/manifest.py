@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,16 +81,28 @@ class BenchmarkManifest:
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
+def _number(value, kind, *, path, record, name):
+    """``value`` as ``kind`` (int: integers only; float: finite numbers), never a boolean or a string."""
+    ok = not isinstance(value, bool) and (isinstance(value, int) if kind is int else isinstance(value, (int, float)))
+    if not ok or (kind is float and not math.isfinite(value)):
+        what = "an integer" if kind is int else "a finite number"
+        raise ConfigError(f"{name} must be {what}, got {value!r}", path=path, record=record)
+    return kind(value)
+
+
 def _pair(value, kind, *, path, record, name):
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise ConfigError(f"{name} must be a pair [min, max], got {value!r}", path=path, record=record)
-    try:
-        lo, hi = kind(value[0]), kind(value[1])
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must hold numbers, got {value!r}", path=path, record=record) from None
+    lo, hi = (_number(v, kind, path=path, record=record, name=f"{name} entry") for v in value)
     if lo > hi:
         raise ConfigError(f"{name}: min {lo} > max {hi}", path=path, record=record)
     return lo, hi
+
+
+def _flag(value, *, path, record, name):
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} must be true or false, got {value!r}", path=path, record=record)
+    return value
 
 
 _SPLIT_KEYS = {"seeds", "episodes_per_scene", "geodesic_range", "sub_instructions", "via_landmarks", "default",
@@ -107,6 +120,10 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
     for key in ("name", "generator_version", "style", "preset", "splits"):
         if key not in doc:
             raise ConfigError(f"missing manifest key {key!r}", path=path)
+    for key in ("name", "generator_version", "preset", "description"):
+        if key in doc and not isinstance(doc[key], str) and not (key == "generator_version" and isinstance(doc[key], (int, float))
+                                                                 and not isinstance(doc[key], bool)):
+            raise ConfigError(f"{key} must be text, got {doc[key]!r}", path=path)
     if doc["style"] not in STYLES:
         raise ConfigError(f"style must be one of {STYLES}, got {doc['style']!r}", path=path)
     if not isinstance(doc["splits"], dict) or not doc["splits"]:
@@ -128,15 +145,19 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         spec = SplitSpec(
             name=str(name),
             seeds=seeds,
-            episodes_per_scene=int(raw["episodes_per_scene"]),
+            episodes_per_scene=_number(raw["episodes_per_scene"], int, path=path, record=rec, name="episodes_per_scene"),
             geodesic_range=_pair(raw["geodesic_range"], float, path=path, record=rec, name="geodesic_range"),
             sub_instructions=_pair(raw["sub_instructions"], int, path=path, record=rec, name="sub_instructions"),
             via_landmarks=_pair(raw.get("via_landmarks", [0, 0]), int, path=path, record=rec, name="via_landmarks"),
-            default=bool(raw.get("default", True)),
-            max_attempts_per_episode=int(raw.get("max_attempts_per_episode", 30)),
+            default=_flag(raw.get("default", True), path=path, record=rec, name="default"),
+            max_attempts_per_episode=_number(raw.get("max_attempts_per_episode", 30), int, path=path, record=rec,
+                                             name="max_attempts_per_episode"),
         )
         if spec.episodes_per_scene < 1 or spec.sub_instructions[0] < 1:
             raise ConfigError("episodes_per_scene and sub_instructions must be >= 1", path=path, record=rec)
+        if spec.max_attempts_per_episode < 1 or spec.geodesic_range[0] < 0 or spec.via_landmarks[0] < 0:
+            raise ConfigError("max_attempts_per_episode must be >= 1, geodesic_range and via_landmarks >= 0",
+                              path=path, record=rec)
         for other in splits.values():
             if spec.seeds[0] < other.seeds[1] and other.seeds[0] < spec.seeds[1]:
                 raise ConfigError(
@@ -154,6 +175,9 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
     bad = set(layout) - set(LayoutConfig.__dataclass_fields__)
     if bad:
         raise ConfigError(f"unknown layout fields {sorted(bad)}", path=path)
+    from evaltool.agent.configs import build_dataclass
+
+    build_dataclass(LayoutConfig, layout, path=path, where="layout")  # types and ranges, before any scene is generated
     return BenchmarkManifest(
         name=str(doc["name"]),
         generator_version=str(doc["generator_version"]),

@@ -72,18 +72,20 @@ def _entry_count(text: str, expected: int) -> int:
     return quick if quick >= expected else len(_ENTRY_KEY.findall(text))
 
 
-def load_json(path: str | Path, *, reject_duplicate_keys: bool = False) -> Any:
+def load_json(path: str | Path, *, reject_duplicate_keys: bool = False, entry_marker: str | None = None) -> Any:
     """Parse a JSON (or gzipped JSON) file; errors name the file, line and column.
 
     ``reject_duplicate_keys``: a top-level key given twice is an error (``json`` would keep the last
     silently). The check counts ``"key": [{`` entries in the text (fast) and re-parses with a
-    duplicate-refusing hook only when there are more than the parsed object holds.
+    duplicate-refusing hook only when there are more than the parsed object holds. ``entry_marker``:
+    count this text (e.g. ``'"locations"'``, once per gt entry) instead of ``"key": [{``.
     """
     p = Path(path)
     text = _decode(read_bytes(p), p)
     try:
         data = json.loads(text)
-        if reject_duplicate_keys and isinstance(data, dict) and _entry_count(text, len(data)) > len(data):
+        count = (lambda: text.count(entry_marker)) if entry_marker else (lambda: _entry_count(text, len(data)))
+        if reject_duplicate_keys and isinstance(data, dict) and count() > len(data):
             json.loads(text, object_pairs_hook=_reject_duplicates)
         return data
     except _DuplicateKey as exc:

@@ -22,7 +22,7 @@ import numpy as np
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import DataError
 from evaltool.io.jsonfiles import load_json, load_json_lines, read_bytes
-from evaltool.io.values import as_points
+from evaltool.io.values import MAX_ABS_COORDINATE, as_points, has_bool
 
 FORMATS = ("auto", "leaderboard", "leaderboard-dedup", "rxr-jsonl")
 
@@ -58,6 +58,11 @@ def _leaderboard_trajectory(key: str, records, path: Path) -> tuple[Trajectory, 
         bad = next(i for i, r in enumerate(records) if not isinstance(r, dict) or "position" not in r)
         raise DataError(f"step {bad}: expected an object with a 'position' ({exc!r} missing)", path=path, record=rec) from None
     pos = as_points(positions, path=path, record=rec, what="position")
+    if "stop" not in records[-1]:
+        raise DataError(
+            f"step {len(records) - 1} (the final record) has no 'stop': say whether STOP was called (true / false)",
+            path=path, record=rec,
+        )
     not_bool = [i for i, v in enumerate(stops) if type(v) is not bool]
     if not_bool:
         raise DataError(f"step {not_bool[0]}: 'stop' must be true or false, found {stops[not_bool[0]]!r}", path=path, record=rec)
@@ -70,6 +75,9 @@ def _leaderboard_trajectory(key: str, records, path: Path) -> tuple[Trajectory, 
         )
     head = None
     if all(h is not None for h in headings):
+        bad_h = [i for i, h in enumerate(headings) if type(h) is bool or not isinstance(h, (int, float))]
+        if bad_h:
+            raise DataError(f"step {bad_h[0]}: 'heading' must be a number (radians), found {headings[bad_h[0]]!r}", path=path, record=rec)
         head = np.asarray(headings, dtype=float)
         if not np.isfinite(head).all():
             raise DataError(f"heading[{int(np.argmax(~np.isfinite(head)))}] is not finite", path=path, record=rec)
@@ -82,7 +90,7 @@ def _read_all_at_once(data: dict, path: Path) -> tuple[dict[str, Trajectory], bo
     """Vectorized reading of a well-formed leaderboard file; ``None`` when anything is off (the
     per-episode reader then finds and names the problem)."""
     lists = list(data.values())
-    if not all(type(r) is list and r for r in lists):
+    if not all(type(r) is list and r and type(r[-1]) is dict and "stop" in r[-1] for r in lists):
         return None
     try:
         flat = [r["position"] for recs in lists for r in recs]
@@ -95,6 +103,10 @@ def _read_all_at_once(data: dict, path: Path) -> tuple[dict[str, Trajectory], bo
     if pos.ndim != 2 or pos.shape[1] != 3 or head.shape != (len(pos),):
         return None
     if not (np.isfinite(pos).all() and np.isfinite(head).all() and set(map(type, stops)) <= {bool}):
+        return None
+    if np.abs(pos).max() > MAX_ABS_COORDINATE or any(type(h) is bool for h in heads):
+        return None
+    if ((pos == 0.0) | (pos == 1.0)).any() and has_bool(flat):  # a JSON true / false reads as 1.0 / 0.0
         return None
     counts = np.fromiter((len(r) for r in lists), dtype=np.int64, count=len(lists))
     ends = np.cumsum(counts) - 1

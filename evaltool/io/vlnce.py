@@ -8,6 +8,7 @@ forward_steps}}``; RxR-CE names them ``{split}_{role}_gt.json.gz``.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 from dataclasses import replace
@@ -73,10 +74,12 @@ def _sub_instructions(raw: Any, path: Path, record: str) -> tuple[SubInstruction
 def _landmarks(raw: Any, path: Path, record: str) -> tuple[LandmarkAnnotation, ...]:
     if raw is None:
         return ()
+    if not isinstance(raw, list):
+        raise DataError("field 'landmarks': expected a list", path=path, record=record)
     out = []
     for i, item in enumerate(raw):
         rec = f"{record} landmarks[{i}]"
-        extents = item.get("extents")
+        extents = require(item, "center", path=path, record=rec) and item.get("extents")
         out.append(
             LandmarkAnnotation(
                 object_id=str(require(item, "object_id", path=path, record=rec)),
@@ -86,6 +89,14 @@ def _landmarks(raw: Any, path: Path, record: str) -> tuple[LandmarkAnnotation, .
             )
         )
     return tuple(out)
+
+
+def _radius(value: Any, *, path: Path, record: str, what: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+        raise DataError(f"{what}: expected a finite number >= 0 (m), found {value!r}", path=path, record=record)
+    return float(value)
 
 
 _KNOWN_FIELDS = {
@@ -106,6 +117,8 @@ def parse_episode(
         raise DataError(f"episodes[{index}]: expected an object", path=path)
     if "episode_id" not in raw:
         raise DataError(f"episodes[{index}]: missing field 'episode_id'", path=path)
+    if isinstance(raw["episode_id"], bool) or not isinstance(raw["episode_id"], (int, str)) or raw["episode_id"] == "":
+        raise DataError(f"episodes[{index}]: 'episode_id' must be an integer or a non-empty string, found {raw['episode_id']!r}", path=path)
     eid = str(raw["episode_id"])
     rec = f"episode {eid}"
     goals_raw = require(raw, "goals", path=path, record=rec, kind=list) if require_goals else (raw.get("goals") or [])
@@ -114,7 +127,7 @@ def parse_episode(
     goals = tuple(
         Goal(
             position=as_point(require(g, "position", path=path, record=rec), path=path, record=rec, what=f"goals[{i}].position"),
-            radius=None if g.get("radius") is None else float(g["radius"]),
+            radius=_radius(g.get("radius"), path=path, record=rec, what=f"goals[{i}].radius"),
         )
         for i, g in enumerate(goals_raw)
     )
@@ -167,7 +180,7 @@ def read_episodes(path: str | Path) -> list[Episode]:
 def read_gt(path: str | Path) -> dict[str, dict[str, Any]]:
     """A gt file: ``{episode_id: {"locations": (L, 3) array, "actions": [...], "forward_steps": int}}``."""
     p = Path(path)
-    data = load_json(p)
+    data = load_json(p, reject_duplicate_keys=True, entry_marker='"locations"')
     if not isinstance(data, dict):
         raise DataError("not a VLN-CE gt file: expected an object keyed by episode id", path=p)
     out: dict[str, dict[str, Any]] = {}
@@ -182,13 +195,26 @@ def read_gt(path: str | Path) -> dict[str, dict[str, Any]]:
         else:
             locs = as_points(require(entry, "locations", path=p, record=rec), path=p, record=rec, what="locations")
         fwd = entry.get("forward_steps")
-        if fwd is not None and int(fwd) + 1 != len(locs):
+        if fwd is not None and (isinstance(fwd, bool) or not isinstance(fwd, int)):
+            raise DataError(f"forward_steps: expected an integer, found {fwd!r}", path=p, record=rec)
+        if fwd is not None and fwd + 1 != len(locs):
             raise DataError(f"forward_steps={fwd} but {len(locs)} locations (expected forward_steps + 1)", path=p, record=rec)
         out[str(key)] = {"locations": locs, "actions": entry.get("actions"), "forward_steps": fwd}
     return out
 
 
-def attach_gt(episodes: Iterable[Episode], gt: dict[str, dict[str, Any]], *, gt_path: str | Path) -> list[Episode]:
+def _episode_inconsistent(ep: Episode, locs: np.ndarray) -> bool:
+    """Whether an episode's start disagrees with its own reference path, which agrees with the gt: then
+    the episode file, not the gt file, holds the bad value."""
+    ref = np.asarray(ep.reference_path, dtype=float).reshape(-1, 3)
+    if not len(ref):
+        return False
+    return bool(np.linalg.norm(ref[0] - ep.start_position) > GT_START_TOLERANCE and np.linalg.norm(ref[0] - locs[0]) <= GT_START_TOLERANCE)
+
+
+def attach_gt(
+    episodes: Iterable[Episode], gt: dict[str, dict[str, Any]], *, gt_path: str | Path, episodes_path: str | Path | None = None
+) -> list[Episode]:
     """Episodes with ``gt_locations`` set from a gt file, checking that the file belongs to them.
 
     RxR-CE gt files may be keyed by instruction id; both keys are tried. An episode without an entry,
@@ -208,6 +234,13 @@ def attach_gt(episodes: Iterable[Episode], gt: dict[str, dict[str, Any]], *, gt_
             continue
         locs = entry["locations"]
         offset = float(np.linalg.norm(locs[0] - ep.start_position))
+        if offset > GT_START_TOLERANCE and _episode_inconsistent(ep, locs):
+            raise DataError(
+                f"start_position is {offset:.3f} m from the gt path's start and from its own reference_path[0]: "
+                "a bad start_position in the episode file",
+                path=episodes_path,
+                record=f"episode {ep.episode_id}",
+            )
         if offset > GT_START_TOLERANCE:
             raise DataError(
                 f"gt locations start {offset:.3f} m from the episode's start position: "

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -75,8 +76,12 @@ class ImportProfile:
             raise ConfigError(f"profile {self.name}: pose: {self.pose} needs pose_topic")
         if self.depth_topic and not self.depth_info_topic:
             raise ConfigError(f"profile {self.name}: depth_topic needs depth_info_topic (the camera intrinsics)")
-        if self.sync_tolerance_s < 0 or self.pose_tolerance_s < 0 or self.camera_height_m < 0:
-            raise ConfigError(f"profile {self.name}: tolerances and heights must be >= 0")
+        for key in ("sync_tolerance_s", "pose_tolerance_s", "camera_height_m"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"profile {self.name}: {key} = {value!r}: expected a finite number >= 0")
+        if self.max_frames is not None and (isinstance(self.max_frames, bool) or not isinstance(self.max_frames, int) or self.max_frames < 1):
+            raise ConfigError(f"profile {self.name}: max_frames = {self.max_frames!r}: expected an integer >= 1 (omit it for all frames)")
 
 
 FIELDS = {f.name for f in dataclasses.fields(ImportProfile)}
@@ -87,8 +92,11 @@ def shipped_profiles() -> list[str]:
 
 
 def load_profile(spec: str | Path | None, overrides: dict[str, Any] | None = None) -> ImportProfile:
-    """A shipped profile by name, a YAML file by path, or the defaults (``None``), with overrides applied."""
-    import yaml
+    """A shipped profile by name, a YAML file by path, or the defaults (``None``), with overrides applied.
+
+    The file's fields are type-checked (a wrong type is one ConfigError naming the file and the key)."""
+    from evaltool.agent.configs import build_dataclass
+    from evaltool.io.yamlfiles import load_yaml
 
     values: dict[str, Any] = {}
     source = "defaults"
@@ -101,17 +109,17 @@ def load_profile(spec: str | Path | None, overrides: dict[str, Any] | None = Non
             hint = f"; did you mean {near[0]!r}?" if near else ""
             raise ConfigError(f"unknown profile {spec!r} (shipped: {', '.join(shipped_profiles())}{hint})")
         source = str(path)
-        try:
-            values = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: invalid YAML: {exc}") from None
+        values = load_yaml(path, "import profile")
+        if values is None:
+            values = {}
         if not isinstance(values, dict):
-            raise ConfigError(f"{path}: a profile is a mapping of fields")
+            raise ConfigError(f"a profile is a mapping of fields, found {type(values).__name__}", path=path)
         values.setdefault("name", path.stem)
     for key in values:
         if key not in FIELDS:
-            near = difflib.get_close_matches(key, sorted(FIELDS), n=1)
+            near = difflib.get_close_matches(str(key), sorted(FIELDS), n=1)
             hint = f"; did you mean {near[0]!r}?" if near else ""
-            raise ConfigError(f"{source}: unknown profile field {key!r}{hint}")
-    values.update({k: v for k, v in (overrides or {}).items() if v is not None})
-    return ImportProfile(**values)
+            raise ConfigError(f"unknown profile field {key!r}{hint}", path=None if source == "defaults" else source)
+    profile = build_dataclass(ImportProfile, values, path=None if source == "defaults" else source)
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    return build_dataclass(ImportProfile, given, base=profile) if given else profile

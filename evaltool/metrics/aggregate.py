@@ -9,6 +9,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: most resample indices drawn at once (int64): larger bootstraps are drawn in consecutive blocks, so
+#: memory stays bounded (~128 MB) however many resamples are asked for; below it one draw, as before
+_MAX_DRAW = 1 << 24
+
+
+def _index_blocks(rng: np.random.Generator, n: int, n_boot: int):
+    """Resample index matrices (rows of ``n`` draws) totalling ``n_boot`` rows, in bounded blocks."""
+    rows = max(1, _MAX_DRAW // max(n, 1))
+    for start in range(0, n_boot, rows):
+        yield rng.integers(0, n, size=(min(rows, n_boot - start), n))
+
 
 @dataclass(frozen=True)
 class Aggregate:
@@ -29,8 +40,7 @@ def aggregate(values: np.ndarray, *, n_boot: int = 1000, seed: int = 0, level: f
     if finite.size == 1 or n_boot <= 0:
         return Aggregate(mean, (mean, mean), int(finite.size), excluded)
     rng = np.random.default_rng(seed)
-    idx = rng.integers(0, finite.size, size=(n_boot, finite.size))
-    boots = finite[idx].mean(axis=1)
+    boots = np.concatenate([finite[idx].mean(axis=1) for idx in _index_blocks(rng, finite.size, n_boot)])
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(boots, [alpha, 1.0 - alpha])
     return Aggregate(mean, (float(lo), float(hi)), int(finite.size), excluded)
@@ -62,9 +72,12 @@ def aggregate_many(values: dict[str, np.ndarray], *, n_boot: int = 1000, seed: i
             out[k] = Aggregate(m, (m, m), n, 0)
         return out
     rng = np.random.default_rng(seed)
-    idx = rng.integers(0, n, size=(n_boot, n))
-    counts = np.bincount((idx + (np.arange(n_boot) * n)[:, None]).ravel(), minlength=n_boot * n).reshape(n_boot, n)
-    boots = counts @ V.T / n  # (n_boot, metrics)
+    blocks = []
+    for idx in _index_blocks(rng, n, n_boot):
+        b = len(idx)
+        counts = np.bincount((idx + (np.arange(b) * n)[:, None]).ravel(), minlength=b * n).reshape(b, n)
+        blocks.append(counts @ V.T / n)
+    boots = np.concatenate(blocks)  # (n_boot, metrics)
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(boots, [alpha, 1.0 - alpha], axis=0)
     for col, k in enumerate(same):

@@ -76,5 +76,8 @@ def make_distance(spec: str) -> DistanceProvider:
         import importlib
 
         importlib.import_module(LAZY_PROVIDERS[name])
+    if name not in DISTANCES:
+        valid = ", ".join(["euclidean", "graph:DIR", "geodesic:SCENES_DIR"] + [n for n in DISTANCES.names() if n not in ("euclidean", *LAZY_PROVIDERS)])
+        raise ConfigError(f"unknown distance {spec!r}; valid: {valid}")
     factory = DISTANCES.get(name)
     return factory(argument or None)

@@ -34,7 +34,10 @@ def ndtw(ctx: MetricContext) -> np.ndarray:
 
 @metric("sdtw", unit="fraction", higher_is_better=True, needs=("sr", "ndtw"), requires_gt=True, description="success weighted by nDTW")
 def sdtw(ctx: MetricContext) -> np.ndarray:
-    return ctx.value("sr") * ctx.value("ndtw")
+    sr = ctx.value("sr")
+    out = sr * ctx.value("ndtw")
+    out[(sr == 0) & ctx.has_gt] = 0.0  # a failure scores 0 (habitat), also where nDTW is not finite
+    return out
 
 
 def coverage_weighted_length_score(path: np.ndarray, ref: np.ndarray, threshold: float, nearest: np.ndarray | None = None) -> float:

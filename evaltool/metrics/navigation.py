@@ -16,13 +16,13 @@ def navigation_error(ctx: MetricContext) -> np.ndarray:
     return np.array([d[-1] for d in ctx.distances_to_goal])
 
 
-@metric("sr", unit="fraction", higher_is_better=True, needs=("ne",), description="success: STOP called and NE < 3 m")
+@metric("sr", unit="fraction", higher_is_better=True, needs=("ne",), description="success: STOP called and NE < 3 m (NE = inf: 0)")
 def success(ctx: MetricContext) -> np.ndarray:
     ne = ctx.value("ne")
     stopped = np.array([t.stop_called for t in ctx.trajectories], dtype=bool)
     with np.errstate(invalid="ignore"):
         out = (stopped & (ne < ctx.success_distance)).astype(float)
-    out[~np.isfinite(ne)] = np.nan
+    out[np.isnan(ne)] = np.nan  # unknown; an infinite NE (end unreachable) is a failure, as in habitat
     return out
 
 
@@ -38,7 +38,7 @@ def oracle_success(ctx: MetricContext) -> np.ndarray:
     one = ctx.value("oracle_ne")
     with np.errstate(invalid="ignore"):
         out = (one < ctx.success_distance).astype(float)
-    out[~np.isfinite(one)] = np.nan
+    out[np.isnan(one)] = np.nan  # an infinite oracle NE (never reachable) is a failure
     return out
 
 
@@ -48,16 +48,21 @@ def path_length(ctx: MetricContext) -> np.ndarray:
 
 
 def polyline_lengths(paths: list[np.ndarray]) -> np.ndarray:
-    """Total 3-D length of each polyline, in one vectorized pass over all of them."""
+    """Total 3-D length of each polyline, in one vectorized pass over all of them.
+
+    Each polyline's length is the sum of its own segments only (``np.add.reduceat`` per polyline),
+    never a difference of a running sum over all of them, so no path changes another's length.
+    """
     if not paths:
         return np.zeros(0)
     counts = np.array([len(p) for p in paths])
     pts = np.concatenate(paths)
-    seg = np.sqrt((np.diff(pts, axis=0) ** 2).sum(axis=1))
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    ends = np.cumsum(counts) - 1
-    starts = ends - counts + 1
-    return cum[ends] - cum[starts]
+    seg = np.empty(len(pts))
+    seg[:-1] = np.sqrt((np.diff(pts, axis=0) ** 2).sum(axis=1))
+    starts = np.cumsum(counts) - counts
+    seg[starts[1:] - 1] = 0.0  # the joins between consecutive polylines
+    seg[-1] = 0.0
+    return np.add.reduceat(seg, starts)
 
 
 @metric("steps", unit="steps", higher_is_better=False, description="actions taken")
@@ -77,4 +82,5 @@ def spl(ctx: MetricContext) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         out = sr * d0 / denom
     out[(denom == 0) & np.isfinite(sr)] = 0.0
+    out[sr == 0] = 0.0  # a failure scores 0 whatever its distances (habitat: success * ...)
     return out

@@ -38,6 +38,10 @@ class RecordConfig:
     def __post_init__(self):
         if self.observation_every < 0 or self.bev_every < 0:
             raise ConfigError(f"record: observation_every / bev_every must be >= 0 (0 = none), got {self}")
+        if self.depth_encoding not in ("16UC1", "32FC1"):
+            raise ConfigError(f"record.depth_encoding = {self.depth_encoding!r}: expected 16UC1 or 32FC1")
+        if self.compression not in ("zstd", "lz4"):
+            raise ConfigError(f"record.compression = {self.compression!r}: expected zstd or lz4")
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,11 @@ class NoiseConfig:
     sigma_base: float = 0.0
     sigma_quadratic: float = 0.0025
     dropout: float = 0.0
+
+    def __post_init__(self):  # checked when the config loads, not per episode once the run started
+        if self.sigma_base < 0 or self.sigma_quadratic < 0 or not 0.0 <= self.dropout <= 1.0:
+            raise ConfigError(f"depth_noise: sigma_base and sigma_quadratic must be >= 0 and dropout in [0, 1], got "
+                              f"sigma_base={self.sigma_base}, sigma_quadratic={self.sigma_quadratic}, dropout={self.dropout}")
 
 
 @dataclass(frozen=True)
@@ -105,8 +114,9 @@ class RunConfig:
             raise ConfigError(f"limit = {self.limit}: expected >= 1 episodes")
         if self.max_steps is not None and self.max_steps < 1:
             raise ConfigError(f"max_steps = {self.max_steps}: expected >= 1 actions")
-        if self.success_distance <= 0 or self.bootstrap < 0:
-            raise ConfigError("success_distance must be > 0 m and bootstrap >= 0")
+        from evaltool.scoring import check_score_settings
+
+        check_score_settings(self.success_distance, self.bootstrap, prefix="")
 
     def policy_mapping(self) -> Any:
         """``policy_config`` with ``candidates`` folded in as ``candidate_set``."""
@@ -135,7 +145,18 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
     if path is not None:
         cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path))), path=path)
     given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
-    return build_dataclass(RunConfig, given, base=cfg)
+    cfg = build_dataclass(RunConfig, given, base=cfg)
+    if cfg.out is not None:  # a run folder: never an existing file, never the config file
+        from evaltool.io.outputs import check_output_dir
+
+        where = "--out" if "out" in given else "out"
+        try:
+            check_output_dir(cfg.out, inputs=[path], what=where)
+        except ConfigError as exc:
+            if "out" in given or path is None:
+                raise
+            raise ConfigError(f"out = {cfg.out!r}: {exc.message}", path=path) from None
+    return cfg
 
 
 def _episode_ids(doc: dict[str, Any]) -> dict[str, Any]:

@@ -89,12 +89,15 @@ class HalfInfinite(DistanceProvider):
 
 
 def test_non_finite_values_are_excluded_and_counted():
+    """Habitat semantics: an unreachable end (NE = inf) is excluded from NE's mean (and counted) but is
+    a failure for SR / SPL / OSR (inf < 3 m is false), so it stays in their denominators as 0."""
     eps = [make_episode(str(i), goal=(0, 0, -5)) for i in range(3)]
     trajs = [make_trajectory(str(i), straight_line((0, 0, 0), (0, 0, -4))) for i in range(3)]
     result = score(eps, {t.episode_id: t for t in trajs}, ScoreOptions(distance=HalfInfinite(), n_boot=50))
-    assert result.excluded["ne"] == 1 and result.excluded["sr"] == 1
+    assert result.excluded["ne"] == 1 and result.excluded["sr"] == 0 and result.excluded["spl"] == 0
     assert result.metrics["ne"] == pytest.approx(1.0)
-    assert result.metrics["sr"] == 1.0
+    assert result.metrics["sr"] == pytest.approx(2 / 3) and result.metrics["osr"] == pytest.approx(2 / 3)
+    assert result.per_episode[2].metrics["sr"] == 0.0 and result.per_episode[2].metrics["spl"] == 0.0
     assert result.excluded["pl"] == 0
     assert any("excluded" in n for n in result.notes)
 
