@@ -114,7 +114,7 @@ class EpisodeLogReader:
             if not recover:
                 self._file.close()
                 raise LogError(
-                    f"truncated or corrupt MCAP ({exc}); pass recover=True (--recover) to read the messages before the damage",
+                    f"truncated or corrupt MCAP ({exc}); `evaltool inspect --recover` lists the messages before the damage",
                     path=self.path,
                 ) from None
             self._recovered = self._scan_linear()
@@ -159,7 +159,7 @@ class EpisodeLogReader:
                 last = f"{channel.topic} at t={message.log_time} ns"
                 yield channel.topic, message.log_time, message.data
         except _damage_errors() as exc:
-            raise LogError(f"corrupt chunk after {last} ({exc}); pass --recover to keep what reads", path=self.path) from None
+            raise LogError(f"corrupt chunk after {last} ({exc}); `evaltool inspect --recover` lists what reads", path=self.path) from None
 
     def topics(self) -> dict[str, tuple[str, int]]:
         """topic -> (schema name, message count)."""

@@ -19,6 +19,7 @@ from typing import Any
 from evaltool.errors import ConfigError, DataError
 from evaltool.metrics.registry import METRICS
 from evaltool.reports.score_format import arrow, label, tex_escape
+from evaltool.reports.summary_file import read_summary
 
 RESULT_FILE = "summary.json"
 MANIFEST_FILE = "manifest.json"
@@ -52,18 +53,15 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
     path = d / RESULT_FILE
     if not path.is_file():
         raise DataError(f"no {RESULT_FILE}: not a run folder (or the run has not finished)", path=d)
-    try:
-        summary = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=path) from None
-    if not isinstance(summary, dict) or "metrics" not in summary:
-        raise DataError("not a score summary: no 'metrics'", path=path)
+    summary = read_summary(path)
     manifest: dict[str, Any] = {}
     if (d / MANIFEST_FILE).is_file():
         try:
             manifest = json.loads((d / MANIFEST_FILE).read_text())
         except json.JSONDecodeError as exc:
             raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=d / MANIFEST_FILE) from None
+        if not isinstance(manifest, dict):
+            raise DataError("not a run manifest: expected a JSON object", path=d / MANIFEST_FILE)
     name = d.name
     if label_key:
         found = _dotted(manifest, label_key)
@@ -108,7 +106,8 @@ def load_reference(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
             raise DataError(f"row {name!r}: expected {{metric: value}}", path=p)
         for metric_name, v in values.items():
             METRICS.get(metric_name)
-            if not isinstance(v, (int, float)) or (METRICS.get(metric_name).is_rate and not 0 <= v <= 1):
+            if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                    or (METRICS.get(metric_name).is_rate and not 0 <= v <= 1)):
                 raise DataError(f"row {name!r}, {metric_name}: expected a number (rates as fractions in [0, 1]), found {v!r}", path=p)
         rows[str(name)] = {k: float(v) for k, v in values.items()}
     return data["source"], rows

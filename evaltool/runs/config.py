@@ -146,6 +146,7 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
         cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path))), path=path)
     given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = build_dataclass(RunConfig, given, base=cfg)
+    _check_policy_config(cfg, path)
     if cfg.out is not None:  # a run folder: never an existing file, never the config file
         from evaltool.io.outputs import check_output_dir
 
@@ -157,6 +158,19 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
                 raise
             raise ConfigError(f"out = {cfg.out!r}: {exc.message}", path=path) from None
     return cfg
+
+
+def _check_policy_config(cfg: RunConfig, path: str | Path | None) -> None:
+    """The policy name and its ``policy_config`` checked now, so that an error names the config file
+    (the runner builds the policy from the same mapping later)."""
+    from evaltool.agent.policy import POLICIES
+
+    if path is None or cfg.policy not in POLICIES:  # no file to name; aliases resolve in the runner
+        return
+    cls = POLICIES.get(cfg.policy)
+    mapping = cfg.policy_mapping()
+    if mapping is not None and not isinstance(mapping, cls.Config):
+        build_dataclass(cls.Config, mapping, path=path, where="policy_config")
 
 
 def _episode_ids(doc: dict[str, Any]) -> dict[str, Any]:
