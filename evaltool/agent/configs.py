@@ -38,6 +38,9 @@ def _convert(tp: Any, value: Any, where: str, path) -> Any:
         args = typing.get_args(tp)
         if value is None and type(None) in args:
             return None
+        real = [a for a in args if a is not type(None)]
+        if len(real) == 1:  # Optional[X]: X's own message (e.g. a nested config's bad field) says more
+            return _convert(real[0], value, where, path)
         errors = []
         for arg in args:
             if arg is type(None):
@@ -46,8 +49,6 @@ def _convert(tp: Any, value: Any, where: str, path) -> Any:
                 return _convert(arg, value, where, path)
             except ConfigError as exc:
                 errors.append(exc.message)
-        if len(errors) == 1 and "finite" in errors[0]:
-            raise ConfigError(errors[0], path=path)
         raise ConfigError(f"{where} = {value!r}: expected {' or '.join(getattr(a, '__name__', str(a)) for a in args)}", path=path)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):

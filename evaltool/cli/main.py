@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     except EvaltoolError as exc:
         if args.debug:
             raise
-        print(f"evaltool {args.command}: error: {exc.format()}", file=sys.stderr)
+        message = " ".join(exc.format().split())  # always one line, whatever a library's text holds
+        print(f"evaltool {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"evaltool {args.command}: interrupted", file=sys.stderr)

@@ -39,9 +39,9 @@ class RecordConfig:
         if self.observation_every < 0 or self.bev_every < 0:
             raise ConfigError(f"record: observation_every / bev_every must be >= 0 (0 = none), got {self}")
         if self.depth_encoding not in ("16UC1", "32FC1"):
-            raise ConfigError(f"record.depth_encoding = {self.depth_encoding!r}: expected 16UC1 or 32FC1")
+            raise ConfigError(f"depth_encoding = {self.depth_encoding!r}: expected 16UC1 or 32FC1")
         if self.compression not in ("zstd", "lz4"):
-            raise ConfigError(f"record.compression = {self.compression!r}: expected zstd or lz4")
+            raise ConfigError(f"compression = {self.compression!r}: expected zstd or lz4")
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,7 @@ class NoiseConfig:
 
     def __post_init__(self):  # checked when the config loads, not per episode once the run started
         if self.sigma_base < 0 or self.sigma_quadratic < 0 or not 0.0 <= self.dropout <= 1.0:
-            raise ConfigError(f"depth_noise: sigma_base and sigma_quadratic must be >= 0 and dropout in [0, 1], got "
+            raise ConfigError(f"sigma_base and sigma_quadratic must be >= 0 and dropout in [0, 1], got "
                               f"sigma_base={self.sigma_base}, sigma_quadratic={self.sigma_quadratic}, dropout={self.dropout}")
 
 
@@ -165,7 +165,9 @@ def _check_policy_config(cfg: RunConfig, path: str | Path | None) -> None:
     (the runner builds the policy from the same mapping later)."""
     from evaltool.agent.policy import POLICIES
 
-    if path is None or cfg.policy not in POLICIES:  # no file to name; aliases resolve in the runner
+    if cfg.policy not in POLICIES:
+        raise ConfigError(f"policy = {cfg.policy!r}: unknown; valid: {', '.join(POLICIES.names())}", path=path)
+    if path is None:  # no file to name: the runner checks the command line's policy_config as it builds the policy
         return
     cls = POLICIES.get(cfg.policy)
     mapping = cfg.policy_mapping()
