@@ -140,7 +140,7 @@ class EpisodeLogReader:
                     rec.messages.append((topic, record.log_time, record.data))
                     last = f"{topic} at t={record.log_time} ns"
         except _damage_errors() as exc:
-            rec.damage = f"damaged after {len(rec.messages)} messages (last good: {last}): {exc}"
+            rec.damage = f"damaged after {len(rec.messages)} messages (last good: {last}): {str(exc) or type(exc).__name__ + ' (the file ends early)'}"
         rec.messages.sort(key=lambda m: m[1])
         return rec
 
