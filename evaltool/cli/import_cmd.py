@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     profile_file = args.profile if args.profile and Path(args.profile).is_file() else None
     check_output_file(args.output, inputs=[args.src, profile_file], overwrite=args.overwrite, what="--output",
                       ours=is_episode_log)
+    check_output_file(f"{args.output}.partial", inputs=[args.src, profile_file], overwrite=args.overwrite,
+                      what="--output's temporary file", ours=is_episode_log)  # written, then renamed or removed
     overrides = {key: getattr(args, key) for _, key, _ in _OVERRIDES}
     overrides.update(max_frames=args.max_frames, sync_tolerance_s=args.sync_tolerance, pose_tolerance_s=args.pose_tolerance)
     report = import_log(

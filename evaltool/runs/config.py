@@ -146,7 +146,7 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
         cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path))), path=path)
     given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = build_dataclass(RunConfig, given, base=cfg)
-    _check_policy_config(cfg, path)
+    _check_policy_config(cfg, path, given)
     if cfg.out is not None:  # a run folder: never an existing file, never the config file
         from evaltool.io.outputs import check_output_dir
 
@@ -160,15 +160,19 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
     return cfg
 
 
-def _check_policy_config(cfg: RunConfig, path: str | Path | None) -> None:
+def _check_policy_config(cfg: RunConfig, path: str | Path | None, given: Mapping[str, Any]) -> None:
     """The policy name and its ``policy_config`` checked now, so that an error names the config file
-    (the runner builds the policy from the same mapping later)."""
+    where the value came from it (the runner builds the policy from the same mapping later)."""
     from evaltool.agent.policy import POLICIES
+    from evaltool.errors import RegistryError
 
-    if cfg.policy not in POLICIES:
-        raise ConfigError(f"policy = {cfg.policy!r}: unknown; valid: {', '.join(POLICIES.names())}", path=path)
-    if path is None:  # no file to name: the runner checks the command line's policy_config as it builds the policy
-        return
+    try:
+        POLICIES.get(cfg.policy)
+    except RegistryError as exc:
+        where = "--policy" if "policy" in given or path is None else "policy"
+        raise ConfigError(f"{where}: {exc.message}", path=None if where == "--policy" else path) from None
+    if path is None or "candidates" in given or "policy_config" in given:
+        return  # no file to name: the runner checks the command line's values as it builds the policy
     cls = POLICIES.get(cfg.policy)
     mapping = cfg.policy_mapping()
     if mapping is not None and not isinstance(mapping, cls.Config):

@@ -180,7 +180,7 @@ RUN_CONFIG_CASES = {
     "limit-infinite": ("limit: .inf\n", "limit = inf"),
     "max-steps-zero": ("max_steps: 0\n", "max_steps = 0"),
     "seed-float": ("seed: 1.5\n", "seed = 1.5"),
-    "policy-unknown": ("policy: oracle\n", "policy = 'oracle': unknown"),
+    "policy-unknown": ("policy: oracle\n", "policy: unknown policy 'oracle'"),
     "policy-config-unknown-key": ("policy_config: {speed: 2}\n", "policy_config.speed"),
     "record-compression": ("record: {compression: gzip}\n", "compression = 'gzip'"),
     "record-depth-encoding": ("record: {depth_encoding: 8UC1}\n", "depth_encoding = '8UC1'"),

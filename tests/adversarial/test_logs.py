@@ -203,3 +203,23 @@ def test_import_truncated_source(shared_data, tmp_path, capsys):
 def test_import_missing_source(tmp_path, capsys):
     code, _, err = run_cli(capsys, *_import(tmp_path / "nope.bag", tmp_path / "o.mcap"))
     assert_error(code, err, tmp_path / "nope.bag")
+
+
+def test_import_never_clobbers_an_unrelated_temporary_name(bag, tmp_path, capsys):
+    out = tmp_path / "e.mcap"
+    partial = tmp_path / "e.mcap.partial"
+    partial.write_text("someone's file that happens to have this name")
+    guard = Unchanged(tmp_path)
+    code, _, err = run_cli(capsys, *_import(bag, out))
+    assert_error(code, err, partial, "--overwrite")
+    guard.check()
+
+
+def test_score_of_a_run_folder_with_a_damaged_log_hints_the_right_command(bag, tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    assert run_cli(capsys, *_import(bag, run / "e.mcap", "--goal", "1,0,1", "--max-frames", "20"))[0] == 0
+    _cut(run / "e.mcap", run / "e.mcap", 0.7)
+    code, _, err = run_cli(capsys, "score", run)
+    line = assert_error(code, err, run / "e.mcap", "`evaltool inspect --recover`")
+    assert "recover=True" not in line and "pass --recover" not in line
