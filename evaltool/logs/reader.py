@@ -19,6 +19,7 @@ from evaltool.data.episode import Episode
 from evaltool.data.observation import CameraIntrinsics, Observation
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import LogError
+from evaltool.io.values import as_points
 from evaltool.logs import schemas as S
 from evaltool.logs.protobuf import decode_compressed_image, decode_raw_image
 from evaltool.logs.records import episode_from_record
@@ -259,7 +260,8 @@ class EpisodeLogReader:
         idx = [s["step_index"] for s in steps]
         if len(set(idx)) != len(idx):
             raise LogError(f"{S.STEP.topic}: repeated step_index values", path=self.path)
-        positions = np.array([s["position"] for s in steps], dtype=float).reshape(-1, 3)
+        positions = as_points([s["position"] for s in steps], path=self.path, record=f"episode {eid}",
+                              what=f"{S.STEP.topic} position")  # finite, in range, no booleans
         headings = None
         if all(s.get("heading") is not None for s in steps):
             headings = np.array([s["heading"] for s in steps], dtype=float)

@@ -223,3 +223,22 @@ def test_score_of_a_run_folder_with_a_damaged_log_hints_the_right_command(bag, t
     code, _, err = run_cli(capsys, "score", run)
     line = assert_error(code, err, run / "e.mcap", "`evaltool inspect --recover`")
     assert "recover=True" not in line and "pass --recover" not in line
+
+
+def test_score_of_a_run_folder_refuses_a_far_logged_position(tmp_path, capsys):
+    """(The writer already refuses NaN; a position 300 km away is written but refused when scored.)"""
+    bad, needle = 3.0e5, "beyond"
+    from evaltool.logs.recorder import EpisodeRecorder, RecorderConfig
+    from evaltool.logs.writer import LogConfig
+    from tests.logs.conftest import make_episode
+
+    run = tmp_path / "run"
+    log = run / "episodes" / "7.mcap"
+    with EpisodeRecorder(log, make_episode("7"), RecorderConfig(log=LogConfig(rgb_format="png"), record_depth=False)) as rec:
+        rec.on_step([1.0, 0.0, 2.0], 0.0, None, None)
+        rec.on_step([1.0, bad, 1.75], 0.0, 1, None)
+        rec.on_step([1.0, 0.0, 1.5], 0.0, 0, None)
+    guard = Unchanged(tmp_path)
+    code, _, err = run_cli(capsys, "score", run)
+    assert_error(code, err, log, "episode 7", "/agent/step position[1]", needle)
+    guard.check()
