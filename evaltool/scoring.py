@@ -176,6 +176,15 @@ def score_files(
     from evaltool.io.predictions import read_predictions
     from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
 
+    named = [("--episodes", episodes_path), ("--gt", gt_path), *(("--predictions", q) for q in prediction_paths)]
+    seen: dict[Path, str] = {}
+    for flag, q in named:
+        if q is None:
+            continue
+        key = Path(q).resolve()
+        if key in seen:
+            raise ConfigError(f"{flag} names the same file as {seen[key]}: each input is a different file", path=q)
+        seen[key] = flag
     episodes = read_episodes(episodes_path)
     if gt_path is not None:
         episodes = attach_gt(episodes, read_gt(gt_path), gt_path=gt_path, episodes_path=episodes_path)

@@ -272,3 +272,13 @@ def test_per_episode_output_we_wrote_is_replaced(files, tmp_path, capsys):
     first = rows.read_text()
     assert run_cli(capsys, *files.score_args("--per-episode", str(rows)))[0] == 0
     assert rows.read_text() == first and [json.loads(x)["episode_id"] for x in first.splitlines()] == list("123456")
+
+
+@pytest.mark.parametrize(("flag", "first"), [("--gt", "--episodes"), ("--predictions", "--predictions")])
+def test_the_same_file_given_for_two_inputs(flag, first, files, capsys):
+    if flag == "--gt":
+        argv = ["score", "--episodes", files.episodes, "--gt", files.episodes, "--predictions", files.predictions]
+    else:
+        argv = [*files.score_args(), "--predictions", str(files.predictions)]
+    code, _, err = run_cli(capsys, *argv)
+    assert_error(code, err, f"{flag} names the same file as {first}")
