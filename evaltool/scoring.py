@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,13 +63,13 @@ def check_score_settings(success_distance: object, n_boot: object, seed: object 
     """The scoring settings' ranges: a finite success distance > 0 m, 0 <= bootstrap <= MAX_BOOTSTRAP
     resamples, a seed >= 0 (integers, never booleans); ``prefix`` names them as flags or config keys."""
     sd_name, boot_name = ("--success-distance", "--bootstrap") if prefix == "--" else ("success_distance", "bootstrap")
-    if isinstance(success_distance, bool) or not isinstance(success_distance, (int, float)) or not (
+    if isinstance(success_distance, bool) or not isinstance(success_distance, numbers.Real) or not (
         math.isfinite(success_distance) and success_distance > 0
     ):
         raise ConfigError(f"{sd_name} = {success_distance!r}: expected a finite distance > 0 m", path=path)
-    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or not 0 <= n_boot <= MAX_BOOTSTRAP:
+    if isinstance(n_boot, bool) or not isinstance(n_boot, numbers.Integral) or not 0 <= n_boot <= MAX_BOOTSTRAP:
         raise ConfigError(f"{boot_name} = {n_boot!r}: expected 0 to {MAX_BOOTSTRAP} resamples (0 = no interval)", path=path)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ConfigError(f"{'--seed' if prefix == '--' else 'seed'} = {seed!r}: expected an integer >= 0", path=path)
 
 
