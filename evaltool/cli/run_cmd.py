@@ -13,7 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run a policy in the simulator on every (selected) episode of a benchmark split. "
                     "Settings: defaults < --config FILE.yaml < the flags given here. See docs/runs.md.",
     )
-    p.add_argument("--benchmark", help="benchmark name (default gen-r2r)")
+    p.add_argument("--benchmark", help="benchmark name (default gen-r2r; real: r2r-ce, rxr-ce with --scenes-dir)")
     p.add_argument("--split", help="split name (default val_unseen)")
     p.add_argument("--policy", help="reference | sparsenav-oracle | sparsenav (default reference)")
     p.add_argument("--candidates", metavar="SET", help="candidate set: frontier | local | frontier+front | frontier+front+sides")
@@ -23,6 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true", default=None, help="replace a run already in --out")
     p.add_argument("--record", action="store_true", default=None, help="write one episode log per episode (episodes/<id>.mcap)")
     p.add_argument("--seed", type=int, help="run seed (depth noise; default 0)")
+    p.add_argument("--scenes-dir", metavar="DIR", help="r2r-ce / rxr-ce: your scans (habitat's scene_datasets or its mp3d/)")
+    p.add_argument("--episodes-dir", metavar="DIR", help="r2r-ce / rxr-ce: folder with <split>/<split>.json.gz (default: shared data)")
     p.add_argument("--config", metavar="FILE.yaml", help="run settings (validated; flags override them)")
     p.add_argument("--quiet", action="store_true", help="no per-episode progress lines on stderr")
     p.set_defaults(run=run)
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from evaltool.runs.runner import run_benchmark
 
     overrides = {k: getattr(args, k) for k in ("benchmark", "split", "policy", "candidates", "limit", "episodes",
-                                               "out", "overwrite", "seed")}
+                                               "out", "overwrite", "seed", "scenes_dir", "episodes_dir")}
     if args.record:
         overrides["record"] = {"enabled": True}
     config = load_run_config(args.config, overrides)

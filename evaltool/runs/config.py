@@ -79,6 +79,10 @@ class RunConfig:
         manifest_dir: where benchmark manifests live; ``None``: ``datasets/`` of the checkout.
         success_distance: success threshold for scoring (m).
         bootstrap: bootstrap resamples for the summary's 95% intervals (count).
+        scenes_dir: real benchmarks (``r2r-ce``, ``rxr-ce``) only: the root of your scans (habitat's
+            ``scene_datasets`` folder or its ``mp3d/`` folder); see docs/real-scenes.md.
+        episodes_dir: real benchmarks only: the folder holding ``<split>/<split>.json.gz`` and its gt
+            file; ``None``: the shared data's ``r2r_ce`` / ``rxr_ce``.
     """
 
     benchmark: str = "gen-r2r"
@@ -99,6 +103,8 @@ class RunConfig:
     manifest_dir: str | None = None
     success_distance: float = 3.0
     bootstrap: int = 1000
+    scenes_dir: str | None = None
+    episodes_dir: str | None = None
 
     def __post_init__(self):
         if self.limit is not None and self.limit < 1:
@@ -107,6 +113,11 @@ class RunConfig:
             raise ConfigError(f"max_steps = {self.max_steps}: expected >= 1 actions")
         if self.success_distance <= 0 or self.bootstrap < 0:
             raise ConfigError("success_distance must be > 0 m and bootstrap >= 0")
+        from evaltool.datasets.real import REAL_BENCHMARKS
+
+        if self.benchmark not in REAL_BENCHMARKS and (self.scenes_dir or self.episodes_dir):
+            raise ConfigError(f"scenes_dir / episodes_dir are for the real benchmarks ({', '.join(REAL_BENCHMARKS)}); "
+                              f"benchmark {self.benchmark!r} builds its own scenes")
 
     def policy_mapping(self) -> Any:
         """``policy_config`` with ``candidates`` folded in as ``candidate_set``."""

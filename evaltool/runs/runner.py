@@ -155,6 +155,7 @@ def _row(episode, traj, outcome, error, seconds, score_fn) -> dict[str, Any]:
 def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
     """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
     from evaltool.datasets.builder import build_datasets
+    from evaltool.datasets.real import is_real_benchmark, open_real_benchmark, real_manifest_entry
     from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
     from evaltool.reports.score_format import format_json
     from evaltool.scoring import ScoreOptions, score
@@ -164,10 +165,15 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     started = _now()
     cfg = config
     policy = make_policy(cfg.policy, cfg.policy_mapping())
-    root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
-    (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
-    all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
-    episodes = _select(all_eps, cfg, build.episodes_path)
+    if is_real_benchmark(cfg.benchmark):  # VLN-CE files on the user's scans (evaltool/datasets/real.py)
+        build = open_real_benchmark(cfg.benchmark, cfg.split, cfg.scenes_dir, cfg.episodes_dir)
+        root, all_eps = build.scenes_root, build.episodes
+        episodes = build.select(cfg.episodes, cfg.limit)
+    else:
+        root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
+        (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
+        all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
+        episodes = _select(all_eps, cfg, build.episodes_path)
     preset = get_preset(cfg.preset or build.report["preset"])
     out = Path(cfg.out) if cfg.out else _default_out(cfg)
     folder = RunFolder(out, overwrite=cfg.overwrite)
@@ -194,6 +200,8 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
         "start_time": started, "end_time": None, "status": "running",
         "counts": {"completed": 0, "failed": 0}, "failed": [],
     }
+    if is_real_benchmark(cfg.benchmark):
+        manifest["real_scenes"] = real_manifest_entry(build, episodes, cfg.episodes, preset)
     folder.write_manifest(manifest)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
     scored_eps, trajectories, unscored = [], {}, []
@@ -219,6 +227,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             raise ConfigError("no episode produced a trajectory: nothing to score (see per_episode.jsonl)", path=out)
         summary = score(scored_eps, trajectories, ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance,
                                                                n_boot=cfg.bootstrap, seed=0))
+        summary.notes.extend(manifest.get("real_scenes", {}).get("notes", []))
         if manifest["counts"]["failed"]:
             summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
         if unscored:

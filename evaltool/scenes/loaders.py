@@ -2,13 +2,15 @@
 
 Where the labels come from, in order:
 - PLY: a face property ``object_id`` (also ``objectId``/``instance_id``), read from
-  ``metadata["_ply_raw"]`` because trimesh does not put it back into ``face_attributes``.
+  ``metadata["_ply_raw"]`` because trimesh does not put it back into ``face_attributes``; else the
+  same property per vertex (a face takes the id its vertices share).
 - GLB/GLTF/OBJ: one node (OBJ: one ``o`` object) per object, labelled by the node's ``extras``
   ``{"object_id", "category"}`` (what :mod:`evaltool.scenes.export` writes) or by a node name
   ``obj_<id>_<category>``.
 - A JSON sidecar ``<scene>.objects.json`` (:mod:`evaltool.scenes.sidecar`) gives categories and
   boxes; a mesh without per-face ids but with sidecar boxes gets its faces labelled by box.
-A mesh with none of these loads as geometry only.
+A mesh with none of these loads as geometry only. A real scan (MP3D ``_semantic.ply`` + ``.house``,
+HM3D ``.semantic.glb`` + ``.semantic.txt``) goes to :mod:`evaltool.scenes.real` instead.
 
 Up axis: glTF is y-up by its specification; PLY scans (MP3D, Replica, ScanNet) are usually z-up;
 OBJ exporters default to y-up. ``LoadConfig.up_axis`` (or the sidecar's ``up_axis``) overrides the
@@ -49,12 +51,16 @@ class LoadConfig:
         max_degenerate_fraction: share of zero-area triangles (0-1) dropped silently; more is an error.
         use_sidecar: read ``<scene>.objects.json`` next to the file when present.
         floor: floor-height estimation (used when no sidecar gives the heights).
+        semantic: load a real scan's annotations instead of its plain mesh when they lie beside it
+            (MP3D ``<scan>_semantic.ply`` + ``.house``, HM3D ``<id>.semantic.glb`` + ``.semantic.txt``;
+            :mod:`evaltool.scenes.real`).
     """
 
     up_axis: str | None = None
     max_degenerate_fraction: float = 0.01
     use_sidecar: bool = True
     floor: FloorConfig = field(default_factory=FloorConfig)
+    semantic: bool = True
 
 
 @dataclass
@@ -66,6 +72,8 @@ class RawMesh:
     face_ids: np.ndarray | None = None
     vertex_colors: np.ndarray | None = None
     categories: dict[int, str] = field(default_factory=dict)
+    #: (V,) per-vertex object ids where the file has them (PLY vertex property ``object_id``)
+    vertex_ids: np.ndarray | None = None
 
 
 MeshReader = Callable[[Path], RawMesh]
@@ -105,15 +113,19 @@ def read_ply(path: Path) -> RawMesh:
         raise SceneError(f"cannot read PLY mesh: {exc}", path=path) from None
     if not isinstance(m, trimesh.Trimesh) or len(m.faces) == 0:
         raise SceneError(f"PLY file holds no triangles (loaded {type(m).__name__})", path=path)
-    face_ids = None
-    raw = (m.metadata or {}).get("_ply_raw", {}).get("face", {}).get("data")
-    if raw is not None and raw.dtype.names:
-        for name in PLY_ID_FIELDS:
-            if name in raw.dtype.names:
-                face_ids = np.asarray(raw[name]).reshape(-1).astype(np.int32)
-                break
+    ply_raw = (m.metadata or {}).get("_ply_raw", {})
+    face_ids = _ply_property(ply_raw, "face")
+    vertex_ids = _ply_property(ply_raw, "vertex")
+    if vertex_ids is not None and len(vertex_ids) != len(m.vertices):
+        raise SceneError(f"PLY vertex property has {len(vertex_ids)} values for {len(m.vertices)} vertices", path=path)
     if face_ids is not None and len(face_ids) != len(m.faces):
         raise SceneError(f"PLY face property has {len(face_ids)} values for {len(m.faces)} faces", path=path)
+    if vertex_ids is not None:
+        vertex_ids = np.where(vertex_ids < 0, NO_OBJECT, vertex_ids).astype(np.int32)
+        if face_ids is None:  # per-vertex ids (newer habitat semantic PLYs): a face takes its vertices' id
+            from evaltool.scenes.semantic import face_ids_from_vertex_ids
+
+            face_ids = face_ids_from_vertex_ids(m.faces, vertex_ids)
     if face_ids is not None:
         face_ids = np.where(face_ids < 0, NO_OBJECT, face_ids).astype(np.int32)
     return RawMesh(
@@ -121,7 +133,19 @@ def read_ply(path: Path) -> RawMesh:
         faces=np.asarray(m.faces, dtype=np.int64),
         face_ids=face_ids,
         vertex_colors=_vertex_colors(m),
+        vertex_ids=vertex_ids,
     )
+
+
+def _ply_property(ply_raw: dict, element: str) -> np.ndarray | None:
+    """The first of :data:`PLY_ID_FIELDS` on a PLY element (``face`` or ``vertex``), as int32."""
+    raw = ply_raw.get(element, {}).get("data")
+    if raw is None or not raw.dtype.names:
+        return None
+    for name in PLY_ID_FIELDS:
+        if name in raw.dtype.names:
+            return np.asarray(raw[name]).reshape(-1).astype(np.int32)
+    return None
 
 
 def _node_label(name: str, extras: dict) -> tuple[int, str | None] | None:
@@ -199,6 +223,11 @@ def load_scene(path: str | Path, *, scene_id: str | None = None, config: LoadCon
     path = Path(path)
     if not path.is_file():
         raise SceneError("scene file does not exist", path=path)
+    if config.semantic:
+        from evaltool.scenes.real import load_real_scene, semantic_files
+
+        if (found := semantic_files(path)) is not None:
+            return load_real_scene(*found, scene_id=scene_id)
     suffix = path.suffix.lower()
     if suffix not in MESH_READERS:
         raise SceneError(f"unknown scene format {suffix!r}; readable: {', '.join(MESH_READERS.names())}", path=path)

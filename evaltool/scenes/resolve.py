@@ -6,12 +6,15 @@ Layouts understood, for a root ``R``:
   ``R/<scan>/<scan>.glb`` or ``R/<scan>.glb``;
 - generated scenes ``gen/<benchmark>/<name>.glb`` -> ``R/<benchmark>/scenes/<name>.glb`` (``R`` =
   ``datasets/build``) or ``R/<name>.glb`` (``R`` = ``datasets/build/<benchmark>/scenes``).
-An absolute id that exists is used as is.
+An absolute id that exists is used as is. Where ``<scan>.glb`` is absent but its semantic mesh
+(``<scan>_semantic.ply``, ``<id>.semantic.glb``) is there, that is the scene's file
+(:mod:`evaltool.scenes.real`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from evaltool.errors import SceneError
@@ -49,10 +52,15 @@ def resolve_scene_path(scene_id: str, roots: Sequence[str | Path] | str | Path) 
     if direct.is_absolute() and direct.is_file():
         return direct
     tried: list[Path] = []
+    from evaltool.scenes.real import twins
+
     for root in roots:
         for c in candidate_paths(scene_id, root):
             if c.is_file():
                 return c
+            for twin in twins(c):  # a scan with its semantic mesh but without the textured glb
+                if twin.is_file():
+                    return twin
             tried.append(c)
     shown = ", ".join(str(t) for t in tried[:6]) + (" ..." if len(tried) > 6 else "")
     raise SceneError(
@@ -61,6 +69,22 @@ def resolve_scene_path(scene_id: str, roots: Sequence[str | Path] | str | Path) 
     )
 
 
+#: scene-id prefixes of habitat datasets whose plain ``.glb`` files are z-up (gravity -Z)
+Z_UP_DATASETS = ("mp3d", "hm3d", "gibson")
+
+
 def open_scene(scene_id: str, roots: Sequence[str | Path] | str | Path, config: LoadConfig | None = None) -> Scene:
-    """Resolve and load a scene by id; the Scene keeps ``scene_id`` as given."""
-    return load_scene(resolve_scene_path(scene_id, roots), scene_id=scene_id, config=config or LoadConfig())
+    """Resolve and load a scene by id; the Scene keeps ``scene_id`` as given.
+
+    A plain ``.glb`` of an ``mp3d/``, ``hm3d/`` or ``gibson/`` id without a sidecar is read z-up, as
+    habitat reads it (its default glb stage frame: up ``+Z``, front ``+Y``).
+    """
+    from evaltool.scenes.sidecar import find_sidecar
+
+    path = resolve_scene_path(scene_id, roots)
+    config = config or LoadConfig()
+    first = scene_id.replace("\\", "/").lstrip("/").split("/", 1)[0]
+    if (config.up_axis is None and first in Z_UP_DATASETS and path.suffix.lower() == ".glb"
+            and find_sidecar(path) is None):
+        config = replace(config, up_axis="z")
+    return load_scene(path, scene_id=scene_id, config=config)

@@ -1,0 +1,60 @@
+"""Category -> object ids of a scene, for relevance on real scans.
+
+R2R-CE and RxR-CE have no per-sub-instruction landmark ids (only our generated benchmarks do), so
+on real scans "a relevant object is visible" means: an object whose category is one the
+instruction manager extracted from the instruction is in view. :func:`category_object_ids` gives
+those objects; names are compared after :func:`~evaltool.scenes.categories.canonical_category`
+(so "sofa" in an instruction matches an MP3D ``sofa`` stored as ``couch``), and a plural falls back
+to its singular ("chairs" -> "chair"). This is a weaker ground truth than landmark ids: any chair
+counts for "the chair", not the one the annotator meant; say so wherever trigger P/R is reported on
+real scenes (:data:`RELEVANCE_CAVEAT`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from evaltool.scenes.categories import canonical_category
+from evaltool.scenes.scene import Scene
+
+RELEVANCE_CAVEAT = ("relevance on real scans (R2R-CE/RxR-CE have no landmark ids): a visible object of a category "
+                    "the instruction manager extracted, not the annotated landmark instance")
+
+
+def objects_by_category(scene: Scene) -> dict[str, tuple[int, ...]]:
+    """Category -> sorted ids of the scene's objects of that category."""
+    out: dict[str, list[int]] = {}
+    for oid, obj in sorted(scene.objects.items()):
+        out.setdefault(obj.category, []).append(int(oid))
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def _singular(name: str) -> list[str]:
+    if name.endswith("ies"):
+        return [name[:-3] + "y"]
+    if name.endswith("es"):
+        return [name[:-2], name[:-1]]
+    if name.endswith("s") and not name.endswith("ss"):
+        return [name[:-1]]
+    return []
+
+
+def category_object_ids(scene: Scene, categories: Iterable[str]) -> dict[str, tuple[int, ...]]:
+    """Each requested category (as given) -> ids of the scene's objects of it (empty where none)."""
+    table = objects_by_category(scene)
+    out: dict[str, tuple[int, ...]] = {}
+    for name in categories:
+        canon = canonical_category(name)
+        ids = table.get(canon)
+        if ids is None:
+            for alt in _singular(canon):
+                ids = table.get(canonical_category(alt))
+                if ids is not None:
+                    break
+        out[name] = ids or ()
+    return out
+
+
+def relevant_ids(scene: Scene, categories: Iterable[str]) -> frozenset[int]:
+    """Union of the ids of every object of the given categories."""
+    return frozenset(i for ids in category_object_ids(scene, categories).values() for i in ids)
