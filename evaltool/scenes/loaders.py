@@ -208,9 +208,10 @@ for _suffix in (".glb", ".gltf", ".obj"):
 
 
 def z_up_to_habitat(points: np.ndarray) -> np.ndarray:
-    """(N, 3) points of a z-up file -> Habitat (y up): ``(x, y, z) -> (x, z, -y)``."""
+    """(..., 3) points of a z-up file -> Habitat (y up): ``(x, y, z) -> (x, z, -y)`` (habitat's
+    ``quatf::FromTwoVectors(-Z, gravity)``, a -90 deg turn about X)."""
     p = np.asarray(points, dtype=float)
-    return np.stack([p[:, 0], p[:, 2], -p[:, 1]], axis=1)
+    return np.stack([p[..., 0], p[..., 2], -p[..., 1]], axis=-1)
 
 
 def load_scene(path: str | Path, *, scene_id: str | None = None, config: LoadConfig = LoadConfig()) -> Scene:

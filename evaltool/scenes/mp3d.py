@@ -28,6 +28,7 @@ import numpy as np
 from evaltool.errors import SceneError
 from evaltool.scenes.categories import canonical_category, is_structure, normalise_category
 from evaltool.scenes.floor import FloorConfig
+from evaltool.scenes.loaders import z_up_to_habitat
 from evaltool.scenes.scene import NO_OBJECT, Scene, SceneObject
 from evaltool.scenes.semantic import (
     assemble_scene,
@@ -49,7 +50,7 @@ REGION_LABELS: dict[str, str] = {
     "z": "other room", "B": "bar", "C": "classroom", "D": "dining booth", "S": "spa",
 }
 
-#: z-up -> Habitat, as a matrix acting on column vectors: (x, y, z) -> (x, z, -y)
+#: z-up -> Habitat (:func:`~evaltool.scenes.loaders.z_up_to_habitat`) as a matrix on column vectors
 Z_UP_TO_HABITAT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
@@ -103,11 +104,6 @@ class House:
     categories: dict[int, tuple[str, str]] = field(default_factory=dict)
     regions: list[HouseRegion] = field(default_factory=list)
     objects: list[HouseObject] = field(default_factory=list)
-
-
-def z_up_to_habitat(points) -> np.ndarray:
-    """(..., 3) z-up points -> Habitat: ``(x, y, z) -> (x, z, -y)``."""
-    return np.asarray(points, dtype=float) @ Z_UP_TO_HABITAT.T
 
 
 def _floats(tokens: list[str], start: int, n: int, *, path: Path, record: str) -> np.ndarray:
