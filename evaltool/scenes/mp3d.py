@@ -102,8 +102,8 @@ class House:
     name: str = ""
     #: category index -> (raw name, mpcat40 name), both normalised
     categories: dict[int, tuple[str, str]] = field(default_factory=dict)
-    regions: list[HouseRegion] = field(default_factory=list)
-    objects: list[HouseObject] = field(default_factory=list)
+    regions: dict[int, HouseRegion] = field(default_factory=dict)
+    objects: dict[int, HouseObject] = field(default_factory=dict)
 
 
 def _floats(tokens: list[str], start: int, n: int, *, path: Path, record: str) -> np.ndarray:
@@ -145,6 +145,7 @@ def read_house(path: str | Path) -> House:
         first = lines[0][:40] if lines else ""
         raise SceneError(f"not an MP3D .house file: first line is {first!r}, expected {HOUSE_HEADER!r}", path=path)
     house = House()
+    refs: list[tuple[int, int, int]] = []
     for n, line in enumerate(lines[1:], start=2):
         tokens = line.split()
         if not tokens:
@@ -162,21 +163,17 @@ def read_house(path: str | Path) -> House:
             house.categories[idx] = (normalise_category(tokens[3]), normalise_category(tokens[5]))
         elif kind == "R":
             idx = _int(tokens, 1, path=path, record=record)
-            if idx != len(house.regions):
-                raise SceneError(f"region index {idx} out of order (expected {len(house.regions)})", path=path, record=record)
+            if idx in house.regions or idx < 0:
+                raise SceneError(f"region index {idx} is negative or repeated", path=path, record=record)
             corners = z_up_to_habitat(_floats(tokens, 9, 6, path=path, record=record).reshape(2, 3))
-            house.regions.append(HouseRegion(idx, _int(tokens, 2, path=path, record=record), tokens[5][0],
-                                             np.stack([corners.min(axis=0), corners.max(axis=0)])))
+            house.regions[idx] = HouseRegion(idx, _int(tokens, 2, path=path, record=record), tokens[5][0],
+                                              np.stack([corners.min(axis=0), corners.max(axis=0)]))
         else:  # "O"
             idx = _int(tokens, 1, path=path, record=record)
-            if idx != len(house.objects):
-                raise SceneError(f"object index {idx} out of order (expected {len(house.objects)})", path=path, record=record)
+            if idx in house.objects or idx < 0:
+                raise SceneError(f"object index {idx} is negative or repeated", path=path, record=record)
             region, category = _int(tokens, 2, path=path, record=record), _int(tokens, 3, path=path, record=record)
-            if region >= len(house.regions):
-                raise SceneError(f"object names region {region}, the file defines {len(house.regions)} before it",
-                                 path=path, record=record)
-            if category >= 0 and category not in house.categories:
-                raise SceneError(f"object names category {category}, which no C record defines", path=path, record=record)
+            refs.append((n, region, category))
             vals = _floats(tokens, 4, 12, path=path, record=record)
             a0, a1 = Z_UP_TO_HABITAT @ vals[3:6], Z_UP_TO_HABITAT @ vals[6:9]
             norms = np.linalg.norm([a0, a1], axis=1)
@@ -184,7 +181,13 @@ def read_house(path: str | Path) -> House:
                 raise SceneError("object box has a zero-length axis", path=path, record=record)
             a0, a1 = a0 / norms[0], a1 / norms[1]
             rot = np.stack([a0, a1, np.cross(a0, a1)], axis=1)
-            house.objects.append(HouseObject(idx, region, category, z_up_to_habitat(vals[0:3]), rot, 2.0 * np.abs(vals[9:12])))
+            house.objects[idx] = HouseObject(idx, region, category, z_up_to_habitat(vals[0:3]), rot, 2.0 * np.abs(vals[9:12]))
+    for n, region, category in refs:  # regions and categories may follow the objects naming them
+        if region >= 0 and region not in house.regions:
+            raise SceneError(f"object names region {region}, which no R record defines", path=path, record=f"line {n} (O)")
+        if category >= 0 and category not in house.categories:
+            raise SceneError(f"object names category {category}, which no C record defines", path=path,
+                             record=f"line {n} (O)")
     return house
 
 
@@ -224,28 +227,27 @@ def load_mp3d_scene(
     house = read_house(house_path)
     vertices, faces, face_ids, colors = _ply_ids(ply_path)
     vertices = z_up_to_habitat(vertices)
-    labelled = face_ids[face_ids != NO_OBJECT]
-    if len(labelled) and (labelled.max() >= len(house.objects) or labelled.min() < 0):
-        bad = int(labelled.max() if labelled.max() >= len(house.objects) else labelled.min())
-        raise SceneError(f"face object id {bad} is not an object of {house_path.name} (it defines "
-                         f"{len(house.objects)}): a .house file of another scan?", path=ply_path)
-    labels = [REGION_LABELS.get(r.code, "other room") for r in house.regions]
-    names = unique_room_names(labels)
-    rooms = {name: plane_box(r.box) for name, r in zip(names, house.regions, strict=True)
-             if r.code in REGION_LABELS}
-    structural = np.zeros(len(house.objects), dtype=bool)
+    labelled = np.unique(face_ids[face_ids != NO_OBJECT])
+    unknown = labelled[~np.isin(labelled, np.array(sorted(house.objects), dtype=np.int64))]
+    if len(unknown):
+        raise SceneError(f"face object id {int(unknown[0])} is not an object of {house_path.name} ({len(unknown)} ids "
+                         f"of the mesh are not; it defines {len(house.objects)}): a .house file of another scan?",
+                         path=ply_path)
+    labelled_regions = [r for _, r in sorted(house.regions.items()) if r.code in REGION_LABELS]
+    names = dict(zip((r.index for r in labelled_regions),
+                     unique_room_names([REGION_LABELS[r.code] for r in labelled_regions]), strict=True))
+    rooms = {names[r.index]: plane_box(r.box) for r in labelled_regions}
+    structural: list[int] = []
     objects: dict[int, SceneObject] = {}
-    for o in house.objects:
+    for o in house.objects.values():
         raw, mpcat = house.categories.get(o.category, ("", ""))
         source = raw if config.category == "raw" and raw else mpcat
         if is_structure(source) or is_structure(mpcat):
-            structural[o.index] = True
+            structural.append(o.index)
             continue
-        room = names[o.region] if o.region >= 0 and house.regions[o.region].code in REGION_LABELS else None
         objects[o.index] = SceneObject(o.index, canonical_category(source) or "object", o.center, o.extents,
-                                       rotation=o.rotation, room=room)
-    if len(labelled):
-        face_ids = np.where((face_ids != NO_OBJECT) & structural[np.clip(face_ids, 0, None)], NO_OBJECT, face_ids)
+                                       rotation=o.rotation, room=names.get(o.region))
+    face_ids = np.where(np.isin(face_ids, np.array(structural, dtype=np.int64)), NO_OBJECT, face_ids).astype(np.int32)
     for oid, rgb in object_colors(faces, face_ids, colors).items():
         o = objects[oid]
         objects[oid] = SceneObject(o.object_id, o.category, o.center, o.extents, o.rotation, rgb, o.room)

@@ -109,7 +109,7 @@ def test_house_parser_reads_every_record(tmp_path):
     p = tmp_path / "x.house"
     p.write_text(house_text("x"))
     house = read_house(p)
-    assert house.name == "x" and len(house.objects) == len(OBJECTS) and len(house.regions) == 2
+    assert house.name == "x" and sorted(house.objects) == [o[0] for o in OBJECTS] and sorted(house.regions) == [0, 1]
     assert house.categories[4] == ("kitchen counter", "counter") and house.regions[1].code == "b"
 
 
@@ -126,9 +126,9 @@ def _broken(tmp_path, edit) -> tuple:
     (lambda t: t.replace("ASCII 1.1", "ASCII 2.0"), "not an MP3D .house file"),
     (lambda t: t.replace("O 2 0 2 1.200000", "O 2 0 2 one"), "expected 12 numbers"),
     (lambda t: "\n".join(ln if not ln.startswith("O 3") else ln[:20] for ln in t.splitlines()), "fields, expected at least 16"),
-    (lambda t: t.replace("O 2 0 2 ", "O 2 0 9 "), "category 9"),
-    (lambda t: t.replace("O 5 1 5 ", "O 5 7 5 "), "region 7"),
-    (lambda t: t.replace("O 4 0 4 ", "O 6 0 4 "), "out of order"),
+    (lambda t: t.replace("O 2 0 2 ", "O 2 0 9 "), "category 9, which no C record defines"),
+    (lambda t: t.replace("O 5 1 5 ", "O 5 7 5 "), "region 7, which no R record defines"),
+    (lambda t: t.replace("O 4 0 4 ", "O 3 0 4 "), "object index 3 is negative or repeated"),
 ])
 def test_corrupt_house_is_one_line_naming_it(tmp_path, edit, words):
     ply, house = _broken(tmp_path, edit)
@@ -148,7 +148,7 @@ def test_missing_house_names_the_expected_file(tmp_path):
 
 def test_house_of_another_scan_is_refused(tmp_path):
     ply, house = _broken(tmp_path, lambda t: "\n".join(ln for ln in t.splitlines() if not ln.startswith(("O 4", "O 5"))))
-    with pytest.raises(SceneError, match="face object id 5 is not an object of"):
+    with pytest.raises(SceneError, match=r"face object id 4 is not an object of synthScan01.house \(2 ids of the mesh"):
         load_scene(ply)
 
 
