@@ -76,3 +76,22 @@ def test_real_r2r_ce_val_unseen_without_scans_lists_all_11(shared_data, tmp_path
     assert sum(len(v) for v in src.missing.values()) == 1839
     with pytest.raises(ConfigError, match=r"none of the 1839 selected episodes has its scan .*\(11 scans needed"):
         src.select()
+
+
+def test_rxr_ce_guide_file_names(tmp_path):
+    import gzip
+    import json
+
+    scenes = tmp_path / "scenes"
+    write_mp3d_scan(scenes / "mp3d", SCAN)
+    ep = r2r_ce_episode(7, SCAN)
+    ep["instruction"] = {"instruction_id": "77", "instruction_text": "walk to the bed", "language": "en-US"}
+    d = tmp_path / "rxr" / "val_unseen"
+    d.mkdir(parents=True)
+    with gzip.open(d / "val_unseen_guide.json.gz", "wt") as fh:
+        json.dump({"episodes": [ep]}, fh)
+    with gzip.open(d / "val_unseen_guide_gt.json.gz", "wt") as fh:  # RxR-CE gt may be keyed by instruction id
+        json.dump({"77": {"locations": ep["reference_path"], "actions": [1, 1, 0], "forward_steps": 2}}, fh)
+    src = open_real_benchmark("rxr-ce", "val_unseen", scenes, tmp_path / "rxr")
+    assert [e.episode_id for e in src.available] == ["7"] and src.report["preset"] == "rxr"
+    assert src.episodes[0].instruction.language == "en-US"
