@@ -8,14 +8,19 @@ from evaltool.scenes.scene import NO_OBJECT, SceneObject
 
 
 def face_boxes(vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """Object id -> (centre, extents) of the axis-aligned box of its faces' vertices."""
-    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    """Object id -> (centre, extents) of the axis-aligned box of its faces' vertices (one sort and a
+    min/max ``reduceat`` over all faces, so a million-face scan with hundreds of objects is one pass)."""
     ids = np.asarray(face_ids)
-    for oid in np.unique(ids[ids != NO_OBJECT]):
-        pts = vertices[faces[ids == oid].ravel()]
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        out[int(oid)] = (0.5 * (lo + hi), hi - lo)
-    return out
+    keep = ids != NO_OBJECT
+    if not keep.any():
+        return {}
+    tri = np.asarray(vertices, dtype=float)[np.asarray(faces)[keep]]  # (k, 3, 3)
+    order = np.argsort(ids[keep], kind="stable")
+    sorted_ids = ids[keep][order]
+    uniq, first = np.unique(sorted_ids, return_index=True)
+    lo = np.minimum.reduceat(tri.min(axis=1)[order], first, axis=0)
+    hi = np.maximum.reduceat(tri.max(axis=1)[order], first, axis=0)
+    return {int(oid): (0.5 * (lo[i] + hi[i]), hi[i] - lo[i]) for i, oid in enumerate(uniq)}
 
 
 def faces_in_boxes(vertices: np.ndarray, faces: np.ndarray, objects: dict[int, SceneObject]) -> np.ndarray:
