@@ -43,12 +43,14 @@ class Hm3dConfig:
     Attributes:
         up_axis: the ``.semantic.glb``'s up axis (``z``: habitat's default for a glb stage; ``y``
             for a file exported y-up).
-        max_degenerate_fraction: share of zero-area triangles (0-1) dropped silently.
+        max_degenerate_fraction: share of zero-area triangles (0-1) dropped silently; more is an error.
+            Looser than for exported meshes (0.01): scans carry slivers, and a zero-area face changes
+            no ray cast.
         floor: floor-height estimation.
     """
 
     up_axis: str = "z"
-    max_degenerate_fraction: float = 0.01
+    max_degenerate_fraction: float = 0.05
     floor: FloorConfig = field(default_factory=FloorConfig)
 
 

@@ -62,11 +62,13 @@ class Mp3dConfig:
         category: which ``.house`` name an object gets before :func:`canonical_category`: ``raw``
             (the annotator's, e.g. ``kitchen counter``) or ``mpcat40`` (the 40-class name, e.g. ``counter``).
         max_degenerate_fraction: share of zero-area triangles (0-1) dropped silently; more is an error.
+            Looser than for exported meshes (0.01): scans carry slivers, and a zero-area face changes
+            no ray cast.
         floor: floor-height estimation.
     """
 
     category: str = "raw"
-    max_degenerate_fraction: float = 0.01
+    max_degenerate_fraction: float = 0.05
     floor: FloorConfig = field(default_factory=FloorConfig)
 
     def __post_init__(self):
