@@ -89,3 +89,18 @@ def test_cli_bad_input_is_one_line(layout, tmp_path, capsys):
     assert "scenes_dir / episodes_dir are for the real benchmarks" in capsys.readouterr().err
     assert main([*base, "--benchmark", "r2r-ce", "--scenes-dir", str(scenes), "--episodes-dir", str(tmp_path)]) == 2
     assert "episode file not found" in capsys.readouterr().err
+
+
+def test_config_fields_are_validated(tmp_path):
+    from evaltool.errors import ConfigError
+    from evaltool.runs.config import load_run_config
+
+    p = tmp_path / "run.yaml"
+    p.write_text("benchmark: r2r-ce\nscenes_dir: [a, b]\n")
+    with pytest.raises(ConfigError, match="scenes_dir") as info:
+        load_run_config(p)
+    assert str(p) in info.value.format()
+    p.write_text("benchmark: gen-r2r\nepisodes_dir: /data/r2r\n")
+    with pytest.raises(ConfigError, match="are for the real benchmarks"):
+        load_run_config(p)
+    assert load_run_config(None, {"benchmark": "r2r-ce", "scenes_dir": "/x"}).scenes_dir == "/x"
