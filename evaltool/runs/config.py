@@ -88,6 +88,10 @@ class RunConfig:
         manifest_dir: where benchmark manifests live; ``None``: ``datasets/`` of the checkout.
         success_distance: success threshold for scoring (m).
         bootstrap: bootstrap resamples for the summary's 95% intervals (count).
+        scenes_dir: real benchmarks (``r2r-ce``, ``rxr-ce``) only: the root of your scans (habitat's
+            ``scene_datasets`` folder or its ``mp3d/`` folder); see docs/real-scenes.md.
+        episodes_dir: real benchmarks only: the folder holding ``<split>/<split>.json.gz`` and its gt
+            file; ``None``: the shared data's ``r2r_ce`` / ``rxr_ce``.
     """
 
     benchmark: str = "gen-r2r"
@@ -108,15 +112,21 @@ class RunConfig:
     manifest_dir: str | None = None
     success_distance: float = 3.0
     bootstrap: int = 1000
+    scenes_dir: str | None = None
+    episodes_dir: str | None = None
 
     def __post_init__(self):
         if self.limit is not None and self.limit < 1:
             raise ConfigError(f"limit = {self.limit}: expected >= 1 episodes")
         if self.max_steps is not None and self.max_steps < 1:
             raise ConfigError(f"max_steps = {self.max_steps}: expected >= 1 actions")
+        from evaltool.datasets.real import REAL_BENCHMARKS
         from evaltool.scoring import check_score_settings
 
         check_score_settings(self.success_distance, self.bootstrap, prefix="")
+        if self.benchmark not in REAL_BENCHMARKS and (self.scenes_dir or self.episodes_dir):
+            raise ConfigError(f"scenes_dir / episodes_dir are for the real benchmarks ({', '.join(REAL_BENCHMARKS)}); "
+                              f"benchmark {self.benchmark!r} builds its own scenes")
 
     def policy_mapping(self) -> Any:
         """``policy_config`` with ``candidates`` folded in as ``candidate_set``."""
