@@ -2,7 +2,8 @@
 
 1. Depth frames/s of ``EpisodeLogReader.observations()`` (decode to float32 metres + pose + intrinsics)
    next to a bare ``mcap`` ``iter_messages`` over the same depth channel of the same file (no decoding);
-   goal: ratio >= 0.8.
+   goal: ratio >= 0.8. Also the same read with ``official_decoder=True`` (every frame through
+   ``mcap_protobuf``'s DecoderFactory instead of the zero-copy parser; see ``evaltool.logs.protobuf``).
 2. Trajectory-only read (``trajectory()``, what scoring does) of a 500-depth-frame log next to the full
    read, with the chunks and bytes mcap decompressed for each (counted by wrapping mcap's decompressor:
    benchmark instrumentation only) and the images the reader decoded.
@@ -91,12 +92,16 @@ def bare_depth(path: Path) -> int:
     return n
 
 
-def ours_depth(path: Path) -> int:
+def ours_depth(path: Path, official: bool = False) -> int:
     n = 0
-    with EpisodeLogReader(path) as r:
+    with EpisodeLogReader(path, official_decoder=official) as r:
         for obs in r.observations(decode_rgb=False):
             n += obs.depth.dtype == np.float32
     return n
+
+
+def official_depth(path: Path) -> int:
+    return ours_depth(path, official=True)
 
 
 def best(fn, path: Path) -> tuple[float, int]:
@@ -118,15 +123,18 @@ def main() -> None:
             label = f"{'noisy' if noisy else 'clean'} depth, {comp}"
             print(f"[{label}] {FRAMES} frames 640x480 {enc}, file {path.stat().st_size / 1e6:.1f} MB, written in {write_s:.1f} s")
             # interleave the two readers so both see the same machine load
-            bare_t, ours_t = [], []
+            bare_t, ours_t, off_t = [], [], []
             for _ in range(REPEATS):
                 t_b, n_b = best(bare_depth, path)
                 t_o, n_o = best(ours_depth, path)
+                t_f, n_f = best(official_depth, path)
                 bare_t.append(t_b)
                 ours_t.append(t_o)
-            assert n_b == n_o == FRAMES
-            fb, fo = FRAMES / min(bare_t), FRAMES / min(ours_t)
+                off_t.append(t_f)
+            assert n_b == n_o == n_f == FRAMES
+            fb, fo, ff = FRAMES / min(bare_t), FRAMES / min(ours_t), FRAMES / min(off_t)
             print(f"  depth read: bare mcap {fb:8.0f} frames/s | evaltool observations() {fo:8.0f} frames/s | ratio {fo / fb:.2f} (goal >= 0.80)")
+            print(f"              with the official decoder factory {ff:8.0f} frames/s | ratio {ff / fb:.2f}")
             if not (noisy and comp == "zstd"):
                 path.unlink()
                 continue

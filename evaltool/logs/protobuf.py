@@ -1,129 +1,129 @@
-"""Protobuf wire format for the two Foxglove image schemas, written by hand (no protobuf dependency).
+"""Foxglove image messages through the official packages (``foxglove-schemas-protobuf``, ``mcap-protobuf-support``).
 
 Images are the only large messages of an episode log. JSON would carry their bytes as base64 (about 18x
-slower to read, see LIBRARY-NOTES), so ``foxglove.RawImage`` and ``foxglove.CompressedImage`` are written
-with Foxglove's ``protobuf`` encoding: the schema record holds a serialized ``FileDescriptorSet`` of
-Foxglove's own ``.proto`` files (field numbers as in foxglove-sdk ``schemas/proto/foxglove``), and each
-message is the proto3 wire encoding. Decoding an image is a few varints and a zero-copy slice.
+slower to read, see LIBRARY-NOTES), so ``foxglove.RawImage`` and ``foxglove.CompressedImage`` use
+Foxglove's ``protobuf`` encoding.
+
+Writing is the official path: the messages are the generated classes of ``foxglove-schemas-protobuf`` and
+the schema record is the ``FileDescriptorSet`` that ``mcap_protobuf.schema.register_schema`` builds from
+them, so a schema change upstream reaches our logs with the package. (``mcap_protobuf.writer.Writer``
+itself is not used: it owns its MCAP writer and cannot flush a chunk, and the episode writer must close
+image chunks before it writes small messages, see :mod:`evaltool.logs.writer`.)
+
+Reading has two decoders. ``mcap_protobuf.decoder.DecoderFactory`` builds classes from each log's own
+schema record and reads any protobuf image; it copies the pixel bytes twice (into protobuf's arena, then
+into a new ``bytes`` on every ``.data`` access), which cost about 7% of the depth read rate and took the
+reader below its goal (0.8 of a bare mcap iteration on noisy zstd depth; ``make bench``). So where a
+log's schema record describes the message with exactly the field numbers and types of the official
+class, a small proto3 wire parser reads the top-level fields instead and hands out the pixels as a
+zero-copy view; any other schema (an older or newer upstream layout) goes to the official factory.
+Logs written by the earlier hand-written encoder have the same layout and take the fast path.
 """
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from evaltool.errors import LogError
 
-# wire types
-_VARINT, _I64, _LEN, _I32 = 0, 1, 2, 5
-
-# FieldDescriptorProto.Type values
-_T_INT64, _T_INT32, _T_FIXED32, _T_STRING, _T_MESSAGE, _T_BYTES = 3, 5, 7, 9, 11, 12
-
-#: (name, number, type, type_name) of each field, as in foxglove-sdk's RawImage.proto / CompressedImage.proto
-RAW_IMAGE_FIELDS = (
-    ("timestamp", 1, _T_MESSAGE, ".google.protobuf.Timestamp"),
-    ("frame_id", 7, _T_STRING, ""),
-    ("width", 2, _T_FIXED32, ""),
-    ("height", 3, _T_FIXED32, ""),
-    ("encoding", 4, _T_STRING, ""),
-    ("step", 5, _T_FIXED32, ""),
-    ("data", 6, _T_BYTES, ""),
-)
-COMPRESSED_IMAGE_FIELDS = (
-    ("timestamp", 1, _T_MESSAGE, ".google.protobuf.Timestamp"),
-    ("frame_id", 4, _T_STRING, ""),
-    ("data", 2, _T_BYTES, ""),
-    ("format", 3, _T_STRING, ""),
-)
-_TIMESTAMP_FIELDS = (("seconds", 1, _T_INT64, ""), ("nanos", 2, _T_INT32, ""))
+#: schema name -> (module of foxglove_schemas_protobuf, class name)
+_CLASSES = {
+    "foxglove.RawImage": ("foxglove_schemas_protobuf.RawImage_pb2", "RawImage"),
+    "foxglove.CompressedImage": ("foxglove_schemas_protobuf.CompressedImage_pb2", "CompressedImage"),
+}
 
 
-def _varint(value: int) -> bytes:
-    if value < 0:
-        value += 1 << 64
-    out = bytearray()
-    while True:
-        byte = value & 0x7F
-        value >>= 7
-        if value:
-            out.append(byte | 0x80)
-        else:
-            out.append(byte)
-            return bytes(out)
+def message_class(schema_name: str) -> type:
+    """The official generated class of ``foxglove.RawImage`` or ``foxglove.CompressedImage``."""
+    import importlib
+
+    module, cls = _CLASSES[schema_name]
+    return getattr(importlib.import_module(module), cls)
 
 
-def _tag(number: int, wire: int) -> bytes:
-    return _varint((number << 3) | wire)
+def register_schema(mcap_writer, schema_name: str) -> int:
+    """Register the official schema (a serialized ``FileDescriptorSet``) on an ``mcap`` writer; its id."""
+    from mcap_protobuf.schema import register_schema as _register
 
-
-def _len_field(number: int, payload: bytes) -> bytes:
-    return _tag(number, _LEN) + _varint(len(payload)) + payload
-
-
-def _str_field(number: int, text: str) -> bytes:
-    return _len_field(number, text.encode("utf-8"))
-
-
-def _int_field(number: int, value: int) -> bytes:
-    return _tag(number, _VARINT) + _varint(int(value))
-
-
-# --- descriptors (the schema record's data) -----------------------------------------------------------
-
-
-def _field_descriptor(name: str, number: int, ftype: int, type_name: str) -> bytes:
-    out = _str_field(1, name) + _int_field(3, number) + _int_field(4, 1) + _int_field(5, ftype)
-    if type_name:
-        out += _str_field(6, type_name)
-    parts = name.split("_")
-    json_name = parts[0] + "".join(p[:1].upper() + p[1:] for p in parts[1:])
-    return out + _str_field(10, json_name)
-
-
-def _file_descriptor(name: str, package: str, deps: tuple[str, ...], message: str, fields) -> bytes:
-    msg = _str_field(1, message) + b"".join(_len_field(2, _field_descriptor(*f)) for f in fields)
-    out = _str_field(1, name) + _str_field(2, package)
-    out += b"".join(_str_field(3, d) for d in deps)
-    return out + _len_field(4, msg) + _str_field(12, "proto3")
-
-
-def file_descriptor_set(message: str) -> bytes:
-    """Serialized ``google.protobuf.FileDescriptorSet`` for ``foxglove.RawImage`` or ``foxglove.CompressedImage``."""
-    fields = {"RawImage": RAW_IMAGE_FIELDS, "CompressedImage": COMPRESSED_IMAGE_FIELDS}[message]
-    ts = _file_descriptor("google/protobuf/timestamp.proto", "google.protobuf", (), "Timestamp", _TIMESTAMP_FIELDS)
-    img = _file_descriptor(f"foxglove/{message}.proto", "foxglove", ("google/protobuf/timestamp.proto",), message, fields)
-    return _len_field(1, ts) + _len_field(1, img)
-
-
-# --- messages -----------------------------------------------------------------------------------------
-
-
-def _timestamp(t_ns: int) -> bytes:
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    return _len_field(1, _int_field(1, sec) + _int_field(2, nsec))
+    return _register(mcap_writer, message_class(schema_name))
 
 
 def encode_raw_image(t_ns: int, frame_id: str, width: int, height: int, encoding: str, step: int, data) -> bytes:
-    """proto3 bytes of a ``foxglove.RawImage``; ``data`` is any buffer (bytes, contiguous array)."""
-    mv = memoryview(data).cast("B")
-    head = b"".join(
-        (
-            _timestamp(t_ns),
-            _tag(2, _I32) + struct.pack("<I", width),
-            _tag(3, _I32) + struct.pack("<I", height),
-            _str_field(4, encoding),
-            _tag(5, _I32) + struct.pack("<I", step),
-            _str_field(7, frame_id),
-            _tag(6, _LEN) + _varint(mv.nbytes),
-        )
-    )
-    return head + mv.tobytes()
+    """Serialized ``foxglove.RawImage``; ``data`` is any buffer (bytes, contiguous array)."""
+    msg = message_class("foxglove.RawImage")(
+        frame_id=frame_id, width=int(width), height=int(height), encoding=encoding, step=int(step),
+        data=memoryview(data).cast("B").tobytes(),
+    )  # fmt: skip
+    msg.timestamp.FromNanoseconds(int(t_ns))
+    return msg.SerializeToString()
 
 
 def encode_compressed_image(t_ns: int, frame_id: str, fmt: str, data: bytes) -> bytes:
-    """proto3 bytes of a ``foxglove.CompressedImage`` (``fmt``: ``jpeg`` or ``png``)."""
-    return b"".join((_timestamp(t_ns), _str_field(3, fmt), _str_field(4, frame_id), _len_field(2, bytes(data))))
+    """Serialized ``foxglove.CompressedImage`` (``fmt``: ``jpeg`` or ``png``)."""
+    msg = message_class("foxglove.CompressedImage")(frame_id=frame_id, format=fmt, data=bytes(data))
+    msg.timestamp.FromNanoseconds(int(t_ns))
+    return msg.SerializeToString()
+
+
+def timestamp_ns(msg: Any) -> int:
+    """A decoded message's ``timestamp`` in integer nanoseconds."""
+    return int(msg.timestamp.seconds) * 1_000_000_000 + int(msg.timestamp.nanos)
+
+
+@dataclass(frozen=True)
+class RawImageMsg:
+    """A decoded ``foxglove.RawImage``; ``data`` is a zero-copy view (fast path) or ``bytes``."""
+
+    timestamp_ns: int
+    frame_id: str
+    width: int
+    height: int
+    encoding: str
+    step: int
+    data: memoryview | bytes
+
+
+@dataclass(frozen=True)
+class CompressedImageMsg:
+    """A decoded ``foxglove.CompressedImage``; ``data`` as in :class:`RawImageMsg`."""
+
+    timestamp_ns: int
+    frame_id: str
+    format: str
+    data: memoryview | bytes
+
+
+_RESULT = {"foxglove.RawImage": RawImageMsg, "foxglove.CompressedImage": CompressedImageMsg}
+
+
+def official_layout(schema_name: str) -> dict[str, tuple[int, int]]:
+    """field name -> (number, FieldDescriptor type) of the official class."""
+    return {f.name: (f.number, f.type) for f in message_class(schema_name).DESCRIPTOR.fields}
+
+
+def schema_layout(schema) -> dict[str, tuple[int, int]] | None:
+    """field name -> (number, type) of ``schema.name`` in an MCAP schema record's FileDescriptorSet (None: absent)."""
+    from google.protobuf.descriptor_pb2 import FileDescriptorSet
+    from google.protobuf.message import DecodeError
+
+    try:
+        fds = FileDescriptorSet.FromString(schema.data)
+    except DecodeError:
+        return None
+    for fd in fds.file:
+        for m in fd.message_type:
+            full_name = f"{fd.package}.{m.name}" if fd.package else m.name
+            if full_name == schema.name:
+                return {f.name: (f.number, f.type) for f in m.field}
+    return None
+
+
+# --- the fast decoder: top-level fields of a proto3 message -------------------------------------------
+
+_VARINT, _I64, _LEN, _I32 = 0, 1, 2, 5  # wire types
 
 
 def _read_varint(buf: memoryview, pos: int) -> tuple[int, int]:
@@ -138,7 +138,10 @@ def _read_varint(buf: memoryview, pos: int) -> tuple[int, int]:
 
 
 def parse_fields(data) -> dict[int, object]:
-    """Top-level fields of a proto3 message: number -> int (varint / fixed) or memoryview (length-delimited)."""
+    """Top-level fields of a proto3 message: number -> int (varint / fixed) or memoryview (length-delimited).
+
+    Raises ``ValueError`` on bytes that are not a protobuf message.
+    """
     buf = memoryview(data).cast("B")
     out: dict[int, object] = {}
     pos, end = 0, len(buf)
@@ -162,61 +165,92 @@ def parse_fields(data) -> dict[int, object]:
                 pos += 8
             else:
                 raise ValueError(f"unsupported wire type {wire}")
-    except (IndexError, struct.error, ValueError) as exc:
-        raise LogError(f"malformed protobuf message: {exc}") from None
+    except (IndexError, struct.error) as exc:
+        raise ValueError(f"truncated message ({exc})") from None
     return out
 
 
-def _decode_timestamp(value) -> int:
-    if value is None:
-        return 0
-    f = parse_fields(value)
-    return int(f.get(1, 0)) * 1_000_000_000 + int(f.get(2, 0))
+def _fast_decoder(schema_name: str, layout: dict[str, tuple[int, int]]) -> Callable[[bytes], Any]:
+    numbers = {name: num for name, (num, _) in layout.items()}
+    result = _RESULT[schema_name]
+    text_fields = ("frame_id", "encoding", "format")
+
+    def decode(data: bytes):
+        f = parse_fields(data)
+        values: dict[str, Any] = {}
+        for name in result.__dataclass_fields__:
+            if name == "timestamp_ns":
+                ts = f.get(numbers["timestamp"])
+                tf = parse_fields(ts) if ts is not None else {}
+                values[name] = int(tf.get(1, 0)) * 1_000_000_000 + int(tf.get(2, 0))
+            elif name in text_fields:
+                v = f.get(numbers[name])
+                values[name] = "" if v is None else bytes(v).decode("utf-8")
+            elif name == "data":
+                values[name] = f.get(numbers[name], memoryview(b""))
+            else:
+                values[name] = int(f.get(numbers[name], 0))
+        return result(**values)
+
+    return decode
 
 
-def _text(value) -> str:
-    return "" if value is None else bytes(value).decode("utf-8")
+def _from_official(schema_name: str, fn: Callable[[bytes], Any]) -> Callable[[bytes], Any]:
+    result = _RESULT[schema_name]
+
+    def decode(data: bytes):
+        m = fn(data)
+        values = {n: getattr(m, n) for n in result.__dataclass_fields__ if n != "timestamp_ns"}
+        return result(timestamp_ns=timestamp_ns(m), **values)
+
+    return decode
 
 
-@dataclass(frozen=True)
-class RawImageMsg:
-    """A decoded ``foxglove.RawImage``; ``data`` is a zero-copy view into the message bytes."""
+class ImageDecoders:
+    """Decoders of image channels, one per schema record: ``decoder(schema)(data, where)``.
 
-    timestamp_ns: int
-    frame_id: str
-    width: int
-    height: int
-    encoding: str
-    step: int
-    data: memoryview
+    The fast wire parser where the record has the official layout (module docstring), else (or with
+    ``official=True``) ``mcap_protobuf``'s ``DecoderFactory``. Both return :class:`RawImageMsg` /
+    :class:`CompressedImageMsg`; a malformed message is one :class:`LogError` naming ``where``.
+    """
 
+    def __init__(self, official: bool = False) -> None:
+        from mcap_protobuf.decoder import DecoderFactory
 
-@dataclass(frozen=True)
-class CompressedImageMsg:
-    timestamp_ns: int
-    frame_id: str
-    format: str
-    data: memoryview
+        self.official = official
+        self._factory = DecoderFactory()
+        self._cache: dict[int, Callable[[bytes, str], Any]] = {}
+        #: schema id -> "fast" or "official": which decoder each schema record got
+        self.kinds: dict[int, str] = {}
 
+    def decoder(self, schema, path=None) -> Callable[[bytes, str], Any]:
+        """The decoder of messages of ``schema`` (an MCAP Schema record); ``decode(data, where)``."""
+        decode = self._cache.get(schema.id)
+        if decode is not None:
+            return decode
+        from google.protobuf.message import DecodeError
+        from mcap.exceptions import McapError
 
-def decode_raw_image(data) -> RawImageMsg:
-    f = parse_fields(data)
-    return RawImageMsg(
-        timestamp_ns=_decode_timestamp(f.get(1)),
-        frame_id=_text(f.get(7)),
-        width=int(f.get(2, 0)),
-        height=int(f.get(3, 0)),
-        encoding=_text(f.get(4)),
-        step=int(f.get(5, 0)),
-        data=f.get(6, memoryview(b"")),
-    )
+        if schema.name not in _RESULT:
+            raise LogError(f"unexpected image schema {schema.name!r} (expected {' or '.join(_RESULT)})", path=path)
+        if schema.encoding != "protobuf":
+            raise LogError(f"schema {schema.name!r} is not a protobuf schema (encoding {schema.encoding!r})", path=path)
+        layout = None if self.official else schema_layout(schema)
+        if layout is not None and layout == official_layout(schema.name):
+            fn, kind, errors = _fast_decoder(schema.name, layout), "fast", (ValueError,)
+        else:
+            try:
+                official = self._factory.decoder_for("protobuf", schema)
+            except (McapError, DecodeError, TypeError, ValueError) as exc:
+                raise LogError(f"unreadable protobuf schema {schema.name!r} ({exc})", path=path) from None
+            fn, kind, errors = _from_official(schema.name, official), "official", (DecodeError,)
 
+        def decode(data: bytes, where: str) -> Any:
+            try:
+                return fn(data)
+            except errors as exc:
+                raise LogError(f"{where}malformed protobuf message ({exc})", path=path) from None
 
-def decode_compressed_image(data) -> CompressedImageMsg:
-    f = parse_fields(data)
-    return CompressedImageMsg(
-        timestamp_ns=_decode_timestamp(f.get(1)),
-        frame_id=_text(f.get(4)),
-        format=_text(f.get(3)),
-        data=f.get(2, memoryview(b"")),
-    )
+        self._cache[schema.id] = decode
+        self.kinds[schema.id] = kind
+        return decode

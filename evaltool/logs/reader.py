@@ -20,7 +20,7 @@ from evaltool.data.observation import CameraIntrinsics, Observation
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import LogError
 from evaltool.logs import schemas as S
-from evaltool.logs.protobuf import decode_compressed_image, decode_raw_image
+from evaltool.logs.protobuf import ImageDecoders
 from evaltool.logs.records import episode_from_record
 from evaltool.logs.transforms import make_T, quat_to_matrix
 
@@ -86,14 +86,19 @@ class _Recovered:
     """Messages of a damaged log read linearly up to the damage."""
 
     topics: dict[int, tuple[str, str]] = field(default_factory=dict)  # channel id -> (topic, schema name)
+    schemas: dict[str, Any] = field(default_factory=dict)  # topic -> its mcap Schema record
     messages: list[tuple[str, int, bytes]] = field(default_factory=list)
     damage: str = ""
 
 
 class EpisodeLogReader:
-    """Reader of one episode log (``.mcap``)."""
+    """Reader of one episode log (``.mcap``).
 
-    def __init__(self, path: str | Path, recover: bool = False):
+    ``official_decoder=True`` decodes every image with ``mcap_protobuf``'s DecoderFactory instead of the
+    fast zero-copy parser (see :mod:`evaltool.logs.protobuf`; same results, for checks and benchmarks).
+    """
+
+    def __init__(self, path: str | Path, recover: bool = False, *, official_decoder: bool = False):
         from mcap.reader import SeekingReader
 
         self.path = Path(path)
@@ -102,6 +107,8 @@ class EpisodeLogReader:
         self.damage: str | None = None
         self._recovered: _Recovered | None = None
         self._small_cache: dict[str, list[tuple[int, dict]]] = {}
+        self._image_decoders: ImageDecoders | None = None
+        self.official_decoder = official_decoder
         if not self.path.is_file():
             raise LogError("no such episode log", path=self.path)
         self._file = open(self.path, "rb")  # noqa: SIM115 - closed in close()
@@ -126,15 +133,18 @@ class EpisodeLogReader:
         from mcap.stream_reader import StreamReader
 
         rec = _Recovered()
-        schemas: dict[int, str] = {}
+        schemas: dict[int, Schema] = {}
         self._file.seek(0)
         last = "the start of the file"
         try:
             for record in StreamReader(self._file, skip_magic=False).records:
                 if isinstance(record, Schema):
-                    schemas[record.id] = record.name
+                    schemas[record.id] = record
                 elif isinstance(record, Channel):
-                    rec.topics[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+                    schema = schemas.get(record.schema_id)
+                    rec.topics[record.id] = (record.topic, schema.name if schema else "")
+                    if schema is not None:
+                        rec.schemas[record.topic] = schema
                 elif isinstance(record, Message):
                     topic = rec.topics.get(record.channel_id, ("?", ""))[0]
                     rec.messages.append((topic, record.log_time, record.data))
@@ -204,6 +214,19 @@ class EpisodeLogReader:
             uncomp += ci.uncompressed_size
             img += bool(ids & image_ids)
         return ChunkPlan(chunks, comp, uncomp, img)
+
+    def _image_decoder(self, topic: str):
+        """The official protobuf decoder of an image topic, built from the topic's own schema record."""
+        if self._recovered is not None:
+            schema = self._recovered.schemas.get(topic)
+        else:
+            s = self._summary
+            schema = next((s.schemas.get(ch.schema_id) for ch in s.channels.values() if ch.topic == topic), None)
+        if schema is None:
+            raise LogError(f"{topic}: the channel has no schema record", path=self.path)
+        if self._image_decoders is None:
+            self._image_decoders = ImageDecoders(official=self.official_decoder)
+        return self._image_decoders.decoder(schema, self.path)
 
     def metadata(self) -> dict[str, str]:
         if self._recovered is not None:
@@ -301,26 +324,32 @@ class EpisodeLogReader:
         rgb_t = np.array([t for t, _ in rgb_cal], dtype=np.int64)
         topics = [S.DEPTH.topic] + ([S.RGB.topic] if decode_rgb else [])
         pending_rgb: tuple[int, np.ndarray] | None = None
+        decoders: dict[str, Any] = {}
         for topic, t, data in self.iter_raw(topics):
+            decode = decoders.get(topic)
+            if decode is None:
+                decode = decoders[topic] = self._image_decoder(topic)
+            where = f"{topic} at t={t} ns: "
             if topic == S.RGB.topic:
-                img = decode_compressed_image(data)
-                bgr = cv2.imdecode(np.frombuffer(img.data, np.uint8), cv2.IMREAD_COLOR)
+                img = decode(data, where)
+                payload = img.data  # protobuf returns a new bytes object per access: read it once
+                bgr = cv2.imdecode(np.frombuffer(payload, np.uint8), cv2.IMREAD_COLOR)
                 if bgr is None:
                     raise LogError(f"{topic} at t={t} ns: undecodable {img.format} image", path=self.path)
                 self.stats.images_decoded += 1
-                self.stats.image_bytes += len(img.data)
+                self.stats.image_bytes += len(payload)
                 pending_rgb = (t, bgr[..., ::-1])
                 continue
-            raw = decode_raw_image(data)
-            where = f"{topic} at t={t} ns: "
+            raw = decode(data, where)
             if not cal:
                 self._require(S.DEPTH_CALIBRATION.topic)
             try:
-                depth = depth_from_raw(raw.encoding, raw.width, raw.height, raw.step, raw.data, where=where)
+                payload = raw.data
+                depth = depth_from_raw(raw.encoding, raw.width, raw.height, raw.step, payload, where=where)
             except LogError as exc:
                 raise LogError(exc.message, path=self.path) from None
             self.stats.images_decoded += 1
-            self.stats.image_bytes += len(raw.data)
+            self.stats.image_bytes += len(payload)
             k = int(np.searchsorted(cam_t, t, side="right")) - 1
             if k < 0:
                 raise LogError(f"{where}no camera pose ({S.TF.topic} {S.WORLD_FRAME}->{S.CAMERA_FRAME}) at or before this frame", path=self.path)

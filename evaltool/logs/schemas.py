@@ -1,8 +1,8 @@
 """Channels of an episode log and their schemas (documented field by field in docs/episode-log.md).
 
-Images use Foxglove's well-known schemas in the ``protobuf`` encoding (:mod:`evaltool.logs.protobuf`);
-every other channel is JSON with a JSON Schema: Foxglove's own (``foxglove.*``, time as ``{sec, nsec}``)
-where one exists, ours (``evaltool.*``) otherwise.
+Images use Foxglove's well-known schemas in the ``protobuf`` encoding through the official generated
+classes (:mod:`evaltool.logs.protobuf`); every other channel is JSON with a JSON Schema: Foxglove's own
+(``foxglove.*``, time as ``{sec, nsec}``) where one exists, ours (``evaltool.*``) otherwise.
 """
 
 from __future__ import annotations
@@ -309,11 +309,13 @@ JSON_SCHEMAS: dict[str, dict] = {
 
 
 def schema_bytes(channel: Channel) -> bytes:
-    """The schema record data of a channel (JSON Schema text or a protobuf FileDescriptorSet)."""
+    """The schema record data of a channel (JSON Schema text or the official protobuf FileDescriptorSet)."""
     if channel.encoding == "protobuf":
-        from evaltool.logs.protobuf import file_descriptor_set
+        from mcap_protobuf.schema import build_file_descriptor_set
 
-        return file_descriptor_set(channel.schema.split(".", 1)[1])
+        from evaltool.logs.protobuf import message_class
+
+        return build_file_descriptor_set(message_class(channel.schema)).SerializeToString()
     return json.dumps(JSON_SCHEMAS[channel.schema], separators=(",", ":")).encode()
 
 

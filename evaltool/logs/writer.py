@@ -19,7 +19,7 @@ from evaltool.data.observation import CameraIntrinsics, Observation
 from evaltool.data.pose import heading_to_quaternion
 from evaltool.errors import ConfigError, LogError
 from evaltool.logs import schemas as S
-from evaltool.logs.protobuf import encode_compressed_image, encode_raw_image
+from evaltool.logs.protobuf import encode_compressed_image, encode_raw_image, register_schema
 from evaltool.logs.records import episode_record
 from evaltool.logs.transforms import T_HABITAT_FROM_ROS, matrix_to_quat
 
@@ -129,7 +129,10 @@ class EpisodeLogWriter:
     def _channel(self, ch: S.Channel) -> int:
         cid = self._channel_ids.get(ch.topic)
         if cid is None:
-            sid = self._mcap.register_schema(name=ch.schema, encoding=ch.schema_encoding, data=S.schema_bytes(ch))
+            if ch.encoding == "protobuf":  # the official Foxglove FileDescriptorSet (mcap_protobuf)
+                sid = register_schema(self._mcap, ch.schema)
+            else:
+                sid = self._mcap.register_schema(name=ch.schema, encoding=ch.schema_encoding, data=S.schema_bytes(ch))
             cid = self._mcap.register_channel(topic=ch.topic, message_encoding=ch.encoding, schema_id=sid)
             self._channel_ids[ch.topic] = cid
         return cid
