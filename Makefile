@@ -6,6 +6,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 SHARED_DATA ?= $(abspath ../shared/data)
 export EVALTOOL_SHARED_DATA ?= $(SHARED_DATA)
+# built benchmarks stay in the checkout's git-ignored datasets/build (outside make: the user cache, docs/datasets.md)
+export EVALTOOL_DATASETS ?= $(CURDIR)/datasets/build
 SYSTEM_LIBS := libgl1 libegl1 libusb-1.0-0 libgomp1 libx11-6
 
 .PHONY: all setup system-libs ablations ablation-reference test test-fast bench lint clean
@@ -25,7 +27,7 @@ system-libs:
 $(STAMP): pyproject.toml | system-libs
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip setuptools wheel
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[all,dev]'
 	@touch $(STAMP)
 
 setup: system-libs $(STAMP)

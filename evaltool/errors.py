@@ -56,3 +56,7 @@ class GeometryError(EvaltoolError):
 
 class LogError(EvaltoolError):
     """A corrupt, truncated or unusable episode log or robot bag."""
+
+
+class MissingExtraError(EvaltoolError):
+    """A feature whose optional dependencies (an install extra such as ``evaltool[sim]``) are not installed."""

@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from evaltool.extras import require
+
+    require("logs", "evaltool import")
     from evaltool.errors import ConfigError
     from evaltool.logs.importer import import_log
     from evaltool.logs.writer import LogConfig

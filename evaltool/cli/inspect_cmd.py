@@ -13,6 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from evaltool.extras import require
+
+    require("logs", "evaltool inspect")
     from evaltool.logs.inspect import format_info, inspect_log
 
     print(format_info(inspect_log(args.file, recover=args.recover)))

@@ -46,6 +46,14 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"evaltool {args.command}: error: {exc.format()}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:  # an optional package imported deeper than the command's own check
+        from evaltool.extras import missing_extra
+
+        err = missing_extra(exc, f"evaltool {args.command}")
+        if err is None or args.debug:
+            raise
+        print(f"evaltool {args.command}: error: {err.format()}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"evaltool {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", metavar="ID,ID", help="run only these episode ids")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<benchmark>/<split>/<policy>/<UTC time>)")
     p.add_argument("--overwrite", action="store_true", default=None, help="replace a run already in --out")
+    p.add_argument("--datasets-root", metavar="DIR", help="built benchmarks (default $EVALTOOL_DATASETS, else "
+                   "$XDG_CACHE_HOME/evaltool/datasets; built there when missing)")
+    p.add_argument("--manifests", metavar="DIR", dest="manifest_dir", help="benchmark manifests (default: the ones shipped with evaltool)")
     p.add_argument("--record", action="store_true", default=None, help="write one episode log per episode (episodes/<id>.mcap)")
     p.add_argument("--seed", type=int, help="run seed (depth noise; default 0)")
     p.add_argument("--config", metavar="FILE.yaml", help="run settings (validated; flags override them)")
@@ -29,15 +32,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from evaltool.extras import require
+
+    require("sim", "evaltool run")
     from evaltool.reports.score_format import format_result
     from evaltool.runs.config import load_run_config
     from evaltool.runs.runner import run_benchmark
 
     overrides = {k: getattr(args, k) for k in ("benchmark", "split", "policy", "candidates", "limit", "episodes",
-                                               "out", "overwrite", "seed")}
+                                               "out", "overwrite", "seed", "datasets_root", "manifest_dir")}
     if args.record:
         overrides["record"] = {"enabled": True}
     config = load_run_config(args.config, overrides)
+    if config.record.enabled:
+        require("logs", "evaltool run --record")
 
     from tqdm import tqdm
 

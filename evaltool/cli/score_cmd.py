@@ -34,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from evaltool.errors import ConfigError
+    from evaltool.extras import require
     from evaltool.reports.score_format import format_result, per_episode_jsonl
     from evaltool.scoring import ScoreOptions, score, score_files
 
@@ -45,13 +46,14 @@ def run(args: argparse.Namespace) -> int:
         n_boot=args.bootstrap,
         seed=args.seed,
     )
+    if args.distance.startswith("geodesic:"):
+        require("sim", "evaltool score --distance geodesic:")
     if args.run_dir:
         if args.episodes or args.predictions:
             raise ConfigError("give either RUN_DIR or --episodes/--predictions, not both")
-        try:
-            from evaltool.logs.scoring import load_run_dir
-        except ImportError as exc:
-            raise ConfigError(f"scoring episode logs needs evaltool.logs ({exc})") from None
+        require("logs", "evaltool score RUN_DIR")
+        from evaltool.logs.scoring import load_run_dir
+
         episodes, trajectories = load_run_dir(Path(args.run_dir))
         result = score(episodes, trajectories, opts)
     else:

@@ -1,6 +1,7 @@
 """``evaltool datasets build``: generate a benchmark's scenes and splits, deterministically, cached.
 
-Output under ``<out_root>/<benchmark>/`` (default ``datasets/build``, gitignored)::
+Output under ``<out_root>/<benchmark>/`` (default: :func:`evaltool.paths.datasets_root`, a user cache
+directory or ``$EVALTOOL_DATASETS``; the checkout's Makefile uses its git-ignored ``datasets/build``)::
 
     scenes/scene_<seed>.glb, scene_<seed>.objects.json   (scene id gen/<benchmark>/scene_<seed>.glb)
     <split>/<split>.json.gz, <split>/<split>_gt.json.gz  (VLN-CE episodes + gt)
@@ -24,10 +25,13 @@ import numpy as np
 
 from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
 from evaltool.errors import ConfigError
+from evaltool.paths import PACKAGED_MANIFESTS, datasets_root
+from evaltool.paths import manifest_dir as resolve_manifest_dir
 
 #: bump when the builder's output for an unchanged manifest changes
 BUILDER_VERSION = 1
-DEFAULT_MANIFEST_DIR = Path(__file__).resolve().parents[2] / "datasets"
+#: the benchmark manifests shipped with the package (evaltool/datasets/manifests/*.yaml)
+DEFAULT_MANIFEST_DIR = PACKAGED_MANIFESTS
 REPORT_NAME = "build_report.json"
 
 
@@ -173,12 +177,12 @@ def build_datasets(
     out_root: str | Path | None = None,
 ) -> list[SplitBuild]:
     """Build every default split of every benchmark (or the one named); returns what each did."""
-    manifests = find_manifests(manifest_dir or DEFAULT_MANIFEST_DIR)
+    manifests = find_manifests(resolve_manifest_dir(manifest_dir))
     if not manifests:
         raise ConfigError("no benchmark manifests (*.yaml) found", path=manifest_dir or DEFAULT_MANIFEST_DIR)
     if benchmark is not None and benchmark not in manifests:
         raise ConfigError(f"unknown benchmark {benchmark!r}; defined: {', '.join(manifests)}", path=manifest_dir or DEFAULT_MANIFEST_DIR)
-    out = Path(out_root) if out_root is not None else Path(manifest_dir or DEFAULT_MANIFEST_DIR) / "build"
+    out = datasets_root(out_root, manifests=manifest_dir)
     results = []
     for name, manifest in manifests.items():
         if benchmark is not None and name != benchmark:
@@ -197,9 +201,9 @@ def build_datasets(
 
 def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None) -> list[str]:
     """One line per benchmark split: seeds, sizes, default flag, build state."""
-    mdir = Path(manifest_dir or DEFAULT_MANIFEST_DIR)
-    out = Path(out_root) if out_root is not None else mdir / "build"
-    lines = []
+    mdir = resolve_manifest_dir(manifest_dir)
+    out = datasets_root(out_root, manifests=manifest_dir)
+    lines = [f"manifests: {mdir}", f"datasets root: {out}"]
     for name, m in find_manifests(mdir).items():
         lines.append(f"{name}: {m.description} (style {m.style}, preset {m.preset}, generator {m.generator_version})")
         for spec in m.splits.values():

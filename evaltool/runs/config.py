@@ -74,9 +74,10 @@ class RunConfig:
         max_steps: step limit per episode (actions); ``None``: the preset's (500).
         seed: run seed; seeds the depth noise of each episode (with the episode id).
         depth_noise: depth noise settings; ``None``: clean depth.
-        datasets_root: where built benchmarks live (built there when missing); ``None``: ``datasets/build``
-            of the checkout.
-        manifest_dir: where benchmark manifests live; ``None``: ``datasets/`` of the checkout.
+        datasets_root: where built benchmarks live (built there when missing); ``None``:
+            ``<manifest_dir>/build`` when ``manifest_dir`` is set, else ``$EVALTOOL_DATASETS``, else
+            ``$XDG_CACHE_HOME/evaltool/datasets`` (:func:`evaltool.paths.datasets_root`).
+        manifest_dir: where benchmark manifests live; ``None``: the ones shipped in the package.
         success_distance: success threshold for scoring (m).
         bootstrap: bootstrap resamples for the summary's 95% intervals (count).
     """

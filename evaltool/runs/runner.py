@@ -25,10 +25,12 @@ from evaltool.agent.configs import to_plain
 from evaltool.agent.policy import EpisodeHooks, make_policy
 from evaltool.data.results import ScoreResult
 from evaltool.errors import ConfigError
+from evaltool.paths import datasets_root, source_checkout
 from evaltool.runs.config import RunConfig
 from evaltool.runs.folder import RUN_SCHEMA_VERSION, RunFolder, git_state
 
-CHECKOUT = Path(__file__).resolve().parents[2]
+#: the source checkout evaltool runs from (for the manifest's git state), None for an installed wheel
+CHECKOUT = source_checkout()
 
 
 @dataclass(frozen=True)
@@ -164,7 +166,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     started = _now()
     cfg = config
     policy = make_policy(cfg.policy, cfg.policy_mapping())
-    root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
+    root = datasets_root(cfg.datasets_root, manifests=cfg.manifest_dir)
     (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
     all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
     episodes = _select(all_eps, cfg, build.episodes_path)
