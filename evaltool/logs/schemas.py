@@ -26,7 +26,8 @@ ROS_MAP_FRAME = "map"  # z-up frame for Foxglove's 3-D panel (static transform m
 @dataclass(frozen=True)
 class Channel:
     """One channel: topic, schema name, schema encoding and message encoding; ``small`` channels are
-    written in their own chunks so a trajectory pass never decompresses an image chunk."""
+    written in their own chunks so a trajectory pass never decompresses an image chunk (the large ones:
+    images and the cumulative ``/agent/path``)."""
 
     topic: str
     schema: str
@@ -52,10 +53,13 @@ RGB_CALIBRATION = Channel("/camera/rgb/calibration", "foxglove.CameraCalibration
 DEPTH = Channel("/camera/depth", "foxglove.RawImage", False, "protobuf")
 RGB = Channel("/camera/rgb", "foxglove.CompressedImage", False, "protobuf")
 BEV = Channel("/agent/bev", "foxglove.CompressedImage", False, "protobuf")
+#: the executed path so far (every step's pose), for Foxglove's 3-D panel; grows with the episode, so it
+#: stays out of the small chunks a trajectory pass reads
+PATH = Channel("/agent/path", "foxglove.PosesInFrame", False)
 
 CHANNELS: tuple[Channel, ...] = (
     EPISODE, STEP, TF, DECISION, CANDIDATES, PROGRESS, TRIGGER, SEGMENTATION, LANDMARKS,
-    DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV,
+    DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV, PATH,
 )  # fmt: skip
 BY_TOPIC = {c.topic: c for c in CHANNELS}
 #: what a trajectory-only pass reads
@@ -123,6 +127,11 @@ JSON_SCHEMAS: dict[str, dict] = {
             "translation": _VEC3,
             "rotation": _QUAT,
         },
+    ),
+    "foxglove.PosesInFrame": _obj(
+        "foxglove.PosesInFrame",
+        "An array of timestamped poses for an object or reference frame in 3D space",
+        {"timestamp": _TIME, "frame_id": _STR, "poses": {"type": "array", "items": _POSE}},
     ),
     "foxglove.CameraCalibration": _obj(
         "foxglove.CameraCalibration",

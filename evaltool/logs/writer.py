@@ -120,6 +120,7 @@ class EpisodeLogWriter:
         self._small: list[tuple[int, int, bytes]] = []
         self._small_bytes = 0
         self._last_calibration: dict[str, CameraIntrinsics] = {}
+        self._path_poses: list[str] = []  # JSON of each step's pose, for /agent/path
         self._closed = False
         self.counts: dict[str, int] = {}
         meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), "depth_encoding": cfg.depth_encoding, **cfg.metadata}
@@ -199,7 +200,7 @@ class EpisodeLogWriter:
         stop: bool = False,
         distance_to_goal: float | None = None,
     ) -> None:
-        """One step record (the start pose is step 0) and its ``world -> base`` transform."""
+        """One step record (the start pose is step 0), its ``world -> base`` transform and the path so far."""
         pos = [float(v) for v in np.asarray(position, dtype=float).reshape(3)]
         self._write_small(
             S.STEP,
@@ -225,6 +226,17 @@ class EpisodeLogWriter:
                 "rotation": _quat(q),
             }
             self._write_small(S.TF, t_ns, msg)
+        self._write_path(t_ns, pos, heading)
+
+    def _write_path(self, t_ns: int, pos: list[float], heading: float | None) -> None:
+        """``/agent/path``: a ``foxglove.PosesInFrame`` of every step so far (``world`` frame), in the large
+        chunks (it grows with the episode); each pose's JSON is made once."""
+        q = (0.0, 0.0, 0.0, 1.0) if heading is None else heading_to_quaternion(float(heading))
+        pose = {"position": _vec(pos), "orientation": _quat(q)}
+        self._path_poses.append(json.dumps(pose, separators=(",", ":"), allow_nan=False))
+        head = json.dumps({"timestamp": S.foxglove_time(t_ns), "frame_id": S.WORLD_FRAME}, separators=(",", ":"))
+        data = f'{head[:-1]},"poses":[{",".join(self._path_poses)}]}}'.encode()
+        self._write_image(S.PATH, t_ns, data)
 
     def write_calibration(self, t_ns: int, intr: CameraIntrinsics, *, rgb: bool = False) -> None:
         ch = S.RGB_CALIBRATION if rgb else S.DEPTH_CALIBRATION

@@ -118,7 +118,7 @@ def test_truncated_log_errors_and_recovers_prefix(tmp_path, episode):
 def test_missing_channel_lists_topics(tmp_path):
     with EpisodeLogWriter(tmp_path / "e.mcap") as w:
         w.write_step(0, 0, [0, 0, 0], 0.0)
-    with EpisodeLogReader(tmp_path / "e.mcap") as r, pytest.raises(LogError, match=r"no messages on /episode \(topics in the log: /agent/step, /tf\)"):
+    with EpisodeLogReader(tmp_path / "e.mcap") as r, pytest.raises(LogError, match=r"no messages on /episode \(topics in the log: /agent/path, /agent/step, /tf\)"):
         r.episode()
 
 
