@@ -1,6 +1,6 @@
 """Foxglove image messages through the official packages (``foxglove-schemas-protobuf``, ``mcap-protobuf-support``).
 
-Images are the only large messages of an episode log. JSON would carry their bytes as base64 (about 18x
+Images are the bulk of an episode log. JSON would carry their bytes as base64 (about 18x
 slower to read, see LIBRARY-NOTES), so ``foxglove.RawImage`` and ``foxglove.CompressedImage`` use
 Foxglove's ``protobuf`` encoding.
 
@@ -12,8 +12,9 @@ image chunks before it writes small messages, see :mod:`evaltool.logs.writer`.)
 
 Reading has two decoders. ``mcap_protobuf.decoder.DecoderFactory`` builds classes from each log's own
 schema record and reads any protobuf image; it copies the pixel bytes twice (into protobuf's arena, then
-into a new ``bytes`` on every ``.data`` access), which cost about 7% of the depth read rate and took the
-reader below its goal (0.8 of a bare mcap iteration on noisy zstd depth; ``make bench``). So where a
+into a new ``bytes`` on every ``.data`` access), which cost 5-8% of the depth read rate on noisy zstd
+depth (more where decompression is cheap) and took the reader below its goal (0.8 of a bare mcap
+iteration on noisy zstd depth; ``make bench``, docs/episode-log.md). So where a
 log's schema record describes the message with exactly the field numbers and types of the official
 class, a small proto3 wire parser reads the top-level fields instead and hands out the pixels as a
 zero-copy view; any other schema (an older or newer upstream layout) goes to the official factory.

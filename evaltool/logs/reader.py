@@ -216,7 +216,7 @@ class EpisodeLogReader:
         return ChunkPlan(chunks, comp, uncomp, img)
 
     def _image_decoder(self, topic: str):
-        """The official protobuf decoder of an image topic, built from the topic's own schema record."""
+        """The decoder of an image topic, chosen from the topic's own schema record (:class:`ImageDecoders`)."""
         if self._recovered is not None:
             schema = self._recovered.schemas.get(topic)
         else:
@@ -332,7 +332,7 @@ class EpisodeLogReader:
             where = f"{topic} at t={t} ns: "
             if topic == S.RGB.topic:
                 img = decode(data, where)
-                payload = img.data  # protobuf returns a new bytes object per access: read it once
+                payload = img.data  # read once (the official decoder's messages copy on every access)
                 bgr = cv2.imdecode(np.frombuffer(payload, np.uint8), cv2.IMREAD_COLOR)
                 if bgr is None:
                     raise LogError(f"{topic} at t={t} ns: undecodable {img.format} image", path=self.path)
