@@ -41,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
     import math
     from pathlib import Path
 
+    from evaltool.extras import require
+
+    require("logs", "evaltool import")
     from evaltool.errors import ConfigError
     from evaltool.io.outputs import check_output_file, is_episode_log
     from evaltool.logs.importer import import_log

@@ -1,6 +1,7 @@
 """``evaltool datasets build``: generate a benchmark's scenes and splits, deterministically, cached.
 
-Output under ``<out_root>/<benchmark>/`` (default ``datasets/build``, gitignored)::
+Output under ``<out_root>/<benchmark>/`` (default: :func:`evaltool.paths.datasets_root`, a user cache
+directory or ``$EVALTOOL_DATASETS``; the checkout's Makefile uses its git-ignored ``datasets/build``)::
 
     scenes/scene_<seed>.glb, scene_<seed>.objects.json   (scene id gen/<benchmark>/scene_<seed>.glb)
     <split>/<split>.json.gz, <split>/<split>_gt.json.gz  (VLN-CE episodes + gt)
@@ -25,10 +26,13 @@ import numpy as np
 from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
 from evaltool.errors import ConfigError, DataError
 from evaltool.io.outputs import check_output_dir
+from evaltool.paths import PACKAGED_MANIFESTS, datasets_root
+from evaltool.paths import manifest_dir as resolve_manifest_dir
 
 #: bump when the builder's output for an unchanged manifest changes
 BUILDER_VERSION = 1
-DEFAULT_MANIFEST_DIR = Path(__file__).resolve().parents[2] / "datasets"
+#: the benchmark manifests shipped with the package (evaltool/datasets/manifests/*.yaml)
+DEFAULT_MANIFEST_DIR = PACKAGED_MANIFESTS
 REPORT_NAME = "build_report.json"
 
 
@@ -199,13 +203,15 @@ def build_datasets(
     out_root: str | Path | None = None,
 ) -> list[SplitBuild]:
     """Build every default split of every benchmark (or the one named); returns what each did."""
-    _check_manifest_dir(Path(manifest_dir or DEFAULT_MANIFEST_DIR))
-    manifests = find_manifests(manifest_dir or DEFAULT_MANIFEST_DIR)
+    if manifest_dir:
+        _check_manifest_dir(Path(manifest_dir))
+    mdir = resolve_manifest_dir(manifest_dir)
+    manifests = find_manifests(mdir)
     if not manifests:
-        raise ConfigError("no benchmark manifests (*.yaml) found", path=manifest_dir or DEFAULT_MANIFEST_DIR)
+        raise ConfigError("no benchmark manifests (*.yaml) found", path=mdir)
     if benchmark is not None and benchmark not in manifests:
-        raise ConfigError(f"unknown benchmark {benchmark!r}; defined: {', '.join(manifests)}", path=manifest_dir or DEFAULT_MANIFEST_DIR)
-    out = Path(out_root) if out_root is not None else Path(manifest_dir or DEFAULT_MANIFEST_DIR) / "build"
+        raise ConfigError(f"unknown benchmark {benchmark!r}; defined: {', '.join(manifests)}", path=mdir)
+    out = datasets_root(out_root, manifests=manifest_dir)
     check_output_dir(out, inputs=[m.source for m in manifests.values()], what="--out")
     results = []
     for name, manifest in manifests.items():
@@ -232,12 +238,13 @@ def _check_manifest_dir(mdir: Path) -> None:
 
 def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None) -> list[str]:
     """One line per benchmark split: seeds, sizes, default flag, build state."""
-    mdir = Path(manifest_dir or DEFAULT_MANIFEST_DIR)
-    _check_manifest_dir(mdir)
-    out = Path(out_root) if out_root is not None else mdir / "build"
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out is an existing file; give the build folder", path=out)
-    lines = []
+    if manifest_dir:
+        _check_manifest_dir(Path(manifest_dir))
+    mdir = resolve_manifest_dir(manifest_dir)
+    if out_root is not None and Path(out_root).exists() and not Path(out_root).is_dir():
+        raise ConfigError("--out is an existing file; give the build folder", path=out_root)
+    out = datasets_root(out_root, manifests=manifest_dir)
+    lines = [f"manifests: {mdir}", f"datasets root: {out}"]
     manifests = find_manifests(mdir)
     if not manifests:
         raise ConfigError("no benchmark manifests (*.yaml) found", path=mdir)

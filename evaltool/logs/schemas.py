@@ -1,8 +1,8 @@
 """Channels of an episode log and their schemas (documented field by field in docs/episode-log.md).
 
-Images use Foxglove's well-known schemas in the ``protobuf`` encoding (:mod:`evaltool.logs.protobuf`);
-every other channel is JSON with a JSON Schema: Foxglove's own (``foxglove.*``, time as ``{sec, nsec}``)
-where one exists, ours (``evaltool.*``) otherwise.
+Images use Foxglove's well-known schemas in the ``protobuf`` encoding through the official generated
+classes (:mod:`evaltool.logs.protobuf`); every other channel is JSON with a JSON Schema: Foxglove's own
+(``foxglove.*``, time as ``{sec, nsec}``) where one exists, ours (``evaltool.*``) otherwise.
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ ROS_MAP_FRAME = "map"  # z-up frame for Foxglove's 3-D panel (static transform m
 @dataclass(frozen=True)
 class Channel:
     """One channel: topic, schema name, schema encoding and message encoding; ``small`` channels are
-    written in their own chunks so a trajectory pass never decompresses an image chunk."""
+    written in their own chunks so a trajectory pass never decompresses an image chunk (the large ones:
+    images and the cumulative ``/agent/path``)."""
 
     topic: str
     schema: str
@@ -52,10 +53,13 @@ RGB_CALIBRATION = Channel("/camera/rgb/calibration", "foxglove.CameraCalibration
 DEPTH = Channel("/camera/depth", "foxglove.RawImage", False, "protobuf")
 RGB = Channel("/camera/rgb", "foxglove.CompressedImage", False, "protobuf")
 BEV = Channel("/agent/bev", "foxglove.CompressedImage", False, "protobuf")
+#: the executed path so far (every step's pose), for Foxglove's 3-D panel; grows with the episode, so it
+#: stays out of the small chunks a trajectory pass reads
+PATH = Channel("/agent/path", "foxglove.PosesInFrame", False)
 
 CHANNELS: tuple[Channel, ...] = (
     EPISODE, STEP, TF, DECISION, CANDIDATES, PROGRESS, TRIGGER, SEGMENTATION, LANDMARKS,
-    DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV,
+    DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV, PATH,
 )  # fmt: skip
 BY_TOPIC = {c.topic: c for c in CHANNELS}
 #: what a trajectory-only pass reads
@@ -123,6 +127,11 @@ JSON_SCHEMAS: dict[str, dict] = {
             "translation": _VEC3,
             "rotation": _QUAT,
         },
+    ),
+    "foxglove.PosesInFrame": _obj(
+        "foxglove.PosesInFrame",
+        "An array of timestamped poses for an object or reference frame in 3D space",
+        {"timestamp": _TIME, "frame_id": _STR, "poses": {"type": "array", "items": _POSE}},
     ),
     "foxglove.CameraCalibration": _obj(
         "foxglove.CameraCalibration",
@@ -309,11 +318,13 @@ JSON_SCHEMAS: dict[str, dict] = {
 
 
 def schema_bytes(channel: Channel) -> bytes:
-    """The schema record data of a channel (JSON Schema text or a protobuf FileDescriptorSet)."""
+    """The schema record data of a channel (JSON Schema text or the official protobuf FileDescriptorSet)."""
     if channel.encoding == "protobuf":
-        from evaltool.logs.protobuf import file_descriptor_set
+        from mcap_protobuf.schema import build_file_descriptor_set
 
-        return file_descriptor_set(channel.schema.split(".", 1)[1])
+        from evaltool.logs.protobuf import message_class
+
+        return build_file_descriptor_set(message_class(channel.schema)).SerializeToString()
     return json.dumps(JSON_SCHEMAS[channel.schema], separators=(",", ":")).encode()
 
 
