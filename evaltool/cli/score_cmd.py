@@ -35,8 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from evaltool.errors import ConfigError
-    from evaltool.io.outputs import check_output_file, is_per_episode_jsonl
     from evaltool.extras import require
+    from evaltool.io.outputs import check_output_file, is_per_episode_jsonl
     from evaltool.reports.score_format import format_result, per_episode_jsonl
     from evaltool.scoring import ScoreOptions, score, score_files
 
