@@ -211,6 +211,8 @@ def build_datasets(
         raise ConfigError("no benchmark manifests (*.yaml) found", path=mdir)
     if benchmark is not None and benchmark not in manifests:
         raise ConfigError(f"unknown benchmark {benchmark!r}; defined: {', '.join(manifests)}", path=mdir)
+    if out_root is not None:  # an explicit --out: the output rule's own message for a file or an input
+        check_output_dir(Path(out_root), inputs=[m.source for m in manifests.values()], what="--out")
     out = datasets_root(out_root, manifests=manifest_dir)
     check_output_dir(out, inputs=[m.source for m in manifests.values()], what="--out")
     results = []
