@@ -35,8 +35,10 @@ def manifest_dir(explicit: str | Path | None = None) -> Path:
     if not explicit:
         return PACKAGED_MANIFESTS
     path = Path(explicit).expanduser()
+    if not path.exists():
+        raise ConfigError("the manifest folder does not exist", path=path)
     if not path.is_dir():
-        raise ConfigError("the manifest folder does not exist or is not a folder", path=path)
+        raise ConfigError("the manifest folder is a file; give the folder of benchmark manifests (*.yaml)", path=path)
     return path
 
 

@@ -203,8 +203,6 @@ def build_datasets(
     out_root: str | Path | None = None,
 ) -> list[SplitBuild]:
     """Build every default split of every benchmark (or the one named); returns what each did."""
-    if manifest_dir:
-        _check_manifest_dir(Path(manifest_dir))
     mdir = resolve_manifest_dir(manifest_dir)
     manifests = find_manifests(mdir)
     if not manifests:
@@ -231,20 +229,9 @@ def build_datasets(
     return results
 
 
-def _check_manifest_dir(mdir: Path) -> None:
-    if not mdir.exists():
-        raise ConfigError("manifest folder not found", path=mdir)
-    if not mdir.is_dir():
-        raise ConfigError("--manifests is a file; give the folder of benchmark manifests (*.yaml)", path=mdir)
-
-
 def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None) -> list[str]:
     """One line per benchmark split: seeds, sizes, default flag, build state."""
-    if manifest_dir:
-        _check_manifest_dir(Path(manifest_dir))
     mdir = resolve_manifest_dir(manifest_dir)
-    if out_root is not None and Path(out_root).exists() and not Path(out_root).is_dir():
-        raise ConfigError("--out is an existing file; give the build folder", path=out_root)
     out = datasets_root(out_root, manifests=manifest_dir)
     lines = [f"manifests: {mdir}", f"datasets root: {out}"]
     manifests = find_manifests(mdir)

@@ -86,7 +86,7 @@ def test_manifest_not_a_mapping(tmp_path, capsys):
 
 def test_list_on_a_missing_folder_fails(tmp_path, capsys):
     code, out, err = run_cli(capsys, "datasets", "--manifests", tmp_path / "nope", "list")
-    assert_error(code, err, tmp_path / "nope", "manifest folder not found")
+    assert_error(code, err, tmp_path / "nope", "the manifest folder does not exist")
     assert out == ""
 
 
@@ -98,7 +98,7 @@ def test_list_on_a_folder_without_manifests_fails(tmp_path, capsys):
 def test_manifests_flag_names_a_file(tmp_path, capsys):
     mdir, path = _manifest(tmp_path)
     code, _, err = run_cli(capsys, "datasets", "--manifests", path, "list")
-    assert_error(code, err, path, "--manifests is a file")
+    assert_error(code, err, path, "the manifest folder is a file")
 
 
 def test_build_out_is_a_file(tmp_path, capsys):
