@@ -56,3 +56,7 @@ class GeometryError(EvaltoolError):
 
 class LogError(EvaltoolError):
     """A corrupt, truncated or unusable episode log or robot bag."""
+
+
+class PerceptionError(EvaltoolError):
+    """Unusable input to a perception component (instruction, mask, label, segmenter, memory)."""

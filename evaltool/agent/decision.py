@@ -1,9 +1,11 @@
 """Decision makers: given the candidates of one decision, pick one (or stop).
 
 The SparseNav loop (:mod:`evaltool.agent.sparsenav`) calls whichever maker its config names through
-this interface and never knows which it runs. A privileged maker (a stand-in that knows the goal)
-sets ``privileged = True``; the loop then fills :attr:`DecisionContext.goal_distance` from the
-simulator, and leaves it ``None`` for every other maker.
+this interface and never knows which it runs. Every maker sees the goal-free
+:class:`~evaltool.agent.task.TaskView` and a read-only view of the agent state; a privileged maker (a
+stand-in that knows the goal) sets ``privileged = True`` and the loop then fills
+:attr:`DecisionContext.truth` with the :class:`~evaltool.agent.truth.GroundTruth` handle, which stays
+``None`` for every other maker.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ class DecisionContext:
     """What a decision maker sees at one decision.
 
     Attributes:
-        episode: the episode (instruction, sub-instructions; goals only for privileged makers' use).
+        task: the goal-free task view (instruction text, the instruction manager's sub-goals).
         index: decision number in the episode (0-based).
         step: actions taken so far.
         agent_plane: (2,) agent plane position (m).
@@ -31,11 +33,12 @@ class DecisionContext:
         candidates: the candidates (:class:`evaltool.geometry.candidates.Candidate`), ids on the BEV.
         omap: the obstacle map M_G.
         bev: renders the BEV image the maker would see ((H, W, 3) uint8), on demand.
-        goal_distance: privileged makers only: (N, 3) Habitat points -> (N,) geodesic distance to
-            the goal (m) from the simulator's distance field; ``None`` for everyone else.
+        state: the agent state M_t at this decision (landmarks, recent frames, progress, query).
+        truth: privileged makers only: the ground-truth handle (``truth.goal_distance(points)`` is
+            the simulator's geodesic distance to the goal, m); ``None`` for everyone else.
     """
 
-    episode: Any
+    task: Any
     index: int
     step: int
     agent_plane: np.ndarray
@@ -43,7 +46,8 @@ class DecisionContext:
     candidates: list
     omap: Any
     bev: Callable[[], np.ndarray] | None = None
-    goal_distance: Callable[[np.ndarray], np.ndarray] | None = None
+    state: Any = None
+    truth: Any = None
 
 
 @dataclass(frozen=True)
@@ -67,8 +71,8 @@ class DecisionMaker(ABC):
     def __init__(self, config: Any = None):
         self.config = config if config is not None else self.Config()
 
-    def reset(self, episode) -> None:  # noqa: B027  (optional hook)
-        """Called at the start of each episode."""
+    def reset(self, task) -> None:  # noqa: B027  (optional hook)
+        """Called at the start of each episode with its goal-free :class:`~evaltool.agent.task.TaskView`."""
 
     @abstractmethod
     def decide(self, ctx: DecisionContext) -> Decision:

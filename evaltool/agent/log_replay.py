@@ -38,12 +38,12 @@ class LogReplayDecisionMaker(DecisionMaker):
     stand_ins = ("decision maker: log replay (re-issues the decisions an earlier run logged; "
                  "policy_config.decision_maker_config.log_dir names the logs)",)
 
-    def reset(self, episode) -> None:
+    def reset(self, task) -> None:
         from evaltool.logs.reader import EpisodeLogReader
 
-        path = Path(self.config.log_dir) / f"{episode.episode_id}.mcap"
+        path = Path(self.config.log_dir) / f"{task.episode_id}.mcap"
         if not path.is_file():
-            raise LogError(f"no episode log to replay for episode {episode.episode_id}", path=path)
+            raise LogError(f"no episode log to replay for episode {task.episode_id}", path=path)
         with EpisodeLogReader(path) as reader:
             self._logged = reader.decisions()
         self._path = path

@@ -3,7 +3,9 @@
 A policy class carries its config dataclass as ``Config`` and registers in :data:`POLICIES`. The
 runner calls :meth:`Policy.run_episode` with a reset-free env (the policy resets it) and an
 :class:`EpisodeHooks` that records decisions; the actions themselves are seen by the runner through
-the env, so a policy never writes logs.
+the env, so a policy never writes logs. The runner also passes the episode's privileged
+:class:`~evaltool.agent.truth.GroundTruth` handle (``truth``); a policy hands it only to components
+that declare ``privileged = True``.
 """
 
 from __future__ import annotations
@@ -24,10 +26,13 @@ class EpisodeHooks:
 
     def on_decision(self, index: int, *, candidates: list[dict[str, Any]], candidate_id: int | None,
                     rationale: str, target=None, stop: bool = False, decision_maker: str = "",
-                    bev: Callable[[], np.ndarray] | None = None) -> None:
+                    bev: Callable[[], np.ndarray] | None = None, subinstruction_complete: bool = False) -> None:
         """Decision ``index`` (0-based) at the current step: the candidates offered (JSON-ready dicts
         with ``id``, ``kind``, ``position``), the choice, its rationale, and a callable that renders
         the BEV the decision maker saw (called only when the hook keeps that image)."""
+
+    def on_progress(self, index: int, active: int, completed: list[bool], query: tuple[str, ...]) -> None:
+        """Instruction progress q_t before decision ``index``: active sub-goal, completed flags, query."""
 
 
 @dataclass(frozen=True)
@@ -66,8 +71,9 @@ class Policy(ABC):
                 "stand_ins": list(self.stand_ins), "config": to_plain(self.config)}
 
     @abstractmethod
-    def run_episode(self, env, hooks: EpisodeHooks) -> EpisodeOutcome:
-        """Reset ``env`` and act until it is done (STOP or the step limit)."""
+    def run_episode(self, env, hooks: EpisodeHooks, truth=None) -> EpisodeOutcome:
+        """Reset ``env`` and act until it is done (STOP or the step limit); ``truth`` is the
+        episode's :class:`~evaltool.agent.truth.GroundTruth` (``None``: built from ``env`` where needed)."""
 
 
 #: closed-loop policies by name (classes; :func:`make_policy` builds one)

@@ -71,7 +71,7 @@ class ReferencePolicy(Policy):
     def describe(self) -> dict:
         return {**super().describe(), "semantic_scope": "none"}
 
-    def run_episode(self, env, hooks: EpisodeHooks) -> EpisodeOutcome:
+    def run_episode(self, env, hooks: EpisodeHooks, truth=None) -> EpisodeOutcome:
         from evaltool.sim.geodesic import shortest_path
 
         env.reset()

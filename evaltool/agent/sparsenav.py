@@ -3,9 +3,12 @@
 Each action's depth updates the obstacle map M_G (step 1). At each decision the configured candidate
 set C_t is built (step 5) and the decision maker named in the config picks one (or stops); A* and
 the :class:`~evaltool.geometry.follower.PathFollower` execute it with discrete actions and the
-candidate is marked visited (step 6). The loop does not know which maker it runs: a privileged one
-(``privileged = True``) gets the simulator's geodesic distance through the decision context, every
-other maker gets ``None`` there. No semantics yet (steps 2-4): scope ``none``.
+candidate is marked visited (step 6). The instruction manager named in the config decomposes the
+instruction into sub-goals and tracks progress q_t (step 2); the agent state M_t lives in one
+:class:`~evaltool.agent.state.AgentState`. The loop does not know which maker it runs: every maker
+sees the goal-free :class:`~evaltool.agent.task.TaskView`; a privileged one (``privileged = True``)
+also gets the :class:`~evaltool.agent.truth.GroundTruth` handle through the decision context, every
+other component gets ``None`` there. Grounding (steps 3-4): scope ``none`` only so far.
 
 Choices where METHOD.md is silent (ours, config fields): the map is updated after every action, not
 only at decisions; a decision whose candidate yields no action (unreachable, already there) counts as
@@ -18,16 +21,23 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS, DecisionContext, DecisionMaker
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
+from evaltool.agent.state import AgentState, FrameBuffer
+from evaltool.agent.task import TaskView
+from evaltool.agent.truth import GroundTruth
 from evaltool.data.actions import Action
 from evaltool.errors import ConfigError, GeometryError
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
+from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
+from evaltool.perception.memory import MemoryConfig
+from evaltool.perception.visibility import VisibilityConfig
 
-SEMANTIC_SCOPES = ("none",)
+SEMANTIC_SCOPES = ("none", "dense", "instruction")
+IMPLEMENTED_SCOPES = ("none",)
+SCHEDULES = ("continuous", "periodic", "on-demand")
+INSTRUCTION_MODES = ("subinstructions", "full")
 
 
 @dataclass(frozen=True)
@@ -37,7 +47,25 @@ class SparseNavConfig:
         ``frontier+front``, ``frontier+front+sides``).
     decision_maker: a name of ``DECISION_MAKERS``.
     decision_maker_config: mapping validated against that maker's config (``None``: its defaults).
-    semantic_scope: semantic grounding; only ``none`` exists yet.
+    instruction_manager: a name of ``INSTRUCTION_MANAGERS`` (``rules``; ``annotated``: the gold
+        decomposition, a privileged stand-in).
+    instruction_mode: ``subinstructions`` (the manager's sub-goals with progress) or ``full`` (one
+        sub-goal holding the whole instruction and every label).
+    progress_tracking: advance q_t when the maker says the active sub-goal is complete (bool); off,
+        the maker sees the sub-goals without an active one and the query holds every label.
+    frame_memory: E_t, the last k observations given to the maker (count; 0 = none).
+    landmark_memory: keep M_S entries after their sub-goal is over (bool); off, only the active
+        query's groundings are kept.
+    semantic_scope: grounding scope: ``none``, ``dense`` (every category) or ``instruction`` (the
+        active query); only ``none`` runs yet.
+    schedule: when to ground: ``continuous`` (every decision), ``periodic`` (the ``periodic``
+        trigger) or ``on-demand`` (the ``trigger`` named).
+    trigger: the trigger of the ``on-demand`` schedule (``periodic``, ``visibility``, ``subinstruction``).
+    trigger_config: mapping for that trigger (e.g. ``period``, ``cooldown``), ``None``: its defaults.
+    segmenter: the segmenter (``oracle`` [stand-in], ``box``, ``vlm-coarse``, ``sam3``).
+    segmenter_config: mapping for that segmenter, ``None``: its defaults.
+    memory: landmark memory M_S settings.
+    visibility: settings of the privileged visibility stand-in (the trigger's judgement).
     map: M_G settings; ``None``: ``MapConfig`` defaults with the preset's agent height (z_max),
         agent radius (inflation) and depth range.
     candidates: candidate generation settings.
@@ -53,7 +81,19 @@ class SparseNavConfig:
     candidate_set: str = "frontier+front+sides"
     decision_maker: str = "oracle"
     decision_maker_config: Any = None
+    instruction_manager: str = "rules"
+    instruction_mode: str = "subinstructions"
+    progress_tracking: bool = True
+    frame_memory: int = 1
+    landmark_memory: bool = True
     semantic_scope: str = "none"
+    schedule: str = "on-demand"
+    trigger: str = "subinstruction"
+    trigger_config: Any = None
+    segmenter: str = "oracle"
+    segmenter_config: Any = None
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    visibility: VisibilityConfig = field(default_factory=VisibilityConfig)
     map: MapConfig | None = None
     candidates: CandidateConfig = field(default_factory=CandidateConfig)
     follower: FollowerConfig | None = None
@@ -70,8 +110,16 @@ class SparseNavConfig:
         CANDIDATE_SETS.get(self.candidate_set)
         DECISION_MAKERS.get(self.decision_maker)
         BEV_VIEWS.get(self.bev_view)
-        if self.semantic_scope not in SEMANTIC_SCOPES:
-            raise ConfigError(f"semantic_scope = {self.semantic_scope!r}: only {', '.join(SEMANTIC_SCOPES)} is implemented")
+        INSTRUCTION_MANAGERS.get(self.instruction_manager)
+        for name, value, allowed in (("semantic_scope", self.semantic_scope, SEMANTIC_SCOPES),
+                                     ("schedule", self.schedule, SCHEDULES),
+                                     ("instruction_mode", self.instruction_mode, INSTRUCTION_MODES)):
+            if value not in allowed:
+                raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(allowed)}")
+        if self.semantic_scope not in IMPLEMENTED_SCOPES:
+            raise ConfigError(f"semantic_scope = {self.semantic_scope!r}: only {', '.join(IMPLEMENTED_SCOPES)} runs yet")
+        if self.frame_memory < 0:
+            raise ConfigError(f"frame_memory = {self.frame_memory!r}: expected a count >= 0")
         for name in ("initial_turns", "max_idle_decisions", "idle_turns"):
             if getattr(self, name) < (0 if name == "initial_turns" else 1):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected a count >= {0 if name == 'initial_turns' else 1}")
@@ -84,25 +132,34 @@ def candidate_dicts(candidates) -> list[dict[str, Any]]:
 
 
 class _Episode:
-    """The state of one episode of the loop (map, ids, follower) and its actions."""
+    """The state of one episode of the loop (M_t, ids, follower, components) and its actions.
 
-    def __init__(self, policy: SparseNavPolicy, env, maker: DecisionMaker):
+    ``env`` is the simulator (trusted infrastructure, never handed to a component); ``truth`` reaches
+    only the components whose class says ``privileged = True``.
+    """
+
+    def __init__(self, policy: SparseNavPolicy, env, maker: DecisionMaker, manager: InstructionManager,
+                 task: TaskView, truth: GroundTruth | None):
         from evaltool.geometry.candidates import CandidateIds
         from evaltool.geometry.follower import PathFollower
         from evaltool.geometry.obstacle_map import ObstacleMap
 
         cfg, preset = policy.config, env.preset
-        self.cfg, self.env, self.maker = cfg, env, maker
-        self.omap = ObstacleMap(policy.map_config(preset))
+        self.cfg, self.env, self.maker, self.manager, self.task = cfg, env, maker, manager, task
+        self.state = AgentState(ObstacleMap(policy.map_config(preset)), None, FrameBuffer(cfg.frame_memory),
+                                manager.start(task.sub_goals))
+        self.omap = self.state.omap
         self.ids = CandidateIds(cfg.candidates.id_match_radius)
         base = cfg.follower or FollowerConfig()
         self.follower = PathFollower(replace(base, forward_step=preset.forward_step, turn_angle_deg=preset.turn_angle_deg))
-        self.goal_distance = (lambda pts: env.distance_to_goal(np.asarray(pts, dtype=float).reshape(-1, 3))) if maker.privileged else None
+        self.maker_truth = truth if maker.privileged else None
         self.stats: Counter = Counter()
 
+    def observe(self, obs) -> None:
+        self.state.observe(obs)
+
     def act(self, action: Action) -> None:
-        obs = self.env.step(action)
-        self.omap.update(obs)
+        self.observe(self.env.step(action))
 
     def turn(self, n: int) -> None:
         for _ in range(n):
@@ -110,15 +167,30 @@ class _Episode:
                 return
             self.act(Action.LEFT)
 
+    def query(self) -> tuple[str, ...]:
+        """Step 2: the active landmark query (every label without progress tracking)."""
+        goals, progress = self.task.sub_goals, self.state.progress
+        if not self.cfg.progress_tracking:
+            return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
+        return self.manager.query(goals, progress)
+
+    def apply(self, decision) -> None:
+        """Execution feedback on q_t: the maker's completion flag advances progress."""
+        if self.cfg.progress_tracking and decision.subinstruction_complete:
+            self.state.progress = self.state.progress.advance()
+
     def context(self, index: int, candidates: list) -> DecisionContext:
         from evaltool.geometry.render import RenderConfig, render_bev
 
         p, th, omap, cfg = self.env.plane_position, self.env.heading, self.omap, self.cfg
         bev_cfg = RenderConfig(view=cfg.bev_view, size=cfg.bev_size)
+        view = self.state.view()
+        if not cfg.progress_tracking:
+            view = replace(view, progress=None)
         return DecisionContext(
-            episode=self.env.episode, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
+            task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
             candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, (), bev_cfg).image,
-            goal_distance=self.goal_distance,
+            state=view, truth=self.maker_truth,
         )
 
     def candidates(self) -> list:
@@ -168,8 +240,11 @@ class SparseNavPolicy(Policy):
 
     @property
     def stand_ins(self) -> tuple[str, ...]:
-        return (*DECISION_MAKERS.get(self.config.decision_maker).stand_ins,
-                "semantics: none (no instruction manager, trigger, segmentation or landmark memory yet)")
+        cfg = self.config
+        out = [*DECISION_MAKERS.get(cfg.decision_maker).stand_ins, *INSTRUCTION_MANAGERS.get(cfg.instruction_manager).stand_ins]
+        if cfg.semantic_scope == "none":
+            out.append("semantics: none (no trigger, segmentation or landmark memory)")
+        return tuple(out)
 
     def describe(self) -> dict:
         from evaltool.agent.configs import to_plain
@@ -177,7 +252,7 @@ class SparseNavPolicy(Policy):
         d = super().describe()
         d["config"]["decision_maker_config"] = to_plain(self.maker_config)
         return {**d, "decision_maker": self.config.decision_maker, "candidate_set": self.config.candidate_set,
-                "semantic_scope": self.config.semantic_scope}
+                "semantic_scope": self.config.semantic_scope, "instruction_manager": self.config.instruction_manager}
 
     def map_config(self, preset) -> MapConfig:
         if self.config.map is not None:
@@ -185,22 +260,43 @@ class SparseNavPolicy(Policy):
         return MapConfig(z_max=preset.agent_height, agent_radius=preset.agent_radius,
                          min_depth=max(0.05, preset.min_depth), max_depth=preset.max_depth)
 
-    def run_episode(self, env, hooks: EpisodeHooks) -> EpisodeOutcome:
-        maker = DECISION_MAKERS.get(self.config.decision_maker)(self.maker_config)
-        maker.reset(env.episode)
-        ep = _Episode(self, env, maker)
-        ep.omap.update(env.reset())
+    def _start(self, env, truth: GroundTruth | None) -> _Episode:
+        """Build the episode's components: ground truth reaches only the privileged ones."""
+        cfg = self.config
+        maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config)
+        manager = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)()
+        truth = truth if truth is not None else GroundTruth.from_env(env)
+        needing = [n for n, c in ((cfg.decision_maker, maker), (cfg.instruction_manager, manager)) if c.privileged]
+        if needing and truth is None:
+            raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
+                              "which this environment does not have")
+        text = env.episode.instruction.text
+        goals = manager.decompose(text, truth if manager.privileged else None)
+        if cfg.instruction_mode == "full":
+            goals = manager.full(text, goals)
+        task = TaskView.of(env.episode, goals, cfg.instruction_mode)
+        maker.reset(task)
+        return _Episode(self, env, maker, manager, task, truth)
+
+    def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
+        """One episode; ``truth`` is the runner's ground-truth handle (built from ``env`` when omitted)."""
+        ep = self._start(env, truth)
+        maker = ep.maker
+        ep.observe(env.reset())
         ep.turn(self.config.initial_turns)
         index, idle = 0, 0
         while not env.done:
+            ep.state.query = ep.query()
+            hooks.on_progress(index, ep.state.progress.active, ep.state.progress.completed_flags(), ep.state.query)
             cands = ep.candidates()
             ctx = ep.context(index, cands)
             d = maker.decide(ctx)
             chosen = next((c for c in cands if c.id == d.candidate_id), None)
             hooks.on_decision(index, candidates=candidate_dicts(cands), candidate_id=d.candidate_id, rationale=d.rationale,
                               target=None if chosen is None else chosen.position, stop=d.stop,
-                              decision_maker=maker.name, bev=ctx.bev)
+                              decision_maker=maker.name, bev=ctx.bev, subinstruction_complete=d.subinstruction_complete)
             index += 1
+            ep.apply(d)
             if d.stop:
                 env.act(Action.STOP)
                 return EpisodeOutcome("stop", index, dict(ep.stats))

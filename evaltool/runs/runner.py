@@ -124,7 +124,9 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
 
             recorder = make_recorder(folder.episodes_dir / f"{episode.episode_id}.mcap", episode, cfg.record, log_meta)
             driven, hooks = RecordingEnv(env, recorder, cfg.record), RecordingHooks(recorder, cfg.record)
-        outcome = policy.run_episode(driven, hooks)
+        from evaltool.agent.truth import GroundTruth
+
+        outcome = policy.run_episode(driven, hooks, truth=GroundTruth.from_env(env))
         return env.trajectory(), outcome, None, time.perf_counter() - t0
     except Exception as exc:  # noqa: BLE001  (a failed episode is recorded and counted, never dropped)
         traj = None

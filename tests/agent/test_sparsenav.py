@@ -8,6 +8,7 @@ import pytest
 from evaltool.agent.decision import DECISION_MAKERS, DecisionContext
 from evaltool.agent.policy import POLICIES, EpisodeHooks, make_policy
 from evaltool.agent.sparsenav import SparseNavConfig
+from evaltool.agent.truth import GroundTruth
 from evaltool.errors import ConfigError, RegistryError
 from evaltool.scenes.resolve import open_scene
 from evaltool.scoring import ScoreOptions, score
@@ -75,9 +76,9 @@ class _Map:
 
 def _ctx(cands, agent_plane=(0.0, 0.0)):
     goal = np.array([0.0, 0.0, -5.0])  # plane (5, 0)
-    return DecisionContext(episode=None, index=0, step=0, agent_plane=np.asarray(agent_plane, float), heading=0.0,
-                           candidates=cands, omap=_Map(),
-                           goal_distance=lambda pts: np.linalg.norm(np.asarray(pts) - goal, axis=1))
+    truth = GroundTruth({}, (), lambda pts: np.linalg.norm(np.asarray(pts) - goal, axis=1))
+    return DecisionContext(task=None, index=0, step=0, agent_plane=np.asarray(agent_plane, float), heading=0.0,
+                           candidates=cands, omap=_Map(), truth=truth)
 
 
 def test_oracle_picks_the_nearest_unvisited_candidate_and_stops_inside_the_radius():
@@ -107,3 +108,29 @@ def test_configs_are_validated():
     d = make_policy("sparsenav-oracle", {"candidate_set": "local"}).describe()
     assert (d["decision_maker"], d["candidate_set"], d["semantic_scope"]) == ("oracle", "local", "none")
     assert any("oracle" in s for s in d["stand_ins"]) and any("semantics: none" in s for s in d["stand_ins"])
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ({"instruction_manager": "rule"}, "did you mean 'rules'"),
+    ({"instruction_mode": "sub"}, "instruction_mode = 'sub': expected one of subinstructions, full"),
+    ({"schedule": "sometimes"}, "schedule = 'sometimes'"),
+    ({"semantic_scope": "all"}, "semantic_scope = 'all': expected one of none, dense, instruction"),
+    ({"frame_memory": -1}, "frame_memory = -1"),
+    ({"frame_memory": 1.5}, "frame_memory = 1.5: expected int"),
+    ({"progress_tracking": "yes"}, "progress_tracking = 'yes': expected bool"),
+    ({"memory": {"match_radius": 0}}, "memory.match_radius = 0"),
+    ({"memory": {"centre": "middle"}}, "memory.centre = 'middle'"),
+    ({"memory": {"radius": 1}}, "unknown key 'policy_config.memory.radius'"),
+    ({"visibility": {"miss_rate": 1.5}}, "visibility.miss_rate = 1.5"),
+    ({"visibility": {"min_pixels": 0}}, "visibility.min_pixels = 0"),
+    ({"decision_maker_config": {"progress_radius": -1}}, "progress_radius = -1"),
+])
+def test_perception_config_fields_are_validated(override, message):
+    with pytest.raises((ConfigError, RegistryError), match=message):
+        make_policy("sparsenav", override)
+
+
+def test_annotated_manager_is_a_named_stand_in():
+    d = make_policy("sparsenav", {"instruction_manager": "annotated"}).describe()
+    assert d["instruction_manager"] == "annotated"
+    assert any("annotated" in s for s in d["stand_ins"]) and any("oracle" in s for s in d["stand_ins"])

@@ -112,11 +112,11 @@ def test_interrupted_run_keeps_finished_episodes(tiny_bench, tmp_path):
 class _FailingSecond(ReferencePolicy):
     name = "test-failing-second"
 
-    def run_episode(self, env, hooks):
+    def run_episode(self, env, hooks, truth=None):
         if env.episode.episode_id == "2":
             env.reset()
             raise SimulationError("the test's policy gives up", record=env.episode.episode_id)
-        return super().run_episode(env, hooks)
+        return super().run_episode(env, hooks, truth=truth)
 
 
 def test_failed_episode_is_recorded_and_counted(tiny_bench, tmp_path):

@@ -1,0 +1,327 @@
+"""Instruction managers (``INSTRUCTION_MANAGERS``): instruction text -> ordered sub-goals with landmark
+queries, and the progress q_t over them (METHOD.md, The loop, step 2).
+
+- ``rules``: a rule-based parser of free-form R2R / RxR English. It splits sentences, then clauses at
+  ``then`` / ``after that`` and at ``and`` / ``,`` before a motion verb; in each clause it takes the
+  motion verb, the turn direction, the spatial relation before the first landmark and the noun
+  phrases after a determiner as landmark labels (leading colour / size / ordinal adjectives dropped,
+  plurals singularised, ``the top of the stairs`` -> ``stairs``, ``the table and chairs`` -> both).
+  Rooms (``kitchen``, ``living room``) and structure (``door``, ``stairs``, ``hallway``) go to
+  :attr:`SubGoal.places`, not to the query: an open-vocabulary segmenter is asked for objects. It
+  never reads the benchmark's gold sub-instructions.
+- ``annotated``: the benchmark's gold decomposition (generated episodes), read through the
+  privileged :class:`~evaltool.agent.truth.GroundTruth` handle: a stand-in and the upper bound.
+
+Every manager shares the progress logic: :meth:`InstructionManager.start`, :meth:`query` (the active
+sub-goal's labels; with ``lookahead`` the next landmark-bearing sub-goal's labels join without
+advancing) and :meth:`items` (completed / current / upcoming).
+"""
+
+from __future__ import annotations
+
+import re
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+from evaltool.agent.state import Progress
+from evaltool.agent.task import SubGoal
+from evaltool.errors import PerceptionError
+from evaltool.registry import Registry
+
+#: motion verbs (base forms); inflections are reduced by :func:`_verb`
+VERBS = frozenset("""walk go turn head enter exit leave stop wait continue pass take make climb ascend descend
+proceed move follow veer keep step cross approach face stand travel navigate come get reach circle curve bear
+pause halt stay start begin find go look hang swing run jog loop round pivot""".split())
+#: verbs that also name things (``tv stand``, ``the exit``): they do not end a noun phrase
+_NOUN_VERBS = frozenset("stand exit turn step pass head face circle round cross stop run loop start".split())
+_IRREGULAR = {"went": "go", "goes": "go", "took": "take", "made": "make", "left": "leave", "came": "come",
+              "got": "get", "kept": "keep", "found": "find", "ran": "run", "stood": "stand"}
+DETERMINERS = frozenset("the a an this that these those your another each".split())
+DIRECTIONS = {"left": "left", "right": "right", "straight": "straight", "around": "around", "ahead": "straight",
+              "forward": "straight", "forwards": "straight", "backward": "around", "backwards": "around"}
+#: spatial relations, longest first (matched on whole words)
+RELATIONS = ("in between", "in front of", "to the left of", "to the right of", "on the left of", "on the right of",
+             "next to", "out of", "close to", "away from", "in the middle of", "at the end of", "between", "past",
+             "toward", "towards", "into", "through", "beside", "behind", "near", "by", "at", "around", "along",
+             "across", "onto", "inside", "outside", "under", "over", "opposite", "beyond", "up", "down", "to", "in",
+             "on", "from", "off", "until", "before", "after", "with", "for", "of")
+_REL_WORDS = frozenset(w for r in RELATIONS for w in r.split())
+_CONJ = frozenset("and or but then so until while when once if as".split())
+_PRONOUNS = frozenset("you it them it's its there here which who where what yourself".split())
+#: adjectives dropped from the front of a label
+ADJECTIVES = frozenset("""grey gray dark white black beige brown light red blue green yellow orange purple pink
+wooden wood glass metal large big small little huge tiny tall short long wide narrow open closed first second
+third fourth fifth next last other same far near nearest closest few couple main double single round square
+large small brick marble tiled carpeted""".split())
+#: rooms: a noun phrase whose last word is one of these names a place, not an object
+ROOMS = frozenset("""room kitchen bedroom bathroom hallway hall living dining family office closet laundry lounge
+foyer lobby garage patio porch balcony basement attic den study corridor entryway landing library gym spa
+nursery pantry washroom restroom toilets deck terrace courtyard yard garden area house building apartment
+space loft""".split())
+#: architectural structure (not queried as objects)
+STRUCTURE = frozenset("""door doorway entrance exit opening threshold archway arch wall floor ceiling stairs
+staircase stair steps stairway stairwell step corner window windows hallway passage passageway""".split())
+#: parts of something (``the top of the stairs``): the landmark is what follows ``of``
+PARTS = frozenset("top bottom end side front back middle edge corner foot base center centre head far".split())
+#: nouns that are no landmark at all
+NON_LANDMARKS = frozenset("""left right way direction turn time bit one ones distance feet foot meters metres
+yards inches steps step degrees spot point place position line path route lot level floor set pair stop""".split())
+_TOKEN = re.compile(r"[a-z]+(?:'[a-z]+)?|[.,;:!?]")
+_SENTENCE = re.compile(r"[.!?;\n]+")
+
+
+def _verb(word: str) -> str | None:
+    """The base form of a motion verb (``walking`` -> ``walk``), or ``None``."""
+    if word in _IRREGULAR:
+        return _IRREGULAR[word]
+    if word in VERBS:
+        return word
+    for suffix in ("ing", "ed", "es", "s"):
+        if word.endswith(suffix) and len(word) > len(suffix) + 2:
+            stem = word[: -len(suffix)]
+            for cand in (stem, stem + "e", stem[:-1] if len(stem) > 2 and stem[-1] == stem[-2] else stem):
+                if cand in VERBS:
+                    return cand
+    return None
+
+
+def singular(word: str) -> str:
+    """A crude singular of an English noun (``couches`` -> ``couch``, ``stairs`` stays)."""
+    if word in ("stairs", "glasses", "drawers") or len(word) < 4 or word.endswith(("ss", "us", "is")):
+        return word
+    if word.endswith("ies"):
+        return word[:-3] + "y"
+    if word.endswith(("ches", "shes", "sses", "xes")):
+        return word[:-2]
+    if word.endswith("ves") and word[:-3] in ("shel",):
+        return word[:-3] + "f"
+    if word.endswith("s"):
+        return word[:-1]
+    return word
+
+
+def _ends_phrase(word: str) -> bool:
+    v = _verb(word)
+    return (word in DETERMINERS or word in _REL_WORDS or word in _CONJ or word in _PRONOUNS or word in DIRECTIONS
+            or (v is not None and word not in _NOUN_VERBS) or not word.isalpha())
+
+
+@dataclass(frozen=True)
+class _Phrase:
+    start: int
+    words: tuple[str, ...]
+
+
+def _noun_phrases(tokens: list[str]) -> list[_Phrase]:
+    """Noun phrases after a determiner (and their ``and`` / ``or`` coordinates), parts resolved."""
+    out: list[_Phrase] = []
+    i = 0
+    while i < len(tokens):
+        if tokens[i] not in DETERMINERS:
+            i += 1
+            continue
+        j = i + 1
+        words = []
+        while j < len(tokens) and len(words) < 4 and not _ends_phrase(tokens[j]):
+            words.append(tokens[j])
+            j += 1
+        if words:
+            out.append(_Phrase(i, tuple(words)))
+            # coordination without a determiner: "the table and chairs"
+            while j + 1 < len(tokens) and tokens[j] in ("and", "or", ",") and not _ends_phrase(tokens[j + 1]):
+                k, more = j + 1, []
+                while k < len(tokens) and len(more) < 4 and not _ends_phrase(tokens[k]):
+                    more.append(tokens[k])
+                    k += 1
+                out.append(_Phrase(j + 1, tuple(more)))
+                j = k
+        i = max(j, i + 1)
+    return out
+
+
+def _label(words: tuple[str, ...]) -> str:
+    words = tuple(w for w in words if w != "'s")
+    while len(words) > 1 and words[0] in ADJECTIVES:
+        words = words[1:]
+    if not words:
+        return ""
+    return " ".join((*words[:-1], singular(words[-1])))
+
+
+def parse_clause(text: str) -> SubGoal:
+    """One clause -> its verb, direction, relation, landmark labels and places."""
+    tokens = _TOKEN.findall(text.lower())
+    verb = next((v for v in map(_verb, tokens) if v is not None), None)
+    direction = next((DIRECTIONS[t] for t in tokens if t in DIRECTIONS), None)
+    landmarks: list[str] = []
+    places: list[str] = []
+    first_landmark_at = None
+    phrases = _noun_phrases(tokens)
+    for ph in phrases:
+        end = ph.start + (1 if tokens[ph.start] in DETERMINERS else 0) + len(ph.words)
+        if ph.words[-1] in PARTS and end + 1 < len(tokens) and tokens[end] == "of":
+            continue  # "the top of the stairs": the landmark is the next phrase
+        label = _label(ph.words)
+        if not label:
+            continue
+        head = label.split()[-1]
+        if head in NON_LANDMARKS or label in DIRECTIONS:
+            continue
+        if head in ROOMS or head in STRUCTURE or singular(head) in STRUCTURE:
+            if label not in places:
+                places.append(label)
+            continue
+        if label not in landmarks:
+            landmarks.append(label)
+        if first_landmark_at is None:
+            first_landmark_at = ph.start
+    relation = _relation(tokens, first_landmark_at)
+    return SubGoal(text=text.strip(), landmarks=tuple(landmarks), verb=verb, relation=relation,
+                   direction=direction, places=tuple(places))
+
+
+def _relation(tokens: list[str], before: int | None) -> str | None:
+    """The relation nearest before the first landmark (else the first in the clause)."""
+    joined = " " + " ".join(tokens) + " "
+    found = []
+    for rel in RELATIONS:
+        for m in re.finditer(rf" {re.escape(rel)} ", joined):
+            word_index = joined[: m.start() + 1].count(" ") - 1
+            found.append((word_index, -len(rel), rel))
+    if not found:
+        return None
+    if before is not None:
+        prior = [f for f in found if f[0] < before]
+        if prior:  # the relation ending latest before the landmark; the longest of those
+            best = max(prior, key=lambda f: (f[0] + len(f[2].split()), -f[1]))
+            return best[2].replace("towards", "toward")
+    return min(found)[2].replace("towards", "toward")
+
+
+def split_clauses(text: str) -> list[str]:
+    """Sentences, then clauses at ``then`` / ``after that`` and at ``and`` / ``,`` before a verb."""
+    out: list[str] = []
+    for sentence in _SENTENCE.split(text):
+        words = sentence.replace(",", " , ").split()
+        if not words:
+            continue
+        cur: list[str] = []
+        i = 0
+        while i < len(words):
+            w = words[i].lower()
+            two = f"{w} {words[i + 1].lower()}" if i + 1 < len(words) else ""
+            if two in ("after that", "and then") or w in ("then", "afterwards"):
+                _flush(cur, out)
+                cur = []
+                i += 2 if two in ("after that", "and then") else 1
+                continue
+            if w in ("and", ",") and i + 1 < len(words):
+                k = i + 1
+                while k < len(words) and words[k].lower() in ("and", ",", "now", "just", "immediately", "slowly"):
+                    k += 1
+                nxt = words[k].lower().strip(".,") if k < len(words) else ""
+                if _verb(nxt) is not None and not (nxt in _NOUN_VERBS and k > i + 1 and words[k - 1].lower() in DETERMINERS):
+                    _flush(cur, out)
+                    cur = []
+                    i = k
+                    continue
+            cur.append(words[i])
+            i += 1
+        _flush(cur, out)
+    return out
+
+
+def _flush(words: list[str], out: list[str]) -> None:
+    text = " ".join(words).replace(" ,", ",").strip(" ,")
+    if re.search(r"[a-zA-Z]", text):
+        out.append(text)
+
+
+class InstructionManager(ABC):
+    """Decomposes an instruction and tracks progress. Subclasses implement :meth:`decompose` and set
+    ``name``, ``privileged`` (reads the :class:`~evaltool.agent.truth.GroundTruth` handle) and ``stand_ins``."""
+
+    name: ClassVar[str] = ""
+    privileged: ClassVar[bool] = False
+    stand_ins: ClassVar[tuple[str, ...]] = ()
+
+    @abstractmethod
+    def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
+        """Ordered sub-goals of ``text``; an empty or whitespace instruction is a ``PerceptionError``."""
+
+    @staticmethod
+    def full(text: str, sub_goals: tuple[SubGoal, ...]) -> tuple[SubGoal, ...]:
+        """``full`` instruction mode: one sub-goal with the whole text and every sub-goal's labels."""
+        labels = tuple(dict.fromkeys(lab for g in sub_goals for lab in g.landmarks))
+        places = tuple(dict.fromkeys(p for g in sub_goals for p in g.places))
+        return (SubGoal(text=text.strip(), landmarks=labels, verb=sub_goals[0].verb if sub_goals else None,
+                        places=places),)
+
+    @staticmethod
+    def start(sub_goals: tuple[SubGoal, ...]) -> Progress:
+        return Progress(len(sub_goals))
+
+    @staticmethod
+    def query(sub_goals: tuple[SubGoal, ...], progress: Progress, lookahead: bool = False) -> tuple[str, ...]:
+        """The active sub-goal's labels; with ``lookahead`` also the next landmark-bearing sub-goal's
+        (progress does not move). Empty when every sub-goal is done or none names a landmark."""
+        if progress.done:
+            return ()
+        labels = list(sub_goals[progress.active].landmarks)
+        if lookahead or not labels:
+            nxt = next((g for g in sub_goals[progress.active + 1:] if g.landmarks), None)
+            if nxt is not None:
+                labels += [lab for lab in nxt.landmarks if lab not in labels]
+        return tuple(labels)
+
+    @staticmethod
+    def items(sub_goals: tuple[SubGoal, ...], progress: Progress) -> dict[str, tuple[SubGoal, ...]]:
+        """``completed`` / ``current`` / ``upcoming`` sub-goals (for the decision maker's prompt)."""
+        a = progress.active
+        return {"completed": sub_goals[:a], "current": sub_goals[a:a + 1], "upcoming": sub_goals[a + 1:]}
+
+
+#: instruction managers by name (classes)
+INSTRUCTION_MANAGERS: Registry[type[InstructionManager]] = Registry("instruction manager")
+
+
+def _check_text(text) -> str:
+    if not isinstance(text, str) or not text.strip():
+        raise PerceptionError(f"instruction text is empty or not text: {text!r}")
+    return text
+
+
+@INSTRUCTION_MANAGERS.register("rules")
+class RulesInstructionManager(InstructionManager):
+    """Rule-based decomposition of free-form English (module docstring); reads no gold fields."""
+
+    name = "rules"
+
+    def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
+        clauses = split_clauses(_check_text(text))
+        if not clauses:
+            raise PerceptionError(f"instruction has no words: {text!r}")
+        return tuple(parse_clause(c) for c in clauses)
+
+
+@INSTRUCTION_MANAGERS.register("annotated")
+class AnnotatedInstructionManager(InstructionManager):
+    """The benchmark's gold sub-instructions, through the ground-truth handle (a stand-in)."""
+
+    name = "annotated"
+    privileged = True
+    stand_ins = ("instruction manager: annotated (the generator's gold sub-instructions and landmark labels, "
+                 "read through the ground-truth handle) instead of parsing the text",)
+
+    def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
+        _check_text(text)
+        if truth is None or not truth.sub_instructions:
+            raise PerceptionError("instruction manager 'annotated' needs the benchmark's gold sub-instructions; "
+                                  "this episode has none (use instruction_manager: rules)")
+        out = []
+        for s in truth.sub_instructions:
+            parsed = parse_clause(s.text)  # verb and relation from the words; labels are gold
+            out.append(SubGoal(text=s.text, landmarks=tuple(dict.fromkeys(s.landmarks)), verb=parsed.verb,
+                               relation=parsed.relation, direction=parsed.direction, places=parsed.places))
+        return tuple(out)
