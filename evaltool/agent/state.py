@@ -13,36 +13,9 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from evaltool.errors import ConfigError
+from evaltool.perception.progress import Progress
 
-
-@dataclass(frozen=True)
-class Progress:
-    """Instruction progress q_t: ``n`` sub-goals, the active index and the completed set.
-
-    ``active == n`` once every sub-goal is complete. Immutable: :meth:`advance` returns a new one.
-    """
-
-    n: int
-    active: int = 0
-    completed: frozenset[int] = frozenset()
-
-    def __post_init__(self):
-        if self.n < 0 or not 0 <= self.active <= self.n:
-            raise ConfigError(f"progress: active index {self.active} outside 0..{self.n}")
-
-    @property
-    def done(self) -> bool:
-        return self.active >= self.n
-
-    def advance(self) -> Progress:
-        """The active sub-goal completed; the next one becomes active (no-op when all are done)."""
-        if self.done:
-            return self
-        return replace(self, active=self.active + 1, completed=self.completed | {self.active})
-
-    def completed_flags(self) -> list[bool]:
-        """One flag per sub-goal (the log's ``completed`` field)."""
-        return [i in self.completed for i in range(self.n)]
+__all__ = ["AgentState", "AgentStateView", "FrameBuffer", "Progress"]
 
 
 class FrameBuffer:

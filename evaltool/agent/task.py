@@ -10,26 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from evaltool.perception.progress import SubGoal
 
-@dataclass(frozen=True)
-class SubGoal:
-    """One step of a decomposed instruction, as an instruction manager derived it.
-
-    Attributes:
-        text: the step's words.
-        landmarks: the landmark query labels (e.g. ``("couch", "kitchen counter")``); empty: none.
-        verb: the motion verb (``walk``, ``turn``, ``stop``, ...), ``None`` when there is none.
-        relation: the spatial relation to the landmarks (``between``, ``past``, ``toward``, ...).
-        direction: ``left`` / ``right`` / ``straight`` / ``around`` where the step names one.
-        places: rooms and structure the step names (``kitchen``, ``door``, ``stairs``); not queried.
-    """
-
-    text: str
-    landmarks: tuple[str, ...] = ()
-    verb: str | None = None
-    relation: str | None = None
-    direction: str | None = None
-    places: tuple[str, ...] = ()
+__all__ = ["SubGoal", "TaskView"]
 
 
 @dataclass(frozen=True)

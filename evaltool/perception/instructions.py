@@ -24,9 +24,8 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
-from evaltool.agent.state import Progress
-from evaltool.agent.task import SubGoal
 from evaltool.errors import PerceptionError
+from evaltool.perception.progress import Progress, SubGoal
 from evaltool.registry import Registry
 
 #: motion verbs (base forms); inflections are reduced by :func:`_verb`
@@ -35,25 +34,30 @@ proceed move follow veer keep step cross approach face stand travel navigate com
 pause halt stay start begin find go look hang swing run jog loop round pivot""".split())
 #: verbs that also name things (``tv stand``, ``the exit``): they do not end a noun phrase
 _NOUN_VERBS = frozenset("stand exit turn step pass head face circle round cross stop run loop start".split())
-_IRREGULAR = {"went": "go", "goes": "go", "took": "take", "made": "make", "left": "leave", "came": "come",
+_IRREGULAR = {"went": "go", "goes": "go", "took": "take", "made": "make", "came": "come",
               "got": "get", "kept": "keep", "found": "find", "ran": "run", "stood": "stand"}
 DETERMINERS = frozenset("the a an this that these those your another each".split())
 DIRECTIONS = {"left": "left", "right": "right", "straight": "straight", "around": "around", "ahead": "straight",
               "forward": "straight", "forwards": "straight", "backward": "around", "backwards": "around"}
 #: spatial relations, longest first (matched on whole words)
 RELATIONS = ("in between", "in front of", "to the left of", "to the right of", "on the left of", "on the right of",
-             "next to", "out of", "close to", "away from", "in the middle of", "at the end of", "between", "past",
+             "next to", "out of", "close to", "away from", "in the middle of", "at the end of", "to the end of", "between", "past",
              "toward", "towards", "into", "through", "beside", "behind", "near", "by", "at", "around", "along",
              "across", "onto", "inside", "outside", "under", "over", "opposite", "beyond", "up", "down", "to", "in",
-             "on", "from", "off", "until", "before", "after", "with", "for", "of")
+             "on", "from", "off", "until", "before", "after", "with", "of")
 _REL_WORDS = frozenset(w for r in RELATIONS for w in r.split())
 _CONJ = frozenset("and or but then so until while when once if as".split())
 _PRONOUNS = frozenset("you it them it's its there here which who where what yourself".split())
+#: auxiliaries and adverbs: they end a noun phrase and never start one
+_FUNCTION_WORDS = frozenset("""is are was were be been being will would should can could has have had do does did
+don't not just once all again also slightly completely very about almost then now only even immediately quickly
+slowly carefully directly visible""".split())
 #: adjectives dropped from the front of a label
 ADJECTIVES = frozenset("""grey gray dark white black beige brown light red blue green yellow orange purple pink
 wooden wood glass metal large big small little huge tiny tall short long wide narrow open closed first second
 third fourth fifth next last other same far near nearest closest few couple main double single round square
-large small brick marble tiled carpeted""".split())
+large small brick marble tiled carpeted one two three four five six seven eight nine ten both several many some
+few hard sharp slight quick""".split())
 #: rooms: a noun phrase whose last word is one of these names a place, not an object
 ROOMS = frozenset("""room kitchen bedroom bathroom hallway hall living dining family office closet laundry lounge
 foyer lobby garage patio porch balcony basement attic den study corridor entryway landing library gym spa
@@ -63,10 +67,12 @@ space loft""".split())
 STRUCTURE = frozenset("""door doorway entrance exit opening threshold archway arch wall floor ceiling stairs
 staircase stair steps stairway stairwell step corner window windows hallway passage passageway""".split())
 #: parts of something (``the top of the stairs``): the landmark is what follows ``of``
-PARTS = frozenset("top bottom end side front back middle edge corner foot base center centre head far".split())
+PARTS = frozenset("top bottom end side front back middle edge corner foot base center centre head far flight set".split())
 #: nouns that are no landmark at all
 NON_LANDMARKS = frozenset("""left right way direction turn time bit one ones distance feet foot meters metres
-yards inches steps step degrees spot point place position line path route lot level floor set pair stop""".split())
+yards inches degrees spot point place position line path route lot level floor set pair stop gap""".split())
+#: ``can`` after these is a noun (``trash can``), not a modal
+_CAN_NOUNS = frozenset("trash garbage waste rubbish recycling watering paint".split())
 _TOKEN = re.compile(r"[a-z]+(?:'[a-z]+)?|[.,;:!?]")
 _SENTENCE = re.compile(r"[.!?;\n]+")
 
@@ -78,7 +84,7 @@ def _verb(word: str) -> str | None:
     if word in VERBS:
         return word
     for suffix in ("ing", "ed", "es", "s"):
-        if word.endswith(suffix) and len(word) > len(suffix) + 2:
+        if word.endswith(suffix) and len(word) >= len(suffix) + 2:
             stem = word[: -len(suffix)]
             for cand in (stem, stem + "e", stem[:-1] if len(stem) > 2 and stem[-1] == stem[-2] else stem):
                 if cand in VERBS:
@@ -104,7 +110,7 @@ def singular(word: str) -> str:
 def _ends_phrase(word: str) -> bool:
     v = _verb(word)
     return (word in DETERMINERS or word in _REL_WORDS or word in _CONJ or word in _PRONOUNS or word in DIRECTIONS
-            or (v is not None and word not in _NOUN_VERBS) or not word.isalpha())
+            or word in _FUNCTION_WORDS or (v is not None and word not in _NOUN_VERBS) or not word.isalpha())
 
 
 @dataclass(frozen=True)
@@ -114,22 +120,26 @@ class _Phrase:
 
 
 def _noun_phrases(tokens: list[str]) -> list[_Phrase]:
-    """Noun phrases after a determiner (and their ``and`` / ``or`` coordinates), parts resolved."""
+    """Noun phrases after a determiner or a one-word relation (``walk past wood table``), and their
+    ``and`` / ``or`` coordinates."""
     out: list[_Phrase] = []
     i = 0
     while i < len(tokens):
-        if tokens[i] not in DETERMINERS:
+        starts = tokens[i] in DETERMINERS or (tokens[i] in _REL_WORDS and i + 1 < len(tokens)
+                                               and not _ends_phrase(tokens[i + 1]))
+        if not starts:
             i += 1
             continue
         j = i + 1
         words = []
-        while j < len(tokens) and len(words) < 4 and not _ends_phrase(tokens[j]):
+        while j < len(tokens) and len(words) < 4 and (not _ends_phrase(tokens[j])
+                                                       or (tokens[j] == "can" and words and words[-1] in _CAN_NOUNS)):
             words.append(tokens[j])
             j += 1
         if words:
             out.append(_Phrase(i, tuple(words)))
             # coordination without a determiner: "the table and chairs"
-            while j + 1 < len(tokens) and tokens[j] in ("and", "or", ",") and not _ends_phrase(tokens[j + 1]):
+            while j + 1 < len(tokens) and tokens[j] in ("and", "or") and not _ends_phrase(tokens[j + 1]):
                 k, more = j + 1, []
                 while k < len(tokens) and len(more) < 4 and not _ends_phrase(tokens[k]):
                     more.append(tokens[k])
@@ -159,14 +169,14 @@ def parse_clause(text: str) -> SubGoal:
     first_landmark_at = None
     phrases = _noun_phrases(tokens)
     for ph in phrases:
-        end = ph.start + (1 if tokens[ph.start] in DETERMINERS else 0) + len(ph.words)
+        end = ph.start + (1 if tokens[ph.start] in DETERMINERS or tokens[ph.start] in _REL_WORDS else 0) + len(ph.words)
         if ph.words[-1] in PARTS and end + 1 < len(tokens) and tokens[end] == "of":
             continue  # "the top of the stairs": the landmark is the next phrase
         label = _label(ph.words)
-        if not label:
+        if not label or all(w in ADJECTIVES for w in label.split()):
             continue
         head = label.split()[-1]
-        if head in NON_LANDMARKS or label in DIRECTIONS:
+        if head in NON_LANDMARKS or label in DIRECTIONS or label in PARTS:
             continue
         if head in ROOMS or head in STRUCTURE or singular(head) in STRUCTURE:
             if label not in places:
@@ -201,35 +211,45 @@ def _relation(tokens: list[str], before: int | None) -> str | None:
 
 def split_clauses(text: str) -> list[str]:
     """Sentences, then clauses at ``then`` / ``after that`` and at ``and`` / ``,`` before a verb."""
-    out: list[str] = []
-    for sentence in _SENTENCE.split(text):
-        words = sentence.replace(",", " , ").split()
-        if not words:
+    return [c for _, c in _clauses(text)]
+
+
+def _clauses(text: str) -> list[tuple[int, str]]:
+    """(sentence index, clause) pairs of :func:`split_clauses`."""
+    out: list[tuple[int, str]] = []
+    for n, sentence in enumerate(_SENTENCE.split(text)):
+        part: list[str] = []
+        _split_sentence(sentence, part)
+        out += [(n, c) for c in part]
+    return out
+
+
+def _split_sentence(sentence: str, out: list[str]) -> None:
+    """Append the clauses of one sentence to ``out``."""
+    words = sentence.replace(",", " , ").split()
+    cur: list[str] = []
+    i = 0
+    while i < len(words):
+        w = words[i].lower()
+        two = f"{w} {words[i + 1].lower()}" if i + 1 < len(words) else ""
+        if two in ("after that", "and then") or w in ("then", "afterwards"):
+            _flush(cur, out)
+            cur = []
+            i += 2 if two in ("after that", "and then") else 1
             continue
-        cur: list[str] = []
-        i = 0
-        while i < len(words):
-            w = words[i].lower()
-            two = f"{w} {words[i + 1].lower()}" if i + 1 < len(words) else ""
-            if two in ("after that", "and then") or w in ("then", "afterwards"):
+        if w in ("and", ",") and i + 1 < len(words):
+            k = i + 1
+            while k < len(words) and words[k].lower() in ("and", ",", "now", "just", "immediately", "slowly"):
+                k += 1
+            nxt = words[k].lower().strip(".,") if k < len(words) else ""
+            if _verb(nxt) is not None and nxt != "look":
                 _flush(cur, out)
                 cur = []
-                i += 2 if two in ("after that", "and then") else 1
+                i = k
                 continue
-            if w in ("and", ",") and i + 1 < len(words):
-                k = i + 1
-                while k < len(words) and words[k].lower() in ("and", ",", "now", "just", "immediately", "slowly"):
-                    k += 1
-                nxt = words[k].lower().strip(".,") if k < len(words) else ""
-                if _verb(nxt) is not None and not (nxt in _NOUN_VERBS and k > i + 1 and words[k - 1].lower() in DETERMINERS):
-                    _flush(cur, out)
-                    cur = []
-                    i = k
-                    continue
-            cur.append(words[i])
-            i += 1
-        _flush(cur, out)
-    return out
+        cur.append(words[i])
+        i += 1
+    _flush(cur, out)
 
 
 def _flush(words: list[str], out: list[str]) -> None:
@@ -294,15 +314,33 @@ def _check_text(text) -> str:
 
 @INSTRUCTION_MANAGERS.register("rules")
 class RulesInstructionManager(InstructionManager):
-    """Rule-based decomposition of free-form English (module docstring); reads no gold fields."""
+    """Rule-based decomposition of free-form English (module docstring); reads no gold fields.
+
+    A clause that names no object landmark (``enter the kitchen``, ``turn left``) joins the next clause
+    of its sentence, so most sub-goals carry a query (``enter the kitchen and look for the sink``).
+    """
 
     name = "rules"
 
     def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
-        clauses = split_clauses(_check_text(text))
+        clauses = _clauses(_check_text(text))
         if not clauses:
             raise PerceptionError(f"instruction has no words: {text!r}")
-        return tuple(parse_clause(c) for c in clauses)
+        merged: list[tuple[int, str]] = []
+        pending: tuple[int, str] | None = None
+        for sent, clause in clauses:
+            if pending is not None and pending[0] == sent:
+                clause = f"{pending[1]} and {clause}"
+            elif pending is not None:
+                merged.append(pending)
+            pending = None
+            if not parse_clause(clause).landmarks:
+                pending = (sent, clause)
+            else:
+                merged.append((sent, clause))
+        if pending is not None:
+            merged.append(pending)
+        return tuple(parse_clause(c) for _, c in merged)
 
 
 @INSTRUCTION_MANAGERS.register("annotated")

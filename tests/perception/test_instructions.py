@@ -27,11 +27,14 @@ def test_between_gives_both_labels_as_one_query():
 def test_r2r_wording_splits_into_ordered_steps():
     text = ("Walk out of the bathroom and turn left. Walk down the hallway and stop at the top of the stairs. "
             "Walk past the dining room table and chairs, then go into the kitchen. Stop next to the fridge.")
-    goals = RULES.decompose(text)
-    assert [g.verb for g in goals] == ["walk", "turn", "walk", "stop", "walk", "go", "stop"]
-    assert goals[3].places == ("stairs",) and goals[3].landmarks == ()  # top of the stairs -> stairs (structure)
-    assert goals[4].landmarks == ("dining room table", "chair") and goals[4].relation == "past"
-    assert goals[5].places == ("kitchen",) and goals[6].landmarks == ("fridge",)
+    assert split_clauses(text)[:4] == ["Walk out of the bathroom", "turn left", "Walk down the hallway",
+                                       "stop at the top of the stairs"]
+    goals = RULES.decompose(text)  # a clause without an object joins the next clause of its sentence
+    assert [g.verb for g in goals] == ["walk", "walk", "walk", "go", "stop"]
+    assert goals[0].text == "Walk out of the bathroom and turn left" and goals[0].direction == "left"
+    assert goals[1].places == ("hallway", "stairs") and goals[1].landmarks == ()  # top of the stairs -> stairs
+    assert goals[2].landmarks == ("dining room table", "chair") and goals[2].relation == "past"
+    assert goals[3].places == ("kitchen",) and goals[4].landmarks == ("fridge",)
 
 
 def test_rxr_wording_drops_colours_and_sides():
