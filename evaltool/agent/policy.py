@@ -34,6 +34,11 @@ class EpisodeHooks:
     def on_progress(self, index: int, active: int, completed: list[bool], query: tuple[str, ...]) -> None:
         """Instruction progress q_t before decision ``index``: active sub-goal, completed flags, query."""
 
+    def on_perception(self, index: int, record: dict[str, Any], *, trigger: str, segmenter: str,
+                      landmarks: list[dict[str, Any]] | None = None) -> None:
+        """Steps 3-4 at decision ``index``: the record (``DecisionRecord.as_dict``: fired, query,
+        visible, relevant, cost) and, when the memory changed, its entries."""
+
 
 @dataclass(frozen=True)
 class EpisodeOutcome:
@@ -59,6 +64,11 @@ class Policy(ABC):
 
     def __init__(self, config: Any = None):
         self.config = config if config is not None else self.Config()
+
+    @property
+    def needs_rgb(self) -> bool:
+        """Whether the policy reads RGB images (the runner renders them only then or for logs)."""
+        return False
 
     @property
     @abstractmethod

@@ -8,7 +8,10 @@ instruction into sub-goals and tracks progress q_t (step 2); the agent state M_t
 :class:`~evaltool.agent.state.AgentState`. The loop does not know which maker it runs: every maker
 sees the goal-free :class:`~evaltool.agent.task.TaskView`; a privileged one (``privileged = True``)
 also gets the :class:`~evaltool.agent.truth.GroundTruth` handle through the decision context, every
-other component gets ``None`` there. Grounding (steps 3-4): scope ``none`` only so far.
+other component gets ``None`` there. With a semantic scope other than ``none`` each decision runs,
+in the paper's order, the query (step 2), the schedule's trigger (step 3) and, when it fires, the
+segmenter and the landmark memory M_S (step 4, :class:`~evaltool.perception.step.Grounding`) before
+the candidates and the maker (steps 5-6); landmarks appear on the BEV with their labels.
 
 Choices where METHOD.md is silent (ours, config fields): the map is updated after every action, not
 only at decisions; a decision whose candidate yields no action (unreachable, already there) counts as
@@ -31,11 +34,17 @@ from evaltool.data.actions import Action
 from evaltool.errors import ConfigError, GeometryError
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
 from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
-from evaltool.perception.memory import MemoryConfig
-from evaltool.perception.visibility import VisibilityConfig
+from evaltool.perception.memory import LandmarkMemory, MemoryConfig
+from evaltool.perception.segmenters import SEGMENTERS, make_segmenter
+from evaltool.perception.triggers import TRIGGERS, AlwaysTrigger
+from evaltool.perception.visibility import VisibilityConfig, VisibilityModel
+from evaltool.scenes.generator.catalogue import CATALOGUE
+
+#: the dense scope's labels: every category of the generator's catalogue (a fixed vocabulary, like a
+#: detector's class list; not the scene's contents)
+DENSE_VOCABULARY: tuple[str, ...] = tuple(CATALOGUE)
 
 SEMANTIC_SCOPES = ("none", "dense", "instruction")
-IMPLEMENTED_SCOPES = ("none",)
 SCHEDULES = ("continuous", "periodic", "on-demand")
 INSTRUCTION_MODES = ("subinstructions", "full")
 
@@ -57,7 +66,7 @@ class SparseNavConfig:
     landmark_memory: keep M_S entries after their sub-goal is over (bool); off, only the active
         query's groundings are kept.
     semantic_scope: grounding scope: ``none``, ``dense`` (every category) or ``instruction`` (the
-        active query); only ``none`` runs yet.
+        active query).
     schedule: when to ground: ``continuous`` (every decision), ``periodic`` (the ``periodic``
         trigger) or ``on-demand`` (the ``trigger`` named).
     trigger: the trigger of the ``on-demand`` schedule (``periodic``, ``visibility``, ``subinstruction``).
@@ -116,8 +125,8 @@ class SparseNavConfig:
                                      ("instruction_mode", self.instruction_mode, INSTRUCTION_MODES)):
             if value not in allowed:
                 raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(allowed)}")
-        if self.semantic_scope not in IMPLEMENTED_SCOPES:
-            raise ConfigError(f"semantic_scope = {self.semantic_scope!r}: only {', '.join(IMPLEMENTED_SCOPES)} runs yet")
+        TRIGGERS.get(self.trigger)
+        SEGMENTERS.get(self.segmenter)
         if self.frame_memory < 0:
             raise ConfigError(f"frame_memory = {self.frame_memory!r}: expected a count >= 0")
         for name in ("initial_turns", "max_idle_decisions", "idle_turns"):
@@ -139,15 +148,18 @@ class _Episode:
     """
 
     def __init__(self, policy: SparseNavPolicy, env, maker: DecisionMaker, manager: InstructionManager,
-                 task: TaskView, truth: GroundTruth | None):
+                 task: TaskView, truth: GroundTruth | None, grounding=None):
         from evaltool.geometry.candidates import CandidateIds
         from evaltool.geometry.follower import PathFollower
         from evaltool.geometry.obstacle_map import ObstacleMap
 
         cfg, preset = policy.config, env.preset
         self.cfg, self.env, self.maker, self.manager, self.task = cfg, env, maker, manager, task
-        self.state = AgentState(ObstacleMap(policy.map_config(preset)), None, FrameBuffer(cfg.frame_memory),
+        self.grounding = grounding
+        memory = grounding.memory if grounding is not None else None
+        self.state = AgentState(ObstacleMap(policy.map_config(preset)), memory, FrameBuffer(cfg.frame_memory),
                                 manager.start(task.sub_goals))
+        self.last_obs = None
         self.omap = self.state.omap
         self.ids = CandidateIds(cfg.candidates.id_match_radius)
         base = cfg.follower or FollowerConfig()
@@ -157,6 +169,7 @@ class _Episode:
 
     def observe(self, obs) -> None:
         self.state.observe(obs)
+        self.last_obs = obs
 
     def act(self, action: Action) -> None:
         self.observe(self.env.step(action))
@@ -168,11 +181,26 @@ class _Episode:
             self.act(Action.LEFT)
 
     def query(self) -> tuple[str, ...]:
-        """Step 2: the active landmark query (every label without progress tracking)."""
+        """Step 2: the active landmark query (every label without progress tracking); at a transition
+        (every active label reliably localized) the next sub-goal's labels join it."""
         goals, progress = self.task.sub_goals, self.state.progress
         if not self.cfg.progress_tracking:
             return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
-        return self.manager.query(goals, progress)
+        q = self.manager.query(goals, progress)
+        mem = self.state.memory
+        if q and mem is not None and all(mem.reliable(lab) for lab in q):
+            q = self.manager.query(goals, progress, lookahead=True)
+        return q
+
+    def perceive(self, index: int, active: tuple[str, ...], hooks: EpisodeHooks) -> None:
+        """Steps 3-4: the trigger and, when it fires, segmentation into M_S; the record goes to the hooks."""
+        g = self.grounding
+        if g is None:
+            return
+        query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else active
+        rec = g.step(index, self.env.num_actions, self.last_obs, query, active)
+        entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
+        hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 
     def apply(self, decision) -> None:
         """Execution feedback on q_t: the maker's completion flag advances progress."""
@@ -187,11 +215,21 @@ class _Episode:
         view = self.state.view()
         if not cfg.progress_tracking:
             view = replace(view, progress=None)
+        from evaltool.geometry.render import MapLabel
+
+        labels = tuple(MapLabel(e.label, e.centre) for e in view.landmarks)
         return DecisionContext(
             task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
-            candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, (), bev_cfg).image,
+            candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, labels, bev_cfg).image,
             state=view, truth=self.maker_truth,
         )
+
+    def outcome_stats(self) -> dict:
+        """The per-episode row's stats: the loop's counters and, with grounding, its ``perception`` block."""
+        out: dict = dict(self.stats)
+        if self.grounding is not None:
+            out["perception"] = self.grounding.summary()
+        return out
 
     def candidates(self) -> list:
         from evaltool.geometry.candidates import generate_candidates
@@ -237,6 +275,11 @@ class SparseNavPolicy(Policy):
         raw = self.config.decision_maker_config
         self.maker_config = raw if isinstance(raw, maker_cls.Config) else build_dataclass(
             maker_cls.Config, raw, where="policy_config.decision_maker_config")
+        seg_cls = SEGMENTERS.get(self.config.segmenter)
+        raw = self.config.segmenter_config
+        self.segmenter_config = raw if isinstance(raw, seg_cls.Config) else build_dataclass(
+            seg_cls.Config, raw, where="policy_config.segmenter_config")
+        self._trigger()  # validates trigger_config now
 
     @property
     def stand_ins(self) -> tuple[str, ...]:
@@ -244,13 +287,36 @@ class SparseNavPolicy(Policy):
         out = [*DECISION_MAKERS.get(cfg.decision_maker).stand_ins, *INSTRUCTION_MANAGERS.get(cfg.instruction_manager).stand_ins]
         if cfg.semantic_scope == "none":
             out.append("semantics: none (no trigger, segmentation or landmark memory)")
+            return tuple(out)
+        out += make_segmenter(cfg.segmenter, self.segmenter_config).stand_ins
+        if self._trigger().needs_visibility:
+            out += VisibilityModel(cfg.visibility).stand_ins
         return tuple(out)
+
+    def _trigger(self):
+        """The schedule's trigger: every decision, the ``periodic`` trigger, or the named one."""
+        cfg = self.config
+        if cfg.schedule == "continuous":
+            return AlwaysTrigger()
+        cls = TRIGGERS.get("periodic" if cfg.schedule == "periodic" else cfg.trigger)
+        raw = cfg.trigger_config
+        return cls(raw if isinstance(raw, cls.Config) else build_dataclass(cls.Config, raw, where="policy_config.trigger_config"))
+
+    @property
+    def needs_rgb(self) -> bool:
+        """The sam3 segmenter reads RGB (directly or under box / vlm-coarse)."""
+        cfg = self.config
+        if cfg.semantic_scope == "none":
+            return False
+        base = getattr(self.segmenter_config, "base", None)
+        return cfg.segmenter == "sam3" or base == "sam3"
 
     def describe(self) -> dict:
         from evaltool.agent.configs import to_plain
 
         d = super().describe()
         d["config"]["decision_maker_config"] = to_plain(self.maker_config)
+        d["config"]["segmenter_config"] = to_plain(self.segmenter_config)
         return {**d, "decision_maker": self.config.decision_maker, "candidate_set": self.config.candidate_set,
                 "semantic_scope": self.config.semantic_scope, "instruction_manager": self.config.instruction_manager}
 
@@ -276,7 +342,31 @@ class SparseNavPolicy(Policy):
             goals = manager.full(text, goals)
         task = TaskView.of(env.episode, goals, cfg.instruction_mode)
         maker.reset(task)
-        return _Episode(self, env, maker, manager, task, truth)
+        return _Episode(self, env, maker, manager, task, truth, self._grounding(env, truth))
+
+    def _grounding(self, env, truth: GroundTruth | None):
+        """Steps 3-4 for one episode (``None`` with scope ``none``); truth only to privileged parts."""
+        from evaltool.perception.step import Grounding
+
+        cfg = self.config
+        if cfg.semantic_scope == "none":
+            return None
+        trigger = self._trigger()
+        segmenter = make_segmenter(cfg.segmenter, self.segmenter_config)
+        needing = [n for n, need in ((cfg.segmenter, segmenter.privileged), ("visibility stand-in", trigger.needs_visibility))
+                   if need]
+        if needing and truth is None:
+            raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
+                              "which this environment does not have")
+        episode_id = str(env.episode.episode_id)
+        segmenter.reset(episode_id, truth if segmenter.privileged else None)
+        visibility = None
+        if truth is not None:
+            visibility = VisibilityModel(cfg.visibility)
+            visibility.reset(episode_id, truth)
+        preset = env.preset
+        return Grounding(trigger, segmenter, LandmarkMemory(cfg.memory), visibility, truth,
+                         (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory)
 
     def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
         """One episode; ``truth`` is the runner's ground-truth handle (built from ``env`` when omitted)."""
@@ -288,6 +378,7 @@ class SparseNavPolicy(Policy):
         while not env.done:
             ep.state.query = ep.query()
             hooks.on_progress(index, ep.state.progress.active, ep.state.progress.completed_flags(), ep.state.query)
+            ep.perceive(index, ep.state.query, hooks)
             cands = ep.candidates()
             ctx = ep.context(index, cands)
             d = maker.decide(ctx)
@@ -299,19 +390,19 @@ class SparseNavPolicy(Policy):
             ep.apply(d)
             if d.stop:
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index, dict(ep.stats))
+                return EpisodeOutcome("stop", index, ep.outcome_stats())
             taken, reason = ep.execute(chosen, index) if chosen is not None else (0, None)
             if reason:
                 hooks.on_decision(index, candidates=[], candidate_id=None, rationale=reason, stop=True,
                                   decision_maker=maker.name)
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index + 1, dict(ep.stats))
+                return EpisodeOutcome("stop", index + 1, ep.outcome_stats())
             idle = idle + 1 if taken == 0 else 0
             if idle >= self.config.max_idle_decisions:
                 ep.stats["idle-turns"] += 1
                 ep.turn(self.config.idle_turns)
                 idle = 0
-        return EpisodeOutcome("step-limit", index, dict(ep.stats))
+        return EpisodeOutcome("step-limit", index, ep.outcome_stats())
 
 
 class SparseNavOraclePolicy(SparseNavPolicy):

@@ -80,9 +80,11 @@ class EpisodeRecorder:
         k = max(self._step, 0)
         self._writer.write_progress(self.time_ns(k), k, active_index, completed, query)
 
-    def on_trigger(self, trigger: str, fired: bool, query=(), reason: str = "") -> None:
+    def on_trigger(self, trigger: str, fired: bool, query=(), reason: str = "", **truth: Any) -> None:
+        """One trigger evaluation; ``truth``: ``decision``, ``active``, ``judged``, ``visible``, ``relevant``
+        (as :meth:`EpisodeLogWriter.write_trigger`)."""
         k = max(self._step, 0)
-        self._writer.write_trigger(self.time_ns(k), k, trigger, fired, query, reason)
+        self._writer.write_trigger(self.time_ns(k), k, trigger, fired, query, reason, **truth)
 
     def on_segmentation(self, segmenter: str, query, pixels: int, masks: int, seconds: float) -> None:
         k = max(self._step, 0)

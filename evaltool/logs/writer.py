@@ -346,13 +346,21 @@ class EpisodeLogWriter:
         }
         self._write_small(S.PROGRESS, t_ns, msg)
 
-    def write_trigger(self, t_ns: int, step_index: int, trigger: str, fired: bool, query=(), reason: str = "") -> None:
+    def write_trigger(self, t_ns: int, step_index: int, trigger: str, fired: bool, query=(), reason: str = "", *,
+                      decision: int | None = None, active=(), judged=(), visible=None, relevant=None) -> None:
+        """One evaluation of the trigger at a decision. ``visible`` / ``relevant`` (object ids, ``None``
+        without ground truth) are what trigger precision / recall are recomputed from."""
         msg = {
             "timestamp": S.foxglove_time(t_ns),
             "step_index": int(step_index),
+            "decision": None if decision is None else int(decision),
             "trigger": str(trigger),
             "fired": bool(fired),
             "query": [str(q) for q in query],
+            "active": [str(q) for q in active],
+            "judged": [str(q) for q in judged],
+            "visible": None if visible is None else [int(v) for v in visible],
+            "relevant": None if relevant is None else [int(v) for v in relevant],
             "reason": str(reason),
         }
         self._write_small(S.TRIGGER, t_ns, msg)

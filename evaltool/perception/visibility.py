@@ -1,10 +1,14 @@
-"""Settings of the privileged visibility stand-in (the paper's decision model judges visibility)."""
+"""The privileged visibility stand-in (in the paper the decision model judges visibility) and its
+settings. Its truth half (:meth:`VisibilityModel.visible`) also decides which triggers were correct."""
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
-from evaltool.errors import ConfigError
+import numpy as np
+
+from evaltool.errors import ConfigError, PerceptionError
 
 
 @dataclass(frozen=True)
@@ -30,3 +34,52 @@ class VisibilityConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"visibility.{name} = {v!r}: expected a probability in [0, 1]")
+
+
+class VisibilityModel:
+    """The privileged, seeded visibility judgement (a stand-in for the decision model's).
+
+    :meth:`visible` is the truth: the object ids of each label's category covering at least
+    ``min_pixels`` pixels of the instance image. :meth:`judge` is the noisy judgement a trigger
+    reads: a label with a visible object is judged visible unless missed (``miss_rate``); a label
+    without one is judged visible with probability ``false_alarm_rate``.
+    """
+
+    privileged = True
+
+    def __init__(self, config: VisibilityConfig | None = None):
+        self.config = config or VisibilityConfig()
+        self.truth = None
+        self.rng = np.random.default_rng(0)
+
+    @property
+    def stand_ins(self) -> tuple[str, ...]:
+        c = self.config
+        return (f"visibility: privileged seeded stand-in (instance-image pixel count >= {c.min_pixels}, miss "
+                f"{c.miss_rate:g}, false alarm {c.false_alarm_rate:g}) instead of the decision model's judgement",)
+
+    def reset(self, episode_id: str, truth) -> None:
+        if truth is None:
+            raise PerceptionError("the visibility stand-in needs the simulator's ground truth (none given)")
+        self.truth = truth
+        self.rng = np.random.default_rng([self.config.seed, zlib.crc32(str(episode_id).encode())])
+
+    def visible(self, obs, labels) -> dict[str, tuple[int, ...]]:
+        """Label -> visible object ids of that category (truth)."""
+        seen = self.truth.visible_objects(obs.instance_ids)
+        wanted = {str(lab) for lab in labels}
+        out: dict[str, list[int]] = {lab: [] for lab in labels}
+        for oid, n in sorted(seen.items()):
+            cat = self.truth.category(oid)
+            if n >= self.config.min_pixels and cat in wanted:
+                out[cat].append(oid)
+        return {k: tuple(v) for k, v in out.items()}
+
+    def judge(self, obs, labels) -> dict[str, bool]:
+        """Label -> judged visible (noisy; draws one random number per label)."""
+        truth = self.visible(obs, labels)
+        out = {}
+        for lab in labels:
+            r = self.rng.random()
+            out[lab] = bool(r >= self.config.miss_rate) if truth[lab] else bool(r < self.config.false_alarm_rate)
+        return out

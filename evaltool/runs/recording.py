@@ -96,3 +96,13 @@ class RecordingHooks(EpisodeHooks):
 
     def on_progress(self, index, active, completed, query) -> None:
         self._recorder.on_progress(active, completed, query)
+
+    def on_perception(self, index, record, *, trigger, segmenter, landmarks=None) -> None:
+        rec = self._recorder
+        rec.on_trigger(trigger, record["fired"], record["query"], record["reason"], decision=index,
+                       active=record["active"], judged=record["judged"], visible=record["visible"],
+                       relevant=record["relevant"])
+        if record["fired"]:
+            rec.on_segmentation(segmenter, record["query"], record["pixels"], record["segments"], record["seconds"])
+        if landmarks is not None:
+            rec.on_landmarks(landmarks)

@@ -116,7 +116,7 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
             noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
         env = SimEnv(
             scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-            render_rgb=cfg.record.enabled and cfg.record.rgb,  # no policy reads RGB yet; logs may
+            render_rgb=policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb),
         )
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:

@@ -98,8 +98,8 @@ def test_oracle_picks_the_nearest_unvisited_candidate_and_stops_inside_the_radiu
 def test_configs_are_validated():
     with pytest.raises(RegistryError, match="did you mean 'frontier'"):
         make_policy("sparsenav-oracle", {"candidate_set": "frontiers"})
-    with pytest.raises(ConfigError, match="only none"):
-        SparseNavConfig(semantic_scope="dense")
+    with pytest.raises(ConfigError, match="semantic_scope = 'dens': expected one of none, dense, instruction"):
+        SparseNavConfig(semantic_scope="dens")
     with pytest.raises(ConfigError, match="stop_radius"):
         make_policy("sparsenav-oracle", {"decision_maker_config": {"stop_radius": 0}})
     with pytest.raises(ConfigError, match="unknown key 'policy_config.candidate'"):

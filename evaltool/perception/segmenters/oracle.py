@@ -1,0 +1,111 @@
+"""``oracle``: masks from the simulator's instance image through a seeded noise model (a stand-in).
+
+For each asked label, every visible object of that category (at least ``min_pixels`` pixels) gives a
+mask, unless it is missed (``miss_rate``). A visible object of a look-alike category
+(:data:`~evaltool.scenes.generator.catalogue.LOOKALIKE_PAIRS`) is returned under the asked label with
+probability ``confusion_rate``; with probability ``false_positive_rate`` per asked label, one visible
+object of an unrelated category is too. Each mask is eroded or dilated by ``boundary_px`` pixels with
+probability ``boundary_rate`` (either way at even odds). Dense scope asks for every category and so
+meets more look-alike pairs. Masks are at depth resolution already (the instance image is).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from evaltool.errors import ConfigError, PerceptionError
+from evaltool.perception.segmenters import SEGMENTERS, Segment, Segmenter
+from evaltool.scenes.generator.catalogue import LOOKALIKE_PAIRS
+
+LOOKALIKES: dict[str, tuple[str, ...]] = {}
+for _a, _b in LOOKALIKE_PAIRS:
+    LOOKALIKES[_a] = (*LOOKALIKES.get(_a, ()), _b)
+    LOOKALIKES[_b] = (*LOOKALIKES.get(_b, ()), _a)
+
+
+@dataclass(frozen=True)
+class OracleSegmenterConfig:
+    """Attributes:
+    min_pixels: an object needs this many pixels in view to be segmented (count).
+    miss_rate: probability that a visible asked object gives no mask (0-1).
+    confusion_rate: probability that a visible look-alike of an asked label is returned as it (0-1).
+    false_positive_rate: probability per asked label of one mask of an unrelated visible object (0-1).
+    boundary_px: erosion / dilation radius (pixels).
+    boundary_rate: probability that a mask's boundary is eroded or dilated (0-1).
+    seed: noise seed (combined with the episode id).
+    """
+
+    min_pixels: int = 50
+    miss_rate: float = 0.05
+    confusion_rate: float = 0.3
+    false_positive_rate: float = 0.02
+    boundary_px: int = 2
+    boundary_rate: float = 0.5
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("miss_rate", "confusion_rate", "false_positive_rate", "boundary_rate"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ConfigError(f"segmenter_config.{name} = {v!r}: expected a probability in [0, 1]")
+        if self.min_pixels < 1:
+            raise ConfigError(f"segmenter_config.min_pixels = {self.min_pixels!r}: expected a count >= 1")
+        if self.boundary_px < 0:
+            raise ConfigError(f"segmenter_config.boundary_px = {self.boundary_px!r}: expected pixels >= 0")
+
+
+@SEGMENTERS.register("oracle")
+class OracleSegmenter(Segmenter):
+    name = "oracle"
+    Config = OracleSegmenterConfig
+    privileged = True
+
+    @property
+    def stand_ins(self) -> tuple[str, ...]:
+        c = self.config
+        return (f"segmenter: oracle (masks from the simulator's instance image; noise: miss {c.miss_rate:g}, "
+                f"look-alike confusion {c.confusion_rate:g}, false positives {c.false_positive_rate:g}, "
+                f"boundary +-{c.boundary_px} px at {c.boundary_rate:g}) instead of SAM 3",)
+
+    def _boundary(self, mask: np.ndarray) -> np.ndarray:
+        import cv2
+
+        c = self.config
+        if c.boundary_px == 0 or self.rng.random() >= c.boundary_rate:
+            return mask
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * c.boundary_px + 1, 2 * c.boundary_px + 1))
+        op = cv2.dilate if self.rng.random() < 0.5 else cv2.erode
+        return op(mask.astype(np.uint8), k).astype(bool)
+
+    def segment(self, obs, labels: tuple[str, ...]) -> list[Segment]:
+        truth, c = self.truth, self.config
+        if truth is None:
+            raise PerceptionError("segmenter 'oracle' needs the simulator's ground truth (none given)")
+        if obs.instance_ids is None:
+            raise PerceptionError("segmenter 'oracle' needs the observation's instance image (none rendered)")
+        ids = np.asarray(obs.instance_ids)
+        visible = {oid: n for oid, n in truth.visible_objects(ids).items() if n >= c.min_pixels}
+        by_cat: dict[str, list[int]] = {}
+        for oid in sorted(visible):
+            by_cat.setdefault(truth.category(oid), []).append(oid)
+        asked = set(labels)
+        out: list[Segment] = []
+        for label in labels:
+            picks: list[tuple[int, float]] = []
+            for oid in by_cat.get(label, []):
+                if self.rng.random() >= c.miss_rate:
+                    picks.append((oid, float(1.0 - 0.2 * self.rng.random())))
+            for other in LOOKALIKES.get(label, ()):
+                for oid in by_cat.get(other, []):
+                    if self.rng.random() < c.confusion_rate:
+                        picks.append((oid, float(0.4 + 0.3 * self.rng.random())))
+            if self.rng.random() < c.false_positive_rate:
+                pool = [oid for cat, oids in by_cat.items() if cat not in asked and cat not in LOOKALIKES.get(label, ())
+                        for oid in oids]
+                if pool:
+                    picks.append((int(pool[int(self.rng.integers(len(pool)))]), float(0.3 + 0.3 * self.rng.random())))
+            for oid, score in picks:
+                out.append(Segment(label, score, self._boundary(ids == oid)))
+        return out
