@@ -86,9 +86,9 @@ class EpisodeRecorder:
         k = max(self._step, 0)
         self._writer.write_trigger(self.time_ns(k), k, trigger, fired, query, reason, **truth)
 
-    def on_segmentation(self, segmenter: str, query, pixels: int, masks: int, seconds: float) -> None:
+    def on_segmentation(self, segmenter: str, query, pixels: int, masks: int, seconds: float, entries=None) -> None:
         k = max(self._step, 0)
-        self._writer.write_segmentation(self.time_ns(k), k, segmenter, query, pixels, masks, seconds)
+        self._writer.write_segmentation(self.time_ns(k), k, segmenter, query, pixels, masks, seconds, entries=entries)
 
     def on_bev(self, image_rgb) -> None:
         self._writer.write_bev(self.time_ns(max(self._step, 0)), image_rgb)

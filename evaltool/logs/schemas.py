@@ -310,6 +310,15 @@ JSON_SCHEMAS: dict[str, dict] = {
             "pixels": {"type": "integer", "description": "pixels of the image passed in"},
             "masks": _INT,
             "seconds": {"type": "number", "description": "wall time of the call (s)"},
+            "entries": {
+                "type": "array",
+                "description": "memory entries this call created or updated, their new state",
+                "items": {
+                    "type": "object",
+                    "properties": {"id": _INT, "label": _STR, "center": _POINT3, "count": _INT, "reliable": _BOOL},
+                    "required": ["id", "label", "center"],
+                },
+            },
         },
     ),
 }

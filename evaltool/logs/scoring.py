@@ -1,7 +1,8 @@
 """Scoring from logs: every episode log of a run folder -> episodes and trajectories.
 
 Reads only the ``/episode``, ``/agent/step`` and ``/agent/decision`` channels: no image chunk is
-decompressed (see ``EpisodeLogReader.chunk_plan``).
+decompressed (see ``EpisodeLogReader.chunk_plan``). :func:`load_perception` reads the perception
+channels (``/perception/trigger``, ``/perception/segmentation``) for the perception metrics.
 """
 
 from __future__ import annotations
@@ -35,3 +36,50 @@ def load_run_dir(path: str | Path, recover: bool = False) -> tuple[list[Episode]
             episodes.append(ep)
             trajectories[ep.episode_id] = r.trajectory(ep.episode_id)
     return episodes, trajectories
+
+
+def perception_from_log(reader):
+    """One log's :class:`~evaltool.metrics.perception.PerceptionEpisode`, or ``None`` when it has no
+    trigger records (a run with semantic scope ``none``)."""
+    import numpy as np
+
+    from evaltool.logs import schemas as S
+    from evaltool.metrics.perception import GoldLandmark, PerceptionEpisode
+
+    reader.load([S.TRIGGER.topic, S.SEGMENTATION.topic])
+    triggers = [m for _, m in reader.messages(S.TRIGGER.topic)]
+    if not triggers:
+        return None
+    ep = reader.episode()
+    for i, m in enumerate(triggers):
+        if "fired" not in m or "relevant" not in m:
+            raise LogError(f"/perception/trigger message {i} lacks 'fired' or 'relevant' (a log older than "
+                           "the perception metrics?)", path=reader.path)
+    rel = [m["relevant"] for m in triggers]
+    possible = None if any(r is None for r in rel) else np.array([bool(r) for r in rel], dtype=bool)
+    segs = [m for _, m in reader.messages(S.SEGMENTATION.topic)]
+    last: dict[int, tuple[str, np.ndarray]] = {}
+    for m in segs:
+        for e in m.get("entries") or ():
+            last[int(e["id"])] = (str(e["label"]), np.asarray(e["center"], dtype=float))
+    ids = {str(x) for s in ep.sub_instructions for x in s.landmark_ids}
+    gold = tuple(GoldLandmark(str(lm.object_id), lm.category, np.asarray(lm.center, float))
+                 for lm in ep.landmarks if str(lm.object_id) in ids)
+    queried = frozenset(lab for m in triggers for lab in m.get("active") or ())
+    return PerceptionEpisode(ep.episode_id, np.array([bool(m["fired"]) for m in triggers], dtype=bool), possible,
+                             len(segs), int(sum(int(m["pixels"]) for m in segs)),
+                             float(sum(float(m["seconds"]) for m in segs)), tuple(last[k] for k in sorted(last)),
+                             gold, queried)
+
+
+def load_perception(path: str | Path, recover: bool = False) -> list:
+    """The perception records of every episode log of a run folder (logs without any are left out)."""
+    from evaltool.logs.reader import EpisodeLogReader
+
+    out = []
+    for f in sorted(Path(path).rglob("*.mcap")):
+        with EpisodeLogReader(f, recover=recover) as r:
+            p = perception_from_log(r)
+            if p is not None:
+                out.append(p)
+    return out

@@ -366,8 +366,12 @@ class EpisodeLogWriter:
         self._write_small(S.TRIGGER, t_ns, msg)
 
     def write_segmentation(
-        self, t_ns: int, step_index: int, segmenter: str, query, pixels: int, masks: int, seconds: float
+        self, t_ns: int, step_index: int, segmenter: str, query, pixels: int, masks: int, seconds: float,
+        *, entries: list[dict[str, Any]] | None = None,
     ) -> None:
+        """One segmenter call; ``entries``: the memory entries it created or updated (their new state:
+        ``id``, ``label``, ``center`` (3, m), ``count``, ``reliable``), from which localization error is
+        recomputed."""
         msg = {
             "timestamp": S.foxglove_time(t_ns),
             "step_index": int(step_index),
@@ -376,6 +380,9 @@ class EpisodeLogWriter:
             "pixels": int(pixels),
             "masks": int(masks),
             "seconds": float(seconds),
+            "entries": [{"id": int(e["id"]), "label": str(e["label"]), "center": [float(v) for v in e["center"]],
+                         "count": int(e.get("count", 1)), "reliable": bool(e.get("reliable", False))}
+                        for e in entries or ()],
         }
         self._write_small(S.SEGMENTATION, t_ns, msg)
 

@@ -147,9 +147,16 @@ class Grounding:
         return replace(rec, segments=len(segments), updated=tuple(e.id for e in updated), skipped=skipped,
                        pixels=px, seconds=secs)
 
+    def gold_landmarks(self) -> list[dict]:
+        """The benchmark's landmark objects of this episode (for localization error), JSON-ready."""
+        if self.truth is None:
+            return []
+        return [{"id": str(i), "category": self.truth.category(i),
+                 "center": [round(float(v), 4) for v in self.truth.centre(i)]} for i in sorted(self._gold)]
+
     def summary(self) -> dict:
         """The per-episode row's ``perception`` block (JSON-ready)."""
-        return {"segmentation_calls": self.calls, "segmentation_pixels": self.pixels,
+        return {"gold_landmarks": self.gold_landmarks(),"segmentation_calls": self.calls, "segmentation_pixels": self.pixels,
                 "segmentation_seconds": round(self.seconds, 6), "skips": dict(self.memory.skips),
                 "queried_labels": sorted(self.queried),
                 "decisions": [r.as_dict() for r in self.records],

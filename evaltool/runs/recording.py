@@ -103,6 +103,8 @@ class RecordingHooks(EpisodeHooks):
                        active=record["active"], judged=record["judged"], visible=record["visible"],
                        relevant=record["relevant"])
         if record["fired"]:
-            rec.on_segmentation(segmenter, record["query"], record["pixels"], record["segments"], record["seconds"])
+            changed = [e for e in landmarks or () if e["id"] in set(record["updated"])]
+            rec.on_segmentation(segmenter, record["query"], record["pixels"], record["segments"], record["seconds"],
+                                entries=changed)
         if landmarks is not None:
             rec.on_landmarks(landmarks)

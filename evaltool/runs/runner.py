@@ -150,6 +150,10 @@ def _row(episode, traj, outcome, error, seconds, score_fn) -> dict[str, Any]:
         row["collisions"] = int(traj.extras["collisions"].sum()) if "collisions" in traj.extras else None
     row["decisions"] = outcome.decisions if outcome else None
     row["stats"] = outcome.stats if outcome else {}
+    if outcome is not None and "perception" in outcome.stats:
+        from evaltool.metrics.perception import episode_metrics, from_block
+
+        row["perception"] = episode_metrics(from_block(episode.episode_id, outcome.stats["perception"]))
     row["seconds"] = round(seconds, 3)
     return row
 
@@ -198,7 +202,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     }
     folder.write_manifest(manifest)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
-    scored_eps, trajectories, unscored = [], {}, []
+    scored_eps, trajectories, unscored, perception = [], {}, [], []
     scenes = _Scenes(root, preset)
     log_meta = {"policy": described["policy"], "stand_ins": json.dumps(described["stand_ins"])}
     try:
@@ -212,6 +216,10 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             else:
                 unscored.append(ep.episode_id)
             folder.add_row(row)
+            if outcome is not None and "perception" in outcome.stats:
+                from evaltool.metrics.perception import from_block
+
+                perception.append(from_block(ep.episode_id, outcome.stats["perception"]))
             manifest["counts"]["completed" if not error else "failed"] += 1
             if error:
                 manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
@@ -225,7 +233,14 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
         if unscored:
             summary.notes.append(f"{len(unscored)} failed episodes have no trajectory and are not scored: {', '.join(unscored[:10])}")
-        folder.write_summary(format_json(summary))
+        text = format_json(summary)
+        if perception:
+            from evaltool.metrics.perception import summarize
+
+            d = json.loads(text)
+            d["perception"] = summarize(perception, n_boot=cfg.bootstrap, seed=0)
+            text = json.dumps(d, indent=2)
+        folder.write_summary(text)
         manifest["status"] = "complete"
     except BaseException as exc:
         manifest["status"] = "interrupted"

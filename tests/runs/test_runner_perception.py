@@ -1,0 +1,35 @@
+"""A run with semantic scope: perception in rows, summary and manifest; recomputed from the logs alone."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaltool.runs.config import RecordConfig
+from evaltool.runs.runner import run_benchmark
+from tests.runs.test_runner import _config, _score_json
+
+pytestmark = pytest.mark.slow  # two simulated episodes
+
+KEYS = ("triggers", "correct_triggers", "possible_triggers", "trigger_precision", "trigger_recall",
+        "matched_entries", "queried_landmarks", "never_localized_share", "segmentation_calls_per_episode")
+
+
+def test_perception_metrics_reach_rows_summary_and_score_from_logs(tiny_bench, tmp_path, capsys):
+    out = tmp_path / "sem"
+    cfg = _config(tiny_bench, out, policy="sparsenav", limit=2, record=RecordConfig(enabled=True, observation_every=0),
+                  policy_config={"semantic_scope": "instruction"})
+    run_benchmark(cfg)
+    rows = [json.loads(x) for x in (out / "per_episode.jsonl").read_text().splitlines()]
+    assert all(r["status"] == "ok" and r["perception"]["segmentation_calls"] >= 1 for r in rows)
+    summary = json.loads((out / "summary.json").read_text())["perception"]
+    assert summary["episodes"] == 2 and summary["triggers"] == sum(r["perception"]["triggers"] for r in rows)
+    assert summary["trigger_precision"] is not None and 0 < summary["trigger_precision"] <= 1
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert any(s.startswith("segmenter: oracle") for s in manifest["stand_ins"])
+    assert any(s.startswith("visibility:") for s in manifest["stand_ins"])
+    from_logs = _score_json(capsys, [str(out)])["perception"]
+    for k in KEYS:
+        assert from_logs[k] == pytest.approx(summary[k]), k
+    assert from_logs["localization_error_mean"] == pytest.approx(summary["localization_error_mean"], abs=1e-3)
