@@ -191,22 +191,27 @@ def parse_clause(text: str) -> SubGoal:
                    direction=direction, places=tuple(places))
 
 
+_BY_FIRST: dict[str, list[tuple[str, ...]]] = {}
+for _rel in RELATIONS:
+    _BY_FIRST.setdefault(_rel.split()[0], []).append(tuple(_rel.split()))
+
+
 def _relation(tokens: list[str], before: int | None) -> str | None:
-    """The relation nearest before the first landmark (else the first in the clause)."""
-    joined = " " + " ".join(tokens) + " "
-    found = []
-    for rel in RELATIONS:
-        for m in re.finditer(rf" {re.escape(rel)} ", joined):
-            word_index = joined[: m.start() + 1].count(" ") - 1
-            found.append((word_index, -len(rel), rel))
+    """The relation ending latest before the first landmark, the longest of those (else the first
+    relation of the clause); ``towards`` reads ``toward``."""
+    found = []  # (start, end, words)
+    for i, t in enumerate(tokens):
+        for rel in _BY_FIRST.get(t, ()):
+            if tuple(tokens[i:i + len(rel)]) == rel:
+                found.append((i, i + len(rel), rel))
     if not found:
         return None
-    if before is not None:
-        prior = [f for f in found if f[0] < before]
-        if prior:  # the relation ending latest before the landmark; the longest of those
-            best = max(prior, key=lambda f: (f[0] + len(f[2].split()), -f[1]))
-            return best[2].replace("towards", "toward")
-    return min(found)[2].replace("towards", "toward")
+    prior = [f for f in found if before is not None and f[0] < before]
+    if prior:
+        best = max(prior, key=lambda f: (f[1], f[1] - f[0]))
+    else:
+        best = min(found, key=lambda f: (f[0], -(f[1] - f[0])))
+    return " ".join(best[2]).replace("towards", "toward")
 
 
 def split_clauses(text: str) -> list[str]:

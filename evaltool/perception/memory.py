@@ -143,7 +143,7 @@ class LandmarkMemory:
     def cluster(self, mask, depth, intrinsics, T_world_camera, min_depth: float, max_depth: float) -> Cluster | str:
         """The cleaned cluster of one mask, or the reason it gives none (``mask-size``, ``no-valid-depth``,
         ``too-few-points``). A mask must have the depth image's size (resample it first)."""
-        from evaltool.geometry.projection import backproject
+        from evaltool.geometry.projection import backproject_mask
 
         cfg = self.config
         m = np.asarray(mask)
@@ -151,9 +151,8 @@ class LandmarkMemory:
         if m.shape != d.shape:
             raise PerceptionError(f"mask is {m.shape[1] if m.ndim > 1 else '?'}x{m.shape[0]} (WxH) but the depth image is "
                                   f"{d.shape[1]}x{d.shape[0]}: resample masks to depth pixels first")
-        masked = np.where(m.astype(bool), d, 0.0).astype(np.float32, copy=False)
-        pts, counts = backproject(masked, intrinsics, T_world_camera, min_depth, min(max_depth, cfg.max_range))
-        if counts.valid == 0:
+        pts, valid = backproject_mask(d, m, intrinsics, T_world_camera, min_depth, min(max_depth, cfg.max_range))
+        if valid == 0:
             return "no-valid-depth"
         if len(pts) < cfg.min_points:
             return "too-few-points"
@@ -174,7 +173,7 @@ class LandmarkMemory:
         else:
             lo, hi = inl.min(axis=0), inl.max(axis=0)
             centre = inl.mean(axis=0)
-        return Cluster(np.asarray(centre, dtype=float), np.asarray(hi - lo, dtype=float), int(len(inl)), int(counts.valid))
+        return Cluster(np.asarray(centre, dtype=float), np.asarray(hi - lo, dtype=float), int(len(inl)), valid)
 
     def add(self, label: str, cluster: Cluster, decision: int) -> LandmarkEntry:
         """Merge ``cluster`` into the nearest same-label entry within ``match_radius``, else a new entry."""

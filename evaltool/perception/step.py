@@ -82,6 +82,7 @@ class Grounding:
         self.pixels = 0
         self.seconds = 0.0
         self.queried: set[str] = set()
+        self.no_mask: dict[str, int] = {}
         self._gold = set()
         if truth is not None:
             self._gold = {i for k in range(len(truth.sub_instructions)) for i in truth.landmark_ids(k) if truth.has(i)}
@@ -142,6 +143,10 @@ class Grounding:
                 skipped[reason] = skipped.get(reason, 0) + 1
             else:
                 updated.append(e)
+        answered = {s.label for s in segments}
+        for lab in rec.query:  # an unknown label or a category not in view: counted, not an error
+            if lab not in answered:
+                self.no_mask[lab] = self.no_mask.get(lab, 0) + 1
         spread_bad = any(e.spread > self.memory.config.reliable_spread for e in updated)
         self.trigger.feedback(unreliable=not updated or spread_bad)
         return replace(rec, segments=len(segments), updated=tuple(e.id for e in updated), skipped=skipped,
@@ -158,6 +163,7 @@ class Grounding:
         """The per-episode row's ``perception`` block (JSON-ready)."""
         return {"gold_landmarks": self.gold_landmarks(),"segmentation_calls": self.calls, "segmentation_pixels": self.pixels,
                 "segmentation_seconds": round(self.seconds, 6), "skips": dict(self.memory.skips),
+                "labels_without_mask": dict(sorted(self.no_mask.items())),
                 "queried_labels": sorted(self.queried),
                 "decisions": [r.as_dict() for r in self.records],
                 "landmarks": [e.as_dict() for e in self.memory.history()]}

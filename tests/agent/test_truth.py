@@ -137,3 +137,14 @@ def test_a_privileged_component_without_truth_is_one_clear_error(tiny_bench):
     bare = types.SimpleNamespace(episode=ep, preset=env.preset)
     with pytest.raises(ConfigError, match="privileged component.*oracle.*ground truth"):
         make_policy("sparsenav", {"decision_maker": "oracle"})._start(bare, None)
+
+
+def test_an_empty_instruction_is_one_clear_error_before_the_episode_runs(tiny_bench):
+    from dataclasses import replace
+
+    _, root, build = tiny_bench
+    ep = load_tiny(build)[0]
+    blank = replace(ep, instruction=replace(ep.instruction, text="  \n "))
+    env = SimEnv(open_scene(ep.scene_id, root), blank, "r2r")
+    with pytest.raises(PerceptionError, match="instruction text is empty"):
+        make_policy("sparsenav")._start(env, None)

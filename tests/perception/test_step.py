@@ -1,0 +1,62 @@
+"""One decision's grounding: the record's truth fields, skips and counts on bad input."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from evaltool.agent.truth import GroundTruth
+from evaltool.data.episode import SubInstruction
+from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.pose import camera_pose_habitat
+from evaltool.perception.memory import LandmarkMemory, MemoryConfig
+from evaltool.perception.segmenters import make_segmenter
+from evaltool.perception.step import Grounding
+from evaltool.perception.triggers import TRIGGERS
+from evaltool.perception.visibility import VisibilityConfig, VisibilityModel
+from evaltool.scenes.scene import SceneObject
+
+K = CameraIntrinsics.from_hfov(90.0, 64, 64)
+
+
+def _setup(depth_value=2.0):
+    ids = np.full((64, 64), -1, np.int32)
+    ids[10:30, 5:25] = 1  # the gold couch
+    ids[40:60, 40:60] = 3  # a lamp, not a landmark
+    objs = {1: SceneObject(1, "couch", np.array([0.0, 1.0, -2.0]), np.ones(3)),
+            3: SceneObject(3, "lamp", np.array([1.0, 0.5, -2.0]), np.ones(3))}
+    truth = GroundTruth(objs, (SubInstruction("Walk to the couch.", ("couch",), ("1",)),), None, "e1")
+    T = camera_pose_habitat(np.array([0.0, 1.5, 0.0]), 0.0)
+    obs = Observation(np.full((64, 64), depth_value, np.float32), K, T, instance_ids=ids)
+    seg = make_segmenter("oracle", {"miss_rate": 0.0, "boundary_rate": 0.0, "confusion_rate": 0.0, "false_positive_rate": 0.0})
+    seg.reset("e1", truth)
+    vis = VisibilityModel(VisibilityConfig(min_pixels=50, miss_rate=0.0, false_alarm_rate=0.0))
+    vis.reset("e1", truth)
+    g = Grounding(TRIGGERS.get("subinstruction")(), seg, LandmarkMemory(MemoryConfig(reliable_count=2)), vis, truth, (0.1, 10.0))
+    return g, obs
+
+
+def test_record_truth_fields_and_a_correct_trigger():
+    g, obs = _setup()
+    r = g.step(0, 0, obs, ("couch", "bed"), ("couch", "bed"))
+    assert r.fired and r.visible == (1,) and r.relevant == (1,) and r.segments == 1 and r.updated == (0,)
+    assert r.pixels == 64 * 64 and g.calls == 1
+    assert g.no_mask == {"bed": 1}  # a category the scene lacks: counted, not an error
+    r2 = g.step(1, 3, obs, ("lamp",), ("lamp",))
+    assert r2.visible == (3,) and r2.relevant == ()  # the lamp is in view but no landmark: not relevant
+    s = g.summary()
+    assert [d["fired"] for d in s["decisions"]] == [True, True]
+    assert s["gold_landmarks"] == [{"id": "1", "category": "couch", "center": [0.0, 1.0, -2.0]}]
+
+
+def test_a_mask_without_valid_depth_is_a_counted_skip_that_lifts_the_cooldown():
+    g, obs = _setup(depth_value=0.0)
+    r = g.step(0, 0, obs, ("couch",), ("couch",))
+    assert r.fired and r.updated == () and r.skipped == {"no-valid-depth": 1}
+    r = g.step(1, 1, obs, ("couch",), ("couch",))
+    assert r.fired  # the unreliable localization lifted the cooldown
+    assert len(g.memory) == 0 and g.memory.skips["no-valid-depth"] == 2
+    g2, obs2 = _setup()
+    g2.step(0, 0, obs2, ("couch",), ("couch",))
+    assert not g2.step(1, 1, replace(obs2), ("couch",), ("couch",)).fired  # a good one keeps it
