@@ -203,7 +203,10 @@ class _Episode:
         hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 
     def apply(self, decision) -> None:
-        """Execution feedback on q_t: the maker's completion flag advances progress."""
+        """Execution feedback on q_t: the maker's completion flag advances progress (never in ``full``
+        mode: its one sub-goal is the whole instruction, over only at the stop)."""
+        if self.cfg.instruction_mode == "full":
+            return
         if self.cfg.progress_tracking and decision.subinstruction_complete:
             self.state.progress = self.state.progress.advance()
 

@@ -95,3 +95,9 @@ def test_stand_ins_name_every_privileged_part():
         make_policy("sparsenav", {"semantic_scope": "instruction", "schedule": "periodic", "trigger_config": {"period": 0}})
     with pytest.raises(ConfigError, match="unknown key 'policy_config.segmenter_config.miss'"):
         make_policy("sparsenav", {"segmenter_config": {"miss": 0.1}})
+
+
+def test_full_instruction_mode_keeps_every_label_queried(tiny_bench):
+    out, hooks, _ = _episode(tiny_bench, {"semantic_scope": "instruction", "instruction_mode": "full"}, max_steps=120)
+    queries = {tuple(r["query"]) for r in hooks.records}
+    assert len(queries) == 1 and len(next(iter(queries))) >= 2  # one sub-goal with all labels, never emptied
