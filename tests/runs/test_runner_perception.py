@@ -33,3 +33,30 @@ def test_perception_metrics_reach_rows_summary_and_score_from_logs(tiny_bench, t
     for k in KEYS:
         assert from_logs[k] == pytest.approx(summary[k]), k
     assert from_logs["localization_error_mean"] == pytest.approx(summary["localization_error_mean"], abs=1e-3)
+
+
+def test_score_table_lists_perception_and_an_old_trigger_record_is_one_clear_error(tiny_bench, tmp_path, capsys):
+    from evaltool.cli.main import main
+    from evaltool.errors import LogError
+    from evaltool.logs import schemas as S
+    from evaltool.logs.scoring import load_perception
+    from evaltool.logs.writer import EpisodeLogWriter
+    from tests.runs.bench import load_tiny
+
+    ep = load_tiny(tiny_bench[2])[0]
+    d = tmp_path / "old"
+    d.mkdir()
+    with EpisodeLogWriter(d / "1.mcap") as w:
+        w.write_episode(ep, 0)
+        w.write_step(0, 0, ep.start_position, 0.0, None, stop=False, distance_to_goal=1.0)
+        w.write_trigger(0, 0, "subinstruction", True, ["couch"], "seen", decision=0, active=["couch"], visible=[1],
+                        relevant=[1])
+    assert load_perception(d)[0].possible.tolist() == [True]
+    capsys.readouterr()
+    assert main(["score", str(d), "--bootstrap", "20"]) == 0
+    assert "trigger precision 1.000" in capsys.readouterr().out
+    with EpisodeLogWriter(d / "1.mcap") as w:
+        w.write_episode(ep, 0)
+        w._write_small(S.TRIGGER, 0, {"timestamp": S.foxglove_time(0), "step_index": 0, "fired": True})
+    with pytest.raises(LogError, match="1.mcap: /perception/trigger message 0 lacks 'fired' or 'relevant'"):
+        load_perception(d)
