@@ -127,20 +127,6 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera:
     return transform_points(T_world_camera, pts_cam), counts
 
 
-def backproject_mask(depth: np.ndarray, mask: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
-                     min_depth: float, max_depth: float) -> tuple[np.ndarray, int]:
-    """World points (N, 3) of the mask's pixels with valid depth (as :func:`backproject`), and N.
-
-    Only the mask's pixels are touched, so a small mask in a large frame costs little.
-    """
-    idx = np.flatnonzero(np.asarray(mask, dtype=bool).ravel())
-    d = np.asarray(depth, dtype=np.float32).ravel()[idx]
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(d) & (d >= min_depth) & (d < max_depth) & (d > 0)
-    pts_cam = _rays(intrinsics)[idx[valid]] * d[valid, None]
-    return transform_points(T_world_camera, pts_cam), int(valid.sum())
-
-
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(N, 3) points mapped by a 4x4 transform.
 
@@ -199,3 +185,17 @@ def free_space_polygon(origin, forward, points_2d: np.ndarray, is_obstacle: np.n
     ang = np.arctan2(fwd[1], fwd[0]) + angles
     verts = o + radii[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
     return np.vstack([o[None], verts])
+
+
+def backproject_mask(depth: np.ndarray, mask: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
+                     min_depth: float, max_depth: float) -> tuple[np.ndarray, int]:
+    """World points (N, 3) of the mask's pixels with valid depth (as :func:`backproject`), and N.
+
+    Only the mask's pixels are touched, so a small mask in a large frame costs little.
+    """
+    idx = np.flatnonzero(np.asarray(mask, dtype=bool).ravel())
+    d = np.asarray(depth, dtype=np.float32).ravel()[idx]
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(d) & (d >= min_depth) & (d < max_depth) & (d > 0)
+    pts_cam = _rays(intrinsics)[idx[valid]] * d[valid, None]
+    return transform_points(T_world_camera, pts_cam), int(valid.sum())
