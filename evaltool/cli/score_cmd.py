@@ -45,7 +45,6 @@ def run(args: argparse.Namespace) -> int:
         n_boot=args.bootstrap,
         seed=args.seed,
     )
-    perception = None
     if args.run_dir:
         if args.episodes or args.predictions:
             raise ConfigError("give either RUN_DIR or --episodes/--predictions, not both")
@@ -55,7 +54,6 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"scoring episode logs needs evaltool.logs ({exc})") from None
         episodes, trajectories = load_run_dir(Path(args.run_dir))
         result = score(episodes, trajectories, opts)
-        perception = _perception(Path(args.run_dir), args)
     else:
         if not args.episodes or not args.predictions:
             raise ConfigError("--episodes and at least one --predictions are required (or a RUN_DIR of episode logs)")
@@ -67,28 +65,10 @@ def run(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(per_episode_jsonl(result.per_episode))
     text = format_result(result, args.format)
-    if perception is not None:
-        text = _with_perception(text, perception, args.format)
+    if args.run_dir:
+        from evaltool.logs.scoring import perception_summary
+        from evaltool.metrics.perception import with_summary
+
+        text = with_summary(text, perception_summary(Path(args.run_dir), n_boot=args.bootstrap, seed=args.seed), args.format)
     print(text)
     return 0
-
-
-def _perception(run_dir, args):
-    """Trigger P/R, localization error and cost recomputed from the logs (``None`` without records)."""
-    from evaltool.logs.scoring import load_perception
-    from evaltool.metrics.perception import summarize
-
-    eps = load_perception(run_dir)
-    return summarize(eps, n_boot=args.bootstrap, seed=args.seed) if eps else None
-
-
-def _with_perception(text: str, perception: dict, fmt: str) -> str:
-    import json
-
-    from evaltool.metrics.perception import format_summary
-
-    if fmt == "json":
-        d = json.loads(text)
-        d["perception"] = perception
-        return json.dumps(d, indent=2)
-    return f"{text}\n\n{format_summary(perception)}"

@@ -83,3 +83,11 @@ def load_perception(path: str | Path, recover: bool = False) -> list:
             if p is not None:
                 out.append(p)
     return out
+
+
+def perception_summary(path: str | Path, *, n_boot: int = 1000, seed: int = 0) -> dict | None:
+    """The pooled perception metrics of a run folder's logs (``None`` when no log has trigger records)."""
+    from evaltool.metrics.perception import summarize
+
+    eps = load_perception(path)
+    return summarize(eps, n_boot=n_boot, seed=seed) if eps else None

@@ -184,3 +184,17 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  segmentation per episode: {f(s['segmentation_calls_per_episode'], '{:.2f}')} calls, "
         f"{f(s['segmentation_pixels_per_episode'], '{:.0f}')} px, {f(s['segmentation_seconds_per_episode'], '{:.4f}')} s",
     ])
+
+
+def with_summary(text: str, summary: dict[str, Any] | None, fmt: str) -> str:
+    """``evaltool score`` output with the perception block: a ``perception`` key of the JSON, or the
+    :func:`format_summary` lines after any other format; unchanged when ``summary`` is ``None``."""
+    import json
+
+    if summary is None:
+        return text
+    if fmt == "json":
+        d = json.loads(text)
+        d["perception"] = summary
+        return json.dumps(d, indent=2)
+    return f"{text}\n\n{format_summary(summary)}"
