@@ -108,3 +108,24 @@ class RecordingHooks(EpisodeHooks):
                                 entries=changed)
         if landmarks is not None:
             rec.on_landmarks(landmarks)
+
+
+def with_perception(summary_json: str, rows_path: Path, n_boot: int = 1000) -> str:
+    """The run summary with the pooled perception metrics of every row of ``rows_path`` that has a
+    ``stats.perception`` block (rows of earlier, resumed sessions included); unchanged without any."""
+    import json
+
+    from evaltool.metrics.perception import from_block, summarize
+
+    eps = []
+    if Path(rows_path).is_file():
+        for line in Path(rows_path).read_text().splitlines():
+            row = json.loads(line) if line.strip() else {}
+            block = (row.get("stats") or {}).get("perception")
+            if block is not None:
+                eps.append(from_block(row["episode_id"], block))
+    if not eps:
+        return summary_json
+    d = json.loads(summary_json)
+    d["perception"] = summarize(eps, n_boot=n_boot, seed=0)
+    return json.dumps(d, indent=2)

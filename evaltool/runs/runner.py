@@ -26,7 +26,7 @@ from evaltool.agent.policy import EpisodeHooks, make_policy
 from evaltool.data.results import ScoreResult
 from evaltool.errors import ConfigError
 from evaltool.runs.config import RunConfig
-from evaltool.runs.folder import RUN_SCHEMA_VERSION, RunFolder, git_state
+from evaltool.runs.folder import PER_EPISODE, RUN_SCHEMA_VERSION, RunFolder, git_state
 
 CHECKOUT = Path(__file__).resolve().parents[2]
 
@@ -202,7 +202,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     }
     folder.write_manifest(manifest)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
-    scored_eps, trajectories, unscored, perception = [], {}, [], []
+    scored_eps, trajectories, unscored = [], {}, []
     scenes = _Scenes(root, preset)
     log_meta = {"policy": described["policy"], "stand_ins": json.dumps(described["stand_ins"])}
     try:
@@ -216,10 +216,6 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             else:
                 unscored.append(ep.episode_id)
             folder.add_row(row)
-            if outcome is not None and "perception" in outcome.stats:
-                from evaltool.metrics.perception import from_block
-
-                perception.append(from_block(ep.episode_id, outcome.stats["perception"]))
             manifest["counts"]["completed" if not error else "failed"] += 1
             if error:
                 manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
@@ -233,14 +229,9 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
         if unscored:
             summary.notes.append(f"{len(unscored)} failed episodes have no trajectory and are not scored: {', '.join(unscored[:10])}")
-        text = format_json(summary)
-        if perception:
-            from evaltool.metrics.perception import summarize
+        from evaltool.runs.recording import with_perception
 
-            d = json.loads(text)
-            d["perception"] = summarize(perception, n_boot=cfg.bootstrap, seed=0)
-            text = json.dumps(d, indent=2)
-        folder.write_summary(text)
+        folder.write_summary(with_perception(format_json(summary), out / PER_EPISODE, n_boot=cfg.bootstrap))
         manifest["status"] = "complete"
     except BaseException as exc:
         manifest["status"] = "interrupted"
