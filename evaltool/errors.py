@@ -46,10 +46,6 @@ class SceneError(EvaltoolError):
     """A scene mesh or scene description that cannot be used."""
 
 
-class PerceptionError(EvaltoolError):
-    """Unusable input to a perception component (instruction, mask, label, segmenter, memory)."""
-
-
 class SimulationError(EvaltoolError):
     """An invalid simulator state or request (e.g. a start outside navigable space)."""
 
@@ -60,3 +56,7 @@ class GeometryError(EvaltoolError):
 
 class LogError(EvaltoolError):
     """A corrupt, truncated or unusable episode log or robot bag."""
+
+
+class PerceptionError(EvaltoolError):
+    """Unusable input to a perception component (instruction, mask, label, segmenter, memory)."""
