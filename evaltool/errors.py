@@ -60,3 +60,5 @@ class LogError(EvaltoolError):
 
 class MissingExtraError(EvaltoolError):
     """A feature whose optional dependencies (an install extra such as ``evaltool[sim]``) are not installed."""
+class PerceptionError(EvaltoolError):
+    """Unusable input to a perception component (instruction, mask, label, segmenter, memory)."""

@@ -3,9 +3,15 @@
 Each action's depth updates the obstacle map M_G (step 1). At each decision the configured candidate
 set C_t is built (step 5) and the decision maker named in the config picks one (or stops); A* and
 the :class:`~evaltool.geometry.follower.PathFollower` execute it with discrete actions and the
-candidate is marked visited (step 6). The loop does not know which maker it runs: a privileged one
-(``privileged = True``) gets the simulator's geodesic distance through the decision context, every
-other maker gets ``None`` there. No semantics yet (steps 2-4): scope ``none``.
+candidate is marked visited (step 6). The instruction manager named in the config decomposes the
+instruction into sub-goals and tracks progress q_t (step 2); the agent state M_t lives in one
+:class:`~evaltool.agent.state.AgentState`. The loop does not know which maker it runs: every maker
+sees the goal-free :class:`~evaltool.agent.task.TaskView`; a privileged one (``privileged = True``)
+also gets the :class:`~evaltool.agent.truth.GroundTruth` handle through the decision context, every
+other component gets ``None`` there. With a semantic scope other than ``none`` each decision runs,
+in the paper's order, the query (step 2), the schedule's trigger (step 3) and, when it fires, the
+segmenter and the landmark memory M_S (step 4, :class:`~evaltool.perception.step.Grounding`) before
+the candidates and the maker (steps 5-6); landmarks appear on the BEV with their labels.
 
 Choices where METHOD.md is silent (ours, config fields): the map is updated after every action, not
 only at decisions; a decision whose candidate yields no action (unreachable, already there) counts as
@@ -18,16 +24,29 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS, DecisionContext, DecisionMaker
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
+from evaltool.agent.state import AgentState, FrameBuffer
+from evaltool.agent.task import TaskView
+from evaltool.agent.truth import GroundTruth
 from evaltool.data.actions import Action
 from evaltool.errors import ConfigError, GeometryError
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
+from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
+from evaltool.perception.memory import LandmarkMemory, MemoryConfig
+from evaltool.perception.segmenters import SEGMENTERS, make_segmenter
+from evaltool.perception.triggers import TRIGGERS, AlwaysTrigger
+from evaltool.perception.visibility import VisibilityConfig, VisibilityModel
+from evaltool.scenes.generator.catalogue import CATALOGUE
 
-SEMANTIC_SCOPES = ("none",)
+#: the dense scope's labels: every category of the generator's catalogue (a fixed vocabulary, like a
+#: detector's class list; not the scene's contents)
+DENSE_VOCABULARY: tuple[str, ...] = tuple(CATALOGUE)
+
+SEMANTIC_SCOPES = ("none", "dense", "instruction")
+SCHEDULES = ("continuous", "periodic", "on-demand")
+INSTRUCTION_MODES = ("subinstructions", "full")
 
 
 @dataclass(frozen=True)
@@ -37,7 +56,25 @@ class SparseNavConfig:
         ``frontier+front``, ``frontier+front+sides``).
     decision_maker: a name of ``DECISION_MAKERS``.
     decision_maker_config: mapping validated against that maker's config (``None``: its defaults).
-    semantic_scope: semantic grounding; only ``none`` exists yet.
+    instruction_manager: a name of ``INSTRUCTION_MANAGERS`` (``rules``; ``annotated``: the gold
+        decomposition, a privileged stand-in).
+    instruction_mode: ``subinstructions`` (the manager's sub-goals with progress) or ``full`` (one
+        sub-goal holding the whole instruction and every label).
+    progress_tracking: advance q_t when the maker says the active sub-goal is complete (bool); off,
+        the maker sees the sub-goals without an active one and the query holds every label.
+    frame_memory: E_t, the last k observations given to the maker (count; 0 = none).
+    landmark_memory: keep M_S entries after their sub-goal is over (bool); off, only the active
+        query's groundings are kept.
+    semantic_scope: grounding scope: ``none``, ``dense`` (every category) or ``instruction`` (the
+        active query).
+    schedule: when to ground: ``continuous`` (every decision), ``periodic`` (the ``periodic``
+        trigger) or ``on-demand`` (the ``trigger`` named).
+    trigger: the trigger of the ``on-demand`` schedule (``periodic``, ``visibility``, ``subinstruction``).
+    trigger_config: mapping for that trigger (e.g. ``period``, ``cooldown``), ``None``: its defaults.
+    segmenter: the segmenter (``oracle`` [stand-in], ``box``, ``vlm-coarse``, ``sam3``).
+    segmenter_config: mapping for that segmenter, ``None``: its defaults.
+    memory: landmark memory M_S settings.
+    visibility: settings of the privileged visibility stand-in (the trigger's judgement).
     map: M_G settings; ``None``: ``MapConfig`` defaults with the preset's agent height (z_max),
         agent radius (inflation) and depth range.
     candidates: candidate generation settings.
@@ -53,7 +90,19 @@ class SparseNavConfig:
     candidate_set: str = "frontier+front+sides"
     decision_maker: str = "oracle"
     decision_maker_config: Any = None
+    instruction_manager: str = "rules"
+    instruction_mode: str = "subinstructions"
+    progress_tracking: bool = True
+    frame_memory: int = 1
+    landmark_memory: bool = True
     semantic_scope: str = "none"
+    schedule: str = "on-demand"
+    trigger: str = "subinstruction"
+    trigger_config: Any = None
+    segmenter: str = "oracle"
+    segmenter_config: Any = None
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    visibility: VisibilityConfig = field(default_factory=VisibilityConfig)
     map: MapConfig | None = None
     candidates: CandidateConfig = field(default_factory=CandidateConfig)
     follower: FollowerConfig | None = None
@@ -70,8 +119,16 @@ class SparseNavConfig:
         CANDIDATE_SETS.get(self.candidate_set)
         DECISION_MAKERS.get(self.decision_maker)
         BEV_VIEWS.get(self.bev_view)
-        if self.semantic_scope not in SEMANTIC_SCOPES:
-            raise ConfigError(f"semantic_scope = {self.semantic_scope!r}: only {', '.join(SEMANTIC_SCOPES)} is implemented")
+        INSTRUCTION_MANAGERS.get(self.instruction_manager)
+        for name, value, allowed in (("semantic_scope", self.semantic_scope, SEMANTIC_SCOPES),
+                                     ("schedule", self.schedule, SCHEDULES),
+                                     ("instruction_mode", self.instruction_mode, INSTRUCTION_MODES)):
+            if value not in allowed:
+                raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(allowed)}")
+        TRIGGERS.get(self.trigger)
+        SEGMENTERS.get(self.segmenter)
+        if self.frame_memory < 0:
+            raise ConfigError(f"frame_memory = {self.frame_memory!r}: expected a count >= 0")
         for name in ("initial_turns", "max_idle_decisions", "idle_turns"):
             if getattr(self, name) < (0 if name == "initial_turns" else 1):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected a count >= {0 if name == 'initial_turns' else 1}")
@@ -84,25 +141,38 @@ def candidate_dicts(candidates) -> list[dict[str, Any]]:
 
 
 class _Episode:
-    """The state of one episode of the loop (map, ids, follower) and its actions."""
+    """The state of one episode of the loop (M_t, ids, follower, components) and its actions.
 
-    def __init__(self, policy: SparseNavPolicy, env, maker: DecisionMaker):
+    ``env`` is the simulator (trusted infrastructure, never handed to a component); ``truth`` reaches
+    only the components whose class says ``privileged = True``.
+    """
+
+    def __init__(self, policy: SparseNavPolicy, env, maker: DecisionMaker, manager: InstructionManager,
+                 task: TaskView, truth: GroundTruth | None, grounding=None):
         from evaltool.geometry.candidates import CandidateIds
         from evaltool.geometry.follower import PathFollower
         from evaltool.geometry.obstacle_map import ObstacleMap
 
         cfg, preset = policy.config, env.preset
-        self.cfg, self.env, self.maker = cfg, env, maker
-        self.omap = ObstacleMap(policy.map_config(preset))
+        self.cfg, self.env, self.maker, self.manager, self.task = cfg, env, maker, manager, task
+        self.grounding = grounding
+        memory = grounding.memory if grounding is not None else None
+        self.state = AgentState(ObstacleMap(policy.map_config(preset)), memory, FrameBuffer(cfg.frame_memory),
+                                manager.start(task.sub_goals))
+        self.last_obs = None
+        self.omap = self.state.omap
         self.ids = CandidateIds(cfg.candidates.id_match_radius)
         base = cfg.follower or FollowerConfig()
         self.follower = PathFollower(replace(base, forward_step=preset.forward_step, turn_angle_deg=preset.turn_angle_deg))
-        self.goal_distance = (lambda pts: env.distance_to_goal(np.asarray(pts, dtype=float).reshape(-1, 3))) if maker.privileged else None
+        self.maker_truth = truth if maker.privileged else None
         self.stats: Counter = Counter()
 
+    def observe(self, obs) -> None:
+        self.state.observe(obs)
+        self.last_obs = obs
+
     def act(self, action: Action) -> None:
-        obs = self.env.step(action)
-        self.omap.update(obs)
+        self.observe(self.env.step(action))
 
     def turn(self, n: int) -> None:
         for _ in range(n):
@@ -110,16 +180,59 @@ class _Episode:
                 return
             self.act(Action.LEFT)
 
+    def query(self) -> tuple[str, ...]:
+        """Step 2: the active landmark query (every label without progress tracking); at a transition
+        (every active label reliably localized) the next sub-goal's labels join it."""
+        goals, progress = self.task.sub_goals, self.state.progress
+        if not self.cfg.progress_tracking:
+            return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
+        q = self.manager.query(goals, progress)
+        mem = self.state.memory
+        if q and mem is not None and all(mem.reliable(lab) for lab in q):
+            q = self.manager.query(goals, progress, lookahead=True)
+        return q
+
+    def perceive(self, index: int, active: tuple[str, ...], hooks: EpisodeHooks) -> None:
+        """Steps 3-4: the trigger and, when it fires, segmentation into M_S; the record goes to the hooks."""
+        g = self.grounding
+        if g is None:
+            return
+        query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else active
+        rec = g.step(index, self.env.num_actions, self.last_obs, query, active)
+        entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
+        hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
+
+    def apply(self, decision) -> None:
+        """Execution feedback on q_t: the maker's completion flag advances progress (never in ``full``
+        mode: its one sub-goal is the whole instruction, over only at the stop)."""
+        if self.cfg.instruction_mode == "full":
+            return
+        if self.cfg.progress_tracking and decision.subinstruction_complete:
+            self.state.progress = self.state.progress.advance()
+
     def context(self, index: int, candidates: list) -> DecisionContext:
         from evaltool.geometry.render import RenderConfig, render_bev
 
         p, th, omap, cfg = self.env.plane_position, self.env.heading, self.omap, self.cfg
         bev_cfg = RenderConfig(view=cfg.bev_view, size=cfg.bev_size)
+        view = self.state.view()
+        if not cfg.progress_tracking:
+            view = replace(view, progress=None)
+        from evaltool.geometry.render import MapLabel
+
+        labels = tuple(MapLabel(e.label, e.centre) for e in view.landmarks)
         return DecisionContext(
-            episode=self.env.episode, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
-            candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, (), bev_cfg).image,
-            goal_distance=self.goal_distance,
+            task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
+            candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, labels, bev_cfg).image,
+            state=view, truth=self.maker_truth,
         )
+
+    def outcome_stats(self) -> dict:
+        """The per-episode row's stats: the loop's counters and, with grounding, its ``perception`` block."""
+        out: dict = dict(self.stats)
+        if self.grounding is not None:
+            out["perception"] = self.grounding.summary()
+        return out
 
     def candidates(self) -> list:
         from evaltool.geometry.candidates import generate_candidates
@@ -165,19 +278,50 @@ class SparseNavPolicy(Policy):
         raw = self.config.decision_maker_config
         self.maker_config = raw if isinstance(raw, maker_cls.Config) else build_dataclass(
             maker_cls.Config, raw, where="policy_config.decision_maker_config")
+        seg_cls = SEGMENTERS.get(self.config.segmenter)
+        raw = self.config.segmenter_config
+        self.segmenter_config = raw if isinstance(raw, seg_cls.Config) else build_dataclass(
+            seg_cls.Config, raw, where="policy_config.segmenter_config")
+        self._trigger()  # validates trigger_config now
 
     @property
     def stand_ins(self) -> tuple[str, ...]:
-        return (*DECISION_MAKERS.get(self.config.decision_maker).stand_ins,
-                "semantics: none (no instruction manager, trigger, segmentation or landmark memory yet)")
+        cfg = self.config
+        out = [*DECISION_MAKERS.get(cfg.decision_maker).stand_ins, *INSTRUCTION_MANAGERS.get(cfg.instruction_manager).stand_ins]
+        if cfg.semantic_scope == "none":
+            out.append("semantics: none (no trigger, segmentation or landmark memory)")
+            return tuple(out)
+        out += make_segmenter(cfg.segmenter, self.segmenter_config).stand_ins
+        if self._trigger().needs_visibility:
+            out += VisibilityModel(cfg.visibility).stand_ins
+        return tuple(out)
+
+    def _trigger(self):
+        """The schedule's trigger: every decision, the ``periodic`` trigger, or the named one."""
+        cfg = self.config
+        if cfg.schedule == "continuous":
+            return AlwaysTrigger()
+        cls = TRIGGERS.get("periodic" if cfg.schedule == "periodic" else cfg.trigger)
+        raw = cfg.trigger_config
+        return cls(raw if isinstance(raw, cls.Config) else build_dataclass(cls.Config, raw, where="policy_config.trigger_config"))
+
+    @property
+    def needs_rgb(self) -> bool:
+        """The sam3 segmenter reads RGB (directly or under box / vlm-coarse)."""
+        cfg = self.config
+        if cfg.semantic_scope == "none":
+            return False
+        base = getattr(self.segmenter_config, "base", None)
+        return cfg.segmenter == "sam3" or base == "sam3"
 
     def describe(self) -> dict:
         from evaltool.agent.configs import to_plain
 
         d = super().describe()
         d["config"]["decision_maker_config"] = to_plain(self.maker_config)
+        d["config"]["segmenter_config"] = to_plain(self.segmenter_config)
         return {**d, "decision_maker": self.config.decision_maker, "candidate_set": self.config.candidate_set,
-                "semantic_scope": self.config.semantic_scope}
+                "semantic_scope": self.config.semantic_scope, "instruction_manager": self.config.instruction_manager}
 
     def map_config(self, preset) -> MapConfig:
         if self.config.map is not None:
@@ -185,37 +329,83 @@ class SparseNavPolicy(Policy):
         return MapConfig(z_max=preset.agent_height, agent_radius=preset.agent_radius,
                          min_depth=max(0.05, preset.min_depth), max_depth=preset.max_depth)
 
-    def run_episode(self, env, hooks: EpisodeHooks) -> EpisodeOutcome:
-        maker = DECISION_MAKERS.get(self.config.decision_maker)(self.maker_config)
-        maker.reset(env.episode)
-        ep = _Episode(self, env, maker)
-        ep.omap.update(env.reset())
+    def _start(self, env, truth: GroundTruth | None) -> _Episode:
+        """Build the episode's components: ground truth reaches only the privileged ones."""
+        cfg = self.config
+        maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config)
+        manager = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)()
+        truth = truth if truth is not None else GroundTruth.from_env(env)
+        needing = [n for n, c in ((cfg.decision_maker, maker), (cfg.instruction_manager, manager)) if c.privileged]
+        if needing and truth is None:
+            raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
+                              "which this environment does not have")
+        text = env.episode.instruction.text
+        goals = manager.decompose(text, truth if manager.privileged else None)
+        if cfg.instruction_mode == "full":
+            goals = manager.full(text, goals)
+        task = TaskView.of(env.episode, goals, cfg.instruction_mode)
+        maker.reset(task)
+        return _Episode(self, env, maker, manager, task, truth, self._grounding(env, truth))
+
+    def _grounding(self, env, truth: GroundTruth | None):
+        """Steps 3-4 for one episode (``None`` with scope ``none``); truth only to privileged parts."""
+        from evaltool.perception.step import Grounding
+
+        cfg = self.config
+        if cfg.semantic_scope == "none":
+            return None
+        trigger = self._trigger()
+        segmenter = make_segmenter(cfg.segmenter, self.segmenter_config)
+        needing = [n for n, need in ((cfg.segmenter, segmenter.privileged), ("visibility stand-in", trigger.needs_visibility))
+                   if need]
+        if needing and truth is None:
+            raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
+                              "which this environment does not have")
+        episode_id = str(env.episode.episode_id)
+        segmenter.reset(episode_id, truth if segmenter.privileged else None)
+        visibility = None
+        if truth is not None:
+            visibility = VisibilityModel(cfg.visibility)
+            visibility.reset(episode_id, truth)
+        preset = env.preset
+        return Grounding(trigger, segmenter, LandmarkMemory(cfg.memory), visibility, truth,
+                         (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory)
+
+    def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
+        """One episode; ``truth`` is the runner's ground-truth handle (built from ``env`` when omitted)."""
+        ep = self._start(env, truth)
+        maker = ep.maker
+        ep.observe(env.reset())
         ep.turn(self.config.initial_turns)
         index, idle = 0, 0
         while not env.done:
+            ep.state.query = ep.query()
+            hooks.on_progress(index, ep.state.progress.active, ep.state.progress.completed_flags(), ep.state.query)
+            ep.perceive(index, ep.state.query, hooks)
             cands = ep.candidates()
             ctx = ep.context(index, cands)
             d = maker.decide(ctx)
             chosen = next((c for c in cands if c.id == d.candidate_id), None)
             hooks.on_decision(index, candidates=candidate_dicts(cands), candidate_id=d.candidate_id, rationale=d.rationale,
                               target=None if chosen is None else chosen.position, stop=d.stop,
-                              decision_maker=maker.name, bev=ctx.bev)
+                              decision_maker=maker.name, bev=ctx.bev, subinstruction_complete=d.subinstruction_complete)
             index += 1
+            ep.apply(d)
             if d.stop:
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index, dict(ep.stats))
+                return EpisodeOutcome("stop", index, ep.outcome_stats())
             taken, reason = ep.execute(chosen, index) if chosen is not None else (0, None)
             if reason:
                 hooks.on_decision(index, candidates=[], candidate_id=None, rationale=reason, stop=True,
                                   decision_maker=maker.name)
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index + 1, dict(ep.stats))
+                return EpisodeOutcome("stop", index + 1, ep.outcome_stats())
             idle = idle + 1 if taken == 0 else 0
             if idle >= self.config.max_idle_decisions:
                 ep.stats["idle-turns"] += 1
                 ep.turn(self.config.idle_turns)
                 idle = 0
-        return EpisodeOutcome("step-limit", index, dict(ep.stats))
+        return EpisodeOutcome("step-limit", index, ep.outcome_stats())
 
 
 class SparseNavOraclePolicy(SparseNavPolicy):

@@ -71,5 +71,11 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.per_episode)
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(per_episode_jsonl(result.per_episode))
-    print(format_result(result, args.format))
+    text = format_result(result, args.format)
+    if args.run_dir:
+        from evaltool.logs.scoring import perception_summary
+        from evaltool.metrics.perception import with_summary
+
+        text = with_summary(text, perception_summary(Path(args.run_dir), n_boot=args.bootstrap, seed=args.seed), args.format)
+    print(text)
     return 0

@@ -295,9 +295,16 @@ JSON_SCHEMAS: dict[str, dict] = {
         {
             "timestamp": _TIME,
             "step_index": _INT,
+            "decision": {"type": ["integer", "null"], "description": "decision index (0-based)"},
             "trigger": _STR,
             "fired": _BOOL,
             "query": {"type": "array", "items": _STR},
+            "active": {"type": "array", "items": _STR, "description": "the instruction's active labels"},
+            "judged": {"type": "array", "items": _STR, "description": "labels judged visible"},
+            "visible": {"type": ["array", "null"], "items": _INT,
+                        "description": "object ids of queried categories truly visible (null: no ground truth)"},
+            "relevant": {"type": ["array", "null"], "items": _INT,
+                         "description": "visible gold landmarks of an active label not yet reliably localized"},
             "reason": _STR,
         },
     ),
@@ -312,6 +319,15 @@ JSON_SCHEMAS: dict[str, dict] = {
             "pixels": {"type": "integer", "description": "pixels of the image passed in"},
             "masks": _INT,
             "seconds": {"type": "number", "description": "wall time of the call (s)"},
+            "entries": {
+                "type": "array",
+                "description": "memory entries this call created or updated, their new state",
+                "items": {
+                    "type": "object",
+                    "properties": {"id": _INT, "label": _STR, "center": _POINT3, "count": _INT, "reliable": _BOOL},
+                    "required": ["id", "label", "center"],
+                },
+            },
         },
     ),
 }

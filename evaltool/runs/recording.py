@@ -85,10 +85,47 @@ class RecordingHooks(EpisodeHooks):
         self._bev_every = cfg.bev_every
 
     def on_decision(self, index, *, candidates, candidate_id, rationale, target=None, stop=False,
-                    decision_maker="", bev=None) -> None:
+                    decision_maker="", bev=None, subinstruction_complete=False) -> None:
         rec = self._recorder
         if candidates:
             rec.on_candidates(candidates)
-        rec.on_decision(candidate_id, rationale, target=target, stop=stop, decision_maker=decision_maker)
+        rec.on_decision(candidate_id, rationale, target=target, stop=stop, decision_maker=decision_maker,
+                        subinstruction_complete=subinstruction_complete)
         if bev is not None and self._bev_every and index % self._bev_every == 0:
             rec.on_bev(bev())
+
+    def on_progress(self, index, active, completed, query) -> None:
+        self._recorder.on_progress(active, completed, query)
+
+    def on_perception(self, index, record, *, trigger, segmenter, landmarks=None) -> None:
+        rec = self._recorder
+        rec.on_trigger(trigger, record["fired"], record["query"], record["reason"], decision=index,
+                       active=record["active"], judged=record["judged"], visible=record["visible"],
+                       relevant=record["relevant"])
+        if record["fired"]:
+            changed = [e for e in landmarks or () if e["id"] in set(record["updated"])]
+            rec.on_segmentation(segmenter, record["query"], record["pixels"], record["segments"], record["seconds"],
+                                entries=changed)
+        if landmarks is not None:
+            rec.on_landmarks(landmarks)
+
+
+def with_perception(summary_json: str, rows_path: Path, n_boot: int = 1000) -> str:
+    """The run summary with the pooled perception metrics of every row of ``rows_path`` that has a
+    ``stats.perception`` block (rows of earlier, resumed sessions included); unchanged without any."""
+    import json
+
+    from evaltool.metrics.perception import from_block, summarize
+
+    eps = []
+    if Path(rows_path).is_file():
+        for line in Path(rows_path).read_text().splitlines():
+            row = json.loads(line) if line.strip() else {}
+            block = (row.get("stats") or {}).get("perception")
+            if block is not None:
+                eps.append(from_block(row["episode_id"], block))
+    if not eps:
+        return summary_json
+    d = json.loads(summary_json)
+    d["perception"] = summarize(eps, n_boot=n_boot, seed=0)
+    return json.dumps(d, indent=2)

@@ -27,7 +27,7 @@ from evaltool.data.results import ScoreResult
 from evaltool.errors import ConfigError
 from evaltool.paths import datasets_root, source_checkout
 from evaltool.runs.config import RunConfig
-from evaltool.runs.folder import RUN_SCHEMA_VERSION, RunFolder, git_state
+from evaltool.runs.folder import PER_EPISODE, RUN_SCHEMA_VERSION, RunFolder, git_state
 
 #: the source checkout evaltool runs from (for the manifest's git state), None for an installed wheel
 CHECKOUT = source_checkout()
@@ -118,7 +118,7 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
             noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
         env = SimEnv(
             scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-            render_rgb=cfg.record.enabled and cfg.record.rgb,  # no policy reads RGB yet; logs may
+            render_rgb=policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb),
         )
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:
@@ -126,7 +126,9 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
 
             recorder = make_recorder(folder.episodes_dir / f"{episode.episode_id}.mcap", episode, cfg.record, log_meta)
             driven, hooks = RecordingEnv(env, recorder, cfg.record), RecordingHooks(recorder, cfg.record)
-        outcome = policy.run_episode(driven, hooks)
+        from evaltool.agent.truth import GroundTruth
+
+        outcome = policy.run_episode(driven, hooks, truth=GroundTruth.from_env(env))
         return env.trajectory(), outcome, None, time.perf_counter() - t0
     except Exception as exc:  # noqa: BLE001  (a failed episode is recorded and counted, never dropped)
         traj = None
@@ -150,6 +152,10 @@ def _row(episode, traj, outcome, error, seconds, score_fn) -> dict[str, Any]:
         row["collisions"] = int(traj.extras["collisions"].sum()) if "collisions" in traj.extras else None
     row["decisions"] = outcome.decisions if outcome else None
     row["stats"] = outcome.stats if outcome else {}
+    if outcome is not None and "perception" in outcome.stats:
+        from evaltool.metrics.perception import episode_metrics, from_block
+
+        row["perception"] = episode_metrics(from_block(episode.episode_id, outcome.stats["perception"]))
     row["seconds"] = round(seconds, 3)
     return row
 
@@ -234,7 +240,9 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
         if unscored:
             summary.notes.append(f"{len(unscored)} failed episodes have no trajectory and are not scored: {', '.join(unscored[:10])}")
-        folder.write_summary(format_json(summary))
+        from evaltool.runs.recording import with_perception
+
+        folder.write_summary(with_perception(format_json(summary), out / PER_EPISODE, n_boot=cfg.bootstrap))
         manifest["status"] = "complete"
     except BaseException as exc:
         manifest["status"] = "interrupted"
