@@ -56,3 +56,7 @@ class GeometryError(EvaltoolError):
 
 class LogError(EvaltoolError):
     """A corrupt, truncated or unusable episode log or robot bag."""
+
+
+class VLMError(EvaltoolError):
+    """A VLM request that failed (transport, HTTP status, retries exhausted) or a replay-only cache miss."""
