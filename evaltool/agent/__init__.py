@@ -5,4 +5,4 @@ decision maker in :data:`evaltool.agent.decision.DECISION_MAKERS`. Nothing here 
 ``evaltool score``.
 """
 
-from evaltool.agent import log_replay, oracle, reference, sparsenav  # noqa: F401  (register the components)
+from evaltool.agent import language_rules, log_replay, oracle, reference, sparsenav  # noqa: F401  (register the components)

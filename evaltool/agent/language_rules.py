@@ -1,0 +1,273 @@
+"""``language-rules``: a deterministic, offline, non-privileged decision maker that follows the
+instruction by rules over the structured state a VLM would see (a stand-in for the VLM).
+
+It never looks at pixels. Per decision it reads the active sub-goal of the instruction manager (its
+verb, relation, direction and landmark labels; the instruction only ever reaches it through the
+manager's :class:`~evaltool.agent.task.TaskView`), the progress q_t, the landmark memory M_S (label and
+centre of each entry), the candidates (kind, position, visited) and the agent pose, and decides:
+
+- the active landmark is not in M_S: explore, the nearest unvisited frontier (ahead preferred; a
+  local front candidate when there is no frontier);
+- ``turn`` with a direction (``turn left at the couch``): go to the landmark; within ``reach_radius``
+  take the candidate farthest to the named side and complete the sub-goal;
+- ``past``: go to the landmark; once within ``pass_radius``, complete (the next sub-goal leads on);
+- ``between`` two landmarks: go to their midpoint (or the one known); complete there;
+- ``stop`` / the last sub-goal: go to the landmark; stop within ``stop_radius``, or when no candidate
+  brings the agent ``min_gain`` closer;
+- every other relation (to, toward, into, at, through, ...): go to the landmark; complete within
+  ``reach_radius`` or when no candidate gets closer.
+Without the progress q_t (progress tracking off) it cannot know which sub-goal is active and heads for
+the final sub-goal's landmark. When every sub-goal is complete it stops.
+
+What can change its choices: the instruction manager and instruction mode (which sub-goals and
+labels), progress tracking, the semantic scope, schedule, trigger, segmenter and landmark memory (what
+M_S holds and when), the candidate set, the step budget. What cannot: the BEV view and size and the
+last-k frames (it reads neither image), since no rule depends on them.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, DecisionMaker
+from evaltool.data.pose import habitat_to_plane
+from evaltool.errors import ConfigError
+from evaltool.geometry.egocentric import to_egocentric
+
+#: relations the rules treat alike (``reach``); others are ``turn``, ``past``, ``between``, ``stop``
+_PAST = frozenset({"past", "by", "along", "beyond"})
+_STOP_WORDS = re.compile(r"\b(stop|wait|halt|pause|stand|stay|end|finish)\w*\b")
+
+
+@dataclass(frozen=True)
+class LanguageRulesConfig:
+    """Attributes:
+    reach_radius: a landmark counts as reached within this plane distance of its centre (m).
+    pass_radius: a landmark counts as passed once the agent came this close to its centre (m).
+    stop_radius: stop within this plane distance of the final landmark's centre (m).
+    min_gain: a candidate must bring the agent this much closer to a target to be worth going to;
+        with none that close, the target counts as reached (m).
+    visited_penalty: added to the distance of a visited candidate when choosing (m).
+    turn_min_lateral: a turn candidate must lie at least this far to the named side (m, egocentric).
+    ahead_weight: exploration cost = distance * (1 + ahead_weight * (1 - cos(bearing))) (unitless).
+    """
+
+    reach_radius: float = 1.5
+    pass_radius: float = 2.0
+    stop_radius: float = 1.5
+    min_gain: float = 0.5
+    visited_penalty: float = 2.0
+    turn_min_lateral: float = 0.5
+    ahead_weight: float = 0.5
+
+    def __post_init__(self):
+        for name in ("reach_radius", "pass_radius", "stop_radius", "min_gain", "turn_min_lateral"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} = {getattr(self, name)!r}: expected > 0 m")
+        if self.visited_penalty < 0 or self.ahead_weight < 0:
+            raise ConfigError(f"visited_penalty = {self.visited_penalty!r}, ahead_weight = {self.ahead_weight!r}: expected >= 0")
+
+
+@dataclass(frozen=True)
+class Landmark:
+    """A landmark memory entry as the rules use it: its label and plane centre (2,) (m)."""
+
+    label: str
+    plane: np.ndarray
+
+
+def landmarks_of(state) -> list[Landmark]:
+    """M_S entries of an agent-state view (``label`` and a Habitat ``center`` each; or plane ``plane``)."""
+    out = []
+    for e in getattr(state, "landmarks", ()) or ():
+        label = str(getattr(e, "label", "")).lower()
+        plane = getattr(e, "plane", None)
+        if plane is None:
+            c = getattr(e, "center", getattr(e, "centre", None))
+            if c is None:
+                continue
+            plane = habitat_to_plane(np.asarray(c, dtype=float))
+        out.append(Landmark(label, np.asarray(plane, dtype=float).reshape(2)))
+    return out
+
+
+def intent(sub, last: bool) -> str:
+    """``turn``, ``past``, ``between``, ``stop`` or ``reach`` for a sub-goal (its relation, verb,
+    direction, else its words); the last sub-goal of an instruction always ends in ``stop``."""
+    rel = (getattr(sub, "relation", None) or "").lower()
+    verb = (getattr(sub, "verb", None) or "").lower()
+    direction = (getattr(sub, "direction", None) or "").lower()
+    text = str(getattr(sub, "text", "")).lower()
+    if last:
+        return "stop"
+    if verb in ("stop", "wait", "halt", "pause") or (not verb and _STOP_WORDS.search(text)):
+        return "stop"
+    if direction in ("left", "right") and (verb == "turn" or verb in ("take", "make", "veer", "bear", "go") or "turn" in text):
+        return "turn"
+    if rel == "between" or rel == "in between":
+        return "between"
+    if rel in _PAST or verb == "pass":
+        return "past"
+    return "reach"
+
+
+def _match(labels, memory: list[Landmark], agent: np.ndarray) -> list[Landmark]:
+    """For each label (in order), the nearest entry whose label equals it or contains/is contained by it."""
+    out = []
+    for lab in labels:
+        lab = str(lab).lower()
+        hits = [m for m in memory if m.label == lab] or [
+            m for m in memory if m.label and (lab in m.label or m.label in lab)]
+        if hits:
+            out.append(min(hits, key=lambda m: float(np.hypot(*(m.plane - agent)))))
+    return out
+
+
+class RuleFollower:
+    """The rules over plain data (no loop types), for one episode; :class:`LanguageRulesMaker` feeds it."""
+
+    def __init__(self, cfg: LanguageRulesConfig):
+        self.cfg = cfg
+        self.closest: dict[int, float] = {}  # sub-goal index -> closest approach to its landmark (m)
+
+    # --- choosing among candidates --------------------------------------------------------------
+    def _toward(self, target: np.ndarray, agent: np.ndarray, cands) -> tuple[object | None, float]:
+        """The candidate nearest ``target`` (visited ones penalised) and how much closer it gets (m)."""
+        if not cands:
+            return None, 0.0
+        here = float(np.hypot(*(target - agent)))
+        cost = [float(np.hypot(*(c.plane - target))) + (self.cfg.visited_penalty if c.visited else 0.0) for c in cands]
+        best = cands[int(np.argmin(cost))]
+        return best, here - float(np.hypot(*(best.plane - target)))
+
+    def explore(self, agent, heading, cands) -> tuple[object | None, str]:
+        fresh = [c for c in cands if not c.visited]
+        frontiers = [c for c in fresh if c.kind.value == "frontier"]
+        pool = frontiers or [c for c in fresh if c.kind.value == "local-front"] or fresh
+        if not pool:
+            return None, "no unvisited candidate to explore"
+        ego = to_egocentric(np.stack([c.plane for c in pool]), agent, heading)
+        dist = np.hypot(ego[:, 0], ego[:, 1])
+        cos = np.where(dist > 1e-9, ego[:, 0] / np.maximum(dist, 1e-9), 1.0)
+        cost = dist * (1.0 + self.cfg.ahead_weight * (1.0 - cos))
+        best = pool[int(np.argmin(cost))]
+        return best, f"explore: {best.kind.value} {best.id} ({float(dist[int(np.argmin(cost))]):.1f} m)"
+
+    def _side(self, side: str, agent, heading, cands):
+        sign = 1.0 if side == "left" else -1.0
+        if not cands:
+            return None
+        ego = to_egocentric(np.stack([c.plane for c in cands]), agent, heading)
+        lateral = sign * ego[:, 1] - np.where([c.visited for c in cands], self.cfg.visited_penalty, 0.0)
+        i = int(np.argmax(lateral))
+        return cands[i] if lateral[i] >= self.cfg.turn_min_lateral else None
+
+    # --- one decision ---------------------------------------------------------------------------
+    def decide(self, sub_goals, active: int | None, memory: list[Landmark], agent, heading, cands) -> Decision:
+        """``active``: index of the active sub-goal (``None``: progress unknown; ``len`` = all done)."""
+        agent = np.asarray(agent, dtype=float)
+        n = len(sub_goals)
+        if n == 0:
+            c, why = self.explore(agent, heading, cands)
+            return Decision(None if c is None else c.id, stop=c is None, rationale=f"no sub-goals; {why}")
+        tracked = active is not None
+        i = n - 1 if active is None else int(active)
+        if i >= n:
+            return Decision(None, stop=True, rationale="every sub-goal is complete: stop")
+        sub = sub_goals[i]
+        kind = intent(sub, last=(i == n - 1))
+        labels = tuple(getattr(sub, "landmarks", ()) or ())
+        found = _match(labels, memory, agent)
+        tag = f"sub-goal {i + 1}/{n} ({kind}{', ' + sub.direction if kind == 'turn' else ''}: {', '.join(labels) or 'no landmark'})"
+        done = tracked  # completion flags only make sense when progress is tracked
+
+        if not found:
+            if tracked and i + 1 < n and not labels:  # a sub-goal without any landmark: move on
+                c, why = self.explore(agent, heading, cands)
+                return Decision(None if c is None else c.id, rationale=f"{tag}: nothing to look for; {why}",
+                                subinstruction_complete=done)
+            nxt = _match(tuple(getattr(sub_goals[i + 1], "landmarks", ()) or ()), memory, agent) if tracked and i + 1 < n else []
+            if nxt:  # the next landmark is already known: the current step was passed unseen
+                return Decision(None, rationale=f"{tag}: landmark not seen, the next one is known: complete",
+                                subinstruction_complete=True)
+            c, why = self.explore(agent, heading, cands)
+            if c is None and kind == "stop":
+                return Decision(None, stop=True, rationale=f"{tag}: landmark never found and nothing left to explore: stop")
+            return Decision(None if c is None else c.id, rationale=f"{tag}: landmark not in memory; {why}")
+
+        target = found[0].plane if kind != "between" else np.mean([f.plane for f in found], axis=0)
+        here = float(np.hypot(*(target - agent)))
+        self.closest[i] = min(self.closest.get(i, math.inf), here)
+        best, gain = self._toward(target, agent, cands)
+        stuck = best is None or gain < self.cfg.min_gain
+        where = f"landmark {found[0].label} {here:.1f} m away"
+
+        if kind == "stop":
+            if here <= self.cfg.stop_radius or stuck:
+                reason = "within stop radius" if here <= self.cfg.stop_radius else "no candidate gets closer"
+                return Decision(None, stop=True, rationale=f"{tag}: {where}, {reason}: stop", subinstruction_complete=done)
+            return Decision(best.id, rationale=f"{tag}: {where}; candidate {best.id} gets {gain:.1f} m closer")
+        if kind == "turn":
+            if here <= self.cfg.reach_radius or stuck:
+                side = self._side(sub.direction, agent, heading, [c for c in cands if c is not best or not stuck] or cands)
+                if side is not None:
+                    return Decision(side.id, rationale=f"{tag}: at {found[0].label}; turn {sub.direction} to candidate {side.id}",
+                                    subinstruction_complete=done)
+                c, why = self.explore(agent, heading, cands)
+                return Decision(None if c is None else c.id, subinstruction_complete=done,
+                                rationale=f"{tag}: at {found[0].label}, no candidate to the {sub.direction}; {why}")
+            return Decision(best.id, rationale=f"{tag}: {where}; candidate {best.id} gets {gain:.1f} m closer")
+        radius = self.cfg.pass_radius if kind == "past" else self.cfg.reach_radius
+        if self.closest[i] <= radius or stuck:
+            c, why = (best, "") if not stuck else self.explore(agent, heading, cands)
+            if tracked and i + 1 < n:
+                nxt = _match(tuple(getattr(sub_goals[i + 1], "landmarks", ()) or ()), memory, agent)
+                if nxt:
+                    c, g = self._toward(nxt[0].plane, agent, cands)
+                    why = f"toward the next landmark {nxt[0].label}"
+            return Decision(None if c is None else c.id, subinstruction_complete=done,
+                            rationale=f"{tag}: {where}, {kind} done; {why or 'on'}")
+        return Decision(best.id, rationale=f"{tag}: {where}; candidate {best.id} gets {gain:.1f} m closer")
+
+
+@DECISION_MAKERS.register("language-rules")
+class LanguageRulesMaker(DecisionMaker):
+    """Rules over the instruction manager's sub-goals, progress, M_S and the candidates (see the module)."""
+
+    name = "language-rules"
+    Config = LanguageRulesConfig
+    privileged = False
+    stand_ins = ("decision maker: language-rules (rules over the instruction manager's sub-goals, progress "
+                 "and landmark memory; reads no image) instead of a VLM",)
+
+    def reset(self, task) -> None:
+        self._rules = RuleFollower(self.config)
+
+    def _inputs(self, ctx: DecisionContext):
+        task, state = getattr(ctx, "task", None), getattr(ctx, "state", None)
+        subs = tuple(getattr(task, "sub_goals", ()) or ())
+        progress = getattr(state, "progress", None)
+        active = None if progress is None else int(progress.active)
+        return subs, active, landmarks_of(state)
+
+    def decide(self, ctx: DecisionContext) -> Decision:
+        if not hasattr(self, "_rules"):
+            self.reset(getattr(ctx, "task", None))
+        subs, active, memory = self._inputs(ctx)
+        return self._rules.decide(subs, active, memory, ctx.agent_plane, ctx.heading, list(ctx.candidates))
+
+    def check_stop(self, ctx: DecisionContext) -> str | None:
+        """Stop on the way when the final sub-goal's landmark is within ``stop_radius``."""
+        subs, active, memory = self._inputs(ctx)
+        if not subs or (active is not None and active != len(subs) - 1):
+            return None
+        found = _match(tuple(getattr(subs[-1], "landmarks", ()) or ()), memory, np.asarray(ctx.agent_plane, dtype=float))
+        if found:
+            d = float(np.hypot(*(found[0].plane - np.asarray(ctx.agent_plane, dtype=float))))
+            if d <= self.config.stop_radius:
+                return f"final landmark {found[0].label} {d:.1f} m away (within {self.config.stop_radius:g} m): stop"
+        return None

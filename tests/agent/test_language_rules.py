@@ -1,0 +1,102 @@
+from __future__ import annotations
+
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+
+from evaltool.agent.configs import build_dataclass
+from evaltool.agent.decision import DECISION_MAKERS
+from evaltool.agent.language_rules import Landmark, LanguageRulesConfig, RuleFollower, intent
+from evaltool.errors import ConfigError
+from evaltool.geometry.candidates import Candidate, CandidateKind
+
+
+def cand(i, kind, xy, visited=False):
+    p = np.asarray(xy, dtype=float)
+    return Candidate(i, CandidateKind(kind), (0, 0), p, np.array([-p[1], 0.0, -p[0]]), visited=visited)
+
+
+def sub(text, landmarks, verb=None, relation=None, direction=None):
+    return NS(text=text, landmarks=tuple(landmarks), verb=verb, relation=relation, direction=direction, places=())
+
+
+JUNCTION = [cand(0, "local-front", (2.0, 0.0)), cand(1, "frontier", (0.8, 4.0)), cand(2, "frontier", (0.8, -4.0)),
+            cand(3, "local-left", (1.4, 1.4)), cand(4, "local-right", (1.4, -1.4))]
+
+
+@pytest.mark.parametrize("side,expect", [("left", 1), ("right", 2)])
+def test_turns_the_side_the_landmark_step_names(side, expect):
+    subs = [sub(f"Turn {side} at the couch.", ["couch"], "turn", "at", side), sub("Stop by the lamp.", ["lamp"], "stop", "by")]
+    d = RuleFollower(LanguageRulesConfig()).decide(subs, 0, [Landmark("couch", np.array([0.8, 0.0]))], (0.0, 0.0), 0.0, JUNCTION)
+    assert d.candidate_id == expect and d.subinstruction_complete and not d.stop
+
+
+def test_heading_matters_for_the_side():
+    # the same junction seen by an agent facing -x: its left is -y
+    subs = [sub("Turn left at the couch.", ["couch"], "turn", "at", "left"), sub("Stop.", ["lamp"], "stop")]
+    d = RuleFollower(LanguageRulesConfig()).decide(subs, 0, [Landmark("couch", np.array([0.0, 0.0]))], (0.0, 0.0), np.pi, JUNCTION)
+    assert d.candidate_id == 2
+
+
+def test_walks_to_a_far_landmark_before_turning():
+    subs = [sub("Turn right at the couch.", ["couch"], "turn", "at", "right"), sub("Stop.", ["lamp"], "stop")]
+    d = RuleFollower(LanguageRulesConfig()).decide(subs, 0, [Landmark("couch", np.array([6.0, 0.0]))], (0.0, 0.0), 0.0, JUNCTION)
+    assert d.candidate_id == 0 and not d.subinstruction_complete
+
+
+def test_unknown_landmark_explores_the_nearest_frontier_ahead():
+    cands = [cand(0, "frontier", (-3.0, 0.0)), cand(1, "frontier", (3.5, 0.5)), cand(2, "local-front", (2.0, 0.0)),
+             cand(3, "frontier", (3.0, 0.0), visited=True)]
+    d = RuleFollower(LanguageRulesConfig()).decide([sub("Walk to the sofa.", ["sofa"], "walk", "to")], 0, [], (0, 0), 0.0, cands)
+    assert d.candidate_id == 1 and not d.stop
+
+
+def test_stops_near_the_final_landmark_and_not_before():
+    subs = [sub("Walk to the table.", ["table"], "walk", "to"), sub("Stop next to the bed.", ["bed"], "stop", "next to")]
+    rules = RuleFollower(LanguageRulesConfig())
+    mem = [Landmark("table", np.array([1.0, 0.0])), Landmark("bed", np.array([5.0, 0.0]))]
+    far = rules.decide(subs, 1, mem, (0.0, 0.0), 0.0, JUNCTION)
+    assert not far.stop and far.candidate_id == 0
+    near = rules.decide(subs, 1, mem, (4.0, 0.0), 0.0, JUNCTION)
+    assert near.stop and near.subinstruction_complete
+
+
+def test_reach_completes_and_heads_for_the_next_known_landmark():
+    subs = [sub("Walk to the table.", ["table"], "walk", "to"), sub("Stop next to the bed.", ["bed"], "stop", "next to")]
+    mem = [Landmark("table", np.array([0.5, 0.0])), Landmark("bed", np.array([1.0, -5.0]))]
+    d = RuleFollower(LanguageRulesConfig()).decide(subs, 0, mem, (0.0, 0.0), 0.0, JUNCTION)
+    assert d.subinstruction_complete and d.candidate_id == 2
+
+
+def test_progress_unknown_heads_for_the_final_landmark():
+    subs = [sub("Walk to the table.", ["table"], "walk", "to"), sub("Stop next to the bed.", ["bed"], "stop")]
+    mem = [Landmark("table", np.array([1.0, 4.0])), Landmark("bed", np.array([1.0, -4.0]))]
+    d = RuleFollower(LanguageRulesConfig()).decide(subs, None, mem, (0.0, 0.0), 0.0, JUNCTION)
+    assert d.candidate_id == 2 and not d.subinstruction_complete
+
+
+def test_all_complete_stops():
+    d = RuleFollower(LanguageRulesConfig()).decide([sub("Stop.", ["bed"], "stop")], 1, [], (0, 0), 0.0, JUNCTION)
+    assert d.stop
+
+
+@pytest.mark.parametrize("s,last,kind", [
+    (sub("Turn left at the couch.", ["couch"], "turn", "at", "left"), False, "turn"),
+    (sub("Walk past the couch.", ["couch"], "walk", "past"), False, "past"),
+    (sub("Pass between the bed and the desk.", ["bed", "desk"], "pass", "between"), False, "between"),
+    (sub("Wait by the sink.", ["sink"], "wait", "by"), False, "stop"),
+    (sub("Go into the kitchen toward the fridge.", ["fridge"], "go", "into"), False, "reach"),
+    (sub("Walk to the fridge.", ["fridge"], "walk", "to"), True, "stop"),
+])
+def test_intent(s, last, kind):
+    assert intent(s, last) == kind
+
+
+def test_registered_non_privileged_and_config_is_validated():
+    cls = DECISION_MAKERS.get("language-rules")
+    assert cls.privileged is False and cls.stand_ins
+    with pytest.raises(ConfigError, match="reach_radius"):
+        build_dataclass(cls.Config, {"reach_radius": 0}, where="decision_maker_config")
+    with pytest.raises(ConfigError, match="unknown key"):
+        build_dataclass(cls.Config, {"radius": 1.0}, where="decision_maker_config")
