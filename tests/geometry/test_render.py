@@ -52,3 +52,40 @@ def test_candidates_labels_and_png(room, tmp_path):
         assert np.array_equal(back, r.image)
     with pytest.raises(GeometryError, match="could not write"):
         r.save_png(tmp_path / "missing" / "x.png")
+
+
+def _cands(points):
+    from evaltool.geometry.candidates import Candidate, CandidateKind
+
+    return [Candidate(i, CandidateKind.FRONTIER, (0, 0), np.asarray(p, float), np.array([-p[1], 0.0, -p[0]]))
+            for i, p in enumerate(points)]
+
+
+def test_close_candidates_get_separate_badges_and_off_crop_ones_sit_on_the_border(room):
+    pts = [(1.0 + 0.05 * k, 0.5) for k in range(6)] + [(30.0, 0.0)]
+    cfg = RenderConfig(size=(256, 256), radius=3.0, marker_radius=9)
+    r = render_bev(room, (0.0, 0.0), 0.0, _cands(pts), config=cfg)
+    assert sorted(r.badges) == list(range(7))
+    xy = np.array([r.badges[i] for i in range(7)], dtype=float)
+    d = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+    assert d[~np.eye(7, dtype=bool)].min() >= 2 * 9  # no two badges overlap
+    assert xy[6, 1] <= 9 + 3  # 30 m ahead, heading-up: on the top border
+
+
+def test_radius_sets_the_scale_and_the_scale_bar_is_drawn(room):
+    r = render_bev(room, (0.0, 0.0), 0.0, config=RenderConfig(size=(201, 201), radius=2.0))
+    assert r.transform.meters_per_pixel == pytest.approx(0.02)
+    # the 1 m bar (the nice length nearest 20 % of the width) runs 50 px from x = 8 at y = h - 12
+    row = r.image[201 - 12]
+    black = np.nonzero((row == 0).all(axis=1))[0]
+    assert abs(black.min() - 8) <= 2 and abs(black.max() - (8 + 50)) <= 2  # line caps add a pixel or two
+    fit = render_bev(room, (0.0, 0.0), 0.0, config=RenderConfig(size=(201, 201), fit_explored=True))
+    assert 3.0 / 100 < fit.transform.meters_per_pixel < 4.5 / 100  # the room's far corner (3 m, 2 m) + walls
+    assert render_bev(room, (0, 0), 0.0, config=RenderConfig(meters_per_pixel=0.1)).transform.meters_per_pixel == 0.1
+
+
+@pytest.mark.parametrize("kw,msg", [({"size": (10, 10)}, "size"), ({"radius": 0}, "radius"),
+                                    ({"meters_per_pixel": -1.0}, "meters_per_pixel"), ({"marker_radius": 1}, "marker_radius")])
+def test_bad_render_config(kw, msg):
+    with pytest.raises(GeometryError, match=msg):
+        RenderConfig(**kw)
