@@ -58,5 +58,9 @@ class LogError(EvaltoolError):
     """A corrupt, truncated or unusable episode log or robot bag."""
 
 
+class PerceptionError(EvaltoolError):
+    """Unusable input to a perception component (instruction, mask, label, segmenter, memory)."""
+
+
 class VLMError(EvaltoolError):
     """A VLM request that failed (transport, HTTP status, retries exhausted) or a replay-only cache miss."""
