@@ -52,12 +52,14 @@ class DecisionContext:
 
 @dataclass(frozen=True)
 class Decision:
-    """A maker's answer: a candidate id (``None``: none chosen), stop, rationale, progress flag."""
+    """A maker's answer: a candidate id (``None``: none chosen), stop, rationale, progress flag, and
+    the record/replay cache key of the VLM reply it came from (``None`` for makers without one)."""
 
     candidate_id: int | None
     stop: bool = False
     rationale: str = ""
     subinstruction_complete: bool = False
+    cache_key: str | None = None
 
 
 class DecisionMaker(ABC):
@@ -67,6 +69,8 @@ class DecisionMaker(ABC):
     Config: ClassVar[type] = object
     privileged: ClassVar[bool] = False
     stand_ins: ClassVar[tuple[str, ...]] = ()
+    #: the maker reads the RGB frames of E_t: the simulator must render RGB (else only depth renders)
+    needs_rgb: ClassVar[bool] = False
 
     def __init__(self, config: Any = None):
         self.config = config if config is not None else self.Config()
@@ -77,6 +81,10 @@ class DecisionMaker(ABC):
     @abstractmethod
     def decide(self, ctx: DecisionContext) -> Decision:
         """The decision for ``ctx``."""
+
+    def episode_stats(self) -> dict[str, Any]:
+        """Counters of the episode for its per-episode row (e.g. VLM requests, tokens, cost); JSON-ready."""
+        return {}
 
     def check_stop(self, ctx: DecisionContext) -> str | None:
         """Execution feedback after each action toward a candidate: a reason to stop now, or ``None``

@@ -54,6 +54,8 @@ class LanguageRulesConfig:
     visited_penalty: added to the distance of a visited candidate when choosing (m).
     turn_min_lateral: a turn candidate must lie at least this far to the named side (m, egocentric).
     ahead_weight: exploration cost = distance * (1 + ahead_weight * (1 - cos(bearing))) (unitless).
+    explore_min_distance: frontiers nearer than this are skipped while farther ones exist (m): a
+        frontier at the agent's feet is the edge of what it has not turned to see yet.
     """
 
     reach_radius: float = 1.5
@@ -63,13 +65,15 @@ class LanguageRulesConfig:
     visited_penalty: float = 2.0
     turn_min_lateral: float = 0.5
     ahead_weight: float = 0.5
+    explore_min_distance: float = 1.0
 
     def __post_init__(self):
         for name in ("reach_radius", "pass_radius", "stop_radius", "min_gain", "turn_min_lateral"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected > 0 m")
-        if self.visited_penalty < 0 or self.ahead_weight < 0:
-            raise ConfigError(f"visited_penalty = {self.visited_penalty!r}, ahead_weight = {self.ahead_weight!r}: expected >= 0")
+        if self.visited_penalty < 0 or self.ahead_weight < 0 or self.explore_min_distance < 0:
+            raise ConfigError(f"visited_penalty = {self.visited_penalty!r}, ahead_weight = {self.ahead_weight!r}, "
+                              f"explore_min_distance = {self.explore_min_distance!r}: expected >= 0")
 
 
 @dataclass(frozen=True)
@@ -147,6 +151,8 @@ class RuleFollower:
     def explore(self, agent, heading, cands) -> tuple[object | None, str]:
         fresh = [c for c in cands if not c.visited]
         frontiers = [c for c in fresh if c.kind.value == "frontier"]
+        far = [c for c in frontiers if float(np.hypot(*(c.plane - agent))) >= self.cfg.explore_min_distance]
+        frontiers = far or frontiers
         pool = frontiers or [c for c in fresh if c.kind.value == "local-front"] or fresh
         if not pool:
             return None, "no unvisited candidate to explore"

@@ -26,7 +26,8 @@ class EpisodeHooks:
 
     def on_decision(self, index: int, *, candidates: list[dict[str, Any]], candidate_id: int | None,
                     rationale: str, target=None, stop: bool = False, decision_maker: str = "",
-                    bev: Callable[[], np.ndarray] | None = None, subinstruction_complete: bool = False) -> None:
+                    bev: Callable[[], np.ndarray] | None = None, subinstruction_complete: bool = False,
+                    cache_key: str | None = None) -> None:
         """Decision ``index`` (0-based) at the current step: the candidates offered (JSON-ready dicts
         with ``id``, ``kind``, ``position``), the choice, its rationale, and a callable that renders
         the BEV the decision maker saw (called only when the hook keeps that image)."""

@@ -158,6 +158,10 @@ class _Episode:
     def observe(self, obs) -> None:
         self.state.observe(obs)
 
+    def outcome_stats(self) -> dict[str, Any]:
+        """The loop's counters and the maker's own (e.g. VLM tokens and cost) for the episode's row."""
+        return {**dict(self.stats), **self.maker.episode_stats()}
+
     def act(self, action: Action) -> None:
         self.observe(self.env.step(action))
 
@@ -239,6 +243,11 @@ class SparseNavPolicy(Policy):
             maker_cls.Config, raw, where="policy_config.decision_maker_config")
 
     @property
+    def needs_rgb(self) -> bool:
+        """The maker reads the RGB of the last-k frames: the simulator must render it."""
+        return bool(DECISION_MAKERS.get(self.config.decision_maker).needs_rgb and self.config.frame_memory > 0)
+
+    @property
     def stand_ins(self) -> tuple[str, ...]:
         cfg = self.config
         out = [*DECISION_MAKERS.get(cfg.decision_maker).stand_ins, *INSTRUCTION_MANAGERS.get(cfg.instruction_manager).stand_ins]
@@ -294,24 +303,25 @@ class SparseNavPolicy(Policy):
             chosen = next((c for c in cands if c.id == d.candidate_id), None)
             hooks.on_decision(index, candidates=candidate_dicts(cands), candidate_id=d.candidate_id, rationale=d.rationale,
                               target=None if chosen is None else chosen.position, stop=d.stop,
-                              decision_maker=maker.name, bev=ctx.bev, subinstruction_complete=d.subinstruction_complete)
+                              decision_maker=maker.name, bev=ctx.bev, subinstruction_complete=d.subinstruction_complete,
+                              cache_key=d.cache_key)
             index += 1
             ep.apply(d)
             if d.stop:
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index, dict(ep.stats))
+                return EpisodeOutcome("stop", index, ep.outcome_stats())
             taken, reason = ep.execute(chosen, index) if chosen is not None else (0, None)
             if reason:
                 hooks.on_decision(index, candidates=[], candidate_id=None, rationale=reason, stop=True,
                                   decision_maker=maker.name)
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index + 1, dict(ep.stats))
+                return EpisodeOutcome("stop", index + 1, ep.outcome_stats())
             idle = idle + 1 if taken == 0 else 0
             if idle >= self.config.max_idle_decisions:
                 ep.stats["idle-turns"] += 1
                 ep.turn(self.config.idle_turns)
                 idle = 0
-        return EpisodeOutcome("step-limit", index, dict(ep.stats))
+        return EpisodeOutcome("step-limit", index, ep.outcome_stats())
 
 
 class SparseNavOraclePolicy(SparseNavPolicy):

@@ -85,12 +85,12 @@ class RecordingHooks(EpisodeHooks):
         self._bev_every = cfg.bev_every
 
     def on_decision(self, index, *, candidates, candidate_id, rationale, target=None, stop=False,
-                    decision_maker="", bev=None, subinstruction_complete=False) -> None:
+                    decision_maker="", bev=None, subinstruction_complete=False, cache_key=None) -> None:
         rec = self._recorder
         if candidates:
             rec.on_candidates(candidates)
         rec.on_decision(candidate_id, rationale, target=target, stop=stop, decision_maker=decision_maker,
-                        subinstruction_complete=subinstruction_complete)
+                        subinstruction_complete=subinstruction_complete, cache_key=cache_key)
         if bev is not None and self._bev_every and index % self._bev_every == 0:
             rec.on_bev(bev())
 

@@ -116,7 +116,7 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
             noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
         env = SimEnv(
             scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-            render_rgb=cfg.record.enabled and cfg.record.rgb,  # no policy reads RGB yet; logs may
+            render_rgb=(cfg.record.enabled and cfg.record.rgb) or bool(getattr(policy, "needs_rgb", False)),
         )
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:
@@ -212,6 +212,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             else:
                 unscored.append(ep.episode_id)
             folder.add_row(row)
+            _add_usage(manifest, row.get("stats") or {})
             manifest["counts"]["completed" if not error else "failed"] += 1
             if error:
                 manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
@@ -237,6 +238,18 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
         folder.write_manifest(manifest)
         folder.close()
     return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"])
+
+
+def _add_usage(manifest: dict[str, Any], stats: dict[str, Any]) -> None:
+    """Per-run totals of a VLM maker's per-episode accounting (``vlm_*`` / ``vlm_est_*`` row stats)."""
+    for k, v in stats.items():
+        if not k.startswith("vlm_") or isinstance(v, str):
+            continue
+        usage = manifest.setdefault("vlm_usage", {})
+        if isinstance(v, bool):
+            usage[k] = usage.get(k, True) and v
+        elif isinstance(v, (int, float)):
+            usage[k] = round(usage.get(k, 0) + v, 6)
 
 
 def _version() -> str:

@@ -30,12 +30,6 @@ from evaltool.agent.vlm.reply import ReplyError, parse_decision
 from evaltool.errors import ConfigError, VLMError
 from evaltool.geometry.egocentric import to_egocentric
 
-VIEW_NOTES = {
-    "agent_heading_up": "at the centre, its heading pointing up",
-    "agent_north_up": "at the centre, north up; the arrow shows its heading",
-    "global_north_up": "somewhere on the whole map, north up; the arrow shows its heading",
-}
-
 
 @dataclass(frozen=True)
 class VLMMakerConfig:
@@ -126,7 +120,6 @@ class VLMDecisionMaker(DecisionMaker):
         self.fallback = fb(fb_cfg)
         self.prompt = load_prompt("decision")
         self.repair = load_prompt("repair")
-        self.view = "agent_heading_up"
         self.episode_usage = Usage()
         self.last_cache_key: str | None = None
         self._price = price_of(cfg.client, cfg.client.model)
@@ -155,7 +148,7 @@ class VLMDecisionMaker(DecisionMaker):
             progress=progress_text, candidates=describe_candidates(ctx.candidates, agent, heading),
             landmarks=describe_landmarks(landmarks_of(state), agent, heading), index=ctx.index, step=ctx.step,
             frames_note=frames_note)
-        system = self.prompt.system.format(view_note=VIEW_NOTES.get(self.view, VIEW_NOTES["agent_heading_up"]))
+        system = self.prompt.system
         return [{"role": "system", "content": system}, user_message(user, images, self.config.client.image_detail)]
 
     def _estimate(self, messages) -> None:
@@ -197,7 +190,7 @@ class VLMDecisionMaker(DecisionMaker):
         self.episode_usage.fallbacks += 1
         d = self.fallback.decide(ctx)
         return Decision(d.candidate_id, stop=d.stop, subinstruction_complete=d.subinstruction_complete,
-                        rationale=f"{why}; fallback {self.fallback.name}: {d.rationale}")
+                        rationale=f"{why}; fallback {self.fallback.name}: {d.rationale}", cache_key=self.last_cache_key)
 
     def decide(self, ctx: DecisionContext) -> Decision:
         msgs = self.messages(ctx)
@@ -226,7 +219,8 @@ class VLMDecisionMaker(DecisionMaker):
             if replay_only:
                 raise
             return self._fallback(ctx, f"VLM request failed ({exc.message})")
-        return Decision(r.candidate, stop=r.stop, rationale=r.rationale, subinstruction_complete=r.subinstruction_done)
+        return Decision(r.candidate, stop=r.stop, rationale=r.rationale, subinstruction_complete=r.subinstruction_done,
+                        cache_key=self.last_cache_key)
 
     def episode_stats(self) -> dict[str, Any]:
         """This episode's accounting for the per-episode row (``vlm_*`` keys; ``vlm_est_*`` in a dry run)."""
