@@ -21,3 +21,4 @@ splits:
     geodesic_range: [7.0, 12.0]
     sub_instructions: [2, 4]
     via_landmarks: [0, 1]
+    wording: heldout   # held-out template bank: phrasings, verbs, relations val_unseen never uses

@@ -21,3 +21,4 @@ splits:
     geodesic_range: [8.0, 16.0]
     sub_instructions: [4, 8]
     via_landmarks: [1, 2]
+    wording: heldout   # held-out template bank: phrasings, verbs, relations val_unseen never uses

@@ -52,10 +52,11 @@ def scene_id_of(benchmark: str, seed: int) -> str:
 
 
 def cache_key(manifest: BenchmarkManifest, split: str) -> str:
+    from evaltool.datasets.instructions import WORDING_VERSION
     from evaltool.scenes.generator import GENERATOR_VERSION
     from evaltool.sim import SIM_VERSION
 
-    return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}:sim{SIM_VERSION}"
+    return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}:sim{SIM_VERSION}:w{WORDING_VERSION}"
 
 
 def _check_version(manifest: BenchmarkManifest) -> None:
@@ -141,6 +142,7 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
         "generator_version": GENERATOR_VERSION,
         "builder_version": BUILDER_VERSION,
         "style": manifest.style,
+        "wording": spec.wording,
         "preset": manifest.preset,
         "scenes": len(spec.scene_seeds),
         "seeds": list(spec.seeds),

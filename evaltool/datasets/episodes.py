@@ -84,7 +84,7 @@ def scene_episodes(
         if isinstance(followed, Rejection):
             out.rejections[followed.reason] += 1
             continue
-        describer = RouteDescriber(scene, style, rng, instruction_cfg)
+        describer = RouteDescriber(scene, style, rng, instruction_cfg, spec.wording)
         subs = describer.describe(followed.locations, followed.headings, route.goal_object, route.via, spec.sub_instructions)
         if isinstance(subs, Rejection):
             out.rejections[subs.reason] += 1

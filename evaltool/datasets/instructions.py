@@ -35,6 +35,34 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
 }
 RXR_PREFIX = ("", "then ", "after that, ", "now ")
 
+#: the held-out bank: phrasings, motion verbs and relation words the ``dev`` bank never uses (the
+#: directions left / right stay). ``test`` splits are worded from it, so a follower tuned to the
+#: ``dev`` wording of ``val_unseen`` shows its over-fit as the gap between the two splits.
+HELDOUT_TEMPLATES: dict[str, tuple[str, ...]] = {
+    "turn": ("veer {dir} on arriving alongside the {lm}", "hang a {dir} just beyond the {lm}",
+             "swing {dir} once level with the {lm}", "bear {dir} in the vicinity of the {lm}"),
+    "enter": ("proceed inside the {room} in the direction of the {lm}", "move inside the {room} and advance on the {lm}",
+              "step inside the {room}, seeking the {lm}", "cross inside the {room} and find the {lm}"),
+    "enter_any": ("cross the threshold in the direction of the {lm}", "step out of this space, seeking the {lm}"),
+    "via": ("proceed as far as the {lm}", "travel up alongside the {lm}", "move in front of the {lm}",
+            "advance until the {lm}"),
+    "between": ("slip in the middle of the {a} and the {b}", "squeeze amid the {a} and the {b}",
+                "move with the {a} on one side and the {b} on the other"),
+    "past": ("proceed beyond the {lm}", "move alongside the {lm} and carry on", "travel on beyond the {lm}",
+             "advance along the {lm} and onward"),
+    "stop": ("halt in the vicinity of the {lm}", "pause in front of the {lm}", "stand still facing the {lm}",
+             "finish up alongside the {lm}"),
+}
+HELDOUT_RXR_PREFIX = ("", "subsequently, ", "afterwards, ", "from there, ")
+
+#: template banks by name (a split's ``wording``): ``dev`` for development splits, ``heldout`` for ``test``
+TEMPLATE_BANKS: dict[str, tuple[dict[str, tuple[str, ...]], tuple[str, ...]]] = {
+    "dev": (TEMPLATES, RXR_PREFIX),
+    "heldout": (HELDOUT_TEMPLATES, HELDOUT_RXR_PREFIX),
+}
+#: version of the template banks; part of every split's build cache key (a changed wording rebuilds)
+WORDING_VERSION = 1
+
 
 @dataclass(frozen=True)
 class InstructionConfig:
@@ -71,17 +99,19 @@ def room_type(name: str) -> str:
 
 
 class RouteDescriber:
-    """Writes the sub-instructions of one followed route (``style`` ``r2r`` or ``rxr``)."""
+    """Writes the sub-instructions of one followed route (``style`` ``r2r`` or ``rxr``) from the
+    template bank ``wording`` (``dev`` or ``heldout``)."""
 
-    def __init__(self, scene: Scene, style: str, rng: np.random.Generator, cfg: InstructionConfig):
+    def __init__(self, scene: Scene, style: str, rng: np.random.Generator, cfg: InstructionConfig, wording: str = "dev"):
         self.scene, self.style, self.rng, self.cfg = scene, style, rng, cfg
+        self.templates, self.prefixes = TEMPLATE_BANKS[wording]
         self.ids = sorted(scene.objects)
         self.centres = habitat_to_plane(np.stack([scene.objects[i].center for i in self.ids])) if self.ids else np.zeros((0, 2))
         self.used: set[int] = set()
 
     # --- wording ----------------------------------------------------------------------------
     def _pick(self, kind: str) -> str:
-        options = TEMPLATES[kind]
+        options = self.templates[kind]
         return options[int(self.rng.integers(len(options)))]
 
     def _side(self, oid: int, point: np.ndarray, heading: float) -> str:
@@ -262,7 +292,7 @@ class RouteDescriber:
     def _finish(self, e: _Event, position: int) -> SubInstruction:
         text = e.text
         if self.style == "rxr" and position > 0:
-            text = RXR_PREFIX[int(self.rng.integers(len(RXR_PREFIX)))] + text
+            text = self.prefixes[int(self.rng.integers(len(self.prefixes)))] + text
         text = text[0].upper() + text[1:] + "."
         cats = tuple(self.scene.objects[o].category for o in e.ids)
         return SubInstruction(text=text, landmarks=cats, landmark_ids=tuple(str(o) for o in e.ids))

@@ -33,6 +33,8 @@ class SplitSpec:
         via_landmarks: (min, max) landmarks the route must pass through before the goal.
         default: built by ``evaltool datasets build`` without ``--split``.
         max_attempts_per_episode: candidate routes tried per kept episode before the scene gives up.
+        wording: the instruction template bank, ``dev`` or ``heldout`` (phrasings, verbs and relation
+            words ``dev`` never uses; the ``test`` splits use it).
     """
 
     name: str
@@ -43,6 +45,7 @@ class SplitSpec:
     via_landmarks: tuple[int, int] = (0, 0)
     default: bool = True
     max_attempts_per_episode: int = 30
+    wording: str = "dev"
 
     @property
     def scene_seeds(self) -> list[int]:
@@ -93,7 +96,7 @@ def _pair(value, kind, *, path, record, name):
 
 
 _SPLIT_KEYS = {"seeds", "episodes_per_scene", "geodesic_range", "sub_instructions", "via_landmarks", "default",
-               "max_attempts_per_episode"}
+               "max_attempts_per_episode", "wording"}
 _TOP_KEYS = {"name", "generator_version", "style", "preset", "splits", "layout", "description"}
 
 
@@ -134,7 +137,12 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
             via_landmarks=_pair(raw.get("via_landmarks", [0, 0]), int, path=path, record=rec, name="via_landmarks"),
             default=bool(raw.get("default", True)),
             max_attempts_per_episode=int(raw.get("max_attempts_per_episode", 30)),
+            wording=str(raw.get("wording", "dev")),
         )
+        from evaltool.datasets.instructions import TEMPLATE_BANKS
+
+        if spec.wording not in TEMPLATE_BANKS:
+            raise ConfigError(f"wording {spec.wording!r}: expected one of {', '.join(TEMPLATE_BANKS)}", path=path, record=rec)
         if spec.episodes_per_scene < 1 or spec.sub_instructions[0] < 1:
             raise ConfigError("episodes_per_scene and sub_instructions must be >= 1", path=path, record=rec)
         for other in splits.values():
