@@ -6,4 +6,5 @@ decision maker in :data:`evaltool.agent.decision.DECISION_MAKERS`. Nothing here 
 """
 
 from evaltool.agent import language_rules, log_replay, oracle, reference, sparsenav  # noqa: F401  (register the components)
+from evaltool.agent.vlm import instructions as _llm_manager  # noqa: F401  (registers the llm instruction manager)
 from evaltool.agent.vlm import maker as _vlm_maker  # noqa: F401  (registers the vlm decision maker)

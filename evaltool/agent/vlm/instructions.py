@@ -1,0 +1,87 @@
+"""``llm``: an instruction manager that asks a chat model to split the instruction into steps with
+their landmark labels (the ``instructions`` prompt), through the same client and record/replay cache
+as the ``vlm`` decision maker.
+
+The model gives each step's text and labels; the motion verb, relation and direction of each step
+come from the ``rules`` parser of that step's text. A reply that is not valid gets one repair request;
+a second bad reply or a failed request falls back to the ``rules`` decomposition of the whole
+instruction, counted in :attr:`LLMInstructionManager.fallbacks` (never a crash; a ``replay-only``
+miss is an error).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from evaltool.agent.task import SubGoal
+from evaltool.agent.vlm.client import ChatClient
+from evaltool.agent.vlm.config import VLMClientConfig
+from evaltool.agent.vlm.prompts import load_prompt
+from evaltool.agent.vlm.reply import ReplyError, parse_steps
+from evaltool.errors import ConfigError, VLMError
+from evaltool.perception.instructions import (
+    INSTRUCTION_MANAGERS,
+    InstructionManager,
+    RulesInstructionManager,
+    _check_text,
+    parse_clause,
+)
+
+
+@dataclass(frozen=True)
+class LLMManagerConfig:
+    """Attributes:
+    client: the chat-completions client (server, model, key variable, cache, prices).
+    """
+
+    client: VLMClientConfig = field(default_factory=VLMClientConfig)
+
+
+@INSTRUCTION_MANAGERS.register("llm")
+class LLMInstructionManager(InstructionManager):
+    """Sub-goals from a chat model's split of the instruction (see the module)."""
+
+    name = "llm"
+    Config = LLMManagerConfig
+    privileged = False
+    stand_ins = ()
+
+    def __init__(self, config: LLMManagerConfig | None = None):
+        if config is None:
+            raise ConfigError("instruction manager llm needs a client config (client: base_url, model, ...)")
+        self.config = config
+        self.client = ChatClient(config.client)
+        self.prompt = load_prompt("instructions")
+        self.repair = load_prompt("repair")
+        self.fallbacks = 0
+        self.last_cache_key: str | None = None
+
+    def _steps(self, text: str) -> list[tuple[str, tuple[str, ...]]]:
+        msgs = [{"role": "system", "content": self.prompt.system},
+                {"role": "user", "content": self.prompt.user.format(instruction=text)}]
+        reply = self.client.complete(msgs)
+        self.last_cache_key = reply.cache_key
+        try:
+            return parse_steps(reply.text)
+        except ReplyError as exc:
+            fix = ('Reply again with exactly one JSON object {"steps": [{"text": "...", "landmarks": ["..."]}]} '
+                   f"and no other text. The problem: {exc}")
+            again = self.client.complete([*msgs, {"role": "assistant", "content": reply.text}, {"role": "user", "content": fix}])
+            self.last_cache_key = again.cache_key
+            return parse_steps(again.text)
+
+    def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
+        text = _check_text(text)
+        replay_only = self.client.cache is not None and self.client.cache.mode == "replay-only"
+        try:
+            steps = self._steps(text)
+        except (ReplyError, VLMError) as exc:
+            if replay_only and isinstance(exc, VLMError):
+                raise
+            self.fallbacks += 1
+            return RulesInstructionManager().decompose(text)
+        out = []
+        for step, labels in steps:
+            parsed = parse_clause(step)
+            out.append(replace(parsed, landmarks=tuple(lab.lower() for lab in labels)))
+        return tuple(out)
