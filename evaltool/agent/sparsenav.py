@@ -47,6 +47,7 @@ DENSE_VOCABULARY: tuple[str, ...] = tuple(CATALOGUE)
 SEMANTIC_SCOPES = ("none", "dense", "instruction")
 SCHEDULES = ("continuous", "periodic", "on-demand")
 INSTRUCTION_MODES = ("subinstructions", "full")
+VISIBILITY_JUDGES = ("stand-in", "vlm")
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,12 @@ class SparseNavConfig:
     segmenter_config: mapping for that segmenter, ``None``: its defaults.
     memory: landmark memory M_S settings.
     visibility: settings of the privileged visibility stand-in (the trigger's judgement).
+    instruction_manager_config: mapping for a manager with settings (``llm``: ``{client: {...}}``);
+        ``None``: its defaults (managers without settings take none).
+    visibility_judge: who judges visibility for the triggers: ``stand-in`` (the privileged seeded
+        model) or ``vlm`` (the chat model of ``visibility_judge_config``, from the RGB frame; trigger
+        precision/recall are still scored against the simulator's truth).
+    visibility_judge_config: for ``vlm``: a :class:`~evaltool.agent.vlm.config.VLMClientConfig` mapping.
     map: M_G settings; ``None``: ``MapConfig`` defaults with the preset's agent height (z_max),
         agent radius (inflation) and depth range.
     candidates: candidate generation settings.
@@ -103,6 +110,9 @@ class SparseNavConfig:
     segmenter_config: Any = None
     memory: MemoryConfig = field(default_factory=MemoryConfig)
     visibility: VisibilityConfig = field(default_factory=VisibilityConfig)
+    instruction_manager_config: Any = None
+    visibility_judge: str = "stand-in"
+    visibility_judge_config: Any = None
     map: MapConfig | None = None
     candidates: CandidateConfig = field(default_factory=CandidateConfig)
     follower: FollowerConfig | None = None
@@ -127,6 +137,10 @@ class SparseNavConfig:
                 raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(allowed)}")
         TRIGGERS.get(self.trigger)
         SEGMENTERS.get(self.segmenter)
+        if self.visibility_judge not in VISIBILITY_JUDGES:
+            raise ConfigError(f"visibility_judge = {self.visibility_judge!r}: expected one of {', '.join(VISIBILITY_JUDGES)}")
+        if self.visibility_judge == "vlm" and self.visibility_judge_config is None:
+            raise ConfigError("visibility_judge = 'vlm' needs visibility_judge_config (the chat model's client settings)")
         if self.frame_memory < 0:
             raise ConfigError(f"frame_memory = {self.frame_memory!r}: expected a count >= 0")
         for name in ("initial_turns", "max_idle_decisions", "idle_turns"):
@@ -281,6 +295,21 @@ class SparseNavPolicy(Policy):
         self.segmenter_config = raw if isinstance(raw, seg_cls.Config) else build_dataclass(
             seg_cls.Config, raw, where="policy_config.segmenter_config")
         self._trigger()  # validates trigger_config now
+        man_cls = INSTRUCTION_MANAGERS.get(self.config.instruction_manager)
+        raw = self.config.instruction_manager_config
+        man_config_cls = getattr(man_cls, "Config", None)
+        if man_config_cls is None and raw is not None:
+            raise ConfigError(f"instruction manager {self.config.instruction_manager!r} takes no settings "
+                              "(policy_config.instruction_manager_config)")
+        self.manager_config = None if man_config_cls is None else (raw if isinstance(raw, man_config_cls) else build_dataclass(
+            man_config_cls, raw, where="policy_config.instruction_manager_config"))
+        self.judge_config = None
+        if self.config.visibility_judge == "vlm":
+            from evaltool.agent.vlm.config import VLMClientConfig
+
+            raw = self.config.visibility_judge_config
+            self.judge_config = raw if isinstance(raw, VLMClientConfig) else build_dataclass(
+                VLMClientConfig, raw, where="policy_config.visibility_judge_config")
 
     @property
     def stand_ins(self) -> tuple[str, ...]:
@@ -290,7 +319,7 @@ class SparseNavPolicy(Policy):
             out.append("semantics: none (no trigger, segmentation or landmark memory)")
             return tuple(out)
         out += make_segmenter(cfg.segmenter, self.segmenter_config).stand_ins
-        if self._trigger().needs_visibility:
+        if self._trigger().needs_visibility and cfg.visibility_judge == "stand-in":
             out += VisibilityModel(cfg.visibility).stand_ins
         return tuple(out)
 
@@ -309,6 +338,8 @@ class SparseNavPolicy(Policy):
         that sends the last-k frames (``needs_rgb`` of its class, with ``frame_memory`` > 0)."""
         cfg = self.config
         if DECISION_MAKERS.get(cfg.decision_maker).needs_rgb and cfg.frame_memory > 0:
+            return True
+        if cfg.visibility_judge == "vlm" and cfg.semantic_scope != "none":
             return True
         if cfg.semantic_scope == "none":
             return False
@@ -334,7 +365,8 @@ class SparseNavPolicy(Policy):
         """Build the episode's components: ground truth reaches only the privileged ones."""
         cfg = self.config
         maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config)
-        manager = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)()
+        man_cls = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)
+        manager = man_cls() if self.manager_config is None else man_cls(self.manager_config)
         truth = truth if truth is not None else GroundTruth.from_env(env)
         needing = [n for n, c in ((cfg.decision_maker, maker), (cfg.instruction_manager, manager)) if c.privileged]
         if needing and truth is None:
@@ -368,6 +400,10 @@ class SparseNavPolicy(Policy):
         if truth is not None:
             visibility = VisibilityModel(cfg.visibility)
             visibility.reset(episode_id, truth)
+        if self.judge_config is not None:  # the chat model judges; the stand-in keeps the truth for P/R
+            from evaltool.agent.vlm.visibility import VLMVisibilityJudge
+
+            visibility = VLMVisibilityJudge(self.judge_config, truth=visibility)
         preset = env.preset
         return Grounding(trigger, segmenter, LandmarkMemory(cfg.memory), visibility, truth,
                          (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory)

@@ -63,3 +63,48 @@ def test_record_run_then_replay_only_run(tiny_bench, tmp_path, monkeypatch):
     for f in [*tmp_path.rglob("*")]:
         if f.is_file():
             assert KEY.encode() not in f.read_bytes(), f
+
+
+def _llm_and_judge(body):
+    system = body["messages"][0]["content"]
+    if "split a navigation instruction" in system:
+        reply = {"steps": [{"text": "Walk down the hallway", "landmarks": []},
+                           {"text": "stop next to the plant", "landmarks": ["plant"]}]}
+    else:
+        assert "judge what a robot's camera sees" in system and body["messages"][1]["content"][1]["type"] == "image_url"
+        reply = {"labels": ["plant"], "visible": True, "ground": True}
+    return 200, completion(json.dumps(reply))
+
+
+@pytest.mark.slow
+def test_llm_manager_and_vlm_visibility_judge_in_the_loop(tmp_path):
+    from evaltool.agent.policy import EpisodeHooks, make_policy
+    from evaltool.sim.env import SimEnv
+    from tests.agent.corridors import corridor, episode
+
+    sc = corridor()
+    ep = episode(sc.scene_id, "Walk down the hallway and stop next to the plant.", (0.0, 0.0, -9.3))
+    with ScriptedServer(default=_llm_and_judge) as srv:
+        client = {"base_url": srv.base_url, "model": "m", "api_key_env": "", "cache_mode": "off", "cache_dir": ""}
+        policy = make_policy("sparsenav", {"decision_maker": "language-rules", "semantic_scope": "instruction",
+                                           "instruction_manager": "llm", "instruction_manager_config": {"client": client},
+                                           "visibility_judge": "vlm", "visibility_judge_config": client})
+        assert policy.needs_rgb and not any("visibility: privileged" in s for s in policy.stand_ins)
+        env = SimEnv(sc, ep, "r2r", max_steps=300, render_rgb=policy.needs_rgb)
+        out = policy.run_episode(env, EpisodeHooks())
+        systems = [r["messages"][0]["content"] for r in srv.requests]
+    assert out.reason == "stop" and float(env.distance_to_goal(env.position)[0]) < 3.0
+    assert sum("split a navigation" in s for s in systems) == 1 and sum("camera sees" in s for s in systems) >= 1
+
+
+@pytest.mark.parametrize("raw,msg", [
+    ({"visibility_judge": "human"}, "visibility_judge"), ({"visibility_judge": "vlm"}, "needs visibility_judge_config"),
+    ({"instruction_manager": "rules", "instruction_manager_config": {"x": 1}}, "takes no settings"),
+    ({"instruction_manager": "llm", "instruction_manager_config": {"client": {"model": ""}}}, "model is empty"),
+])
+def test_bad_manager_and_judge_config(raw, msg):
+    from evaltool.agent.policy import make_policy
+    from evaltool.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=msg):
+        make_policy("sparsenav", {"decision_maker": "language-rules", **raw})
