@@ -49,3 +49,12 @@ def test_t_junction_turns_the_side_the_instruction_names(side, x):
     assert metrics["sr"] == 1.0, hooks.decisions
     assert np.sign(traj.positions[-1][0]) == np.sign(x)  # ended in the named arm (Habitat -X is left)
     assert any(c for *_, c in hooks.decisions)  # sub-goals completed on the way
+
+
+@pytest.mark.slow
+def test_bev_view_and_frame_memory_cannot_change_its_choices():
+    sc = t_junction()
+    ep = episode(sc.scene_id, "Turn right at the couch. Stop next to the lamp.", (5.0, 0.0, -5.2))
+    _, base, _, _ = _run(sc, ep)
+    _, other, _, _ = _run(sc, ep, {"bev_view": "global_north_up", "bev_size": [256, 256], "frame_memory": 4})
+    assert np.array_equal(base.positions, other.positions)  # it reads no image: same trajectory, by construction
