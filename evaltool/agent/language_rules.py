@@ -56,6 +56,8 @@ class LanguageRulesConfig:
     ahead_weight: exploration cost = distance * (1 + ahead_weight * (1 - cos(bearing))) (unitless).
     explore_min_distance: frontiers nearer than this are skipped while farther ones exist (m): a
         frontier at the agent's feet is the edge of what it has not turned to see yet.
+    patience: decisions a sub-goal (not the last) may spend exploring for a landmark never found
+        before it is taken as passed unseen and completed (count; 0 = wait for it forever).
     """
 
     reach_radius: float = 1.5
@@ -66,11 +68,14 @@ class LanguageRulesConfig:
     turn_min_lateral: float = 0.5
     ahead_weight: float = 0.5
     explore_min_distance: float = 1.0
+    patience: int = 0
 
     def __post_init__(self):
         for name in ("reach_radius", "pass_radius", "stop_radius", "min_gain", "turn_min_lateral"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected > 0 m")
+        if self.patience < 0:
+            raise ConfigError(f"patience = {self.patience!r}: expected a count of decisions >= 0")
         if self.visited_penalty < 0 or self.ahead_weight < 0 or self.explore_min_distance < 0:
             raise ConfigError(f"visited_penalty = {self.visited_penalty!r}, ahead_weight = {self.ahead_weight!r}, "
                               f"explore_min_distance = {self.explore_min_distance!r}: expected >= 0")
@@ -137,6 +142,7 @@ class RuleFollower:
     def __init__(self, cfg: LanguageRulesConfig):
         self.cfg = cfg
         self.closest: dict[int, float] = {}  # sub-goal index -> closest approach to its landmark (m)
+        self.searching: dict[int, int] = {}  # sub-goal index -> decisions spent looking for its landmark
 
     # --- choosing among candidates --------------------------------------------------------------
     def _toward(self, target: np.ndarray, agent: np.ndarray, cands) -> tuple[object | None, float]:
@@ -200,6 +206,11 @@ class RuleFollower:
             if nxt:  # the next landmark is already known: the current step was passed unseen
                 return Decision(None, rationale=f"{tag}: landmark not seen, the next one is known: complete",
                                 subinstruction_complete=True)
+            self.searching[i] = self.searching.get(i, 0) + 1
+            if tracked and i + 1 < n and self.cfg.patience and self.searching[i] > self.cfg.patience:
+                c, why = self.explore(agent, heading, cands)
+                return Decision(None if c is None else c.id, subinstruction_complete=True,
+                                rationale=f"{tag}: landmark not found in {self.cfg.patience} decisions: taken as passed; {why}")
             c, why = self.explore(agent, heading, cands)
             if c is None and kind == "stop":
                 return Decision(None, stop=True, rationale=f"{tag}: landmark never found and nothing left to explore: stop")

@@ -100,3 +100,14 @@ def test_registered_non_privileged_and_config_is_validated():
         build_dataclass(cls.Config, {"reach_radius": 0}, where="decision_maker_config")
     with pytest.raises(ConfigError, match="unknown key"):
         build_dataclass(cls.Config, {"radius": 1.0}, where="decision_maker_config")
+
+
+def test_patience_gives_up_on_a_landmark_never_found():
+    subs = [sub("Walk past the rug.", ["rug"], "walk", "past"), sub("Stop by the bed.", ["bed"], "stop", "by")]
+    rules = RuleFollower(LanguageRulesConfig(patience=2))
+    flags = [rules.decide(subs, 0, [], (0, 0), 0.0, JUNCTION).subinstruction_complete for _ in range(3)]
+    assert flags == [False, False, True]
+    forever = RuleFollower(LanguageRulesConfig())
+    assert not any(forever.decide(subs, 0, [], (0, 0), 0.0, JUNCTION).subinstruction_complete for _ in range(20))
+    last = RuleFollower(LanguageRulesConfig(patience=1))  # the final sub-goal is never given up
+    assert not any(last.decide(subs, 1, [], (0, 0), 0.0, JUNCTION).stop for _ in range(5))
