@@ -60,5 +60,11 @@ class LogError(EvaltoolError):
 
 class MissingExtraError(EvaltoolError):
     """A feature whose optional dependencies (an install extra such as ``evaltool[sim]``) are not installed."""
+
+
 class PerceptionError(EvaltoolError):
     """Unusable input to a perception component (instruction, mask, label, segmenter, memory)."""
+
+
+class VLMError(EvaltoolError):
+    """A VLM request that failed (transport, HTTP status, retries exhausted) or a replay-only cache miss."""

@@ -34,6 +34,8 @@ class SplitSpec:
         via_landmarks: (min, max) landmarks the route must pass through before the goal.
         default: built by ``evaltool datasets build`` without ``--split``.
         max_attempts_per_episode: candidate routes tried per kept episode before the scene gives up.
+        wording: the instruction template bank, ``dev`` or ``heldout`` (phrasings, verbs and relation
+            words ``dev`` never uses; the ``test`` splits use it).
     """
 
     name: str
@@ -44,6 +46,7 @@ class SplitSpec:
     via_landmarks: tuple[int, int] = (0, 0)
     default: bool = True
     max_attempts_per_episode: int = 30
+    wording: str = "dev"
 
     @property
     def scene_seeds(self) -> list[int]:
@@ -105,8 +108,14 @@ def _flag(value, *, path, record, name):
     return value
 
 
+def _word(value, *, path, record):
+    if not isinstance(value, str):
+        raise ConfigError(f"wording must be a template-bank name, got {value!r}", path=path, record=record)
+    return value
+
+
 _SPLIT_KEYS = {"seeds", "episodes_per_scene", "geodesic_range", "sub_instructions", "via_landmarks", "default",
-               "max_attempts_per_episode"}
+               "max_attempts_per_episode", "wording"}
 _TOP_KEYS = {"name", "generator_version", "style", "preset", "splits", "layout", "description"}
 
 
@@ -152,7 +161,12 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
             default=_flag(raw.get("default", True), path=path, record=rec, name="default"),
             max_attempts_per_episode=_number(raw.get("max_attempts_per_episode", 30), int, path=path, record=rec,
                                              name="max_attempts_per_episode"),
+            wording=_word(raw.get("wording", "dev"), path=path, record=rec),
         )
+        from evaltool.datasets.instructions import TEMPLATE_BANKS
+
+        if spec.wording not in TEMPLATE_BANKS:
+            raise ConfigError(f"wording {spec.wording!r}: expected one of {', '.join(TEMPLATE_BANKS)}", path=path, record=rec)
         if spec.episodes_per_scene < 1 or spec.sub_instructions[0] < 1:
             raise ConfigError("episodes_per_scene and sub_instructions must be >= 1", path=path, record=rec)
         if spec.max_attempts_per_episode < 1 or spec.geodesic_range[0] < 0 or spec.via_landmarks[0] < 0:

@@ -226,6 +226,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
             else:
                 unscored.append(ep.episode_id)
             folder.add_row(row)
+            _add_usage(manifest, row.get("stats") or {})
             manifest["counts"]["completed" if not error else "failed"] += 1
             if error:
                 manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
@@ -254,6 +255,18 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
         folder.write_manifest(manifest)
         folder.close()
     return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"])
+
+
+def _add_usage(manifest: dict[str, Any], stats: dict[str, Any]) -> None:
+    """Per-run totals of a VLM maker's per-episode accounting (``vlm_*`` / ``vlm_est_*`` row stats)."""
+    for k, v in stats.items():
+        if not k.startswith("vlm_") or isinstance(v, str):
+            continue
+        usage = manifest.setdefault("vlm_usage", {})
+        if isinstance(v, bool):
+            usage[k] = usage.get(k, True) and v
+        elif isinstance(v, (int, float)):
+            usage[k] = round(usage.get(k, 0) + v, 6)
 
 
 def _version() -> str:
