@@ -1,32 +1,47 @@
-"""The run folder: what ``run_benchmark`` writes, and how nothing finished is lost.
+"""The run folder: what ``run_benchmark`` and ``evaltool ablate`` write, and how nothing finished is lost.
 
 ```
-<out>/manifest.json       schema version, versions, commit, config, seeds, preset, policy, dataset, times, status
-<out>/predictions.json    R2R-CE leaderboard format, rewritten (atomically) after every episode
-<out>/per_episode.jsonl   one row per episode, appended and flushed as each completes
-<out>/summary.json        the ScoreResult JSON (as ``evaltool score --format json`` prints it)
-<out>/episodes/<id>.mcap  with --record: one episode log per episode
+<out>/manifest.json        schema version, versions, commit, config (+ its hash), seeds, preset, policy,
+                           dataset, times, status, and ``files``: every file of the run, relative
+<out>/predictions.json     R2R-CE leaderboard format, rewritten (atomically) after every episode
+<out>/trajectories.jsonl   one trajectory per episode (positions, headings, stop, logged distances),
+                           appended and fsynced as each completes: what a resumed run re-scores from
+<out>/per_episode.jsonl    one row per episode, appended and flushed as each completes (written last:
+                           an episode with a row is finished)
+<out>/summary.json         the ScoreResult JSON (as ``evaltool score --format json`` prints it)
+<out>/episodes/<id>.mcap   with --record: one episode log per episode
 ```
+
+Resume (:meth:`RunFolder.open` with ``resume=True``): a folder whose manifest carries the same
+``config_hash`` keeps its finished episodes (those with a row); a torn last line (kill -9 during a
+write) is dropped; a prediction or trajectory without a row is dropped and its episode runs again.
+A folder of another config is refused unless ``overwrite``. A folder without ``manifest.json`` that
+holds run files is never treated as empty: it is refused unless ``overwrite``, and then only the files
+a run writes are removed.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from evaltool.errors import ConfigError
+from evaltool.errors import ConfigError, DataError
 
 #: bump when the run folder's files change meaning
 RUN_SCHEMA_VERSION = 1
 MANIFEST = "manifest.json"
 PREDICTIONS = "predictions.json"
+TRAJECTORIES = "trajectories.jsonl"
 PER_EPISODE = "per_episode.jsonl"
 SUMMARY = "summary.json"
 EPISODES_DIR = "episodes"
+_RUN_FILES = (PREDICTIONS, TRAJECTORIES, PER_EPISODE, SUMMARY)
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -39,6 +54,26 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def canonical_hash(obj: Any) -> str:
+    """sha256 of the canonical JSON of ``obj`` (sorted keys, no whitespace)."""
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def config_identity(config_plain: dict[str, Any], policy_config: Any, dataset_key: Any) -> dict[str, Any]:
+    """What decides a run's per-episode results: the fields hashed into ``config_hash``.
+
+    The run config without where it is written or which episodes are selected (``out``,
+    ``overwrite``, ``limit``, ``episodes``, ``bootstrap``, ``record``, folders), the policy's resolved
+    config (defaults filled in), the dataset's cache key and the folder schema. So a run extended to
+    more episodes, or a table rerun with a different episode count, resumes the same folder.
+    """
+    skip = {"out", "overwrite", "limit", "episodes", "bootstrap", "record", "datasets_root", "manifest_dir",
+            "policy_config", "candidates"}
+    return {"schema": RUN_SCHEMA_VERSION, "run": {k: v for k, v in config_plain.items() if k not in skip},
+            "policy_config": policy_config, "dataset": dataset_key}
+
+
 def leaderboard_records(traj) -> list[dict[str, Any]]:
     """R2R-CE leaderboard records of a trajectory: the start pose, then one per action; ``stop``
     true only on the final record and only when STOP was called."""
@@ -48,19 +83,160 @@ def leaderboard_records(traj) -> list[dict[str, Any]]:
              "stop": bool(traj.stop_called and i == n - 1)} for i in range(n)]
 
 
-class RunFolder:
-    """Writes one run folder; per-episode results reach the disk as each episode completes."""
+def trajectory_record(traj) -> dict[str, Any]:
+    """A JSON line of ``trajectories.jsonl``: everything the scorer reads, floats exact (repr)."""
+    return {"episode_id": str(traj.episode_id), "positions": np.asarray(traj.positions, float).tolist(),
+            "headings": None if traj.headings is None else np.asarray(traj.headings, float).tolist(),
+            "stop_called": bool(traj.stop_called), "num_actions": traj.num_actions,
+            "distance_to_goal": None if traj.distance_to_goal is None else np.asarray(traj.distance_to_goal, float).tolist(),
+            "collisions": None if "collisions" not in traj.extras else np.asarray(traj.extras["collisions"], bool).tolist()}
 
-    def __init__(self, root: str | Path, *, overwrite: bool = False):
+
+def trajectory_from_record(rec: dict[str, Any]):
+    """The :class:`~evaltool.data.trajectory.Trajectory` of a ``trajectories.jsonl`` line."""
+    from evaltool.data.trajectory import Trajectory
+
+    extras = {} if rec.get("collisions") is None else {"collisions": np.array(rec["collisions"], dtype=bool)}
+    return Trajectory(
+        episode_id=str(rec["episode_id"]), positions=np.array(rec["positions"], dtype=float).reshape(-1, 3),
+        stop_called=bool(rec["stop_called"]), num_actions=rec.get("num_actions"),
+        headings=None if rec.get("headings") is None else np.array(rec["headings"], dtype=float),
+        distance_to_goal=None if rec.get("distance_to_goal") is None else np.array(rec["distance_to_goal"], dtype=float),
+        extras=extras,
+    )
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The complete lines of a JSON-lines file; a torn last line (no newline, bad JSON) is dropped,
+    a bad line elsewhere is an error naming the line."""
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    lines = text.split("\n")
+    out = []
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        last = i == len(lines) - 1  # no newline after it: the write was cut short
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            if last:
+                break
+            raise DataError(f"line {i + 1}: invalid JSON ({exc.msg})", path=path) from None
+        if last:
+            break
+        if not isinstance(rec, dict) or "episode_id" not in rec:
+            raise DataError(f"line {i + 1}: expected an object with episode_id", path=path)
+        out.append(rec)
+    return out
+
+
+def read_manifest(root: Path) -> dict[str, Any] | None:
+    """The run folder's manifest, ``None`` when it has none; a malformed one is a ``DataError``."""
+    path = Path(root) / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=path) from None
+    if not isinstance(doc, dict):
+        raise DataError("expected a JSON object", path=path)
+    return doc
+
+
+def run_files_present(root: Path) -> list[str]:
+    """Files of a run (by name) that exist in ``root``: what a folder without a manifest must not lose."""
+    root = Path(root)
+    found = [n for n in _RUN_FILES if (root / n).exists()]
+    logs = root / EPISODES_DIR
+    if logs.is_dir():
+        found += sorted(f"{EPISODES_DIR}/{p.name}" for p in logs.glob("*.mcap"))
+    return found
+
+
+class RunFolder:
+    """Writes one run folder; per-episode results reach the disk as each episode completes.
+
+    ``RunFolder(root, overwrite=...)`` starts a fresh run; :meth:`open` also resumes one.
+    """
+
+    def __init__(self, root: str | Path, *, overwrite: bool = False, config_hash: str | None = None,
+                 resume: bool = False):
         self.root = Path(root)
-        if (self.root / MANIFEST).exists() and not overwrite:
-            raise ConfigError("the folder already holds a run (manifest.json): choose another --out or --overwrite",
-                              path=self.root)
+        self.config_hash = config_hash
+        self.resumed: dict[str, dict[str, Any]] = {}
+        self._predictions: dict[str, str] = {}
+        self._trajectories: dict[str, dict[str, Any]] = {}
+        self.files: set[str] = {MANIFEST}
+        if self.root.exists() and not self.root.is_dir():
+            raise ConfigError("exists and is not a folder: choose another output folder", path=self.root)
+        manifest = read_manifest(self.root)
+        keep = False
+        if manifest is not None:
+            same = config_hash is not None and manifest.get("config_hash") == config_hash
+            if resume and same:
+                keep = True
+            elif not overwrite:
+                if resume:
+                    raise ConfigError(
+                        f"the folder holds a run of another config (config_hash {str(manifest.get('config_hash'))[:12]} "
+                        f"vs {str(config_hash)[:12]}): choose another folder or force it (--force) to start over",
+                        path=self.root)
+                raise ConfigError("the folder already holds a run (manifest.json): choose another --out or --overwrite",
+                                  path=self.root)
+        else:
+            present = run_files_present(self.root)
+            if present and not overwrite:
+                raise ConfigError(f"holds run files ({', '.join(present[:4])}{', ...' if len(present) > 4 else ''}) but no "
+                                  "manifest.json: not treated as empty; move them away or --overwrite", path=self.root)
         self.root.mkdir(parents=True, exist_ok=True)
-        for name in (PREDICTIONS, PER_EPISODE, SUMMARY):
-            (self.root / name).unlink(missing_ok=True)
-        self._predictions: list[str] = []
+        if keep:
+            self._load(manifest)
+        else:
+            self._wipe(manifest)
         self._rows = open(self.root / PER_EPISODE, "a")
+        self._traj_file = open(self.root / TRAJECTORIES, "a")
+        self.files.update((PER_EPISODE, TRAJECTORIES))
+
+    @classmethod
+    def open(cls, root: str | Path, *, config_hash: str, resume: bool = True, overwrite: bool = False) -> RunFolder:
+        """A run folder keyed by ``config_hash``: resumed when it holds the same config."""
+        return cls(root, overwrite=overwrite, config_hash=config_hash, resume=resume)
+
+    def _wipe(self, manifest: dict[str, Any] | None) -> None:
+        """Remove the files a run writes (the manifest's list and the standard names), nothing else."""
+        listed = [str(f) for f in (manifest or {}).get("files", []) if isinstance(f, str)]
+        for name in {*listed, *run_files_present(self.root)}:
+            p = (self.root / name).resolve()
+            if p.is_file() and self.root.resolve() in p.parents and p.name != MANIFEST:
+                p.unlink()
+
+    def _load(self, manifest: dict[str, Any]) -> None:
+        """Keep the finished episodes: rows, and their trajectories and predictions."""
+        rows = _read_jsonl(self.root / PER_EPISODE)
+        trajs = {str(r["episode_id"]): r for r in _read_jsonl(self.root / TRAJECTORIES)}
+        preds: dict[str, Any] = {}
+        if (self.root / PREDICTIONS).is_file():
+            try:
+                preds = json.loads((self.root / PREDICTIONS).read_text())
+            except json.JSONDecodeError:
+                preds = {}  # rebuilt below from the trajectories
+        for row in rows:
+            eid = str(row["episode_id"])
+            self.resumed[eid] = row
+            if eid in trajs:
+                self._trajectories[eid] = trajs[eid]
+                records = preds.get(eid) or leaderboard_records(trajectory_from_record(trajs[eid]))
+                self._predictions[eid] = f"{json.dumps(eid)}: {json.dumps(records)}"
+        self.files.update(str(f) for f in manifest.get("files", []) if isinstance(f, str))
+        self.files.discard(SUMMARY)
+        (self.root / SUMMARY).unlink(missing_ok=True)
+        # rewrite the appended files with exactly the kept lines (drops torn or orphaned ones)
+        write_atomic(self.root / PER_EPISODE, "".join(json.dumps(r) + "\n" for r in self.resumed.values()))
+        write_atomic(self.root / TRAJECTORIES, "".join(json.dumps(t) + "\n" for t in self._trajectories.values()))
+        self._write_predictions()
 
     @property
     def episodes_dir(self) -> Path:
@@ -68,24 +244,75 @@ class RunFolder:
         d.mkdir(exist_ok=True)
         return d
 
+    def add_log(self, episode_id: str) -> Path:
+        """The path of an episode's log, listed as one of this run's files."""
+        self.files.add(f"{EPISODES_DIR}/{episode_id}.mcap")
+        return self.episodes_dir / f"{episode_id}.mcap"
+
+    def trajectories(self) -> dict[str, Any]:
+        """The trajectories of the finished episodes, by id (resumed ones included)."""
+        return {eid: trajectory_from_record(rec) for eid, rec in self._trajectories.items()}
+
     def write_manifest(self, manifest: dict[str, Any]) -> None:
+        manifest["files"] = sorted(self.files)
+        if self.config_hash is not None:
+            manifest["config_hash"] = self.config_hash
         write_atomic(self.root / MANIFEST, json.dumps(manifest, indent=1) + "\n")
 
+    def _write_predictions(self) -> None:
+        write_atomic(self.root / PREDICTIONS, "{\n" + ",\n".join(self._predictions.values()) + "\n}\n")
+        self.files.add(PREDICTIONS)
+
     def add_prediction(self, episode_id: str, traj) -> None:
-        """Append one episode to predictions.json (the file is always complete JSON)."""
-        self._predictions.append(f"{json.dumps(str(episode_id))}: {json.dumps(leaderboard_records(traj))}")
-        write_atomic(self.root / PREDICTIONS, "{\n" + ",\n".join(self._predictions) + "\n}\n")
+        """Append one episode to predictions.json (the file is always complete JSON) and its
+        trajectory to trajectories.jsonl."""
+        eid = str(episode_id)
+        rec = trajectory_record(traj)
+        self._traj_file.write(json.dumps(rec) + "\n")
+        self._traj_file.flush()
+        os.fsync(self._traj_file.fileno())
+        self._trajectories[eid] = rec
+        self._predictions[eid] = f"{json.dumps(eid)}: {json.dumps(leaderboard_records(traj))}"
+        self._write_predictions()
 
     def add_row(self, row: dict[str, Any]) -> None:
+        """The episode's row: written last, it marks the episode finished."""
         self._rows.write(json.dumps(row) + "\n")
         self._rows.flush()
         os.fsync(self._rows.fileno())
 
+    def reorder(self, rows: Iterable[dict[str, Any]], order: list[str]) -> None:
+        """Rewrite rows, trajectories and predictions in ``order`` (the split's episode order), so a
+        run's files do not depend on which episode finished first."""
+        rank = {eid: i for i, eid in enumerate(order)}
+        by_rank = sorted(rows, key=lambda r: rank.get(str(r["episode_id"]), len(rank)))
+        self._rows.close()
+        self._traj_file.close()
+        write_atomic(self.root / PER_EPISODE, "".join(json.dumps(r) + "\n" for r in by_rank))
+        ids = [str(r["episode_id"]) for r in by_rank]
+        write_atomic(self.root / TRAJECTORIES,
+                     "".join(json.dumps(self._trajectories[i]) + "\n" for i in ids if i in self._trajectories))
+        self._predictions = {i: self._predictions[i] for i in ids if i in self._predictions}
+        self._write_predictions()
+        self._rows = open(self.root / PER_EPISODE, "a")
+        self._traj_file = open(self.root / TRAJECTORIES, "a")
+
     def write_summary(self, text: str) -> None:
         write_atomic(self.root / SUMMARY, text + "\n")
+        self.files.add(SUMMARY)
 
     def close(self) -> None:
         self._rows.close()
+        self._traj_file.close()
+
+
+def listed_files(root: str | Path) -> list[str] | None:
+    """The files a run folder's manifest lists (relative), ``None`` for a folder without a manifest
+    or a manifest from before the list existed."""
+    manifest = read_manifest(Path(root))
+    if manifest is None or not isinstance(manifest.get("files"), list):
+        return None
+    return [str(f) for f in manifest["files"]]
 
 
 def git_state(start: Path | None = None) -> dict[str, Any]:

@@ -122,7 +122,7 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
         if cfg.record.enabled:
             from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder
 
-            recorder = make_recorder(folder.episodes_dir / f"{episode.episode_id}.mcap", episode, cfg.record, log_meta)
+            recorder = make_recorder(folder.add_log(episode.episode_id), episode, cfg.record, log_meta)
             driven, hooks = RecordingEnv(env, recorder, cfg.record), RecordingHooks(recorder, cfg.record)
         outcome = policy.run_episode(driven, hooks)
         return env.trajectory(), outcome, None, time.perf_counter() - t0
@@ -152,27 +152,32 @@ def _row(episode, traj, outcome, error, seconds, score_fn) -> dict[str, Any]:
     return row
 
 
-def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
-    """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
+def load_split(cfg: RunConfig):
+    """(build, all episodes of the split, the selected ones, datasets root) of a run config; the
+    split is built when missing."""
     from evaltool.datasets.builder import build_datasets
     from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
-    from evaltool.reports.score_format import format_json
-    from evaltool.scoring import ScoreOptions, score
-    from evaltool.sim.presets import get_preset
 
-    t_start = time.perf_counter()
-    started = _now()
-    cfg = config
-    policy = make_policy(cfg.policy, cfg.policy_mapping())
     root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
     (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
     all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
-    episodes = _select(all_eps, cfg, build.episodes_path)
-    preset = get_preset(cfg.preset or build.report["preset"])
-    out = Path(cfg.out) if cfg.out else _default_out(cfg)
-    folder = RunFolder(out, overwrite=cfg.overwrite)
+    return build, all_eps, _select(all_eps, cfg, build.episodes_path), root
+
+
+def run_identity(cfg: RunConfig, policy, build) -> tuple[dict[str, Any], str]:
+    """(what decides the run's results, its config hash): see ``runs.folder.config_identity``."""
+    from evaltool.runs.folder import canonical_hash, config_identity
+
+    ident = config_identity(to_plain(cfg), policy.describe()["config"],
+                            {"cache_key": build.report.get("cache_key"), "manifest_hash": build.report.get("manifest_hash")})
+    ident["policy"] = policy.name
+    return ident, canonical_hash(ident)
+
+
+def build_manifest(cfg: RunConfig, policy, build, root: Path, all_eps: list, episodes: list, preset) -> dict[str, Any]:
+    """The manifest of a run folder, status ``running``."""
     described = policy.describe()
-    manifest: dict[str, Any] = {
+    return {
         "schema_version": RUN_SCHEMA_VERSION,
         "kind": "evaltool.run",
         "evaltool_version": _version(),
@@ -191,38 +196,64 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
                     "gt_file": str(build.gt_path), "scenes_root": str(root), "episodes_in_split": len(all_eps),
                     "episodes_selected": len(episodes)},
         "distance": f"logged (simulator geodesic); fallback geodesic:{root}",
-        "start_time": started, "end_time": None, "status": "running",
+        "start_time": _now(), "end_time": None, "status": "running",
         "counts": {"completed": 0, "failed": 0}, "failed": [],
     }
+
+
+def summarize(cfg: RunConfig, root: Path, episodes: list, trajectories: dict, manifest: dict[str, Any]) -> ScoreResult:
+    """The run's summary score over the episodes with a trajectory, with notes on failed ones."""
+    from evaltool.scoring import ScoreOptions, score
+
+    scored = [e for e in episodes if e.episode_id in trajectories]
+    unscored = [e.episode_id for e in episodes if e.episode_id not in trajectories]
+    if not scored:
+        raise ConfigError("no episode produced a trajectory: nothing to score (see per_episode.jsonl)", path=cfg.out)
+    summary = score(scored, {e.episode_id: trajectories[e.episode_id] for e in scored},
+                    ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=cfg.bootstrap, seed=0))
+    if manifest["counts"]["failed"]:
+        summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
+    if unscored:
+        summary.notes.append(f"{len(unscored)} failed episodes have no trajectory and are not scored: {', '.join(unscored[:10])}")
+    return summary
+
+
+def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
+    """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
+    from evaltool.reports.score_format import format_json
+    from evaltool.scoring import ScoreOptions, score
+    from evaltool.sim.presets import get_preset
+
+    t_start = time.perf_counter()
+    cfg = config
+    policy = make_policy(cfg.policy, cfg.policy_mapping())
+    build, all_eps, episodes, root = load_split(cfg)
+    preset = get_preset(cfg.preset or build.report["preset"])
+    out = Path(cfg.out) if cfg.out else _default_out(cfg)
+    _, chash = run_identity(cfg, policy, build)
+    folder = RunFolder(out, overwrite=cfg.overwrite, config_hash=chash)
+    manifest = build_manifest(cfg, policy, build, root, all_eps, episodes, preset)
     folder.write_manifest(manifest)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
-    scored_eps, trajectories, unscored = [], {}, []
+    trajectories = {}
     scenes = _Scenes(root, preset)
+    described = policy.describe()
     log_meta = {"policy": described["policy"], "stand_ins": json.dumps(described["stand_ins"])}
     try:
         for i, ep in enumerate(episodes):
+            seed_episode(cfg, ep.episode_id)
             traj, outcome, error, secs = _run_one(policy, ep, scenes, cfg, folder, log_meta)
             row = _row(ep, traj, outcome, error, secs, lambda e, t: score(e, t, options))
             if traj is not None:
                 folder.add_prediction(ep.episode_id, traj)
-                scored_eps.append(ep)
                 trajectories[ep.episode_id] = traj
-            else:
-                unscored.append(ep.episode_id)
             folder.add_row(row)
             manifest["counts"]["completed" if not error else "failed"] += 1
             if error:
                 manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
             if progress is not None:
                 progress(EpisodeReport(i, len(episodes), ep.episode_id, row))
-        if not scored_eps:
-            raise ConfigError("no episode produced a trajectory: nothing to score (see per_episode.jsonl)", path=out)
-        summary = score(scored_eps, trajectories, ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance,
-                                                               n_boot=cfg.bootstrap, seed=0))
-        if manifest["counts"]["failed"]:
-            summary.notes.append(f"{manifest['counts']['failed']} episodes failed (see manifest.json 'failed')")
-        if unscored:
-            summary.notes.append(f"{len(unscored)} failed episodes have no trajectory and are not scored: {', '.join(unscored[:10])}")
+        summary = summarize(cfg, root, episodes, trajectories, manifest)
         folder.write_summary(format_json(summary))
         manifest["status"] = "complete"
     except BaseException as exc:
@@ -235,6 +266,18 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
         folder.write_manifest(manifest)
         folder.close()
     return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"])
+
+
+def seed_episode(cfg: RunConfig, episode_id: str) -> None:
+    """Seed numpy's and Python's global generators from (config seed, episode id) before an episode,
+    so a component drawing from them gives the same result for any order, worker or executor."""
+    import random
+
+    import numpy as np
+
+    s = episode_seed(cfg.seed, str(episode_id))
+    random.seed(s)
+    np.random.seed(s)  # noqa: NPY002  (the legacy global generator, for components that use it)
 
 
 def _version() -> str:
