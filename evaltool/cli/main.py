@@ -17,6 +17,8 @@ COMMANDS: tuple[str, ...] = (
     "evaltool.cli.import_cmd",
     "evaltool.cli.datasets_cmd",
     "evaltool.cli.run_cmd",
+    "evaltool.cli.ablate_cmd",
+    "evaltool.cli.regress_cmd",
 )
 
 

@@ -1,0 +1,145 @@
+"""The reports of an ablation session under ``<out>/``:
+
+```
+tables/<table>.md | .csv | .tex    the table (values, 95% CIs, n, paper column, tests vs the default)
+tables/<table>.failures.csv        the failure breakdown per row
+tables/<table>.png                 values with CI bars, the paper's values marked
+README.md                          index of tables and figures, what each stand-in means
+ablate.json                        the session: cells -> run folders, MISSING reasons, timing
+run_dirs.txt                       every run folder of the session, one per line (for ``evaltool regress``)
+```
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from evaltool.ablate.suite import Missing
+from evaltool.reports.ablation import (
+    Cell,
+    build_table,
+    format_csv,
+    format_failures_csv,
+    format_latex,
+    format_markdown,
+    load_run_data,
+)
+from evaltool.runs.folder import write_atomic
+
+#: what each stand-in means for reading the numbers (matched by a word of the manifest's stand-in text)
+STAND_IN_MEANING = {
+    "oracle": "the oracle decision maker knows the geodesic distance to the goal: an upper bound of the geometry "
+              "with a perfect chooser, not an agent result",
+    "reference": "the reference policy drives the simulator's shortest path: the executor's upper bound",
+    "segment": "oracle segmentation (the simulator's object ids) replaces SAM 3: grounding is perfect where an "
+               "object is visible, so localization error comes from depth and clustering only",
+    "visibility": "the trigger's visibility judgement is simulated from ground truth: trigger precision/recall "
+                  "measure the trigger logic, not a detector",
+    "semantics: none": "no grounding at all in these runs (scope none): rows that differ only in semantic settings "
+                       "cannot differ here",
+    "log replay": "decisions replayed from a recorded run, not made again",
+    "annotated": "the gold sub-instruction decomposition replaces the instruction manager",
+}
+
+
+def _table_cells(result, table) -> tuple[dict[tuple[str, str], Cell], list[tuple[str, tuple[str, ...]]]]:
+    splits = [(s.key, s.metrics) for s in table.splits]
+    cells: dict[tuple[str, str], Cell] = {}
+    for c in result.cells[table.id]:
+        row = next(r for r in table.rows if r.name == c.row)
+        cell = Cell(c.row, c.split.key, c.split.metrics, paper=row.paper.get(c.split.key, {}), note=row.note)
+        if isinstance(c, Missing):
+            cell.missing = c.reason
+        else:
+            st = result.runs[result.cell_runs[(table.id, c.row, c.split.key)]]
+            cell.run = load_run_data(st.out, [e.episode_id for e in st.episodes])
+        cells[(c.row, c.split.key)] = cell
+    return cells, splits
+
+
+def _meanings(stand_ins: list[str]) -> list[str]:
+    out = []
+    for s in stand_ins:
+        hits = [m for k, m in STAND_IN_MEANING.items() if k in s.lower()]
+        out.append(f"- **{s}**" + (f": {hits[0]}" if hits else ""))
+    return out
+
+
+def write_reports(result, *, n_boot: int = 2000) -> list[Path]:
+    """Every table's files, the index README and ablate.json; returns the files written."""
+    out = Path(result.out)
+    tdir = out / "tables"
+    tdir.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    index: list[dict[str, Any]] = []
+    all_stand_ins: set[str] = set()
+    for table in result.tables:
+        cells, splits = _table_cells(result, table)
+        rep = build_table(table.id, table.title, table.default, splits, [r.name for r in table.rows], cells,
+                          paper_source=table.paper_source, notes=table.notes, n_boot=n_boot)
+        files = {
+            "md": format_markdown(rep), "csv": format_csv(rep), "tex": format_latex(rep),
+            "failures.csv": format_failures_csv(rep),
+        }
+        for ext, text in files.items():
+            p = tdir / f"{table.id}.{ext}"
+            write_atomic(p, text)
+            written.append(p)
+        png = tdir / f"{table.id}.png"
+        try:
+            from evaltool.reports.plots import plot_table
+
+            plot_table(rep, png)
+            written.append(png)
+        except ImportError:
+            png = None
+        all_stand_ins.update(rep.stand_ins())
+        index.append({
+            "table": table.id, "title": table.title, "file": str(table.path), "default": table.default,
+            "reports": {k: f"tables/{table.id}.{k}" for k in files} | ({"png": f"tables/{table.id}.png"} if png else {}),
+            "cells": [{"row": c.row, "split": c.split, "run_dir": str(result.run_dirs.get((table.id, c.row, c.split), "")) or None,
+                       "missing": c.missing, "episodes": c.n} for c in cells.values()],
+        })
+    readme = out / "README.md"
+    write_atomic(readme, _readme(result, index, sorted(all_stand_ins)))
+    written.append(readme)
+    session = {
+        "tables": index,
+        "runs": {k: {"dir": str(st.out), "rows": st.labels, "episodes": len(st.episodes)} for k, st in result.runs.items()},
+        "timing": {"seconds": round(result.seconds, 2), "episodes_run": result.episodes_run,
+                   "episodes_resumed": result.episodes_resumed, "episodes_per_second": round(result.episodes_per_second, 4),
+                   "jobs": result.jobs, "executor": result.executor},
+    }
+    write_atomic(out / "ablate.json", json.dumps(session, indent=1) + "\n")
+    write_atomic(out / "run_dirs.txt", "".join(f"{st.out}\n" for st in result.runs.values()))
+    written += [out / "ablate.json", out / "run_dirs.txt"]
+    return written
+
+
+def _readme(result, index: list[dict[str, Any]], stand_ins: list[str]) -> str:
+    lines = ["# Ablation reports", "",
+             "Generated by `evaltool ablate` (`make ablations`) from the run folders under `runs/` (per-episode rows). "
+             "Every number here was measured by this toolkit on its own benchmarks; the `(paper)` columns are the "
+             "SparseNav paper's reported values (a VLM and a real simulator), shown beside ours, never targets.", "",
+             "| table | rows run | missing | files |", "|---|---|---|---|"]
+    for t in index:
+        ran = sum(1 for c in t["cells"] if not c["missing"])
+        miss = sum(1 for c in t["cells"] if c["missing"])
+        files = ", ".join(f"[{k}]({v})" for k, v in t["reports"].items())
+        lines.append(f"| {t['title']} (`{t['file']}`) | {ran} | {miss} | {files} |")
+    lines += ["", "## Stand-ins in these runs and what they mean for reading the numbers", ""]
+    lines += _meanings(stand_ins) or ["- none"]
+    lines += ["", "## Reading the tables", "",
+              "- Each value: the mean over the episodes, with its 95% bootstrap interval (episodes resampled).",
+              "- Against the default row: the paired bootstrap interval of the difference over the same episodes, and "
+              "the exact McNemar test for SR; 'distinguishable: no' means this episode count cannot tell the rows apart.",
+              "- MISSING rows name a component or config field of the shared vocabulary that the code does not have yet; "
+              "they run once it is registered (rerun `make ablations`: finished runs are resumed, not repeated).",
+              "- Failure breakdown: each episode in the first matching category of success, error, stopped too far "
+              "(STOP called >= the success distance away), off the map (no navigable map cell near the agent), stuck "
+              "(>= 10 follower stuck/budget outcomes), landmark never grounded, step limit.", "",
+              f"Session: {result.episodes_run} episodes run, {result.episodes_resumed} resumed, {result.seconds:.1f} s, "
+              f"{result.jobs} jobs ({result.executor})."]
+    return "\n".join(lines) + "\n"

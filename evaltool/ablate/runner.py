@@ -1,0 +1,256 @@
+"""``run_ablations(tables, options)``: every row of the given tables as resumable runs, then the reports.
+
+1. Each table's (row, split) cells are resolved (:mod:`evaltool.ablate.suite`); cells that cannot run
+   yet are MISSING with the reason.
+2. Identical configs (same ``config_hash``) run once, in ``<out>/runs/<benchmark>.<split>/<hash12>/``,
+   whichever tables share them.
+3. Each run folder is resumed (:class:`~evaltool.runs.folder.RunFolder`): finished episodes are skipped;
+   a folder of another config is refused unless ``force``.
+4. The pending (run, episode) pairs are grouped by scene into units and run by the executor; the
+   parent writes each result as it arrives, then finalizes each run (rows in split order, summary).
+5. The reports (:mod:`evaltool.ablate.outputs`) are written under ``<out>/tables/`` from the rows.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
+from evaltool.ablate.work import RunWork, make_units
+from evaltool.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class AblateOptions:
+    """Attributes:
+    out: the output root (run folders under ``runs/``, reports under ``tables/``).
+    episodes: episodes per split (the first N in split order); ``None``: every episode.
+    jobs: worker processes (count); ``None``: the machine's core count.
+    executor: ``local`` or ``ray``.
+    address: a Ray cluster address (``HOST:PORT``), ``None``: a local Ray instance.
+    force: start over in a run folder that holds another config's run.
+    datasets_root, manifest_dir: where benchmarks are built / defined (``None``: the checkout's).
+    build: build a missing split (else a missing split is an error saying how to build it).
+    progress: show a progress bar on stderr.
+    n_boot: bootstrap resamples of the reports (count).
+    reports: write the reports after running.
+    """
+
+    out: str = "reports/out"
+    episodes: int | None = 100
+    jobs: int | None = None
+    executor: str = "local"
+    address: str | None = None
+    force: bool = False
+    datasets_root: str | None = None
+    manifest_dir: str | None = None
+    build: bool = True
+    progress: bool = True
+    n_boot: int = 2000
+    reports: bool = True
+
+    def __post_init__(self):
+        if self.episodes is not None and (isinstance(self.episodes, bool) or self.episodes < 1):
+            raise ConfigError(f"episodes = {self.episodes!r}: expected a count >= 1 or all")
+        if self.jobs is not None and self.jobs < 1:
+            raise ConfigError(f"jobs = {self.jobs!r}: expected >= 1 worker processes")
+        if self.n_boot < 1 or self.n_boot > 100_000:
+            raise ConfigError(f"n_boot = {self.n_boot!r}: expected 1-100000 resamples")
+
+
+@dataclass
+class RunState:
+    """One unique run of the session."""
+
+    key: str
+    spec: RunSpec
+    labels: list[str]
+    policy: Any
+    build: Any
+    root: Path
+    all_eps: list
+    episodes: list
+    preset: Any
+    out: Path
+    folder: Any = None
+    manifest: dict[str, Any] = field(default_factory=dict)
+    results: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+@dataclass
+class AblateResult:
+    """What a session did: runs (by key), cells per table, timing, where the reports are."""
+
+    out: Path
+    tables: list[Any]
+    cells: dict[str, list[RunSpec | Missing]]
+    runs: dict[str, RunState]
+    run_dirs: dict[tuple[str, str, str], Path]  # (table, row, split key) -> run folder
+    cell_runs: dict[tuple[str, str, str], str]  # (table, row, split key) -> run key
+    episodes_run: int
+    episodes_resumed: int
+    seconds: float
+    jobs: int
+    executor: str
+    reports: list[Path] = field(default_factory=list)
+
+    @property
+    def episodes_per_second(self) -> float:
+        return self.episodes_run / self.seconds if self.seconds > 0 else 0.0
+
+
+def _split_loader(options: AblateOptions):
+    from evaltool.runs.runner import load_split
+
+    cache: dict[tuple, Any] = {}
+
+    def load(cfg):
+        key = (cfg.benchmark, cfg.split, cfg.datasets_root, cfg.manifest_dir, cfg.limit)
+        if key not in cache:
+            if not options.build:
+                _require_built(cfg)
+            cache[key] = load_split(cfg)
+        return cache[key]
+
+    return load
+
+
+def _require_built(cfg) -> None:
+    from evaltool.runs.runner import CHECKOUT
+
+    root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
+    if not (root / cfg.benchmark / cfg.split / "build_report.json").is_file():
+        raise ConfigError(f"split {cfg.benchmark}/{cfg.split} is not built under {root}: build it with "
+                          f"`evaltool datasets build --benchmark {cfg.benchmark} --split {cfg.split}"
+                          f"{' --out ' + str(root) if cfg.datasets_root else ''}` (or drop --no-build)")
+
+
+def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, RunState], dict[tuple[str, str, str], str]]:
+    """Resolve every cell and dedupe the runs: (cells by table, runs by config hash, cell -> run key)."""
+    from evaltool.agent.policy import make_policy
+    from evaltool.runs.runner import run_identity
+    from evaltool.sim.presets import get_preset
+
+    load = _split_loader(options)
+    cells: dict[str, list] = {}
+    runs: dict[str, RunState] = {}
+    cell_run: dict[tuple[str, str, str], str] = {}
+    for t in tables:
+        resolved = resolve_table(t, datasets_root=options.datasets_root, manifest_dir=options.manifest_dir,
+                                 limit=options.episodes)
+        cells[t.id] = resolved.cells
+        for c in resolved.cells:
+            if isinstance(c, Missing):
+                continue
+            cfg = c.config
+            if cfg.record.enabled:
+                raise ConfigError("record: episode logs are not written by ablation runs (use evaltool run --record)",
+                                  path=t.path, record=c.row)
+            policy = make_policy(cfg.policy, cfg.policy_mapping())
+            build, all_eps, eps, root = load(cfg)
+            _, key = run_identity(cfg, policy, build)
+            label = f"{t.id}/{c.row}"
+            if key in runs:
+                runs[key].labels.append(label)
+            else:
+                out = Path(options.out) / "runs" / f"{cfg.benchmark}.{cfg.split}" / key[:12]
+                runs[key] = RunState(key, c, [label], policy, build, root, all_eps, eps,
+                                     get_preset(cfg.preset or build.report["preset"]), out)
+            cell_run[(t.id, c.row, c.split.key)] = key
+    return cells, runs, cell_run
+
+
+def _open(st: RunState, options: AblateOptions) -> None:
+    from evaltool.runs.folder import RunFolder
+    from evaltool.runs.runner import build_manifest
+
+    st.folder = RunFolder.open(st.out, config_hash=st.key, resume=True, overwrite=options.force)
+    st.results = dict(st.folder.resumed)
+    st.manifest = build_manifest(st.spec.config, st.policy, st.build, st.root, st.all_eps, st.episodes, st.preset)
+    st.manifest["ablation"] = {"rows": st.labels, "explicit_config": st.spec.explicit}
+    _count(st)
+    st.folder.write_manifest(st.manifest)
+
+
+def _count(st: RunState) -> None:
+    rows = st.results.values()
+    st.manifest["counts"] = {"completed": sum(r["status"] == "ok" for r in rows), "failed": sum(r["status"] != "ok" for r in rows)}
+    st.manifest["failed"] = [{"episode_id": r["episode_id"], "error": r["error"]} for r in rows if r["status"] != "ok"]
+
+
+def _finalize(st: RunState) -> None:
+    from evaltool.reports.score_format import format_json
+    from evaltool.runs.runner import summarize
+
+    order = [e.episode_id for e in st.all_eps]
+    st.folder.reorder(st.results.values(), order)
+    selected = [e for e in st.all_eps if e.episode_id in st.results]
+    summary = summarize(st.spec.config, st.root, selected, st.folder.trajectories(), st.manifest)
+    st.folder.write_summary(format_json(summary))
+    st.manifest["status"] = "complete"
+    st.manifest["dataset"]["episodes_selected"] = len(selected)
+
+
+def run_ablations(table_paths: list[str | Path], options: AblateOptions | None = None) -> AblateResult:
+    """Run every runnable row of the tables (resuming), write the run folders and the reports."""
+    from evaltool.ablate.executors import EXECUTORS
+    from evaltool.runs.runner import _now
+
+    options = options or AblateOptions()
+    run_exec = EXECUTORS.get(options.executor)
+    jobs = options.jobs or os.cpu_count() or 1
+    t0 = time.perf_counter()
+    tables = load_tables(list(table_paths))
+    cells, runs, cell_run = plan(tables, options)
+    for st in runs.values():
+        _open(st, options)
+    resumed = sum(len(st.results) for st in runs.values())
+    pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
+    units = make_units(pending, jobs)
+    works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
+    bar = None
+    if options.progress and pending:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
+    done = 0
+    try:
+        for res in run_exec(f"{os.getpid()}-{t0}", works, units, jobs=jobs, address=options.address):
+            st = runs[res.run]
+            if res.trajectory is not None:
+                st.folder.add_prediction(res.episode_id, res.trajectory)
+            st.folder.add_row(res.row)
+            st.results[res.episode_id] = res.row
+            _count(st)
+            st.folder.write_manifest(st.manifest)
+            done += 1
+            if bar is not None:
+                bar.update(1)
+        for st in runs.values():
+            _finalize(st)
+    except BaseException as exc:
+        for st in runs.values():
+            if st.manifest.get("status") == "running":
+                st.manifest["status"] = "interrupted"
+                st.manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        for st in runs.values():
+            if st.folder is not None:
+                st.manifest["end_time"] = _now()
+                st.folder.write_manifest(st.manifest)
+                st.folder.close()
+    seconds = time.perf_counter() - t0
+    run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
+    result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs, options.executor)
+    if options.reports:
+        from evaltool.ablate.outputs import write_reports
+
+        result.reports = write_reports(result, n_boot=options.n_boot)
+    return result

@@ -1,0 +1,310 @@
+"""Ablation tables from YAML (``ablations/<table>.yaml``) and their rows resolved to run configs.
+
+A table file:
+
+```yaml
+table: waypoints                      # the table's id (file names under reports/out/tables/)
+title: Waypoint candidate sets        # caption
+base: base.yaml                       # a run config (file, relative to this one, or a mapping)
+base_set: {}                          # policy_config overrides for every row of this table
+splits:                               # each row runs on each split
+  - {benchmark: gen-r2r, split: val_unseen, metrics: [sr, spl, ne, osr]}
+default: frontier+front+sides         # the row every other row is compared against
+paper_source: "SparseNav paper, ..."  # where the paper's values come from
+rows:
+  - name: local
+    set: {candidate_set: local}       # policy_config overrides (the shared vocabulary)
+    run: {}                           # run-level overrides (RunConfig fields), rarely needed
+    paper: {sr: 0.291}                # the paper's values (rates as fractions, metres); with several
+                                      # splits keyed by benchmark: {gen-r2r: {sr: ...}, gen-rxr: {...}}
+```
+
+A row whose ``run`` names another policy than the base does not inherit the base's
+``policy_config``. :func:`resolve_table` turns each (row, split) into a :class:`RunSpec` or a
+:class:`Missing` (a field or component of the shared vocabulary the code does not have yet).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from evaltool.ablate import vocabulary
+from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
+
+_TABLE_KEYS = {"table", "title", "base", "base_set", "splits", "metrics", "default", "paper_source", "rows", "notes"}
+_ROW_KEYS = {"name", "set", "run", "paper", "note"}
+_SPLIT_KEYS = {"benchmark", "split", "metrics"}
+#: metrics read from per-episode rows beyond the scorer's (see reports.ablation.ROW_METRICS)
+ROW_METRIC_NAMES = ("loc_error", "trigger_precision", "trigger_recall")
+
+
+@dataclass(frozen=True)
+class SplitSpec:
+    """One split a table is measured on, with the metrics shown for it."""
+
+    benchmark: str
+    split: str
+    metrics: tuple[str, ...]
+
+    @property
+    def key(self) -> str:
+        return f"{self.benchmark}/{self.split}"
+
+
+@dataclass(frozen=True)
+class Row:
+    name: str
+    set: dict[str, Any]
+    run: dict[str, Any]
+    paper: dict[str, dict[str, float]]  # by split key
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Table:
+    path: Path
+    id: str
+    title: str
+    base: dict[str, Any]
+    splits: tuple[SplitSpec, ...]
+    default: str
+    rows: tuple[Row, ...]
+    paper_source: str = ""
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A resolved (row, split): the run config and, once the split is loaded, its identity."""
+
+    table: str
+    row: str
+    split: SplitSpec
+    config: Any  # RunConfig
+    explicit: dict[str, Any]  # the merged mapping the table wrote (before defaults): the gate's key
+
+
+@dataclass(frozen=True)
+class Missing:
+    """A (row, split) that cannot run yet, and why."""
+
+    table: str
+    row: str
+    split: SplitSpec
+    reason: str
+
+
+@dataclass
+class Resolved:
+    table: Table
+    cells: list[RunSpec | Missing] = field(default_factory=list)
+
+
+def _metrics(value: Any, path: Path, where: str) -> tuple[str, ...]:
+    from evaltool.metrics.registry import METRICS
+
+    if not isinstance(value, list) or not value or not all(isinstance(m, str) for m in value):
+        raise ConfigError(f"{where}: expected a non-empty list of metric names", path=path)
+    for m in value:
+        if m not in METRICS and m not in ROW_METRIC_NAMES:
+            raise ConfigError(f"{where}: unknown metric {m!r}; valid: {', '.join([*METRICS.names(), *ROW_METRIC_NAMES])}", path=path)
+    return tuple(value)
+
+
+def _paper(value: Any, splits: tuple[SplitSpec, ...], path: Path, row: str) -> dict[str, dict[str, float]]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError("paper: expected {metric: value}", path=path, record=row)
+    by_bench = {s.benchmark: s.key for s in splits}
+    if len(splits) > 1 or (value and all(k in by_bench for k in value)):
+        unknown = [k for k in value if k not in by_bench]
+        if unknown:
+            raise ConfigError(f"paper: {unknown[0]!r} is not a split of this table; key the values by benchmark: "
+                              f"{', '.join(by_bench)}", path=path, record=row)
+        groups = {by_bench[k]: v for k, v in value.items()}
+    else:
+        groups = {splits[0].key: value}
+    out = {}
+    for key, values in groups.items():
+        if not isinstance(values, dict):
+            raise ConfigError(f"paper[{key}]: expected {{metric: value}}", path=path, record=row)
+        for m, v in values.items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                raise ConfigError(f"paper.{m} = {v!r}: expected a number (rates as fractions, metres)", path=path, record=row)
+        _metrics(list(values), path, f"row {row!r} paper")
+        out[key] = {m: float(v) for m, v in values.items()}
+    return out
+
+
+def load_table(path: str | Path) -> Table:
+    """A table file, validated (unknown keys, metrics, duplicate rows, a default that is a row)."""
+    from evaltool.io.yamlfiles import load_yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("no such table file", path=p)
+    doc = load_yaml(p, "the ablation table")
+    if not isinstance(doc, dict):
+        raise ConfigError("expected a mapping (table, splits, rows, ...)", path=p)
+    unknown = sorted(set(doc) - _TABLE_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(_TABLE_KEYS))}", path=p)
+    for key in ("table", "splits", "rows", "default"):
+        if key not in doc:
+            raise ConfigError(f"missing key {key!r}", path=p)
+    if not isinstance(doc["splits"], list) or not doc["splits"]:
+        raise ConfigError("splits: expected a non-empty list of {benchmark, split, metrics}", path=p)
+    default_metrics = doc.get("metrics")
+    splits = []
+    for i, s in enumerate(doc["splits"]):
+        if not isinstance(s, dict) or set(s) - _SPLIT_KEYS or "benchmark" not in s:
+            raise ConfigError(f"splits[{i}]: expected {{benchmark, split, metrics}}", path=p)
+        ms = s.get("metrics", default_metrics)
+        splits.append(SplitSpec(str(s["benchmark"]), str(s.get("split", "val_unseen")), _metrics(ms, p, f"splits[{i}].metrics")))
+    splits_t = tuple(splits)
+    base = doc.get("base") or {}
+    if isinstance(base, str):
+        from evaltool.runs.config import _read_yaml
+
+        base_path = (p.parent / base) if not Path(base).is_absolute() else Path(base)
+        if not base_path.is_file():
+            raise ConfigError(f"base: no such run config {base_path}", path=p)
+        base = _read_yaml(base_path)
+    if not isinstance(base, dict):
+        raise ConfigError("base: expected a run config file name or mapping", path=p)
+    base = copy.deepcopy(base)
+    base_set = doc.get("base_set") or {}
+    if not isinstance(base_set, dict):
+        raise ConfigError("base_set: expected a mapping of policy_config overrides", path=p)
+    if base_set:
+        base["policy_config"] = _merge(base.get("policy_config") or {}, base_set)
+    if not isinstance(doc["rows"], list) or not doc["rows"]:
+        raise ConfigError("rows: expected a non-empty list", path=p)
+    rows, seen = [], set()
+    for i, r in enumerate(doc["rows"]):
+        if not isinstance(r, dict) or "name" not in r:
+            raise ConfigError(f"rows[{i}]: expected a mapping with a name", path=p)
+        bad = sorted(set(r) - _ROW_KEYS)
+        if bad:
+            raise ConfigError(f"unknown key {bad[0]!r}; valid keys: {', '.join(sorted(_ROW_KEYS))}", path=p, record=r["name"])
+        name = str(r["name"])
+        if name in seen:
+            raise ConfigError("duplicate row name", path=p, record=name)
+        seen.add(name)
+        for key in ("set", "run"):
+            if r.get(key) is not None and not isinstance(r[key], dict):
+                raise ConfigError(f"{key}: expected a mapping", path=p, record=name)
+        rows.append(Row(name, dict(r.get("set") or {}), dict(r.get("run") or {}), _paper(r.get("paper"), splits_t, p, name),
+                        str(r.get("note") or "")))
+    if str(doc["default"]) not in seen:
+        raise ConfigError(f"default {doc['default']!r} is not a row; rows: {', '.join(r.name for r in rows)}", path=p)
+    notes = doc.get("notes") or []
+    return Table(p, str(doc["table"]), str(doc.get("title") or doc["table"]), base, splits_t, str(doc["default"]),
+                 tuple(rows), str(doc.get("paper_source") or ""), tuple(str(n) for n in notes))
+
+
+def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """``a`` with ``b`` merged in (nested mappings merged, everything else replaced)."""
+    out = copy.deepcopy(a)
+    for k, v in b.items():
+        out[k] = _merge(out[k], v) if isinstance(out.get(k), dict) and isinstance(v, dict) else copy.deepcopy(v)
+    return out
+
+
+def row_mapping(table: Table, row: Row, split: SplitSpec) -> dict[str, Any]:
+    """The run-config mapping of one (row, split): base < row.run < the split, policy_config < row.set."""
+    base = copy.deepcopy(table.base)
+    if "policy" in row.run and row.run["policy"] != base.get("policy"):
+        base.pop("policy_config", None)  # another policy: the base's policy config does not apply
+        base.pop("candidates", None)
+    m = _merge(base, row.run)
+    if row.set:
+        m["policy_config"] = _merge(m.get("policy_config") or {}, row.set)
+    m["benchmark"], m["split"] = split.benchmark, split.split
+    return m
+
+
+def _check_vocabulary(policy_cls, mapping: dict[str, Any], table: Table, row: Row) -> list[str]:
+    """Reasons the row is MISSING (vocabulary fields the config lacks); typos raise."""
+    pc = mapping.get("policy_config") or {}
+    if not isinstance(pc, dict):
+        raise ConfigError("policy_config: expected a mapping", path=table.path, record=row.name)
+    fields = {f.name for f in dataclasses.fields(policy_cls.Config)} if dataclasses.is_dataclass(policy_cls.Config) else set()
+    missing = []
+    for key, value in pc.items():
+        if key not in fields and key not in vocabulary.FIELDS:
+            raise ConfigError(f"unknown policy_config key {key!r}; valid keys: {', '.join(sorted(fields | set(vocabulary.FIELDS)))}",
+                              path=table.path, record=row.name)
+        why = vocabulary.check_value(key, value)
+        if why and not (key in vocabulary.ENUMERATED and key in fields and _registered(key, value)):
+            raise ConfigError(why, path=table.path, record=row.name)
+        if key not in fields:
+            missing.append(f"field {key!r} is not in {policy_cls.Config.__name__} yet")
+    return missing
+
+
+def _registered(key: str, value: Any) -> bool:
+    """Whether a name outside the vocabulary is registered anyway (e.g. a test's component)."""
+    if key == "decision_maker":
+        from evaltool.agent.decision import DECISION_MAKERS
+
+        return value in DECISION_MAKERS
+    if key == "candidate_set":
+        from evaltool.geometry.candidates import CANDIDATE_SETS
+
+        return value in CANDIDATE_SETS
+    return False
+
+
+def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str | None = None,
+                manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None) -> RunSpec | Missing:
+    """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name outside
+    the shared vocabulary, an unknown key) raises a ``ConfigError`` naming the file and the row."""
+    from evaltool.agent.configs import build_dataclass
+    from evaltool.agent.policy import POLICIES, make_policy
+    from evaltool.runs.config import RunConfig, _episode_ids
+
+    mapping = row_mapping(table, row, split)
+    explicit = copy.deepcopy(mapping)
+    for k, v in (("datasets_root", datasets_root), ("manifest_dir", manifest_dir), ("limit", limit),
+                 ("success_distance", success_distance)):
+        if v is not None:
+            mapping[k] = v
+    mapping.setdefault("bootstrap", 0)  # the reports bootstrap from per-episode rows
+    try:
+        policy_cls = POLICIES.get(str(mapping.get("policy", "reference")))
+    except RegistryError as exc:
+        raise ConfigError(exc.message, path=table.path, record=row.name) from None
+    missing = _check_vocabulary(policy_cls, mapping, table, row)
+    if missing:
+        return Missing(table.id, row.name, split, "; ".join(missing))
+    cfg = build_dataclass(RunConfig, _episode_ids(mapping), path=table.path, where=f"rows[{row.name}]")
+    try:
+        make_policy(cfg.policy, cfg.policy_mapping())
+    except EvaltoolError as exc:
+        # every name the row uses is in the shared vocabulary (checked above): the code lacks it yet
+        return Missing(table.id, row.name, split, exc.message)
+    return RunSpec(table.id, row.name, split, cfg, explicit)
+
+
+def resolve_table(table: Table, **options) -> Resolved:
+    """Every (row, split) of ``table``, resolved (see :func:`resolve_row`)."""
+    out = Resolved(table)
+    for split in table.splits:
+        for row in table.rows:
+            out.cells.append(resolve_row(table, row, split, **options))
+    return out
+
+
+def load_tables(paths: list[str | Path]) -> list[Table]:
+    tables = [load_table(p) for p in paths]
+    ids = [t.id for t in tables]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise DataError(f"two table files define table {dup[0]!r}")
+    return tables

@@ -1,0 +1,119 @@
+"""Work units of the ablation runner and the code a worker runs on them.
+
+A :class:`Unit` is one scene's share of the pending episodes, of any number of runs: the worker loads
+the scene and its navigable map once (and keeps it for later units of the same scene) and runs each
+(run, episode) pair. It returns :class:`EpisodeDone` results; it never writes a run folder (the
+parent does). Each episode is seeded from (the run's seed, the episode id) before it starts, so its
+result does not depend on the worker, the order or the executor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class RunWork:
+    """What a worker needs to run episodes of one run: its config, datasets root and preset name."""
+
+    config: Any  # RunConfig (record disabled)
+    root: str
+    preset: str
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One scene's (run key, episode) pairs; ``index`` numbers the unit within a session."""
+
+    index: int
+    scene_id: str
+    items: tuple[tuple[str, Any], ...]  # (run key, Episode)
+
+
+@dataclass(frozen=True)
+class EpisodeDone:
+    """One finished episode: its run, trajectory (``None`` when it failed before starting) and row."""
+
+    run: str
+    episode_id: str
+    trajectory: Any
+    row: dict[str, Any]
+
+
+class Worker:
+    """Per-process state: policies by run, scenes by (root, preset); built lazily, kept across units."""
+
+    def __init__(self, runs: dict[str, RunWork]):
+        self.runs = runs
+        self._policies: dict[str, Any] = {}
+        self._scenes: dict[tuple[str, str], Any] = {}
+
+    def _policy(self, key: str):
+        from evaltool.agent.policy import make_policy
+
+        if key not in self._policies:
+            cfg = self.runs[key].config
+            self._policies[key] = make_policy(cfg.policy, cfg.policy_mapping())
+        return self._policies[key]
+
+    def _scene_cache(self, work: RunWork):
+        from evaltool.runs.runner import _Scenes
+        from evaltool.sim.presets import get_preset
+
+        k = (work.root, work.preset)
+        if k not in self._scenes:
+            self._scenes[k] = _Scenes(Path(work.root), get_preset(work.preset))
+        return self._scenes[k]
+
+    def run_unit(self, unit: Unit):
+        """Yield an :class:`EpisodeDone` per item of ``unit``, as each finishes."""
+        from evaltool.runs.runner import _row, _run_one, seed_episode
+        from evaltool.scoring import ScoreOptions, score
+
+        for key, episode in unit.items:
+            work = self.runs[key]
+            cfg = work.config
+            policy = self._policy(key)
+            seed_episode(cfg, episode.episode_id)
+            traj, outcome, error, secs = _run_one(policy, episode, self._scene_cache(work), cfg, None, {})
+            options = ScoreOptions(distance=f"geodesic:{work.root}", success_distance=cfg.success_distance, n_boot=0)
+            row = _row(episode, traj, outcome, error, secs, lambda e, t, o=options: score(e, t, o))
+            yield EpisodeDone(key, str(episode.episode_id), traj, row)
+
+
+# --- process-global worker state (process pool and Ray workers) -----------------------------------
+_WORKER: Worker | None = None
+_WORKER_ID: str | None = None
+
+
+def worker_for(session: str, runs: dict[str, RunWork]) -> Worker:
+    """This process's worker for ``session`` (a new one when the session changes)."""
+    global _WORKER, _WORKER_ID
+    if _WORKER is None or _WORKER_ID != session:
+        _WORKER, _WORKER_ID = Worker(runs), session
+    return _WORKER
+
+
+def run_unit_list(session: str, runs: dict[str, RunWork], unit: Unit) -> list[EpisodeDone]:
+    """A whole unit's results (what a Ray task returns)."""
+    return list(worker_for(session, runs).run_unit(unit))
+
+
+def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
+    """(run key, episode) pairs grouped by scene; the largest groups are halved until there are at
+    least 3 units per job (so the last units are short), then ordered largest first."""
+    by_scene: dict[str, list[tuple[str, Any]]] = {}
+    for key, ep in pending:
+        by_scene.setdefault(str(ep.scene_id), []).append((key, ep))
+    groups = [(scene, items) for scene, items in by_scene.items()]
+    while len(groups) < 3 * jobs:
+        groups.sort(key=lambda g: len(g[1]), reverse=True)
+        scene, items = groups[0]
+        if len(items) < 2:
+            break
+        half = len(items) // 2
+        groups[0:1] = [(scene, items[:half]), (scene, items[half:])]
+    groups.sort(key=lambda g: (-len(g[1]), g[0]))
+    return [Unit(i, scene, tuple(items)) for i, (scene, items) in enumerate(groups)]

@@ -1,0 +1,51 @@
+"""``evaltool ablate``: every row of the given ablation tables as resumable runs, then the reports."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _episodes(text: str) -> int | None:
+    if text == "all":
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a count >= 1 or 'all', got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a count >= 1 or 'all', got {text!r}")
+    return n
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "ablate",
+        help="run ablation tables (ablations/*.yaml) as resumable parallel runs and write their reports",
+        description="Resolve every row of the tables, run each unique config once (resuming finished episodes), "
+                    "then write Markdown/CSV/LaTeX/PNG reports under OUT/tables/. See docs/ablations.md.",
+    )
+    p.add_argument("tables", nargs="+", metavar="TABLE.yaml", help="ablation table files")
+    p.add_argument("--episodes", type=_episodes, default=100, metavar="N|all", help="episodes per split (default 100; all = every episode)")
+    p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: the core count)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
+    p.add_argument("--address", metavar="HOST:PORT", help="Ray cluster address (default: start a local Ray instance)")
+    p.add_argument("--out", default="reports/out", metavar="DIR", help="output root (default reports/out)")
+    p.add_argument("--force", action="store_true", help="start over in run folders that hold another config's run")
+    p.add_argument("--datasets-root", metavar="DIR", help="where benchmarks are built (default datasets/build)")
+    p.add_argument("--manifest-dir", metavar="DIR", help="where benchmark manifests live (default datasets/)")
+    p.add_argument("--no-build", action="store_true", help="do not build missing benchmark splits (error instead)")
+    p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples of the reports (default 2000)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from evaltool.ablate.runner import AblateOptions, run_ablations
+    from evaltool.ablate.summary import format_session
+
+    options = AblateOptions(out=args.out, episodes=args.episodes, jobs=args.jobs, executor=args.executor, address=args.address,
+                            force=args.force, build=not args.no_build,
+                            datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap)
+    result = run_ablations(args.tables, options)
+    print(format_session(result))
+    return 0

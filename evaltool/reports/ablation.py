@@ -1,0 +1,387 @@
+"""Ablation tables from run folders' per-episode rows: values with 95% bootstrap CIs, episode counts,
+the paper's values in their own column, paired comparisons against the table's default row
+(paired bootstrap; exact McNemar for SR) and a failure breakdown per row.
+
+Runs side by side must share their metric definitions (success distance from the manifest's
+``config.success_distance``, DTW variant, distance kind), the dataset (cache key), the split and the
+episode set; anything else is refused with the difference named.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from evaltool.errors import DataError
+from evaltool.reports import stats
+
+#: metrics of the per-episode rows that the scorer does not compute (the perception work writes
+#: them into the row, or the row's ``stats``): name -> (unit, is_rate, higher_is_better)
+ROW_METRICS: dict[str, tuple[str, bool, bool]] = {
+    "loc_error": ("m", False, False),
+    "trigger_precision": ("", True, True),
+    "trigger_recall": ("", True, True),
+}
+_LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "ndtw": "nDTW", "sdtw": "SDTW", "cls": "CLS",
+           "oracle_ne": "oracle NE", "pl": "PL", "steps": "steps", "loc_error": "loc. err",
+           "trigger_precision": "trig. P", "trigger_recall": "trig. R"}
+#: failure categories, in the order a failed episode is assigned to the first that applies
+FAILURES = ("success", "error", "stopped too far", "off the map", "stuck", "landmark never grounded", "step limit")
+#: follower outcomes ``stuck`` + ``budget`` at or above this count make a step-limit failure "stuck"
+STUCK_OUTCOMES = 10
+
+
+def metric_info(name: str) -> tuple[str, bool, bool]:
+    """(unit, is_rate, higher_is_better) of a metric."""
+    if name in ROW_METRICS:
+        return ROW_METRICS[name]
+    from evaltool.metrics.registry import METRICS
+
+    spec = METRICS.get(name)
+    return spec.unit, spec.is_rate, spec.higher_is_better
+
+
+def metric_label(name: str) -> str:
+    return _LABELS.get(name, name)
+
+
+def row_value(row: dict[str, Any], name: str) -> float | None:
+    """A metric of one per-episode row: the row's key, else its ``stats`` or ``perception`` entry."""
+    for src in (row, row.get("stats") or {}, row.get("perception") or {}):
+        if isinstance(src, dict) and name in src:
+            v = src[name]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                return None
+            return float(v) if math.isfinite(v) else None
+    return None
+
+
+def failure_category(row: dict[str, Any]) -> str:
+    """The row's category of :data:`FAILURES`."""
+    st = row.get("stats") or {}
+    if row.get("status") == "failed":
+        return "error"
+    if row.get("sr") == 1:
+        return "success"
+    if row.get("reason") == "stop":
+        return "stopped too far"
+    if st.get("agent-off-map", 0):
+        return "off the map"
+    if st.get("follower-stuck", 0) + st.get("follower-budget", 0) >= STUCK_OUTCOMES:
+        return "stuck"
+    if st.get("final_landmark_grounded") is False:
+        return "landmark never grounded"
+    return "step limit"
+
+
+@dataclass(frozen=True)
+class RunData:
+    """A run folder's per-episode rows (by episode id) and what defines its metrics."""
+
+    path: Path
+    rows: dict[str, dict[str, Any]]
+    definition: dict[str, Any]
+    stand_ins: tuple[str, ...]
+    manifest: dict[str, Any]
+
+
+def load_run_data(run_dir: str | Path, episodes: Sequence[str] | None = None) -> RunData:
+    """Rows of a run folder (``per_episode.jsonl``), restricted to ``episodes`` when given (all of
+    which must be there), with the definition its metrics were computed under."""
+    from evaltool.runs.folder import PER_EPISODE, SUMMARY, _read_jsonl, read_manifest
+
+    d = Path(run_dir)
+    manifest = read_manifest(d)
+    if manifest is None:
+        raise DataError("no manifest.json: not a run folder", path=d)
+    if not (d / PER_EPISODE).is_file():
+        raise DataError(f"no {PER_EPISODE}: the run has no finished episode", path=d)
+    rows = {str(r["episode_id"]): r for r in _read_jsonl(d / PER_EPISODE)}
+    if episodes is not None:
+        lacking = [e for e in episodes if e not in rows]
+        if lacking:
+            raise DataError(f"{len(lacking)} of the table's episodes are not finished in this run (e.g. {lacking[0]}): "
+                            "rerun `evaltool ablate` to resume it", path=d)
+        rows = {e: rows[e] for e in episodes}
+    summary = {}
+    if (d / SUMMARY).is_file():
+        try:
+            summary = json.loads((d / SUMMARY).read_text())
+        except json.JSONDecodeError as exc:
+            raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=d / SUMMARY) from None
+    cfg = manifest.get("config") or {}
+    ds = manifest.get("dataset") or {}
+    definition = {
+        "success_distance": cfg.get("success_distance"),
+        "dtw": summary.get("dtw", "exact") if isinstance(summary, dict) else "exact",
+        "benchmark": ds.get("benchmark"), "split": ds.get("split"),
+        "dataset": ds.get("cache_key") or ds.get("manifest_hash"),
+    }
+    return RunData(d, rows, definition, tuple(manifest.get("stand_ins") or ()), manifest)
+
+
+def check_side_by_side(runs: Sequence[tuple[str, RunData]]) -> None:
+    """Refuse runs whose metric definitions, dataset, split or episode sets differ."""
+    if not runs:
+        return
+    name0, first = runs[0]
+    for name, r in runs[1:]:
+        diff = [k for k in first.definition if first.definition[k] != r.definition.get(k)]
+        if diff:
+            what = "; ".join(f"{k}: {first.definition[k]!r} in {name0} vs {r.definition.get(k)!r} in {name}" for k in diff)
+            raise DataError(f"runs cannot share a table ({what})", path=r.path)
+        if set(first.rows) != set(r.rows):
+            only = sorted(set(first.rows) ^ set(r.rows))
+            raise DataError(f"runs cannot share a table: episode sets differ ({len(first.rows)} in {name0} vs {len(r.rows)} "
+                            f"in {name}; e.g. episode {only[0]})", path=r.path)
+
+
+@dataclass
+class Cell:
+    """One (row, split) of a table."""
+
+    row: str
+    split: str
+    metrics: tuple[str, ...]
+    paper: dict[str, float] = field(default_factory=dict)
+    run: RunData | None = None
+    missing: str | None = None
+    n: int = 0
+    values: dict[str, float | None] = field(default_factory=dict)
+    ci95: dict[str, tuple[float, float] | None] = field(default_factory=dict)
+    diff: dict[str, stats.PairedDiff | None] = field(default_factory=dict)
+    mcnemar: stats.McNemar | None = None
+    failures: Counter = field(default_factory=Counter)
+    note: str = ""
+
+
+def fill_cell(cell: Cell, default: RunData | None, *, n_boot: int = stats.N_BOOT) -> None:
+    """Values, CIs, failures, and paired comparisons against ``default`` (``None`` for the default row)."""
+    run = cell.run
+    assert run is not None
+    cell.n = len(run.rows)
+    for m in cell.metrics:
+        per = [row_value(r, m) for r in run.rows.values()]
+        finite = [v for v in per if v is not None]
+        cell.values[m] = sum(finite) / len(finite) if finite else None
+        cell.ci95[m] = stats.bootstrap_ci(finite, n_boot=n_boot, seed=0) if finite else None
+        if default is not None:
+            a = {k: row_value(r, m) for k, r in default.rows.items()}
+            b = {k: row_value(r, m) for k, r in run.rows.items()}
+            cell.diff[m] = stats.paired_bootstrap(a, b, n_boot=n_boot, seed=0)
+            if m == "sr":
+                cell.mcnemar = stats.mcnemar_exact(a, b)
+    cell.failures = Counter(failure_category(r) for r in run.rows.values())
+
+
+def fmt_value(name: str, value: float | None, *, signed: bool = False) -> str:
+    if value is None:
+        return "–"
+    _, rate, _ = metric_info(name)
+    v = value * 100 if rate else value
+    return f"{v:+.1f}" if (signed and rate) else f"{v:+.2f}" if signed else f"{v:.1f}" if rate else f"{v:.2f}"
+
+
+def _ci_text(name: str, ci: tuple[float, float] | None) -> str:
+    return "" if ci is None else f"[{fmt_value(name, ci[0])}, {fmt_value(name, ci[1])}]"
+
+
+@dataclass
+class TableReport:
+    """A table's cells by split, ready to format."""
+
+    id: str
+    title: str
+    default: str
+    splits: list[tuple[str, tuple[str, ...]]]  # (split key, metrics)
+    rows: list[str]
+    cells: dict[tuple[str, str], Cell]
+    paper_source: str = ""
+    notes: list[str] = field(default_factory=list)
+
+    def stand_ins(self) -> list[str]:
+        return sorted({s for c in self.cells.values() if c.run for s in c.run.stand_ins})
+
+
+def build_table(tid: str, title: str, default: str, splits: list[tuple[str, tuple[str, ...]]], rows: list[str],
+                cells: dict[tuple[str, str], Cell], *, paper_source: str = "", notes: Sequence[str] = (),
+                n_boot: int = stats.N_BOOT) -> TableReport:
+    """Check each split's runs can share the table, then fill every cell that has a run."""
+    for split, _ in splits:
+        present = [(r, cells[(r, split)].run) for r in rows if cells[(r, split)].run is not None]
+        check_side_by_side(present)
+        base = cells[(default, split)].run
+        for r in rows:
+            c = cells[(r, split)]
+            if c.run is not None:
+                fill_cell(c, None if r == default else base, n_boot=n_boot)
+    return TableReport(tid, title, default, splits, rows, cells, paper_source, list(notes))
+
+
+# --- formats ----------------------------------------------------------------------------------------
+
+def _columns(t: TableReport) -> list[tuple[str, str]]:
+    return [(split, m) for split, ms in t.splits for m in ms]
+
+
+def _sr_test(c: Cell) -> str:
+    if c.mcnemar is None or "sr" not in c.diff or c.diff["sr"] is None:
+        return ""
+    d = c.diff["sr"]
+    mark = "yes" if d.distinguishable else "no"
+    return f"ΔSR {fmt_value('sr', d.mean, signed=True)} [{fmt_value('sr', d.ci95[0], signed=True)}, " \
+           f"{fmt_value('sr', d.ci95[1], signed=True)}], McNemar p={c.mcnemar.p:.3f} (b={c.mcnemar.b}, c={c.mcnemar.c}); " \
+           f"distinguishable: {mark}"
+
+
+def format_markdown(t: TableReport) -> str:
+    cols = _columns(t)
+    multi = len(t.splits) > 1
+    head = ["row", "episodes"] + [f"{(s + ' ') if multi else ''}{metric_label(m)} {'↑' if metric_info(m)[2] else '↓'}"
+                                  for s, m in cols]
+    head += [f"{(s + ' ') if multi else ''}{metric_label(m)} (paper)" for s, m in cols]
+    lines = [f"## {t.title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in t.rows:
+        cs = [t.cells[(r, s)] for s, _ in t.splits]
+        name = r + (" (default)" if r == t.default else "")
+        if all(c.run is None for c in cs):
+            lines.append(f"| {name} | MISSING | " + " | ".join(["–"] * len(cols)) + " | "
+                         + " | ".join(fmt_value(m, t.cells[(r, s)].paper.get(m)) for s, m in cols) + " |")
+            continue
+        n = "/".join(str(c.n) if c.run else "MISSING" for c in cs)
+        vals = []
+        for s, m in cols:
+            c = t.cells[(r, s)]
+            vals.append("MISSING" if c.run is None else f"{fmt_value(m, c.values.get(m))} {_ci_text(m, c.ci95.get(m))}".strip())
+        paper = [fmt_value(m, t.cells[(r, s)].paper.get(m)) for s, m in cols]
+        lines.append("| " + " | ".join([name, n, *vals, *paper]) + " |")
+    lines += ["", "Rates in %, distances in m; 95% bootstrap CI in brackets (episodes resampled, 2000 draws, seed 0)."]
+    missing = [(r, s, t.cells[(r, s)].missing) for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing]
+    if missing:
+        lines += ["", "**MISSING rows** (a component or field of the shared vocabulary that the code does not have yet):"]
+        lines += [f"- {r} ({s}): {why}" for r, s, why in missing]
+    tests = [(r, s, _sr_test(t.cells[(r, s)])) for r in t.rows for s, _ in t.splits if r != t.default]
+    tests = [x for x in tests if x[2]]
+    if tests:
+        lines += ["", f"**Against the default ({t.default})**, paired over shared episodes (bootstrap CI of the "
+                  "difference; exact McNemar for SR):"]
+        lines += [f"- {r} ({s}): {txt}" for r, s, txt in tests]
+    lines += ["", "**Failure breakdown** (per episode, first matching category):", "",
+              "| row | split | " + " | ".join(FAILURES) + " |", "|" + "---|" * (len(FAILURES) + 2)]
+    for r in t.rows:
+        for s, _ in t.splits:
+            c = t.cells[(r, s)]
+            if c.run is not None:
+                lines.append(f"| {r} | {s} | " + " | ".join(str(c.failures.get(f, 0)) for f in FAILURES) + " |")
+    if t.paper_source:
+        lines += ["", f"(paper) columns: {t.paper_source}. Reported by the paper, not measured here; never a target."]
+    si = t.stand_ins()
+    if si:
+        lines += ["", "Stand-ins in these runs: " + "; ".join(si)]
+    lines += [f"- {n}" for n in t.notes]
+    return "\n".join(lines) + "\n"
+
+
+def csv_rows(t: TableReport) -> list[list[Any]]:
+    """The CSV's rows (header first): one line per (row, split, metric), numbers as plain floats."""
+    out: list[list[Any]] = [["row", "split", "metric", "status", "episodes", "value", "ci95_lo", "ci95_hi", "paper",
+                             "diff_vs_default", "diff_ci95_lo", "diff_ci95_hi", "mcnemar_p", "missing_reason"]]
+    for r in t.rows:
+        for s, ms in t.splits:
+            c = t.cells[(r, s)]
+            for m in ms:
+                d = c.diff.get(m)
+                ci = c.ci95.get(m)
+                out.append([r, s, m, "missing" if c.run is None else ("default" if r == t.default else "ok"),
+                            c.n if c.run else "", _num(c.values.get(m)), _num(ci[0] if ci else None),
+                            _num(ci[1] if ci else None), _num(c.paper.get(m)), _num(d.mean if d else None),
+                            _num(d.ci95[0] if d else None), _num(d.ci95[1] if d else None),
+                            _num(c.mcnemar.p if (m == "sr" and c.mcnemar) else None), c.missing or ""])
+    return out
+
+
+def _num(v: float | None) -> str:
+    return "" if v is None else repr(float(v))
+
+
+def format_csv(t: TableReport) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerows(csv_rows(t))
+    return buf.getvalue()
+
+
+def format_failures_csv(t: TableReport) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["row", "split", "episodes", *FAILURES])
+    for r in t.rows:
+        for s, _ in t.splits:
+            c = t.cells[(r, s)]
+            if c.run is not None:
+                w.writerow([r, s, c.n, *[c.failures.get(f, 0) for f in FAILURES]])
+    return buf.getvalue()
+
+
+_TEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
+        "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--",
+        "Δ": r"$\Delta$"}
+
+
+def tex(s: str) -> str:
+    """Any text as LaTeX (every special character escaped)."""
+    return "".join(_TEX.get(ch, ch) for ch in s)
+
+
+def format_latex(t: TableReport) -> str:
+    """A booktabs table laid out like the paper's: one column per metric (grouped by split), our
+    value with its CI, then the paper's value in its own column."""
+    cols = _columns(t)
+    multi = len(t.splits) > 1
+    spec = "l" + "r" + "rr" * len(cols)
+    lines = [r"\begin{table}[t]", r"\centering", r"\begin{tabular}{" + spec + "}", r"\toprule"]
+    if multi:
+        groups = " & ".join(rf"\multicolumn{{{2 * len(ms)}}}{{c}}{{{tex(s)}}}" for s, ms in t.splits)
+        lines.append(r" & & " + groups + r" \\")
+        start = 3
+        rules = []
+        for _, ms in t.splits:
+            rules.append(rf"\cmidrule(lr){{{start}-{start + 2 * len(ms) - 1}}}")
+            start += 2 * len(ms)
+        lines.append(" ".join(rules))
+    head = ["Row", "$n$"]
+    for _, m in cols:
+        arrow = r"$\uparrow$" if metric_info(m)[2] else r"$\downarrow$"
+        head += [f"{tex(metric_label(m))} {arrow}", f"{tex(metric_label(m))} (paper)"]
+    lines += [" & ".join(head) + r" \\", r"\midrule"]
+    for r in t.rows:
+        cs = [t.cells[(r, s)] for s, _ in t.splits]
+        n = "/".join(str(c.n) if c.run else "--" for c in cs)
+        cells = [tex(r) + (" (default)" if r == t.default else ""), n]
+        for s, m in cols:
+            c = t.cells[(r, s)]
+            if c.run is None:
+                cells.append(r"\textit{missing}")
+            else:
+                ci = c.ci95.get(m)
+                cells.append(tex(fmt_value(m, c.values.get(m))) + (rf" {{\scriptsize [{tex(fmt_value(m, ci[0]))}, "
+                                                                 rf"{tex(fmt_value(m, ci[1]))}]}}" if ci else ""))
+            cells.append(tex(fmt_value(m, c.paper.get(m))))
+        lines.append(" & ".join(cells) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    cap = f"{t.title}. Rates in \\%, distances in m; 95\\% bootstrap CIs in brackets; (paper): reported by the paper, not measured here."
+    missing = sorted({r for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing})
+    if missing:
+        cap += " Missing rows (component not implemented yet): " + ", ".join(tex(m) for m in missing) + "."
+    si = t.stand_ins()
+    if si:
+        cap += " Stand-ins: " + tex("; ".join(si)) + "."
+    lines += [r"\caption{" + cap + "}", rf"\label{{tab:{''.join(ch if ch.isalnum() else '-' for ch in t.id)}}}", r"\end{table}"]
+    return "\n".join(lines) + "\n"

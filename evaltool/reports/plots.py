@@ -1,0 +1,54 @@
+"""A PNG per ablation table: each row's value with its 95% CI bar, the paper's value marked."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def plot_table(report, path: str | Path) -> None:
+    """One panel per (split, metric) of ``report`` (a :class:`~evaltool.reports.ablation.TableReport`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from evaltool.reports.ablation import metric_info, metric_label
+
+    panels = [(s, m) for s, ms in report.splits for m in ms]
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.2 + 1.9 * len(panels), 0.5 + 0.42 * len(report.rows) + 1.2),
+                             squeeze=False)
+    ys = list(range(len(report.rows)))[::-1]
+    for ax, (split, m) in zip(axes[0], panels, strict=True):
+        _, rate, higher = metric_info(m)
+        k = 100.0 if rate else 1.0
+        for y, r in zip(ys, report.rows, strict=True):
+            c = report.cells[(r, split)]
+            if c.run is not None and c.values.get(m) is not None:
+                v = c.values[m] * k
+                ci = c.ci95.get(m)
+                err = [[v - ci[0] * k], [ci[1] * k - v]] if ci else None
+                ax.errorbar([v], [y], xerr=err, fmt="o", color="tab:blue" if r != report.default else "tab:green",
+                            capsize=3, label="ours (95% CI)" if y == ys[0] else None)
+            elif c.run is None:
+                ax.text(0.02, y, "missing", transform=ax.get_yaxis_transform(), va="center", fontsize=7, color="grey")
+            if m in c.paper:
+                ax.plot([c.paper[m] * k], [y], marker="x", color="tab:red", linestyle="none",
+                        label="paper (reported)" if y == ys[0] else None)
+        ax.set_title(f"{metric_label(m)} {'↑' if higher else '↓'}" + (f"\n{split}" if len(report.splits) > 1 else ""), fontsize=9)
+        ax.set_xlabel("%" if rate else "m", fontsize=8)
+        ax.set_ylim(-0.7, len(report.rows) - 0.3)
+        ax.set_yticks(ys)
+        ax.set_yticklabels(report.rows if ax is axes[0][0] else [""] * len(ys), fontsize=8)
+        ax.grid(axis="x", alpha=0.3)
+    handles, labels = [], []
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.suptitle(report.title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
