@@ -235,7 +235,8 @@ def _check_vocabulary(policy_cls, mapping: dict[str, Any], table: Table, row: Ro
     if not isinstance(pc, dict):
         raise ConfigError("policy_config: expected a mapping", path=table.path, record=row.name)
     fields = {f.name for f in dataclasses.fields(policy_cls.Config)} if dataclasses.is_dataclass(policy_cls.Config) else set()
-    missing = []
+    missing: list[str] = []
+    names: list[str] = []
     for key, value in pc.items():
         if key not in fields and key not in vocabulary.FIELDS:
             raise ConfigError(f"unknown policy_config key {key!r}; valid keys: {', '.join(sorted(fields | set(vocabulary.FIELDS)))}",
@@ -244,8 +245,12 @@ def _check_vocabulary(policy_cls, mapping: dict[str, Any], table: Table, row: Ro
         if why and not (key in vocabulary.ENUMERATED and key in fields and _registered(key, value)):
             raise ConfigError(why, path=table.path, record=row.name)
         if key not in fields:
-            missing.append(f"field {key!r} is not in {policy_cls.Config.__name__} yet")
-    return missing
+            missing.append(key)
+        elif key in ("decision_maker", "candidate_set") and not _registered(key, value):
+            names.append(f"{key.replace('_', ' ')} {value!r} is not registered yet")
+    if missing:
+        names.append(f"not in {policy_cls.Config.__name__} yet: {', '.join(missing)}")
+    return names
 
 
 def _registered(key: str, value: Any) -> bool:

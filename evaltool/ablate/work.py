@@ -108,7 +108,7 @@ def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
     for key, ep in pending:
         by_scene.setdefault(str(ep.scene_id), []).append((key, ep))
     groups = [(scene, items) for scene, items in by_scene.items()]
-    while len(groups) < 3 * jobs:
+    while groups and len(groups) < 3 * jobs:
         groups.sort(key=lambda g: len(g[1]), reverse=True)
         scene, items = groups[0]
         if len(items) < 2:

@@ -52,8 +52,10 @@ def run(args: argparse.Namespace) -> int:
             from evaltool.logs.scoring import load_run_dir
         except ImportError as exc:
             raise ConfigError(f"scoring episode logs needs evaltool.logs ({exc})") from None
-        episodes, trajectories = load_run_dir(Path(args.run_dir))
+        notes: list[str] = []
+        episodes, trajectories = load_run_dir(Path(args.run_dir), notes=notes)
         result = score(episodes, trajectories, opts)
+        result.notes.extend(notes)
     else:
         if not args.episodes or not args.predictions:
             raise ConfigError("--episodes and at least one --predictions are required (or a RUN_DIR of episode logs)")

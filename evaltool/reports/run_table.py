@@ -8,6 +8,7 @@ Reference values (e.g. the paper's) are shown in their own labelled columns, nev
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -73,8 +74,12 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
     definition = {
         "dtw": summary.get("dtw"),
         "distance": _distance_kind(summary.get("distance")),
-        "success_distance": _dotted(manifest, "score.success_distance") or 3.0,
+        # the run config's threshold (a run folder); a bare summary says nothing: None
+        "success_distance": _dotted(manifest, "config.success_distance"),
         "schema_version": summary.get("schema_version"),
+        "dataset": _dotted(manifest, "dataset.cache_key") or _dotted(manifest, "dataset.manifest_hash"),
+        "split": None if not manifest else f"{_dotted(manifest, 'dataset.benchmark')}/{_dotted(manifest, 'dataset.split')}",
+        "episodes": _episode_set(d),
     }
     return RunRow(
         name=name,
@@ -84,6 +89,16 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
         definition=definition,
         stand_ins=tuple(manifest.get("stand_ins", ())),
     )
+
+
+def _episode_set(d: Path) -> str | None:
+    """The run's episode ids (from per_episode.jsonl) as one comparable string; ``None`` without rows."""
+    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
+
+    if not (d / PER_EPISODE).is_file():
+        return None
+    ids = sorted(str(r["episode_id"]) for r in _read_jsonl(d / PER_EPISODE))
+    return f"{len(ids)} episodes, sha1 {hashlib.sha1(','.join(ids).encode()).hexdigest()[:10]}"
 
 
 def _distance_kind(spec: str | None) -> str | None:

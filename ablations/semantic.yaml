@@ -1,0 +1,14 @@
+# Semantic strategy (METHOD.md "Semantic strategies"): grounding scope x schedule.
+table: semantic
+title: "Semantic strategy (scope x schedule), gen-r2r Val-Unseen"
+base: bases/sparsenav.yaml
+splits:
+  - {benchmark: gen-r2r, split: val_unseen, metrics: [sr, spl, ne, osr]}
+default: instruction + on-demand
+paper_source: "SparseNav paper, semantic strategy table, R2R-CE Val-Unseen, GPT-5 VLM"
+rows:
+  - {name: none, set: {semantic_scope: none}, paper: {sr: 0.346}}
+  - {name: dense + continuous, set: {semantic_scope: dense, schedule: continuous}, paper: {sr: 0.367}}
+  - {name: dense + on-demand, set: {semantic_scope: dense, schedule: on-demand}, paper: {sr: 0.388}}
+  - {name: instruction + continuous, set: {semantic_scope: instruction, schedule: continuous}, paper: {sr: 0.402}}
+  - {name: instruction + on-demand, set: {}, paper: {sr: 0.428}}

@@ -1,0 +1,129 @@
+"""The ablation runner: dedupe, MISSING rows, resume after kill -9, --jobs 1 == --jobs 2, local Ray."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from evaltool.ablate.runner import AblateOptions, run_ablations
+from tests.ablate.conftest import write_table
+
+
+def _options(two_bench, out, **kw) -> AblateOptions:
+    mdir, root = two_bench
+    kw.setdefault("jobs", 1)
+    return AblateOptions(out=str(out), episodes=None, manifest_dir=str(mdir), datasets_root=str(root), progress=False,
+                         n_boot=200, **kw)
+
+
+def _rows(run_dir: Path) -> dict[str, dict]:
+    rows = [json.loads(x) for x in (run_dir / "per_episode.jsonl").read_text().splitlines()]
+    for r in rows:
+        r.pop("seconds")
+    return {r["episode_id"]: r for r in rows}
+
+
+def _all_rows(result) -> dict[str, dict]:
+    return {st.key: _rows(st.out) for st in result.runs.values()}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(two_bench, tmp_path_factory):
+    out = tmp_path_factory.mktemp("abl") / "one"
+    table = write_table(out.parent / "tiny.yaml")
+    return table, run_ablations([table], _options(two_bench, out))
+
+
+def test_rows_dedupe_and_missing(uninterrupted):
+    _, res = uninterrupted
+    assert len(res.runs) == 2  # local + ref; "ref again" is the same config and runs once
+    ref = next(st for st in res.runs.values() if st.spec.config.policy == "reference")
+    assert sorted(ref.labels) == ["tiny/ref", "tiny/ref again"]
+    missing = {c.row: c.reason for c in res.cells["tiny"] if hasattr(c, "reason")}
+    assert "language-rules" in missing["lr"] and "not registered" in missing["lr"]
+    assert "dense" in missing["dense"]
+    md = (res.out / "tables" / "tiny.md").read_text()
+    assert "| lr | MISSING |" in md and "| dense | MISSING |" in md and "language-rules" in md
+    manifest = json.loads((ref.out / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["config_hash"] == ref.key
+    assert sorted(manifest["files"]) == ["manifest.json", "per_episode.jsonl", "predictions.json", "summary.json",
+                                         "trajectories.jsonl"]
+    assert [r["episode_id"] for r in _rows(ref.out).values()] == ["1", "2", "3", "4", "5", "6"]
+
+
+def test_rerun_skips_finished_episodes(uninterrupted, two_bench):
+    table, res = uninterrupted
+    again = run_ablations([table], _options(two_bench, res.out))
+    assert again.episodes_run == 0 and again.episodes_resumed == 12
+    assert _all_rows(again) == _all_rows(res)
+
+
+@pytest.mark.slow
+def test_jobs_2_gives_the_same_rows(uninterrupted, two_bench, tmp_path):
+    table, res = uninterrupted
+    two = run_ablations([table], _options(two_bench, tmp_path / "two", jobs=2))
+    assert two.episodes_run == 12
+    assert _all_rows(two) == _all_rows(res)
+    for st in two.runs.values():
+        ref = res.runs[st.key].out
+        assert (st.out / "predictions.json").read_bytes() == (ref / "predictions.json").read_bytes()
+
+
+@pytest.mark.slow
+def test_resume_after_kill_equals_uninterrupted(uninterrupted, two_bench, tmp_path):
+    table, res = uninterrupted
+    mdir, root = two_bench
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "evaltool", "ablate", str(table), "--episodes", "all", "--jobs", "1", "--quiet",
+           "--out", str(out), "--manifest-dir", str(mdir), "--datasets-root", str(root), "--bootstrap", "200"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    local = next(st for st in res.runs.values() if st.spec.config.policy != "reference")
+    rows_file = out / "runs" / local.out.parent.name / local.out.name / "per_episode.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if rows_file.is_file() and len(rows_file.read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    manifest = json.loads((rows_file.parent / "manifest.json").read_text())
+    assert manifest["status"] == "running"  # killed: nothing could mark it
+    resumed = run_ablations([table], _options(two_bench, out))
+    assert resumed.episodes_resumed >= 2 and resumed.episodes_run < 12
+    assert _all_rows(resumed) == _all_rows(res)
+    for st in resumed.runs.values():
+        ref = res.runs[st.key].out
+        for name in ("predictions.json", "trajectories.jsonl"):
+            assert (st.out / name).read_bytes() == (ref / name).read_bytes(), name
+        a, b = (json.loads((d / "summary.json").read_text()) for d in (st.out, ref))
+        assert a["metrics"] == b["metrics"]
+
+
+@pytest.mark.slow
+def test_local_ray_gives_the_same_rows(uninterrupted, two_bench, tmp_path):
+    pytest.importorskip("ray")
+    table, res = uninterrupted
+    text = table.read_text().replace("  - {name: local, set: {candidate_set: local}, run: {max_steps: 60}, paper: {sr: 0.291}}\n", "")
+    only_ref = write_table(tmp_path / "ref.yaml", text.replace("default: ref", "default: ref"))
+    ray_res = run_ablations([only_ref], _options(two_bench, tmp_path / "ray", jobs=2, executor="ray"))
+    (st,) = ray_res.runs.values()
+    assert _rows(st.out) == _rows(res.runs[st.key].out)
+
+
+def test_another_config_in_the_folder_is_refused_unless_forced(uninterrupted, two_bench, tmp_path):
+    from evaltool.errors import ConfigError
+    from evaltool.runs.folder import RunFolder
+
+    _, res = uninterrupted
+    st = next(iter(res.runs.values()))
+    with pytest.raises(ConfigError, match="another config"):
+        RunFolder.open(st.out, config_hash="0" * 64)
+    assert (st.out / "per_episode.jsonl").read_text()  # nothing lost
