@@ -202,6 +202,12 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
 
     options = options or AblateOptions()
     run_exec = EXECUTORS.get(options.executor)
+    if options.address:
+        if options.executor != "ray":
+            raise ConfigError("--address is for --executor ray")
+        from evaltool.ablate.executors import _check_address
+
+        _check_address(options.address)  # before any work: a cluster that does not answer is one line
     jobs = options.jobs or os.cpu_count() or 1
     t0 = time.perf_counter()
     tables = load_tables(list(table_paths))

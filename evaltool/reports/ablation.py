@@ -376,7 +376,7 @@ def format_latex(t: TableReport) -> str:
             cells.append(tex(fmt_value(m, c.paper.get(m))))
         lines.append(" & ".join(cells) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}"]
-    cap = f"{t.title}. Rates in \\%, distances in m; 95\\% bootstrap CIs in brackets; (paper): reported by the paper, not measured here."
+    cap = f"{tex(t.title)}. Rates in \\%, distances in m; 95\\% bootstrap CIs in brackets; (paper): reported by the paper, not measured here."
     missing = sorted({r for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing})
     if missing:
         cap += " Missing rows (component not implemented yet): " + ", ".join(tex(m) for m in missing) + "."

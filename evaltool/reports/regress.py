@@ -60,6 +60,7 @@ def baseline_entry(run_dir: str | Path, n_boot: int = 2000) -> tuple[str, dict[s
         "config_hash": data.manifest.get("config_hash"),
         "success_distance": data.definition["success_distance"],
         "episodes": sorted(data.rows, key=_id_order),
+        "successes": {e: row_value(r, "sr") for e, r in sorted(data.rows.items(), key=lambda kv: _id_order(kv[0]))},
         "metrics": _metrics_of(data.rows, n_boot),
     }
 
@@ -134,6 +135,9 @@ def check(baseline_path: str | Path, run_dirs: list[str | Path], n_boot: int = 2
         now = _metrics_of(rows, n_boot)
         res.lines.append(f"RUN   {name} ({d})" + ("" if entry.get("config_hash") == data.manifest.get("config_hash")
                                                    else "  [resolved config differs from the baseline's: defaults changed?]"))
+        flips = [e for e in entry["episodes"] if (entry.get("successes") or {}).get(e) == 1 and row_value(rows[e], "sr") == 0]
+        if flips:
+            res.lines.append(f"  note {len(flips)} episodes went from success to failure: {', '.join(flips[:10])}")
         for m, b in entry["metrics"].items():
             if m not in now:
                 res.regressions += 1

@@ -1,0 +1,82 @@
+"""evaltool ablate: bad input is one line and exit status 2, before any run starts."""
+
+from __future__ import annotations
+
+import socket
+
+import pytest
+
+from evaltool.cli.main import main
+from tests.ablate.conftest import TABLE, write_table
+
+
+def _err(capsys, argv) -> str:
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    return err
+
+
+def _argv(two_bench, table, out, *extra):
+    mdir, root = two_bench
+    return ["ablate", str(table), "--out", str(out), "--manifest-dir", str(mdir), "--datasets-root", str(root),
+            "--quiet", *extra]
+
+
+def test_missing_table_file(capsys, tmp_path):
+    assert "no such table file" in _err(capsys, ["ablate", str(tmp_path / "none.yaml")])
+
+
+@pytest.mark.parametrize("row, expect", [
+    ("{name: x, set: {segmenter: sam4}}", "valid names: oracle, box, vlm-coarse, sam3"),
+    ("{name: x, set: {decision_maker: gpt}}", "valid names: oracle, log-replay, language-rules, vlm"),
+    ("{name: x, set: {candidate_sets: local}}", "unknown policy_config key 'candidate_sets'; valid keys:"),
+    ("{name: x, set: {frame_memory: -1}}", "frame_memory = -1: expected a count >= 0"),
+    ("{name: x, sets: {}}", "unknown key 'sets'"),
+    ("{name: x, run: {policy: nope}}", "unknown policy 'nope'; valid names:"),
+    ("{name: x, paper: {srr: 0.4}}", "unknown metric 'srr'"),
+])
+def test_bad_rows_name_the_file_and_the_valid_names(capsys, tmp_path, two_bench, row, expect):
+    table = write_table(tmp_path / "t.yaml", TABLE + f"  - {row}\n")
+    err = _err(capsys, _argv(two_bench, table, tmp_path / "out"))
+    assert str(table) in err and expect in err
+    assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+def test_default_must_be_a_row(capsys, tmp_path, two_bench):
+    table = write_table(tmp_path / "t.yaml", TABLE.replace("default: ref", "default: nothing"))
+    assert "default 'nothing' is not a row" in _err(capsys, _argv(two_bench, table, tmp_path / "out"))
+
+
+def test_missing_dataset_says_how_to_build_it(capsys, tmp_path, two_bench):
+    mdir, _ = two_bench
+    table = write_table(tmp_path / "t.yaml")
+    err = _err(capsys, ["ablate", str(table), "--out", str(tmp_path / "o"), "--manifest-dir", str(mdir),
+                        "--datasets-root", str(tmp_path / "empty"), "--no-build"])
+    assert "is not built" in err and "evaltool datasets build --benchmark test-two --split val_unseen" in err
+
+
+def test_a_ray_address_that_does_not_answer(capsys, tmp_path, two_bench):
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # a port nobody listens on
+    table = write_table(tmp_path / "t.yaml")
+    err = _err(capsys, _argv(two_bench, table, tmp_path / "out", "--executor", "ray", "--address", f"127.0.0.1:{port}"))
+    assert f"the Ray address 127.0.0.1:{port} does not answer" in err
+    assert "address 'nohost'" in _err(capsys, _argv(two_bench, table, tmp_path / "out", "--executor", "ray", "--address", "nohost"))
+
+
+@pytest.mark.parametrize("flag, expect", [(["--episodes", "0"], "expected a count >= 1 or 'all'"),
+                                         (["--episodes", "some"], "expected a count >= 1 or 'all'"),
+                                         (["--jobs", "0"], "jobs = 0"), (["--bootstrap", "0"], "n_boot = 0")])
+def test_bad_numbers(capsys, tmp_path, flag, expect):
+    table = write_table(tmp_path / "t.yaml")
+    capsys.readouterr()
+    try:
+        rc = main(["ablate", str(table), "--out", str(tmp_path / "out"), *flag])
+    except SystemExit as exc:  # argparse's own errors
+        rc = exc.code
+    assert rc == 2 and expect in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

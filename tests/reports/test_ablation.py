@@ -1,0 +1,103 @@
+"""Ablation reports from per-episode rows: LaTeX well-formed and equal to the CSV, refusals, failures."""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+
+import pytest
+
+from evaltool.errors import DataError
+from evaltool.reports.ablation import (
+    Cell,
+    build_table,
+    format_csv,
+    format_latex,
+    format_markdown,
+    load_run_data,
+)
+from tests.reports.fake_runs import fake_run
+
+
+def _table(tmp_path, srs_a, srs_b, **kw):
+    a = load_run_data(fake_run(tmp_path / "a", srs_a))
+    b = load_run_data(fake_run(tmp_path / "b", srs_b, **kw))
+    cells = {("default", "s"): Cell("default", "s", ("sr", "spl", "ne"), paper={"sr": 0.428}, run=a),
+             ("other_row", "s"): Cell("other_row", "s", ("sr", "spl", "ne"), run=b),
+             ("later", "s"): Cell("later", "s", ("sr", "spl", "ne"), missing="segmenter 'sam3' is not registered yet")}
+    return build_table("t_1", "A & B table", "default", [("s", ("sr", "spl", "ne"))], ["default", "other_row", "later"],
+                       cells, paper_source="the paper", n_boot=300)
+
+
+def test_latex_is_well_formed_and_equals_the_csv(tmp_path):
+    t = _table(tmp_path, [1, 1, 1, 0, 1, 1], [1, 0, 0, 0, 1, 0])
+    tex = format_latex(t)
+    body = re.sub(r"\\[{}%&_$#]", "", tex)
+    assert body.count("{") == body.count("}")
+    assert tex.count(r"\begin{") == tex.count(r"\end{") and r"\begin{tabular}" in tex
+    assert [r for r in ("toprule", "midrule", "bottomrule") if "\\" + r in tex] == ["toprule", "midrule", "bottomrule"]
+    assert tex.index(r"\toprule") < tex.index(r"\midrule") < tex.index(r"\bottomrule")
+    assert r"A \& B table" in tex and r"tab:t-1" in tex
+    ncols = len(re.search(r"\\begin\{tabular\}\{(\w+)\}", tex).group(1))
+    lines = [x for x in tex.splitlines() if x.endswith(r"\\")]
+    assert all(x.count(" & ") + 1 == ncols for x in lines)
+    rows = list(csv.DictReader(io.StringIO(format_csv(t))))
+    for line in lines[1:]:
+        cells = [c.strip() for c in line[:-2].split(" & ")]
+        name = cells[0].replace(" (default)", "").replace(r"\_", "_")
+        for k, metric in enumerate(("sr", "spl", "ne")):
+            rec = next(r for r in rows if r["row"] == name and r["metric"] == metric)
+            shown = cells[2 + 2 * k]
+            if rec["status"] == "missing":
+                assert "missing" in shown
+                continue
+            scale = 100 if metric != "ne" else 1
+            nums = [float(x) for x in re.findall(r"-?\d+\.\d+", shown)]
+            want = [float(rec[c]) * scale for c in ("value", "ci95_lo", "ci95_hi")]
+            assert nums == pytest.approx(want, abs=0.051 if scale == 100 else 0.0051)
+            paper = cells[3 + 2 * k]
+            assert (paper == "--") == (rec["paper"] == "")
+
+
+def test_csv_has_the_paper_column_and_paired_tests(tmp_path):
+    t = _table(tmp_path, [1] * 8, [0] * 8)
+    rows = list(csv.DictReader(io.StringIO(format_csv(t))))
+    sr_default = next(r for r in rows if r["row"] == "default" and r["metric"] == "sr")
+    assert float(sr_default["paper"]) == 0.428 and sr_default["status"] == "default"
+    sr_b = next(r for r in rows if r["row"] == "other_row" and r["metric"] == "sr")
+    assert float(sr_b["diff_vs_default"]) == -1.0 and float(sr_b["mcnemar_p"]) == pytest.approx(2 / 2**8)
+    missing = next(r for r in rows if r["row"] == "later")
+    assert missing["status"] == "missing" and "sam3" in missing["missing_reason"]
+    md = format_markdown(t)
+    assert "distinguishable: yes" in md and "| later | MISSING |" in md and "sam3" in md
+
+
+def test_failure_breakdown_counts_every_episode(tmp_path):
+    t = _table(tmp_path, [1, 1, 1, 1], [1, 0, 0, 0])
+    c = t.cells[("other_row", "s")]
+    assert sum(c.failures.values()) == 4 and c.failures["success"] == 1
+    assert c.failures["stopped too far"] == 2 and c.failures["stuck"] == 1  # episode 3 hit the limit stuck
+
+
+@pytest.mark.parametrize("kw, what", [({"success_distance": 1.0}, "success_distance"), ({"split": "test"}, "split"),
+                                      ({"cache_key": "other"}, "dataset"), ({"ids": ["1", "2", "3", "9"]}, "episode sets")])
+def test_tables_refuse_runs_that_differ(tmp_path, kw, what):
+    with pytest.raises(DataError, match=what):
+        _table(tmp_path, [1, 1, 1, 1], [1, 0, 0, 0], **kw)
+
+
+def test_report_command_refuses_different_success_distances(tmp_path, capsys):
+    import json
+
+    from evaltool.cli.main import main
+
+    dirs = []
+    for name, sd in (("a", 3.0), ("b", 1.0)):
+        d = fake_run(tmp_path / name, [1, 0], success_distance=sd)
+        (d / "summary.json").write_text(json.dumps({"metrics": {"sr": 0.5}, "ci95": {}, "episodes": 2, "dtw": "exact",
+                                                    "distance": "logged", "schema_version": 1}))
+        dirs.append(str(d))
+    assert main(["report", *dirs]) == 2
+    err = capsys.readouterr().err
+    assert "success_distance: 3.0" in err and "1.0" in err and len(err.strip().splitlines()) == 1
