@@ -8,7 +8,7 @@ SHARED_DATA ?= $(abspath ../shared/data)
 export EVALTOOL_SHARED_DATA ?= $(SHARED_DATA)
 SYSTEM_LIBS := libgl1 libegl1 libusb-1.0-0 libgomp1 libx11-6
 
-.PHONY: all setup system-libs ablations ablation-reference test test-fast bench lint clean
+.PHONY: all setup system-libs ablations ablations-scaling gate baseline test test-fast bench lint clean
 
 all: test
 
@@ -30,41 +30,57 @@ $(STAMP): pyproject.toml | system-libs
 
 setup: system-libs $(STAMP)
 
-# The main job on the embedded benchmark. Until the ablation runner exists (a later issue), it runs
-# the one ablation axis that needs no semantics: the waypoint candidate sets of SparseNav's loop, with
-# the privileged oracle decision maker as a named stand-in for the VLM, plus the reference policy
-# (the executor's upper bound). Tables come only from the saved run folders; the paper's values stand
-# in their own labelled column. JOBS runs in parallel; LIMIT=N runs the first N episodes only.
+# The main job: every table of the paper (ablations/*.yaml, see docs/ablations.md) through the
+# resumable ablation runner; identical configs run once; rows whose component does not exist yet are
+# listed as MISSING in the reports (never dropped). Reports under reports/out/ (README.md indexes them).
+#   EPISODES=N|all   episodes per split (default 100; all = the full splits)
+#   QUICK=1          3 episodes per split into reports/out/quick (what `make test` gates)
+#   JOBS=N           worker processes (default: the core count)
+#   SCALING=N        also measure --jobs 2 vs --jobs 1 on N episodes of the oracle waypoint table
 EVALTOOL := $(VENV)/bin/evaltool
-ABL_OUT := reports/out/ablations
-ABL_SPLIT := --benchmark gen-r2r --split val_unseen
-WAYPOINT_SETS := local frontier frontier+front frontier+front+sides
-JOBS ?= 2
-LIMIT ?=
-ABL_LIMIT := $(if $(LIMIT),--limit $(LIMIT),)
+TABLES := main semantic waypoints grounding instruction_memory trigger bev waypoints_oracle
+TABLE_FILES := $(addprefix ablations/,$(addsuffix .yaml,$(TABLES)))
+EPISODES ?= 100
+QUICK ?=
+QUICK_EPISODES := 3
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+SCALING ?=
+ABL_EPISODES := $(if $(QUICK),$(QUICK_EPISODES),$(EPISODES))
+ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out)
+BASELINE := reports/baseline.json
 
 ablations: setup
 	$(EVALTOOL) datasets build
-	$(MAKE) --no-print-directory -j$(JOBS) ablation-reference $(addprefix ablation-waypoints-,$(WAYPOINT_SETS))
-	@for fmt in md csv tex; do \
-	  $(EVALTOOL) report $(addprefix $(ABL_OUT)/waypoints/,$(WAYPOINT_SETS)) --label candidate_set \
-	    --reference ablations/paper_waypoints.yaml --metrics sr,spl,ne,osr,ndtw --format $$fmt \
-	    --title "Waypoint candidate sets, gen-r2r val_unseen, oracle decisions" > $(ABL_OUT)/waypoints.$$fmt || exit 2; \
-	done
-	$(EVALTOOL) report $(ABL_OUT)/reference --label policy --metrics sr,spl,ne,osr,ndtw --format md \
-	  --title "Reference policy (executor upper bound), gen-r2r val_unseen" > $(ABL_OUT)/reference.md
-	@echo; cat $(ABL_OUT)/waypoints.md; echo; cat $(ABL_OUT)/reference.md
-	@echo; echo "tables: $(ABL_OUT)/waypoints.{md,csv,tex}, $(ABL_OUT)/reference.md; run folders under $(ABL_OUT)/"
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT)
+	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
 
-ablation-reference:
-	$(EVALTOOL) run $(ABL_SPLIT) --policy reference $(ABL_LIMIT) --out $(ABL_OUT)/reference --overwrite --quiet > /dev/null
+# --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume).
+ablations-scaling: setup
+	rm -rf reports/out/scaling
+	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 1 --out reports/out/scaling/jobs1 --quiet > /dev/null
+	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 2 --out reports/out/scaling/jobs2 --quiet > /dev/null
+	@$(PY) -c 'import json; t = [json.load(open(f"reports/out/scaling/jobs{j}/ablate.json"))["timing"] for j in (1, 2)]; \
+	  print(f"scaling: --jobs 1 {t[0][\"episodes_per_second\"]:.3f} ep/s, --jobs 2 {t[1][\"episodes_per_second\"]:.3f} ep/s, " \
+	        f"ratio {t[1][\"episodes_per_second\"] / t[0][\"episodes_per_second\"]:.2f}x ({t[0][\"episodes_run\"]} episodes)")'
 
-ablation-waypoints-%:
-	$(EVALTOOL) run $(ABL_SPLIT) --policy sparsenav-oracle --candidates $* $(ABL_LIMIT) --out $(ABL_OUT)/waypoints/$* --overwrite --quiet > /dev/null
+# The CI regression gate: a fresh quick suite against the committed baseline (exit 1 on a regression).
+gate: setup
+	rm -rf reports/out/quick
+	$(EVALTOOL) datasets build
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(QUICK_EPISODES) --jobs $(JOBS) --out reports/out/quick --quiet
+	$(EVALTOOL) regress --baseline $(BASELINE) @reports/out/quick/run_dirs.txt
+
+# Regenerate the committed baseline from a fresh quick suite: explicit, never part of `make test`.
+baseline: setup
+	rm -rf reports/out/quick
+	$(EVALTOOL) datasets build
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(QUICK_EPISODES) --jobs $(JOBS) --out reports/out/quick --quiet
+	$(EVALTOOL) regress --baseline $(BASELINE) --update @reports/out/quick/run_dirs.txt
 
 test: setup
 	$(VENV)/bin/ruff check evaltool tests benchmarks
 	$(PY) -m pytest -q
+	$(MAKE) --no-print-directory gate
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow"

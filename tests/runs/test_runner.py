@@ -164,3 +164,20 @@ def test_log_replay_without_a_log_fails_the_episode_with_the_reason(tiny_bench, 
         ))
     row = json.loads((tmp_path / "replay" / "per_episode.jsonl").read_text().splitlines()[0])
     assert row["status"] == "failed" and "no episode log to replay" in row["error"]
+
+
+def test_score_run_dir_reads_only_the_listed_logs_of_finished_episodes(oracle_run, tmp_path, capsys):
+    import shutil
+
+    _, result = oracle_run
+    run = tmp_path / "run"
+    shutil.copytree(result.out_dir, run)
+    shutil.copy(run / "episodes" / "1.mcap", run / "episodes" / "old-run-1.mcap")  # a log of an earlier run
+    rows = (run / "per_episode.jsonl").read_text().splitlines()
+    (run / "per_episode.jsonl").write_text("\n".join(rows[:3]) + "\n")  # episode 4 never finished
+    capsys.readouterr()
+    assert main(["score", str(run), "--format", "json", "--bootstrap", "50"]) == 0
+    scored = json.loads(capsys.readouterr().out)
+    assert scored["episodes"] == 3
+    assert any("unfinished episodes not scored: 4" in n for n in scored["notes"])
+    assert any("not listed in the run's manifest ignored" in n for n in scored["notes"])
