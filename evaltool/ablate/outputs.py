@@ -30,17 +30,17 @@ from evaltool.runs.folder import write_atomic
 
 #: what each stand-in means for reading the numbers (matched by a word of the manifest's stand-in text)
 STAND_IN_MEANING = {
-    "oracle": "the oracle decision maker knows the geodesic distance to the goal: an upper bound of the geometry "
-              "with a perfect chooser, not an agent result",
-    "reference": "the reference policy drives the simulator's shortest path: the executor's upper bound",
-    "segment": "oracle segmentation (the simulator's object ids) replaces SAM 3: grounding is perfect where an "
-               "object is visible, so localization error comes from depth and clustering only",
-    "visibility": "the trigger's visibility judgement is simulated from ground truth: trigger precision/recall "
-                  "measure the trigger logic, not a detector",
     "semantics: none": "no grounding at all in these runs (scope none): rows that differ only in semantic settings "
                        "cannot differ here",
     "log replay": "decisions replayed from a recorded run, not made again",
     "annotated": "the gold sub-instruction decomposition replaces the instruction manager",
+    "policy: reference": "the reference policy drives the simulator's shortest path: the executor's upper bound",
+    "segment": "oracle segmentation (the simulator's object ids) replaces SAM 3: grounding is perfect where an "
+               "object is visible, so localization error comes from depth and clustering only",
+    "visibility": "the trigger's visibility judgement is simulated from ground truth: trigger precision/recall "
+                  "measure the trigger logic, not a detector",
+    "oracle": "the oracle decision maker knows the geodesic distance to the goal: an upper bound of the geometry "
+              "with a perfect chooser, not an agent result",
 }
 
 

@@ -189,8 +189,11 @@ def _finalize(st: RunState) -> None:
     order = [e.episode_id for e in st.all_eps]
     st.folder.reorder(st.results.values(), order)
     selected = [e for e in st.all_eps if e.episode_id in st.results]
-    summary = summarize(st.spec.config, st.root, selected, st.folder.trajectories(), st.manifest)
-    st.folder.write_summary(format_json(summary))
+    try:
+        summary = summarize(st.spec.config, st.root, selected, st.folder.trajectories(), st.manifest)
+        st.folder.write_summary(format_json(summary))
+    except ConfigError as exc:  # no episode started: the rows (with their errors) are the record
+        st.manifest["summary_error"] = exc.message
     st.manifest["status"] = "complete"
     st.manifest["dataset"]["episodes_selected"] = len(selected)
 
@@ -235,6 +238,7 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
             st.folder.write_manifest(st.manifest)
             done += 1
             if bar is not None:
+                bar.set_postfix_str(f"{done / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
                 bar.update(1)
         for st in runs.values():
             _finalize(st)

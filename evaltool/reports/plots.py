@@ -28,15 +28,16 @@ def plot_table(report, path: str | Path) -> None:
                 ci = c.ci95.get(m)
                 err = [[v - ci[0] * k], [ci[1] * k - v]] if ci else None
                 ax.errorbar([v], [y], xerr=err, fmt="o", color="tab:blue" if r != report.default else "tab:green",
-                            capsize=3, label="ours (95% CI)" if y == ys[0] else None)
+                            capsize=3, label="ours (95% CI)")
             elif c.run is None:
                 ax.text(0.02, y, "missing", transform=ax.get_yaxis_transform(), va="center", fontsize=7, color="grey")
             if m in c.paper:
-                ax.plot([c.paper[m] * k], [y], marker="x", color="tab:red", linestyle="none",
-                        label="paper (reported)" if y == ys[0] else None)
+                ax.plot([c.paper[m] * k], [y], marker="x", color="tab:red", linestyle="none", label="paper (reported)")
         ax.set_title(f"{metric_label(m)} {'↑' if higher else '↓'}" + (f"\n{split}" if len(report.splits) > 1 else ""), fontsize=9)
         ax.set_xlabel("%" if rate else "m", fontsize=8)
         ax.set_ylim(-0.7, len(report.rows) - 0.3)
+        if rate:
+            ax.set_xlim(-3, 103)
         ax.set_yticks(ys)
         ax.set_yticklabels(report.rows if ax is axes[0][0] else [""] * len(ys), fontsize=8)
         ax.grid(axis="x", alpha=0.3)
