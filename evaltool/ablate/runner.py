@@ -79,6 +79,7 @@ class RunState:
     folder: Any = None
     manifest: dict[str, Any] = field(default_factory=dict)
     results: dict[str, dict[str, Any]] = field(default_factory=dict)
+    stale_from: str | None = None  # the commit of resumed rows made by other code
 
 
 @dataclass
@@ -165,12 +166,17 @@ def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, Run
 
 
 def _open(st: RunState, options: AblateOptions) -> None:
-    from evaltool.runs.folder import RunFolder
+    from evaltool.runs.folder import RunFolder, read_manifest
     from evaltool.runs.runner import build_manifest
 
+    before = read_manifest(st.out) if st.out.is_dir() else None
     st.folder = RunFolder.open(st.out, config_hash=st.key, resume=True, overwrite=options.force)
     st.results = dict(st.folder.resumed)
     st.manifest = build_manifest(st.spec.config, st.policy, st.build, st.root, st.all_eps, st.episodes, st.preset)
+    old_commit = ((before or {}).get("git") or {}).get("commit")
+    if st.results and old_commit and old_commit != st.manifest["git"]["commit"]:
+        st.stale_from = old_commit  # rows made by other code: resumed, but said
+        st.manifest["resumed_from_commit"] = old_commit
     st.manifest["ablation"] = {"rows": st.labels, "explicit_config": st.spec.explicit}
     _count(st)
     st.folder.write_manifest(st.manifest)

@@ -22,5 +22,9 @@ def format_session(result) -> str:
         n = n_split[0]
         lines.append(f"episodes per split: {', '.join(map(str, n_split))}; SR 95% CI half-width at SR 50%: "
                      f"±{100 * sr_half_width(n):.1f} points (n={n})")
+    stale = [st for st in result.runs.values() if st.stale_from]
+    if stale:
+        lines.append(f"note: {len(stale)} runs resumed rows made at another commit ({stale[0].stale_from[:10]}); "
+                     "rerun with --force, or another --out, to measure the current code")
     lines.append(f"reports: {result.out / 'README.md'}")
     return "\n".join(lines)
