@@ -59,9 +59,7 @@ ablations-scaling: setup
 	rm -rf reports/out/scaling
 	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 1 --out reports/out/scaling/jobs1 --quiet > /dev/null
 	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 2 --out reports/out/scaling/jobs2 --quiet > /dev/null
-	@$(PY) -c 'import json; t = [json.load(open(f"reports/out/scaling/jobs{j}/ablate.json"))["timing"] for j in (1, 2)]; \
-	  print(f"scaling: --jobs 1 {t[0][\"episodes_per_second\"]:.3f} ep/s, --jobs 2 {t[1][\"episodes_per_second\"]:.3f} ep/s, " \
-	        f"ratio {t[1][\"episodes_per_second\"] / t[0][\"episodes_per_second\"]:.2f}x ({t[0][\"episodes_run\"]} episodes)")'
+	@$(PY) -c 'from evaltool.ablate.summary import scaling_line; print(scaling_line("reports/out/scaling/jobs1", "reports/out/scaling/jobs2"))'
 
 # The CI regression gate: a fresh quick suite against the committed baseline (exit 1 on a regression).
 gate: setup

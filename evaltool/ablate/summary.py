@@ -28,3 +28,14 @@ def format_session(result) -> str:
                      "rerun with --force, or another --out, to measure the current code")
     lines.append(f"reports: {result.out / 'README.md'}")
     return "\n".join(lines)
+
+
+def scaling_line(jobs1_out: str, jobs2_out: str) -> str:
+    """``--jobs 2`` vs ``--jobs 1`` episodes/s from two sessions' ``ablate.json`` (same work, fresh folders)."""
+    import json
+    from pathlib import Path
+
+    t1, t2 = (json.loads((Path(d) / "ablate.json").read_text())["timing"] for d in (jobs1_out, jobs2_out))
+    r1, r2 = t1["episodes_per_second"], t2["episodes_per_second"]
+    return (f"scaling: --jobs 1 {r1:.3f} episodes/s, --jobs {t2['jobs']} {r2:.3f} episodes/s, ratio "
+            f"{r2 / r1 if r1 else float('nan'):.2f}x ({t1['episodes_run']} episodes each, worker start-up included)")
