@@ -11,7 +11,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "regress",
         help="compare run folders with a baseline (per-metric tolerances from bootstrap CIs); exit 1 on a regression",
         description="Exit 0 when no gated metric is worse than the baseline's by more than its tolerance (the "
-                    "half-width of the baseline's 95%% bootstrap CI), 1 on a regression, 2 on bad input. "
+                    "half-width of the baseline's 95% bootstrap CI), 1 on a regression, 2 on bad input. "
                     "--update writes the baseline from the runs instead.",
     )
     p.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run folders (or @FILE: one run folder per line)")
