@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from evaltool.errors import DataError
 from evaltool.reports import stats
 
@@ -63,6 +65,47 @@ def row_value(row: dict[str, Any], name: str) -> float | None:
     return None
 
 
+#: pooled metrics: name -> (numerator, denominator) from the row's ``perception`` block (the perception
+#: work's per-episode counts); the table's value is sum(numerator) / sum(denominator) over episodes
+POOLED: dict[str, tuple[Any, str]] = {
+    "trigger_precision": ("correct_triggers", "triggers"),
+    "trigger_recall": ("correct_triggers", "possible_triggers"),
+    "loc_error": (lambda p: p["localization_error_mean"] * p["matched_entries"], "matched_entries"),
+}
+
+
+def _pooled_parts(row: dict[str, Any], name: str) -> tuple[float, float] | None:
+    p = row.get("perception")
+    if name not in POOLED or not isinstance(p, dict):
+        return None
+    num, den = POOLED[name]
+    try:
+        d = float(p[den])
+        n = float(num(p) if callable(num) else p[num]) if d > 0 else 0.0
+    except (KeyError, TypeError, ValueError):
+        return None
+    return (n, d) if math.isfinite(n) and math.isfinite(d) else None
+
+
+def aggregate(rows: Sequence[dict[str, Any]], name: str, *, n_boot: int = stats.N_BOOT
+              ) -> tuple[float | None, tuple[float, float] | None, int]:
+    """(value, 95% CI, episodes counted) of a metric over per-episode rows: the mean of the per-episode
+    values, or for :data:`POOLED` metrics with per-episode counts the ratio of their sums (episodes
+    resampled for the interval)."""
+    parts = [_pooled_parts(r, name) for r in rows]
+    if name in POOLED and any(x is not None for x in parts):
+        num = np.array([x[0] for x in parts if x is not None])
+        den = np.array([x[1] for x in parts if x is not None])
+        if den.sum() <= 0:
+            return None, None, len(num)
+        ci = stats.bootstrap_ratio_ci(num, den, n_boot=n_boot, seed=0)
+        return float(num.sum() / den.sum()), ci, len(num)
+    finite = [v for v in (row_value(r, name) for r in rows) if v is not None]
+    if not finite:
+        return None, None, 0
+    return sum(finite) / len(finite), stats.bootstrap_ci(finite, n_boot=n_boot, seed=0), len(finite)
+
+
 def failure_category(row: dict[str, Any]) -> str:
     """The row's category of :data:`FAILURES`."""
     st = row.get("stats") or {}
@@ -76,7 +119,8 @@ def failure_category(row: dict[str, Any]) -> str:
         return "off the map"
     if st.get("follower-stuck", 0) + st.get("follower-budget", 0) >= STUCK_OUTCOMES:
         return "stuck"
-    if st.get("final_landmark_grounded") is False:
+    per = row.get("perception") if isinstance(row.get("perception"), dict) else {}
+    if st.get("final_landmark_grounded") is False or (per.get("queried_landmarks") and per.get("never_localized_share") == 1):
         return "landmark never grounded"
     return "step limit"
 
@@ -168,11 +212,8 @@ def fill_cell(cell: Cell, default: RunData | None, *, n_boot: int = stats.N_BOOT
     assert run is not None
     cell.n = len(run.rows)
     for m in cell.metrics:
-        per = [row_value(r, m) for r in run.rows.values()]
-        finite = [v for v in per if v is not None]
-        cell.values[m] = sum(finite) / len(finite) if finite else None
-        cell.ci95[m] = stats.bootstrap_ci(finite, n_boot=n_boot, seed=0) if finite else None
-        if default is not None:
+        cell.values[m], cell.ci95[m], _ = aggregate(list(run.rows.values()), m, n_boot=n_boot)
+        if default is not None and m not in POOLED:  # paired per-episode differences of mean metrics
             a = {k: row_value(r, m) for k, r in default.rows.items()}
             b = {k: row_value(r, m) for k, r in run.rows.items()}
             cell.diff[m] = stats.paired_bootstrap(a, b, n_boot=n_boot, seed=0)

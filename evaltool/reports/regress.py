@@ -16,8 +16,14 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import DataError
-from evaltool.reports import stats
-from evaltool.reports.ablation import fmt_value, load_run_data, metric_info, metric_label, row_value
+from evaltool.reports.ablation import (
+    aggregate,
+    fmt_value,
+    load_run_data,
+    metric_info,
+    metric_label,
+    row_value,
+)
 
 BASELINE_SCHEMA = 1
 #: metrics the gate checks when the rows have them
@@ -42,14 +48,10 @@ def run_key(manifest: dict[str, Any]) -> str:
 def _metrics_of(rows: dict[str, dict[str, Any]], n_boot: int) -> dict[str, dict[str, Any]]:
     out = {}
     for m in GATED:
-        vals = [row_value(r, m) for r in rows.values()]
-        finite = [v for v in vals if v is not None]
-        if not finite:
+        value, ci, n = aggregate(list(rows.values()), m, n_boot=n_boot)
+        if value is None or ci is None:
             continue
-        ci = stats.bootstrap_ci(finite, n_boot=n_boot, seed=0)
-        assert ci is not None
-        out[m] = {"value": sum(finite) / len(finite), "ci95": list(ci), "n": len(finite),
-                  "tolerance": max((ci[1] - ci[0]) / 2, MIN_TOLERANCE)}
+        out[m] = {"value": value, "ci95": list(ci), "n": n, "tolerance": max((ci[1] - ci[0]) / 2, MIN_TOLERANCE)}
     return out
 
 

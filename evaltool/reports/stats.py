@@ -46,6 +46,30 @@ def bootstrap_ci(values, *, n_boot: int = N_BOOT, seed: int = 0) -> tuple[float,
     return float(lo), float(hi)
 
 
+def bootstrap_ratio_ci(num, den, *, n_boot: int = N_BOOT, seed: int = 0) -> tuple[float, float] | None:
+    """The 95% percentile bootstrap interval of sum(num) / sum(den), episodes resampled together."""
+    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    n = len(num)
+    if n == 0 or den.sum() <= 0:
+        return None
+    if n_boot <= 0 or n == 1:
+        r = float(num.sum() / den.sum())
+        return r, r
+    rng = np.random.default_rng(seed)
+    per = max(1, _CHUNK // n)
+    ratios = []
+    for start in range(0, n_boot, per):
+        idx = rng.integers(0, n, size=(min(per, n_boot - start), n))
+        d = den[idx].sum(axis=1)
+        ok = d > 0
+        ratios.append(num[idx].sum(axis=1)[ok] / d[ok])
+    r = np.concatenate(ratios)
+    if len(r) == 0:
+        return None
+    lo, hi = np.percentile(r, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
 @dataclass(frozen=True)
 class PairedDiff:
     """``b - a`` over ``n`` shared episodes: mean, 95% interval, and whether it excludes 0."""

@@ -101,3 +101,20 @@ def test_report_command_refuses_different_success_distances(tmp_path, capsys):
     assert main(["report", *dirs]) == 2
     err = capsys.readouterr().err
     assert "success_distance: 3.0" in err and "1.0" in err and len(err.strip().splitlines()) == 1
+
+
+def test_perception_metrics_pool_the_per_episode_counts():
+    from evaltool.reports.ablation import aggregate, failure_category
+
+    rows = [{"episode_id": "1", "perception": {"triggers": 4, "correct_triggers": 3, "possible_triggers": 3,
+                                               "localization_error_mean": 0.1, "matched_entries": 1}},
+            {"episode_id": "2", "perception": {"triggers": 0, "correct_triggers": 0, "possible_triggers": 5,
+                                               "localization_error_mean": None, "matched_entries": 0}},
+            {"episode_id": "3", "perception": {"triggers": 6, "correct_triggers": 3, "possible_triggers": 4,
+                                               "localization_error_mean": 0.4, "matched_entries": 3}}]
+    p, p_ci, n = aggregate(rows, "trigger_precision", n_boot=200)
+    assert p == pytest.approx(6 / 10) and n == 3 and p_ci[0] <= p <= p_ci[1]
+    assert aggregate(rows, "trigger_recall", n_boot=200)[0] == pytest.approx(6 / 12)
+    assert aggregate(rows, "loc_error", n_boot=200)[0] == pytest.approx((0.1 + 3 * 0.4) / 4)
+    never = {"sr": 0.0, "reason": "step-limit", "perception": {"queried_landmarks": 2, "never_localized_share": 1.0}}
+    assert failure_category(never) == "landmark never grounded"

@@ -56,3 +56,23 @@ def test_gate_bad_input_is_one_line(tmp_path, capsys):
     assert main(["regress", "--baseline", str(tmp_path / "x.json"), "--update", str(tmp_path / "nope")]) == 2
     assert "not a run folder" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
+
+
+def test_gate_fails_when_trigger_recall_breaks(tmp_path, capsys):
+    run = fake_run(tmp_path / "a", [1, 1, 0, 1])
+    rows_file = run / "per_episode.jsonl"
+
+    def set_possible(correct: int) -> None:
+        rows = [json.loads(x) for x in rows_file.read_text().splitlines()]
+        for r in rows:
+            r["perception"] = {"triggers": 3, "correct_triggers": correct, "possible_triggers": 3}
+        rows_file.write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+    set_possible(3)
+    base = tmp_path / "baseline.json"
+    assert main(["regress", "--baseline", str(base), "--update", str(run)]) == 0
+    set_possible(0)  # the trigger never fires correctly any more
+    capsys.readouterr()
+    assert main(["regress", "--baseline", str(base), str(run)]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL trig. R" in out and "FAIL trig. P" in out
