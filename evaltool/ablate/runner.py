@@ -218,6 +218,9 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
 
         _check_address(options.address)  # before any work: a cluster that does not answer is one line
     jobs = options.jobs or os.cpu_count() or 1
+    out = Path(options.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out exists and is not a folder: give a folder for run folders and reports", path=out)
     t0 = time.perf_counter()
     tables = load_tables(list(table_paths))
     cells, runs, cell_run = plan(tables, options)

@@ -72,6 +72,8 @@ def _id_order(eid: str):
 
 
 def write_baseline(path: str | Path, run_dirs: list[str | Path], n_boot: int = 2000) -> dict[str, Any]:
+    if Path(path).is_dir():
+        raise DataError("the baseline path is a folder: give a file name such as reports/baseline.json", path=path)
     runs = {}
     for d in run_dirs:
         key, entry = baseline_entry(d, n_boot)
@@ -82,7 +84,9 @@ def write_baseline(path: str | Path, run_dirs: list[str | Path], n_boot: int = 2
            "tolerance": "per metric: half-width of the baseline's 95% bootstrap CI over its episodes",
            "runs": dict(sorted(runs.items()))}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(doc, indent=1) + "\n")
+    from evaltool.runs.folder import write_atomic
+
+    write_atomic(Path(path), json.dumps(doc, indent=1) + "\n")
     return doc
 
 

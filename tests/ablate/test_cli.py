@@ -80,3 +80,10 @@ def test_bad_numbers(capsys, tmp_path, flag, expect):
         rc = exc.code
     assert rc == 2 and expect in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_out_that_is_a_file(capsys, tmp_path, two_bench):
+    table = write_table(tmp_path / "t.yaml")
+    (tmp_path / "out").write_text("not a folder")
+    assert "--out exists and is not a folder" in _err(capsys, _argv(two_bench, table, tmp_path / "out"))
+    assert (tmp_path / "out").read_text() == "not a folder"

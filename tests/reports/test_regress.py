@@ -76,3 +76,10 @@ def test_gate_fails_when_trigger_recall_breaks(tmp_path, capsys):
     assert main(["regress", "--baseline", str(base), str(run)]) == 1
     out = capsys.readouterr().out
     assert "FAIL trig. R" in out and "FAIL trig. P" in out
+
+
+def test_baseline_path_that_is_a_folder(tmp_path, capsys):
+    runs = _runs(tmp_path)
+    (tmp_path / "dir").mkdir()
+    assert main(["regress", "--baseline", str(tmp_path / "dir"), "--update", str(runs[0])]) == 2
+    assert "is a folder" in capsys.readouterr().err
