@@ -57,22 +57,22 @@ ablations: setup
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume).
 ablations-scaling: setup
 	rm -rf reports/out/scaling
-	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 1 --out reports/out/scaling/jobs1 --quiet > /dev/null
-	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 2 --out reports/out/scaling/jobs2 --quiet > /dev/null
+	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 1 --out reports/out/scaling/jobs1 --quiet --no-examples > /dev/null
+	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 2 --out reports/out/scaling/jobs2 --quiet --no-examples > /dev/null
 	@$(PY) -c 'from evaltool.ablate.summary import scaling_line; print(scaling_line("reports/out/scaling/jobs1", "reports/out/scaling/jobs2"))'
 
 # The CI regression gate: a fresh quick suite against the committed baseline (exit 1 on a regression).
 gate: setup
 	rm -rf reports/out/quick
 	$(EVALTOOL) datasets build
-	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(QUICK_EPISODES) --jobs $(JOBS) --out reports/out/quick --quiet
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(QUICK_EPISODES) --jobs $(JOBS) --out reports/out/quick --quiet --no-examples
 	$(EVALTOOL) regress --baseline $(BASELINE) @reports/out/quick/run_dirs.txt
 
 # Regenerate the committed baseline from a fresh quick suite: explicit, never part of `make test`.
 baseline: setup
 	rm -rf reports/out/quick
 	$(EVALTOOL) datasets build
-	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(QUICK_EPISODES) --jobs $(JOBS) --out reports/out/quick --quiet
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(QUICK_EPISODES) --jobs $(JOBS) --out reports/out/quick --quiet --no-examples
 	$(EVALTOOL) regress --baseline $(BASELINE) --update @reports/out/quick/run_dirs.txt
 
 test: setup

@@ -4,6 +4,7 @@
 tables/<table>.md | .csv | .tex    the table (values, 95% CIs, n, paper column, tests vs the default)
 tables/<table>.failures.csv        the failure breakdown per row
 tables/<table>.png                 values with CI bars, the paper's values marked
+tables/<table>.example.png         the default row's first episode: the BEV at up to 4 of its decisions
 README.md                          index of tables and figures, what each stand-in means
 ablate.json                        the session: cells -> run folders, MISSING reasons, timing
 run_dirs.txt                       every run folder of the session, one per line (for ``evaltool regress``)
@@ -59,6 +60,20 @@ def _table_cells(result, table) -> tuple[dict[tuple[str, str], Cell], list[tuple
     return cells, splits
 
 
+def _example(result, table, tdir: Path) -> Path | None:
+    """The default row's example BEV strip (first split), when that row ran and shows a BEV."""
+    from evaltool.ablate.examples import example_bevs
+    from evaltool.errors import EvaltoolError
+
+    key = result.cell_runs.get((table.id, table.default, table.splits[0].key))
+    if key is None:
+        return None
+    try:
+        return example_bevs(result.runs[key], tdir / f"{table.id}.example.png")
+    except EvaltoolError:
+        return None
+
+
 def _meanings(stand_ins: list[str]) -> list[str]:
     out = []
     for s in stand_ins:
@@ -67,7 +82,7 @@ def _meanings(stand_ins: list[str]) -> list[str]:
     return out
 
 
-def write_reports(result, *, n_boot: int = 2000) -> list[Path]:
+def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[Path]:
     """Every table's files, the index README and ablate.json; returns the files written."""
     out = Path(result.out)
     tdir = out / "tables"
@@ -95,10 +110,14 @@ def write_reports(result, *, n_boot: int = 2000) -> list[Path]:
             written.append(png)
         except ImportError:
             png = None
+        example = _example(result, table, tdir) if examples else None
+        if example is not None:
+            written.append(example)
         all_stand_ins.update(rep.stand_ins())
         index.append({
             "table": table.id, "title": table.title, "file": str(table.path), "default": table.default,
-            "reports": {k: f"tables/{table.id}.{k}" for k in files} | ({"png": f"tables/{table.id}.png"} if png else {}),
+            "reports": {k: f"tables/{table.id}.{k}" for k in files} | ({"png": f"tables/{table.id}.png"} if png else {})
+                       | ({"example BEVs": f"tables/{example.name}"} if example else {}),
             "cells": [{"row": c.row, "split": c.split, "run_dir": str(result.run_dirs.get((table.id, c.row, c.split), "")) or None,
                        "missing": c.missing, "episodes": c.n} for c in cells.values()],
         })

@@ -38,6 +38,7 @@ class AblateOptions:
     progress: show a progress bar on stderr.
     n_boot: bootstrap resamples of the reports (count).
     reports: write the reports after running.
+    examples: with the reports, an example BEV strip of each table's default row (one episode rerun).
     """
 
     out: str = "reports/out"
@@ -52,6 +53,7 @@ class AblateOptions:
     progress: bool = True
     n_boot: int = 2000
     reports: bool = True
+    examples: bool = True
 
     def __post_init__(self):
         if self.episodes is not None and (isinstance(self.episodes, bool) or self.episodes < 1):
@@ -271,5 +273,5 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     if options.reports:
         from evaltool.ablate.outputs import write_reports
 
-        result.reports = write_reports(result, n_boot=options.n_boot)
+        result.reports = write_reports(result, n_boot=options.n_boot, examples=options.examples)
     return result

@@ -35,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--manifest-dir", metavar="DIR", help="where benchmark manifests live (default datasets/)")
     p.add_argument("--no-build", action="store_true", help="do not build missing benchmark splits (error instead)")
     p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples of the reports (default 2000)")
+    p.add_argument("--no-examples", action="store_true", help="no example BEV renders (they rerun one episode per table)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
@@ -45,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
 
     options = AblateOptions(out=args.out, episodes=args.episodes, jobs=args.jobs, executor=args.executor, address=args.address,
                             force=args.force, build=not args.no_build,
-                            datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap)
+                            datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap,
+                            examples=not args.no_examples)
     result = run_ablations(args.tables, options)
     print(format_session(result))
     return 0

@@ -127,3 +127,17 @@ def test_another_config_in_the_folder_is_refused_unless_forced(uninterrupted, tw
     with pytest.raises(ConfigError, match="another config"):
         RunFolder.open(st.out, config_hash="0" * 64)
     assert (st.out / "per_episode.jsonl").read_text()  # nothing lost
+
+
+def test_example_bevs_of_a_row(uninterrupted, tmp_path):
+    import cv2
+
+    from evaltool.ablate.examples import example_bevs
+
+    _, res = uninterrupted
+    local = next(st for st in res.runs.values() if st.spec.config.policy != "reference")
+    ref = next(st for st in res.runs.values() if st.spec.config.policy == "reference")
+    png = example_bevs(local, tmp_path / "local.png")
+    img = cv2.imread(str(png))
+    assert img.shape[0] == 512 and img.shape[1] >= 512 and img.std() > 0  # a strip of 512 x 512 BEVs
+    assert example_bevs(ref, tmp_path / "ref.png") is None  # the reference policy shows no BEV
