@@ -17,6 +17,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "sim": ("open3d", "trimesh", "shapely", "PIL", "mapbox_earcut", "cv2"),
     "logs": ("mcap", "mcap_ros2", "mcap_protobuf", "foxglove_schemas_protobuf", "google.protobuf", "rosbags", "cv2"),
     "models": ("torch",),
+    "reports": ("matplotlib",),
     "ray": ("ray",),
 }
 
