@@ -251,6 +251,12 @@ class EpisodeLogReader:
     def decisions(self) -> list[dict]:
         return [m for _, m in self.messages(S.DECISION.topic)]
 
+    def visibility_truth(self):
+        """The privileged per-frame visibility truth (:class:`evaltool.logs.truth.TruthTrack`), or ``None``."""
+        from evaltool.logs.truth import read_truth
+
+        return read_truth(self)
+
     def trajectory(self, episode_id: str | None = None) -> Trajectory:
         """Poses of the step channel as a Trajectory; reads no image chunk."""
         self.load(S.TRAJECTORY_TOPICS)

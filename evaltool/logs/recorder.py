@@ -12,6 +12,7 @@ from typing import Any
 from evaltool.data.actions import Action
 from evaltool.data.episode import Episode
 from evaltool.data.observation import Observation
+from evaltool.logs import schemas as S
 from evaltool.logs.writer import EpisodeLogWriter, LogConfig
 
 
@@ -87,6 +88,12 @@ class EpisodeRecorder:
     def on_segmentation(self, segmenter: str, query, pixels: int, masks: int, seconds: float) -> None:
         k = max(self._step, 0)
         self._writer.write_segmentation(self.time_ns(k), k, segmenter, query, pixels, masks, seconds)
+
+    def on_record(self, channel, step_index: int, message: dict[str, Any]) -> None:
+        """A JSON message on a small channel of ``schemas.CHANNELS`` (e.g. ``/truth/visibility``) at step
+        ``step_index``'s time; its ``timestamp`` is filled in."""
+        t = self.time_ns(step_index)
+        self._writer._write_small(channel, t, {"timestamp": S.foxglove_time(t), "step_index": int(step_index), **message})
 
     def on_bev(self, image_rgb) -> None:
         self._writer.write_bev(self.time_ns(max(self._step, 0)), image_rgb)

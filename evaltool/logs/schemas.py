@@ -52,10 +52,13 @@ RGB_CALIBRATION = Channel("/camera/rgb/calibration", "foxglove.CameraCalibration
 DEPTH = Channel("/camera/depth", "foxglove.RawImage", False, "protobuf")
 RGB = Channel("/camera/rgb", "foxglove.CompressedImage", False, "protobuf")
 BEV = Channel("/agent/bev", "foxglove.CompressedImage", False, "protobuf")
+#: privileged per-frame truth for replayed trigger precision/recall (evaltool.logs.truth)
+TRUTH_VISIBILITY = Channel("/truth/visibility", "evaltool.VisibilityTruth", True)
+TRUTH_OBJECTS = Channel("/truth/objects", "evaltool.ObjectTruth", True)
 
 CHANNELS: tuple[Channel, ...] = (
     EPISODE, STEP, TF, DECISION, CANDIDATES, PROGRESS, TRIGGER, SEGMENTATION, LANDMARKS,
-    DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV,
+    DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV, TRUTH_VISIBILITY, TRUTH_OBJECTS,
 )  # fmt: skip
 BY_TOPIC = {c.topic: c for c in CHANNELS}
 #: what a trajectory-only pass reads
@@ -304,6 +307,47 @@ JSON_SCHEMAS: dict[str, dict] = {
             "masks": _INT,
             "seconds": {"type": "number", "description": "wall time of the call (s)"},
         },
+    ),
+    "evaltool.VisibilityTruth": _obj(
+        "evaltool.VisibilityTruth",
+        "Privileged truth of one recorded frame: object instances in view (instance image) and the "
+        "benchmark's active sub-instruction with its landmark ids",
+        {
+            "timestamp": _TIME,
+            "step_index": _INT,
+            "source": {"type": "string", "description": "instance_image"},
+            "image_pixels": {"type": "integer", "description": "pixels of the instance image"},
+            "objects": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "properties": {"id": _STR, "category": _STR, "pixels": {"type": "integer", "minimum": 1}},
+                    "required": ["id", "category", "pixels"],
+                },
+            },
+            "active_index": {"type": ["integer", "null"], "description": "benchmark sub-instruction, from path progress"},
+            "active_landmark_ids": {"type": "array", "items": _STR},
+            "progress_index": {"type": ["integer", "null"], "description": "nearest gt location index, monotone"},
+        },
+        ["timestamp", "step_index", "objects", "active_index", "active_landmark_ids"],
+    ),
+    "evaltool.ObjectTruth": _obj(
+        "evaltool.ObjectTruth",
+        "Privileged truth of objects seen for the first time: category, box centre and extents",
+        {
+            "timestamp": _TIME,
+            "step_index": _INT,
+            "objects": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "properties": {"id": _STR, "category": _STR, "center": _POINT3,
+                                   "extents": {"type": "array", "items": _NUM, "minItems": 3, "maxItems": 3}},
+                    "required": ["id", "category", "center"],
+                },
+            },
+        },
+        ["timestamp", "step_index", "objects"],
     ),
 }
 

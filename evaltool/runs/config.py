@@ -26,6 +26,8 @@ class RecordConfig:
         rgb: include RGB frames with the depth frames.
         depth_encoding: ``16UC1`` (uint16 mm) or ``32FC1`` (float32 m).
         compression: ``zstd`` or ``lz4``.
+        truth: with each logged frame, write the privileged visibility truth (objects in view with pixel
+            counts, the active sub-instruction's landmark ids) on ``/truth/*`` for replayed trigger P/R.
     """
 
     enabled: bool = False
@@ -34,6 +36,7 @@ class RecordConfig:
     rgb: bool = True
     depth_encoding: str = "16UC1"
     compression: str = "zstd"
+    truth: bool = True
 
     def __post_init__(self):
         if self.observation_every < 0 or self.bev_every < 0:

@@ -2,7 +2,8 @@
 
 :class:`RecordingEnv` wraps a :class:`~evaltool.sim.env.SimEnv`: each action is logged as a step
 with the simulator's geodesic distance to goal, and the observation of every k-th step (rendered
-here when the policy did not render it, e.g. the reference policy's ``goto``). :class:`RecordingHooks`
+here when the policy did not render it, e.g. the reference policy's ``goto``), with its privileged
+visibility truth (:mod:`evaltool.logs.truth`). :class:`RecordingHooks`
 logs a policy's decisions: candidates, the choice with its rationale, the BEV of every k-th decision.
 """
 
@@ -31,6 +32,11 @@ class RecordingEnv:
         self._recorder = recorder
         self._every = cfg.observation_every
         self._last_obs_step = -1
+        self._truth = None
+        if cfg.truth and getattr(env, "scene", None) is not None:
+            from evaltool.logs.truth import TruthRecorder
+
+            self._truth = TruthRecorder(recorder, env.episode, env.scene)  # privileged: scene objects
 
     def __getattr__(self, name):
         return getattr(self._env, name)
@@ -44,6 +50,8 @@ class RecordingEnv:
         if self._every and k % self._every == 0 and k != self._last_obs_step:
             obs = obs if obs is not None else self._env.observe()
             self._recorder.on_observation(obs, k)
+            if self._truth is not None:
+                self._truth.on_frame(obs, k, self._env.position)
             self._last_obs_step = k
         return obs
 
