@@ -25,3 +25,12 @@ def shared_data() -> Path:
     if d is None:
         pytest.skip("shared real data not found: set EVALTOOL_SHARED_DATA to ../shared/data")
     return d
+
+
+@pytest.fixture(scope="session")
+def recorded_run(tmp_path_factory):
+    """(run folder, bench) of a recorded sparsenav-oracle run of the tiny benchmark (frontier+front, every
+    frame as exact 32FC1 depth, with visibility truth): the input of the replay and truth tests."""
+    from tests.replay_fixtures import record_run
+
+    return record_run(tmp_path_factory.mktemp("replay-run"))

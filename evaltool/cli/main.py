@@ -17,6 +17,7 @@ COMMANDS: tuple[str, ...] = (
     "evaltool.cli.import_cmd",
     "evaltool.cli.datasets_cmd",
     "evaltool.cli.run_cmd",
+    "evaltool.cli.replay_cmd",
 )
 
 

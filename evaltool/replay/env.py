@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,18 @@ class CostMeter:
             c = self.costs.setdefault(name, CallCost())
             c.calls += 1
             c.pixels += int(image.shape[0] * image.shape[1])
+            c.seconds += time.perf_counter() - t0
+
+    @contextmanager
+    def measure(self, name: str, pixels: int = 0):
+        """Count the ``with`` block as one call of ``name`` with ``pixels`` input pixels and its wall time."""
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            c = self.costs.setdefault(name, CallCost())
+            c.calls += 1
+            c.pixels += int(pixels)
             c.seconds += time.perf_counter() - t0
 
     def summary(self) -> dict[str, dict[str, float]]:

@@ -13,14 +13,8 @@ from evaltool.data.episode import LandmarkAnnotation, SubInstruction
 from evaltool.errors import DataError
 from evaltool.logs.reader import EpisodeLogReader
 from evaltool.logs.truth import ReferenceProgress, load_sidecar, visible_objects
-from tests.replay_fixtures import record_run
 
 from .conftest import make_episode
-
-
-@pytest.fixture(scope="module")
-def replay_run(tmp_path_factory):
-    return record_run(tmp_path_factory.mktemp("truth"))
 
 
 def test_visible_objects_counts_pixels_per_instance():
@@ -49,8 +43,8 @@ def test_reference_progress_walks_the_sub_instructions_in_order():
     assert rp.progress == 20
 
 
-def test_recorded_run_logs_truth_per_frame(replay_run):
-    run, _ = replay_run
+def test_recorded_run_logs_truth_per_frame(recorded_run):
+    run, _ = recorded_run
     with EpisodeLogReader(run / "episodes" / "1.mcap") as r:
         ep = r.episode()
         track = r.visibility_truth()

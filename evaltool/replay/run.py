@@ -1,0 +1,155 @@
+"""``replay_logs(paths, strategies, options) -> ReplayResult``: every log with every strategy, open loop.
+
+One (log, strategy) that fails with an :class:`~evaltool.errors.EvaltoolError` is kept as a failed row
+with its reason (never dropped); the others still run. With ``out`` the result is written as a replay
+folder: ``replay.json`` (strategies, options, aggregates, notes, every row) and ``per_episode.jsonl``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from evaltool.errors import ConfigError, EvaltoolError
+from evaltool.replay.open_loop import OPEN_LOOP_NOTE, ReplayOptions, replay_episode
+from evaltool.replay.sources import find_sources
+from evaltool.replay.strategy import Strategy, check_labels
+
+REPLAY_SCHEMA_VERSION = 1
+RESULT_FILE = "replay.json"
+ROWS_FILE = "per_episode.jsonl"
+
+
+@dataclass
+class ReplayResult:
+    """Rows per (episode log, strategy), aggregates per strategy label, notes for the table."""
+
+    rows: list[dict[str, Any]]
+    strategies: list[dict[str, Any]]
+    options: ReplayOptions
+    aggregates: dict[str, dict[str, Any]] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    out_dir: Path | None = None
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [r for r in self.rows if r["status"] != "ok"]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"schema_version": REPLAY_SCHEMA_VERSION, "kind": "evaltool.replay", "open_loop": True,
+                "note": OPEN_LOOP_NOTE, "options": asdict(self.options), "strategies": self.strategies,
+                "aggregates": self.aggregates, "notes": self.notes, "seconds": round(self.seconds, 3), "rows": self.rows}
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return a / b if b else None
+
+
+def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Pooled numbers of one strategy's ok rows (ratios of sums over decisions, as closed-loop P/R)."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    agr = [r["agreement"] for r in ok if r.get("agreement")]
+    with_truth = [r for r in ok if r.get("truth")]
+    trig = {k: sum(r["triggers"][k] for r in with_truth) for k in ("evaluated", "fired", "correct", "possible")}
+    seg = {k: sum(r["segmentation"][k] for r in ok) for k in ("calls", "pixels", "seconds")}
+    divs = [a["first_divergence"]["index"] for a in agr if a.get("first_divergence")]
+    frames = sum(r["frames"] for r in ok)
+    secs = sum(r["seconds"] for r in ok)
+    return {
+        "episodes": len(ok), "failed": len(rows) - len(ok), "frames": frames,
+        "decisions": sum(r["decisions_replayed"] for r in ok),
+        "agree_by_candidate": _ratio(sum(a["by_candidate"] for a in agr), sum(a["decisions"] for a in agr)),
+        "agree_by_target": _ratio(sum(a["by_target"] for a in agr), sum(a["decisions"] for a in agr)),
+        "diverged_episodes": len(divs), "first_divergence_median": sorted(divs)[len(divs) // 2] if divs else None,
+        "episodes_with_truth": len(with_truth), "triggers": trig,
+        "trigger_precision": _ratio(trig["correct"], trig["fired"]) if with_truth else None,
+        "trigger_recall": _ratio(trig["correct"], trig["possible"]) if with_truth else None,
+        "segmentation_calls": seg["calls"], "segmentation_pixels": seg["pixels"], "segmentation_seconds": seg["seconds"],
+        "seconds": secs, "frames_per_s": _ratio(frames, secs),
+    }
+
+
+def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions | None = None, *,
+                out: str | Path | None = None, overwrite: bool = False) -> ReplayResult:
+    """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given."""
+    options = options or ReplayOptions()
+    if not strategies:
+        raise ConfigError("no strategy given (--strategy FILE.yaml)")
+    check_labels(strategies)
+    out_dir = Path(out) if out is not None else None
+    if out_dir is not None and (out_dir / RESULT_FILE).exists() and not overwrite:
+        raise ConfigError(f"already holds a replay ({RESULT_FILE}); pass --overwrite to replace it", path=out_dir)
+    sources = find_sources(list(paths))
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    cache: dict = {}
+    for strategy in strategies:
+        for src in sources:
+            try:
+                rows.append(replay_episode(src, strategy, options, cache))
+            except EvaltoolError as exc:
+                rows.append({"log": str(src.log), "strategy": strategy.label, "status": "failed", "error": exc.format(),
+                             "notes": []})
+    result = ReplayResult(rows=rows, strategies=[s.describe() for s in strategies], options=options,
+                          seconds=time.perf_counter() - t0)
+    result.aggregates = {s.label: aggregate([r for r in rows if r["strategy"] == s.label]) for s in strategies}
+    result.notes = _notes(result, strategies)
+    if out_dir is not None:
+        _write(result, out_dir)
+    return result
+
+
+def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
+    notes = [OPEN_LOOP_NOTE]
+    o = result.options
+    notes.append(f"agreement: the replayed target within {o.agreement_radius:g} m of the logged one (by candidate: and "
+                 f"the same id); trigger truth: objects with >= {o.min_pixels} px, relevant = the active "
+                 "sub-instruction's landmarks")
+    stand = sorted({x for s in strategies for x in s.stand_ins})
+    if stand:
+        notes.append("stand-ins: " + "; ".join(stand))
+    ok = [r for r in result.rows if r["status"] == "ok"]
+    if any(r.get("privileged_goal_distance") for r in ok):
+        notes.append("privileged goal distance (replay, for the oracle): geodesic on the scene's navigable map, "
+                     "computed without stepping a simulator")
+    no_truth = sorted({r["episode_id"] for r in ok if not r.get("truth")})
+    if no_truth:
+        notes.append(f"no truth for {len(no_truth)} episode(s) ({', '.join(no_truth[:8])}): trigger P/R needs annotated "
+                     "truth (a --record log's /truth/visibility or a <log>.truth.json sidecar, docs/replay.md); counts "
+                     "and cost are shown")
+    for r in ok:
+        if r.get("truncated"):
+            t = r["truncated"]
+            notes.append(f"truncated log {Path(r['log']).name} ({r['strategy']}): replayed to step {t['last_step']}, "
+                         f"{t['frames']} frames, {t['decisions']} decisions; {t['damage']}")
+    for r in result.failed:
+        notes.append(f"failed: {Path(r['log']).name} with {r['strategy']}: {r['error']}")
+    return notes
+
+
+def _write(result: ReplayResult, out_dir: Path) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    doc = result.to_json()
+    doc["end_time"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    tmp = out_dir / (RESULT_FILE + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
+    tmp.replace(out_dir / RESULT_FILE)
+    with open(out_dir / ROWS_FILE, "w") as f:
+        for r in result.rows:
+            f.write(json.dumps(r, allow_nan=False, default=_plain) + "\n")
+    result.out_dir = out_dir
+
+
+def _plain(v: Any) -> Any:
+    import numpy as np
+
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"not JSON-ready: {type(v).__name__}")

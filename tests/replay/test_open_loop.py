@@ -1,0 +1,142 @@
+"""Open-loop replay of recorded runs and imported robot logs: reproduction, divergence, truth, truncation."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaltool.errors import LogError
+from evaltool.logs import schemas as S
+from evaltool.logs.reader import EpisodeLogReader
+from evaltool.logs.writer import EpisodeLogWriter, LogConfig
+from evaltool.replay import ReplayOptions, replay_logs, strategy_from_mapping
+from evaltool.replay.sources import find_sources
+
+ORACLE_FF = {"policy_config": {"decision_maker": "oracle", "candidate_set": "frontier+front"}}
+
+
+def _strategy(doc, label):
+    return strategy_from_mapping(doc, label=label)
+
+
+@pytest.mark.slow
+def test_replay_with_the_recorded_strategy_reproduces_every_decision(recorded_run):
+    run, _ = recorded_run
+    result = replay_logs([run], [_strategy(ORACLE_FF, "as-recorded")])
+    assert not result.failed and len(result.rows) == 4  # every episode of the run
+    for r in result.rows:
+        with EpisodeLogReader(r["log"]) as log:
+            n_logged = len(log.decisions())
+            n_frames = sum(1 for _ in log.observations(decode_rgb=False))
+        a = r["agreement"]
+        assert r["decisions_replayed"] == n_logged == a["decisions"] and r["frames"] == n_frames
+        assert a["by_candidate"] == a["by_target"] == n_logged and a["first_divergence"] is None
+        # the rebuilt M_G offers exactly the logged candidate sets (ids and positions) at every decision
+        assert a["candidate_sets_compared"] >= n_logged - 1 and a["candidate_sets_same"] == a["candidate_sets_compared"]
+        assert r["truth"] == "log" and r["triggers"]["evaluated"] == n_logged
+    agg = result.aggregates["as-recorded"]
+    assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
+    # scope none fires no trigger: no precision, zero recall over the decisions where the landmark was in view
+    assert agg["triggers"]["fired"] == 0 and agg["trigger_precision"] is None
+    assert agg["triggers"]["possible"] > 0 and agg["trigger_recall"] == 0.0
+    assert any("privileged goal distance" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
+
+
+def test_another_candidate_set_diverges_and_says_where(recorded_run):
+    run, _ = recorded_run
+    local = _strategy({"policy_config": {"decision_maker": "oracle", "candidate_set": "local"}}, "local")
+    result = replay_logs([run / "episodes" / "1.mcap", run / "episodes" / "2.mcap"], [local])
+    agg = result.aggregates["local"]
+    assert agg["agree_by_target"] < 0.6 and agg["diverged_episodes"] >= 1
+    div = [r["agreement"]["first_divergence"] for r in result.rows if r["agreement"]["first_divergence"]]
+    assert div and all({"index", "step", "logged", "replayed"} <= set(d) and d["index"] >= 0 for d in div)
+
+
+def test_geometry_only_replay_needs_no_scene_and_a_privileged_maker_does(recorded_run, tmp_path):
+    run, _ = recorded_run
+    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    res = replay_logs([run / "episodes" / "1.mcap"], [geo], ReplayOptions(scenes_root=str(tmp_path / "nowhere")))
+    assert not res.failed and res.rows[0]["agreement"] is None and res.rows[0]["frames"] > 0
+    # a lone log outside its run folder: the oracle has no scene for its goal distance
+    lone = tmp_path / "lone.mcap"
+    lone.write_bytes((run / "episodes" / "1.mcap").read_bytes())
+    res = replay_logs([lone], [_strategy(ORACLE_FF, "oracle")])
+    assert len(res.failed) == 1 and "privileged and needs the scene" in res.failed[0]["error"]
+
+
+def _rewrite(src, dst, small_batch_bytes: int) -> None:
+    """Copy a log message by message with small chunks flushed every ``small_batch_bytes`` (a long
+    recording's layout), so a cut part-way keeps the poses and decisions written before it."""
+    with EpisodeLogReader(src) as r, EpisodeLogWriter(dst, LogConfig(small_batch_bytes=small_batch_bytes)) as w:
+        for topic, t, data in r.iter_raw(list(r.topics())):
+            ch = S.BY_TOPIC[topic]
+            if ch.small:
+                w._write_small(ch, t, json.loads(data))
+            else:
+                w._write_image(ch, t, data)
+
+
+def test_truncated_log_replays_what_it_holds_and_says_where_it_ends(recorded_run, tmp_path):
+    run, _ = recorded_run
+    full = tmp_path / "full.mcap"
+    _rewrite(run / "episodes" / "3.mcap", full, 2048)
+    cut = tmp_path / "cut" / "3.mcap"
+    cut.parent.mkdir()
+    cut.write_bytes(full.read_bytes()[: int(full.stat().st_size * 0.55)])
+    strat = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    res = replay_logs([cut], [strat])
+    assert len(res.failed) == 1 and "--recover" in res.failed[0]["error"]
+    whole = replay_logs([full], [strat]).rows[0]
+    row = replay_logs([cut], [strat], ReplayOptions(recover=True)).rows[0]
+    t = row["truncated"]
+    assert row["status"] == "ok" and "damaged after" in t["damage"]
+    assert 0 < t["last_step"] < whole["steps"] - 1 and 0 < row["frames"] < whole["frames"]
+    assert row["frames"] == t["last_step"] + 1  # every frame up to the last surviving pose, none past it
+    assert any("truncated log" in n and f"step {t['last_step']}" in n for n in row["notes"])
+
+
+@pytest.fixture(scope="module")
+def realsense_log(shared_data, tmp_path_factory):
+    from evaltool.logs.importer import import_log
+
+    out = tmp_path_factory.mktemp("rs") / "rs.mcap"
+    import_log(shared_data / "logs" / "realsense_d435_single_depth_color_640x480.bag", "realsense", "walk to the desk", out)
+    return out
+
+
+def test_imported_robot_log_without_truth_gives_counts_and_a_no_truth_note(realsense_log):
+    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    res = replay_logs([realsense_log], [geo])
+    row = res.rows[0]
+    assert row["status"] == "ok" and row["frames"] == 2 and row["truth"] is None
+    assert row["triggers"]["precision"] is None and row["triggers"]["recall"] is None
+    assert row["cost"]["geometry.map_update"]["calls"] == 2
+    assert row["cost"]["geometry.map_update"]["pixels"] == 2 * 640 * 480
+    assert res.aggregates["geo"]["trigger_recall"] is None
+    assert any(n.startswith("no truth for 1 episode") for n in res.notes)
+    assert any("no decisions" in n for n in row["notes"])
+
+
+def test_a_label_sidecar_supplies_truth_for_a_robot_log(realsense_log, tmp_path):
+    log = tmp_path / "rs.mcap"
+    log.write_bytes(realsense_log.read_bytes())
+    (tmp_path / "rs.truth.json").write_text(json.dumps({"version": 1, "frames": [
+        {"step_index": 0, "visible": ["desk", "chair"], "relevant": ["desk"]},
+        {"step_index": 1, "visible": ["chair"], "relevant": ["desk"]}]}))
+    assert find_sources([log])[0].sidecar == tmp_path / "rs.truth.json"
+    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    row = replay_logs([log], [geo]).rows[0]
+    assert row["truth"] == "sidecar:rs.truth.json"
+    # the desk is in view at step 0 only; scope none fires nothing: recall 0 of 1, precision undefined
+    assert row["triggers"]["possible"] == 1 and row["triggers"]["recall"] == 0.0 and row["triggers"]["precision"] is None
+
+
+def test_missing_inputs_are_one_clear_error(tmp_path):
+    with pytest.raises(LogError, match="no such episode log or run folder"):
+        find_sources([tmp_path / "nope"])
+    (tmp_path / "x.txt").write_text("x")
+    with pytest.raises(LogError, match="not an episode log"):
+        find_sources([tmp_path / "x.txt"])
+    with pytest.raises(LogError, match="no \\*.mcap episode logs"):
+        find_sources([tmp_path])
