@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--recover", action="store_true", help="replay truncated or damaged logs up to the damage")
     p.add_argument("--agreement-radius", type=float, default=0.5, metavar="M",
                    help="a replayed target this close (m) to the logged one agrees (default 0.5)")
-    p.add_argument("--min-pixels", type=int, default=50, metavar="N", help="pixels for an object to count as visible in the truth (default 50)")
+    p.add_argument("--min-pixels", type=int, default=100, metavar="N",
+                   help="pixels for an object to count as visible in the truth (default 100, as visibility.min_pixels)")
     p.add_argument("--scenes-root", metavar="DIR", help="scenes for a privileged decision maker's goal distance (default: the run's manifest)")
     p.add_argument("--preset", help="simulator preset for the map settings (default: the run's manifest, else r2r)")
     p.set_defaults(run=run)

@@ -333,7 +333,7 @@ JSON_SCHEMAS: dict[str, dict] = {
     ),
     "evaltool.ObjectTruth": _obj(
         "evaltool.ObjectTruth",
-        "Privileged truth of objects seen for the first time: category, box centre and extents",
+        "Privileged truth of objects seen for the first time: category and box centre",
         {
             "timestamp": _TIME,
             "step_index": _INT,

@@ -3,7 +3,7 @@
 A simulator run recorded with ``--record`` writes, for every recorded frame, the object instances in
 view with their pixel counts (from the rendered instance image) and the benchmark's active
 sub-instruction with its landmark ids, on ``/truth/visibility``; the first time an object is seen its
-category, centre and box go on ``/truth/objects`` (for landmark localization error). Trigger
+category and centre go on ``/truth/objects`` (for landmark localization error). Trigger
 precision/recall of a replay is then computed from the log alone, without a simulator.
 
 The *active sub-instruction* here is the benchmark's, not the agent's estimate: the agent's progress
@@ -33,16 +33,6 @@ from evaltool.logs import schemas as S
 #: how the active sub-instruction of the truth is defined (logged in the log's records)
 ACTIVE_DEFINITION = "reference-path progress (nearest gt location, monotone) vs sub-instruction landmark boundaries"
 SIDECAR_VERSION = 1
-
-
-def visible_objects(instance_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(object ids, pixel counts) of the instances in an (H, W) instance image (-1 = no object), ids ascending."""
-    ids = np.asarray(instance_ids).reshape(-1)
-    ids = ids[ids >= 0]
-    if ids.size == 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    u, c = np.unique(ids, return_counts=True)
-    return u.astype(np.int64), c.astype(np.int64)
 
 
 class ReferenceProgress:
@@ -90,14 +80,15 @@ class ReferenceProgress:
 class TruthRecorder:
     """Writes ``/truth/visibility`` per recorded frame and ``/truth/objects`` when an object is first seen.
 
-    Privileged: it reads the scene's objects and the episode's landmark annotations.
+    Privileged: it reads the episode's :class:`~evaltool.agent.truth.GroundTruth` handle (visibility from
+    the instance image, categories, centres) and the episode's reference path and landmark annotations.
     """
 
     privileged = True
 
-    def __init__(self, recorder, episode, scene):
+    def __init__(self, recorder, episode, truth):
         self._rec = recorder
-        self._scene = scene
+        self._truth = truth
         self._progress = ReferenceProgress(episode)
         self._subs = tuple(episode.sub_instructions)
         self._seen: set[int] = set()
@@ -105,15 +96,13 @@ class TruthRecorder:
     def on_frame(self, obs, step_index: int, position) -> None:
         if obs.instance_ids is None:
             return
-        ids, counts = visible_objects(obs.instance_ids)
-        objects = self._scene.objects
-        new = [int(i) for i in ids if int(i) not in self._seen and int(i) in objects]
+        gt = self._truth
+        visible = gt.visible_objects(obs.instance_ids)  # object id -> pixels, ids ascending
+        new = [i for i in visible if i not in self._seen]
         if new:
             self._seen.update(new)
             self._rec.on_record(S.TRUTH_OBJECTS, step_index, {"objects": [
-                {"id": str(i), "category": objects[i].category,
-                 "center": [float(v) for v in objects[i].center], "extents": [float(v) for v in objects[i].extents]}
-                for i in new]})
+                {"id": str(i), "category": gt.category(i), "center": [float(v) for v in gt.centre(i)]} for i in new]})
         active, progress = self._progress.update(position)
         landmark_ids = list(self._subs[active].landmark_ids) if active is not None else []
         h, w = np.asarray(obs.instance_ids).shape[:2]
@@ -121,8 +110,7 @@ class TruthRecorder:
             "step_index": int(step_index),
             "source": "instance_image",
             "image_pixels": int(h * w),
-            "objects": [{"id": str(int(i)), "category": objects[int(i)].category if int(i) in objects else "",
-                         "pixels": int(c)} for i, c in zip(ids, counts, strict=True)],
+            "objects": [{"id": str(i), "category": gt.category(i), "pixels": int(c)} for i, c in sorted(visible.items())],
             "active_index": active,
             "active_landmark_ids": landmark_ids,
             "progress_index": int(progress),

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from evaltool.errors import ConfigError, GeometryError
+from evaltool.errors import ConfigError
 from evaltool.replay.env import CostMeter
 from evaltool.replay.sources import ReplaySource
 from evaltool.replay.strategy import Strategy
@@ -50,7 +50,7 @@ class ReplayOptions:
     """
 
     agreement_radius: float = 0.5
-    min_pixels: int = 50
+    min_pixels: int = 100
     recover: bool = False
     scenes_root: str | None = None
     preset: str | None = None
@@ -66,34 +66,84 @@ class ReplayOptions:
             get_preset(self.preset)
 
 
-class _GoalDistance:
-    """Privileged: geodesic distance to the episode's goal on the scene's navigable map (the stand-in an
-    oracle decision maker needs; the replay itself never steps a simulator)."""
+def scene_truth(episode, preset, scenes_root: str, cache: dict | None = None):
+    """Privileged: the :class:`~evaltool.agent.truth.GroundTruth` handle of a logged episode, from its
+    scene (objects, categories, centres) and the geodesic distance to its goal on the scene's navigable
+    map; what a privileged component (the oracle) needs. The replay itself never steps a simulator."""
+    from evaltool.agent.truth import GroundTruth
+    from evaltool.scenes.resolve import open_scene
+    from evaltool.sim.geodesic import distances_to_goal
+    from evaltool.sim.navigable import compute_navigable_map
 
-    privileged = True
+    start = np.asarray(episode.start_position, dtype=float)
+    key = (episode.scene_id, str(scenes_root), preset.name)
+    cache = {} if cache is None else cache
+    item = cache.get(key)
+    if item is None or not bool(item[1].is_navigable(start)):
+        scene = item[0] if item is not None else open_scene(episode.scene_id, scenes_root)
+        item = (scene, compute_navigable_map(scene, preset.agent_radius, preset.agent_height, start=start))
+        cache[key] = item
+    scene, navmap = item
+    goals = episode.goal_positions if episode.goals else None
 
-    def __init__(self, episode, preset, scenes_root: str, cache: dict | None = None):
-        from evaltool.scenes.resolve import open_scene
-        from evaltool.sim.navigable import compute_navigable_map
-
-        if not episode.goals:
-            raise ConfigError("the log's episode has no goal: a privileged decision maker cannot run on it")
-        start = np.asarray(episode.start_position, dtype=float)
-        key = (episode.scene_id, str(scenes_root), preset.name)
-        cache = {} if cache is None else cache
-        navmap = cache.get(key)
-        if navmap is None or not bool(navmap.is_navigable(start)):
-            navmap = compute_navigable_map(open_scene(episode.scene_id, scenes_root), preset.agent_radius,
-                                           preset.agent_height, start=start)
-            cache[key] = navmap
-        self.navmap = navmap
-        self.goals = episode.goal_positions
-
-    def __call__(self, points) -> np.ndarray:
-        from evaltool.sim.geodesic import distances_to_goal
-
+    def goal_distance(points) -> np.ndarray:
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        return np.min(np.stack([distances_to_goal(self.navmap, pts, g) for g in self.goals]), axis=0)
+        return np.min(np.stack([distances_to_goal(navmap, pts, g) for g in goals]), axis=0)
+
+    return GroundTruth(scene.objects, tuple(episode.sub_instructions), goal_distance if goals is not None else None,
+                       str(episode.episode_id))
+
+
+class LoggedAgent:
+    """The env-like view of the logged agent that SparseNav's episode state reads (pose, step count,
+    preset, episode): open loop, it only moves to the logged pose of the step it is set to."""
+
+    done = False
+
+    def __init__(self, episode, preset, steps: dict[int, dict]):
+        self.episode, self.preset, self._steps = episode, preset, steps
+        self.num_actions = min(steps) if steps else 0
+
+    def at(self, step: int) -> LoggedAgent:
+        self.num_actions = int(step)
+        return self
+
+    @property
+    def plane_position(self) -> np.ndarray:
+        return _plane(self._steps[self.num_actions]["position"])
+
+    @property
+    def heading(self) -> float:
+        h = self._steps[self.num_actions].get("heading")
+        return 0.0 if h is None else float(h)
+
+    def step(self, action):  # pragma: no cover - the loop's execution is never run in a replay
+        raise ConfigError("open-loop replay: the logged agent does not act")
+
+
+class _NoDecisions:
+    """The maker slot of a strategy with ``decisions: false``: never consulted, sees no truth."""
+
+    name = "none"
+    privileged = False
+
+
+def _episode_state(policy, agent: LoggedAgent, handle, decisions: bool):
+    """SparseNav's own per-episode state (M_t, q_t, the maker, candidate ids) for the logged agent, built
+    as the closed loop builds it (``SparseNavPolicy._start``); without decisions the maker is left out."""
+    from evaltool.agent.sparsenav import _Episode
+    from evaltool.agent.task import TaskView
+    from evaltool.perception.instructions import INSTRUCTION_MANAGERS
+
+    if decisions:
+        return policy._start(agent, handle)
+    cfg = policy.config
+    manager = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)()
+    text = agent.episode.instruction.text
+    goals = manager.decompose(text, handle if manager.privileged else None)
+    if cfg.instruction_mode == "full":
+        goals = manager.full(text, goals)
+    return _Episode(policy, agent, _NoDecisions(), manager, TaskView.of(agent.episode, goals, cfg.instruction_mode), handle)
 
 
 def _plane(position) -> np.ndarray:
@@ -125,8 +175,8 @@ class _Frames:
     stale one; they are counted in ``dropped``.
     """
 
-    def __init__(self, it, omap, meter: CostMeter, cutoff_ns: int | None = None):
-        self._it, self._omap, self._meter = it, omap, meter
+    def __init__(self, it, observe, meter: CostMeter, cutoff_ns: int | None = None):
+        self._it, self._observe, self._meter = it, observe, meter
         self._cutoff = cutoff_ns
         self.count = self.dropped = 0
         self.last = None
@@ -144,7 +194,7 @@ class _Frames:
         while self._next is not None and self._next.extras.get("step_index", -1) <= step:
             obs = self._next
             with self._meter.measure("geometry.map_update", pixels=int(obs.depth.size)):
-                self._omap.update(obs)
+                self._observe(obs)
             self.last = obs
             self.count += 1
             self._next = self._pull()
@@ -188,14 +238,12 @@ def _same_set(replayed: list, logged: list[dict]) -> bool:
 
 def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions, cache: dict | None = None) -> dict[str, Any]:
     """One (log, strategy) replay as a JSON-ready row (see docs/replay.md for the fields); ``cache`` keeps
-    navigable maps across episodes of one scene."""
-    from evaltool.agent.decision import DECISION_MAKERS, DecisionContext
-    from evaltool.geometry.candidates import CandidateIds, generate_candidates
-    from evaltool.geometry.obstacle_map import ObstacleMap
+    scenes and navigable maps across episodes of one scene (privileged components only)."""
+    from evaltool.logs import schemas as S
     from evaltool.logs.reader import EpisodeLogReader
 
     t0 = time.perf_counter()
-    cfg = strategy.sparsenav
+    policy, cfg = strategy.policy, strategy.sparsenav
     row: dict[str, Any] = {"log": str(src.log), "strategy": strategy.label, "status": "ok", "error": None, "notes": []}
     meter = CostMeter()
     with EpisodeLogReader(src.log, recover=options.recover) as reader:
@@ -206,36 +254,36 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         preset, note = _preset(src, options)
         if note:
             row["notes"].append(note)
-        omap = ObstacleMap(strategy.policy.map_config(preset))
-        cutoff = None
-        if reader.damage:  # frames past the last surviving pose would get a stale one
-            from evaltool.logs import schemas as S
-
-            cam_t = [t for t, m in reader.messages(S.TF.topic) if m.get("child_frame_id") == S.CAMERA_FRAME]
-            step_t = [S.from_foxglove_time(s["timestamp"]) for s in steps.values()]
-            cutoff = min(max(cam_t, default=-1), max(step_t, default=-1))
-        frames = _Frames(reader.observations(decode_rgb=False), omap, meter, cutoff)
-        from evaltool.logs.schemas import from_foxglove_time
-
-        frame_steps = {from_foxglove_time(s["timestamp"]): k for k, s in steps.items()}  # a sidecar may give t_ns
+        frame_steps = {S.from_foxglove_time(s["timestamp"]): k for k, s in steps.items()}  # a sidecar may give t_ns
         truth = _truth(reader, src, frame_steps)
         row["truth"] = None if truth is None else truth.source
         if truth is None:
             row["notes"].append("no truth: the log has no /truth/visibility and no <log>.truth.json sidecar; "
                                 "trigger P/R needs annotated truth (docs/replay.md)")
-        maker = None
-        if strategy.config.decisions:
-            maker = DECISION_MAKERS.get(cfg.decision_maker)(strategy.policy.maker_config)
-            maker.reset(episode)
-        goal_distance = None
-        if maker is not None and maker.privileged:
+
+        # the strategy's components, built as the closed loop builds them (SparseNavPolicy._start)
+        from evaltool.agent.decision import DECISION_MAKERS
+        from evaltool.perception.instructions import INSTRUCTION_MANAGERS
+
+        maker_cls = DECISION_MAKERS.get(cfg.decision_maker) if strategy.config.decisions else None
+        needs = [n for n, c in ((cfg.decision_maker, maker_cls), (cfg.instruction_manager,
+                                INSTRUCTION_MANAGERS.get(cfg.instruction_manager))) if c is not None and c.privileged]
+        handle = None
+        if needs:
             root = options.scenes_root or src.scenes_root
             if not root:
-                raise ConfigError(f"decision maker {cfg.decision_maker} is privileged and needs the scene for its goal "
-                                  "distance: replay a run folder whose manifest names dataset.scenes_root, or give --scenes-root")
-            goal_distance = _GoalDistance(episode, preset, root, cache)
-            row["privileged_goal_distance"] = f"geodesic on the navigable map of scene {episode.scene_id} under {root}"
-        ids = CandidateIds(cfg.candidates.id_match_radius)
+                raise ConfigError(f"privileged component(s) {', '.join(needs)} need the episode's ground truth (the scene): "
+                                  "replay a run folder whose manifest names dataset.scenes_root, or give --scenes-root")
+            handle = scene_truth(episode, preset, root, cache)
+            row["privileged_truth"] = f"scene {episode.scene_id} under {root} (objects, geodesic goal distance)"
+        agent = LoggedAgent(episode, preset, steps)
+        ep = _episode_state(policy, agent, handle, strategy.config.decisions)
+        maker = ep.maker if strategy.config.decisions else None
+        cutoff = None
+        if reader.damage:  # frames past the last surviving pose would get a stale one
+            cam_t = [t for t, m in reader.messages(S.TF.topic) if m.get("child_frame_id") == S.CAMERA_FRAME]
+            cutoff = min(max(cam_t, default=-1), max(frame_steps, default=-1))
+        frames = _Frames(reader.observations(decode_rgb=False), ep.observe, meter, cutoff)
         logged_cands = _logged_candidates(reader)
         cand_stats = {"compared": 0, "same": 0}
         points = [(i, int(d["step_index"]), d) for i, d in enumerate(logged)]
@@ -247,12 +295,6 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         early_stop: int | None = None
         prev_step: int | None = None
         triggers = {"evaluated": 0, "fired": 0, "correct": 0, "possible": 0}
-
-        def context(index: int, step: int, cands: list) -> DecisionContext:
-            s = steps[step]
-            return DecisionContext(episode=episode, index=index, step=step, agent_plane=_plane(s["position"]),
-                                   heading=float(s.get("heading") or 0.0), candidates=cands, omap=omap,
-                                   goal_distance=goal_distance)
 
         def score_truth(step: int, fired: bool, query: tuple[str, ...]) -> None:
             f = truth.at(step) if truth is not None else None
@@ -271,7 +313,9 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             if step not in steps:
                 return
             evaluated += 1
-            score_truth(step, False, ())  # semantics: scope none evaluates no trigger (perception lands in issue 8)
+            agent.at(step)
+            ep.state.query = ep.query()
+            score_truth(step, False, ep.state.query)  # scope none evaluates no trigger (perception: issue 8)
             if maker is None:
                 return
             stop_here = None
@@ -280,13 +324,14 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                     if s not in steps:
                         continue
                     frames.upto(s)
+                    agent.at(s)
                     with meter.measure("decision_maker.check_stop"):
-                        reason = maker.check_stop(context(index, s, []))
+                        reason = maker.check_stop(ep.context(index, []))
                     if reason:
                         stop_here = s
                         break
                 frames.upto(step)
-            cands = []
+                agent.at(step)
             chosen, stop = None, False
             if stop_here is not None and stop_here < step:
                 early_stop = stop_here if early_stop is None else early_stop
@@ -294,18 +339,14 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             elif stop_here == step:
                 stop = True
             else:
-                s = steps[step]
-                try:
-                    with meter.measure("geometry.candidates"):
-                        cands = generate_candidates(omap, _plane(s["position"]), float(s.get("heading") or 0.0),
-                                                    cfg.candidates, cfg.candidate_set, ids)
-                except GeometryError:
-                    cands = []
+                with meter.measure("geometry.candidates"):
+                    cands = ep.candidates()
                 if logged_d is not None and logged_cands.get(step):
                     cand_stats["compared"] += 1
                     cand_stats["same"] += _same_set(cands, logged_cands[step].pop(0))
                 with meter.measure("decision_maker.decide"):
-                    d = maker.decide(context(index, step, cands))
+                    d = maker.decide(ep.context(index, cands))
+                ep.apply(d)
                 stop = bool(d.stop)
                 chosen = next((c for c in cands if c.id == d.candidate_id), None)
             decided += 1
@@ -320,7 +361,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                              "replayed": "stop" if stop else (None if chosen is None else chosen.id),
                              **({"early_stop_step": stop_here} if stop_here is not None and stop_here < step else {})}
             if logged_d.get("target") is not None:
-                omap.mark_visited(_plane(logged_d["target"]))  # the logged run went there
+                ep.omap.mark_visited(_plane(logged_d["target"]))  # the logged run went there
 
         if points:
             for index, step, d in points:
@@ -343,6 +384,8 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 "candidate_sets_compared": cand_stats["compared"], "candidate_sets_same": cand_stats["same"]},
             "triggers": {**triggers, **_pr(triggers)} if truth is not None else {**triggers, "precision": None, "recall": None},
             "segmentation": {"calls": 0, "pixels": 0, "seconds": 0.0},
+            "progress": {"active": ep.state.progress.active, "sub_goals": len(ep.task.sub_goals)},
+            "loop_stats": dict(ep.stats),
             "cost": meter.summary(),
         })
         if reader.damage:

@@ -114,9 +114,9 @@ def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
     if stand:
         notes.append("stand-ins: " + "; ".join(stand))
     ok = [r for r in result.rows if r["status"] == "ok"]
-    if any(r.get("privileged_goal_distance") for r in ok):
-        notes.append("privileged goal distance (replay, for the oracle): geodesic on the scene's navigable map, "
-                     "computed without stepping a simulator")
+    if any(r.get("privileged_truth") for r in ok):
+        notes.append("privileged ground truth (replay, for privileged components such as the oracle): the scene's "
+                     "objects and the geodesic goal distance on its navigable map, computed without stepping a simulator")
     no_truth = sorted({r["episode_id"] for r in ok if not r.get("truth")})
     if no_truth:
         notes.append(f"no truth for {len(no_truth)} episode(s) ({', '.join(no_truth[:8])}): trigger P/R needs annotated "

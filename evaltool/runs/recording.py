@@ -33,10 +33,12 @@ class RecordingEnv:
         self._every = cfg.observation_every
         self._last_obs_step = -1
         self._truth = None
-        if cfg.truth and getattr(env, "scene", None) is not None:
+        if cfg.truth:
+            from evaltool.agent.truth import GroundTruth
             from evaltool.logs.truth import TruthRecorder
 
-            self._truth = TruthRecorder(recorder, env.episode, env.scene)  # privileged: scene objects
+            handle = GroundTruth.from_env(env)  # privileged: the recorder writes the truth a replay scores with
+            self._truth = None if handle is None else TruthRecorder(recorder, env.episode, handle)
 
     def __getattr__(self, name):
         return getattr(self._env, name)

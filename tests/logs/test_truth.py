@@ -12,19 +12,9 @@ import pytest
 from evaltool.data.episode import LandmarkAnnotation, SubInstruction
 from evaltool.errors import DataError
 from evaltool.logs.reader import EpisodeLogReader
-from evaltool.logs.truth import ReferenceProgress, load_sidecar, visible_objects
+from evaltool.logs.truth import ReferenceProgress, load_sidecar
 
 from .conftest import make_episode
-
-
-def test_visible_objects_counts_pixels_per_instance():
-    ids = np.full((4, 5), -1, dtype=np.int32)
-    ids[0, :3] = 7
-    ids[2:, 4] = 2
-    ids[3, 0] = 7
-    u, c = visible_objects(ids)
-    assert u.tolist() == [2, 7] and c.tolist() == [2, 4]
-    assert visible_objects(np.full((3, 3), -1))[0].size == 0
 
 
 def test_reference_progress_walks_the_sub_instructions_in_order():
@@ -44,7 +34,12 @@ def test_reference_progress_walks_the_sub_instructions_in_order():
 
 
 def test_recorded_run_logs_truth_per_frame(recorded_run):
-    run, _ = recorded_run
+    from evaltool.scenes.resolve import open_scene
+    from evaltool.sim.presets import get_preset
+    from evaltool.sim.render import Renderer
+    from tests.runs.bench import load_tiny
+
+    run, (_, root, build) = recorded_run
     with EpisodeLogReader(run / "episodes" / "1.mcap") as r:
         ep = r.episode()
         track = r.visibility_truth()
@@ -61,6 +56,18 @@ def test_recorded_run_logs_truth_per_frame(recorded_run):
     for f in track.frames.values():
         assert sum(f.pixels) <= 256 * 256 and all(p > 0 for p in f.pixels)
         assert all(track.objects[k]["category"] == lab for k, lab in zip(f.keys, f.labels, strict=True))
+    # the counts are those of the instance image rendered at the logged camera pose
+    ep1 = next(e for e in load_tiny(build) if e.episode_id == "1")
+    step = max(track.frames, key=lambda k: len(track.frames[k].keys))
+    with EpisodeLogReader(run / "episodes" / "1.mcap") as r:
+        obs = next(o for o in r.observations(decode_rgb=False) if o.extras["step_index"] == step)
+    p = get_preset("r2r")
+    _, ids, _ = Renderer(open_scene(ep1.scene_id, root / "test-tiny" / "scenes")).render(
+        p.depth_intrinsics, obs.T_world_camera, p.min_depth, p.max_depth, with_rgb=False)
+    u, c = np.unique(ids[ids >= 0], return_counts=True)
+    f = track.frames[step]
+    assert len(f.keys) >= 3 and set(f.keys) == {str(i) for i in u}
+    np.testing.assert_allclose(f.pixels, [int(c[list(u).index(int(k))]) for k in f.keys], rtol=0.01, atol=3)
 
 
 def test_sidecar_truth_and_its_bad_input(tmp_path):

@@ -40,7 +40,7 @@ def test_replay_with_the_recorded_strategy_reproduces_every_decision(recorded_ru
     # scope none fires no trigger: no precision, zero recall over the decisions where the landmark was in view
     assert agg["triggers"]["fired"] == 0 and agg["trigger_precision"] is None
     assert agg["triggers"]["possible"] > 0 and agg["trigger_recall"] == 0.0
-    assert any("privileged goal distance" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
+    assert any("privileged ground truth" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
 
 
 def test_another_candidate_set_diverges_and_says_where(recorded_run):
@@ -62,7 +62,7 @@ def test_geometry_only_replay_needs_no_scene_and_a_privileged_maker_does(recorde
     lone = tmp_path / "lone.mcap"
     lone.write_bytes((run / "episodes" / "1.mcap").read_bytes())
     res = replay_logs([lone], [_strategy(ORACLE_FF, "oracle")])
-    assert len(res.failed) == 1 and "privileged and needs the scene" in res.failed[0]["error"]
+    assert len(res.failed) == 1 and "need the episode's ground truth" in res.failed[0]["error"]
 
 
 def _rewrite(src, dst, small_batch_bytes: int) -> None:
