@@ -316,7 +316,14 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             agent.at(step)
             ep.state.query = ep.query()
             score_truth(step, False, ep.state.query)  # scope none evaluates no trigger (perception: issue 8)
-            if maker is None:
+            if maker is None:  # geometry only: the candidate set the strategy would offer
+                with meter.measure("geometry.candidates"):
+                    cands = ep.candidates()
+                if logged_d is not None and logged_cands.get(step):
+                    cand_stats["compared"] += 1
+                    cand_stats["same"] += _same_set(cands, logged_cands[step].pop(0))
+                if logged_d is not None and logged_d.get("target") is not None:
+                    ep.omap.mark_visited(_plane(logged_d["target"]))
                 return
             stop_here = None
             if logged_d is not None and prev_step is not None:
@@ -376,12 +383,12 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         frames.rest()
         row.update({
             "frames": frames.count, "steps": len(steps), "decisions_logged": len(logged), "decisions_replayed": evaluated,
+            "candidate_sets": {"compared": cand_stats["compared"], "same": cand_stats["same"]},
             "agreement": None if maker is None or not points else {
                 "by_candidate": agree_c, "by_target": agree_t, "decisions": decided,
                 "share_by_candidate": agree_c / decided if decided else None,
                 "share_by_target": agree_t / decided if decided else None,
-                "first_divergence": first_div, "early_stop_step": early_stop,
-                "candidate_sets_compared": cand_stats["compared"], "candidate_sets_same": cand_stats["same"]},
+                "first_divergence": first_div, "early_stop_step": early_stop},
             "triggers": {**triggers, **_pr(triggers)} if truth is not None else {**triggers, "precision": None, "recall": None},
             "segmentation": {"calls": 0, "pixels": 0, "seconds": 0.0},
             "progress": {"active": ep.state.progress.active, "sub_goals": len(ep.task.sub_goals)},

@@ -28,8 +28,8 @@ class StrategyConfig:
         policy: ``sparsenav`` (or ``sparsenav-oracle``); its config is validated as in ``evaltool run``.
         policy_config: the policy's config mapping (``SparseNavConfig`` fields, e.g. ``decision_maker``,
             ``decision_maker_config``, ``candidate_set``, ``semantic_scope``); ``None``: its defaults.
-        decisions: run the decision maker at each decision point (false: geometry and perception only; no
-            agreement is reported).
+        decisions: run the decision maker at each decision point (false: geometry (M_G and the candidate
+            set) and perception only; no agreement is reported, privileged makers need no truth).
     """
 
     label: str = ""

@@ -33,7 +33,8 @@ def test_replay_with_the_recorded_strategy_reproduces_every_decision(recorded_ru
         assert r["decisions_replayed"] == n_logged == a["decisions"] and r["frames"] == n_frames
         assert a["by_candidate"] == a["by_target"] == n_logged and a["first_divergence"] is None
         # the rebuilt M_G offers exactly the logged candidate sets (ids and positions) at every decision
-        assert a["candidate_sets_compared"] >= n_logged - 1 and a["candidate_sets_same"] == a["candidate_sets_compared"]
+        cs = r["candidate_sets"]
+        assert cs["compared"] >= n_logged - 1 and cs["same"] == cs["compared"]
         assert r["truth"] == "log" and r["triggers"]["evaluated"] == n_logged
     agg = result.aggregates["as-recorded"]
     assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
@@ -57,7 +58,10 @@ def test_geometry_only_replay_needs_no_scene_and_a_privileged_maker_does(recorde
     run, _ = recorded_run
     geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
     res = replay_logs([run / "episodes" / "1.mcap"], [geo], ReplayOptions(scenes_root=str(tmp_path / "nowhere")))
-    assert not res.failed and res.rows[0]["agreement"] is None and res.rows[0]["frames"] > 0
+    row = res.rows[0]
+    assert not res.failed and row["agreement"] is None and row["frames"] > 0
+    # the geometry alone reproduces the logged candidate sets too (the logged choices are marked visited)
+    assert row["candidate_sets"]["compared"] > 0 and row["candidate_sets"]["same"] == row["candidate_sets"]["compared"]
     # a lone log outside its run folder: the oracle has no scene for its goal distance
     lone = tmp_path / "lone.mcap"
     lone.write_bytes((run / "episodes" / "1.mcap").read_bytes())
@@ -92,7 +96,9 @@ def test_truncated_log_replays_what_it_holds_and_says_where_it_ends(recorded_run
     t = row["truncated"]
     assert row["status"] == "ok" and "damaged after" in t["damage"]
     assert 0 < t["last_step"] < whole["steps"] - 1 and 0 < row["frames"] < whole["frames"]
-    assert row["frames"] == t["last_step"] + 1  # every frame up to the last surviving pose, none past it
+    # every frame up to the last surviving pose (a step may outlive its camera pose), none past it
+    assert t["last_step"] <= row["frames"] <= t["last_step"] + 1
+    assert row["frames"] + t["frames_without_pose"] <= whole["frames"]
     assert any("truncated log" in n and f"step {t['last_step']}" in n for n in row["notes"])
 
 
