@@ -1,5 +1,6 @@
 """A recorded closed-loop run for the truth and replay tests (tiny generated benchmark, oracle decisions,
-every frame logged as exact 32FC1 depth so a replay can rebuild the same map)."""
+instruction-scope grounding with the sub-instruction trigger and the oracle segmenter, every frame
+logged as exact 32FC1 depth so a replay can rebuild the same map)."""
 
 from __future__ import annotations
 
@@ -7,16 +8,20 @@ from pathlib import Path
 
 from tests.runs.bench import build_tiny
 
+#: the policy_config the fixture run was recorded with
+RECORDED = {"decision_maker": "oracle", "candidate_set": "frontier+front", "semantic_scope": "instruction",
+            "schedule": "on-demand", "trigger": "subinstruction", "segmenter": "oracle"}
+
 
 def record_run(root: Path, **record):
-    """(run folder, (manifest dir, datasets root, build)) of a recorded sparsenav-oracle run."""
+    """(run folder, (manifest dir, datasets root, build)) of a recorded run with ``RECORDED``."""
     from evaltool.runs.config import RecordConfig, RunConfig
     from evaltool.runs.runner import run_benchmark
 
     mdir, broot, build = build_tiny(root / "bench")
     rec = {"enabled": True, "observation_every": 1, "bev_every": 0, "depth_encoding": "32FC1", "rgb": False, **record}
     cfg = RunConfig(benchmark="test-tiny", split="val_unseen", manifest_dir=str(mdir), datasets_root=str(broot),
-                    out=str(root / "run"), bootstrap=0, policy="sparsenav-oracle", candidates="frontier+front",
+                    out=str(root / "run"), bootstrap=0, policy="sparsenav", policy_config=dict(RECORDED),
                     record=RecordConfig(**rec))
     result = run_benchmark(cfg)
     return result.out_dir, (mdir, broot, build)

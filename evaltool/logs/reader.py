@@ -292,8 +292,9 @@ class EpisodeLogReader:
         p = np.array([[m["translation"][k] for k in "xyz"] for _, m in rows], dtype=float)
         return times, make_T(quat_to_matrix(q), p)
 
-    def observations(self, decode_rgb: bool = True) -> Iterator[Observation]:
-        """Every logged frame as an Observation (depth float32 metres, read-only views where possible)."""
+    def observations(self, decode_rgb: bool = True, instances: bool = False) -> Iterator[Observation]:
+        """Every logged frame as an Observation (depth float32 metres, read-only views where possible);
+        ``instances``: attach the privileged instance image of ``/truth/instances`` where logged."""
         if decode_rgb:
             import cv2
 
@@ -305,9 +306,16 @@ class EpisodeLogReader:
         step_t = np.array([t for t, _ in steps], dtype=np.int64)
         cal_t = np.array([t for t, _ in cal], dtype=np.int64)
         rgb_t = np.array([t for t, _ in rgb_cal], dtype=np.int64)
-        topics = [S.DEPTH.topic] + ([S.RGB.topic] if decode_rgb else [])
+        topics = [S.DEPTH.topic] + ([S.RGB.topic] if decode_rgb else []) + ([S.TRUTH_INSTANCES.topic] if instances else [])
         pending_rgb: tuple[int, np.ndarray] | None = None
+        pending_ids: tuple[int, np.ndarray] | None = None
         for topic, t, data in self.iter_raw(topics):
+            if topic == S.TRUTH_INSTANCES.topic:
+                from evaltool.logs.truth import decode_instances
+
+                pending_ids = (t, decode_instances(decode_raw_image(data)))
+                self.stats.images_decoded += 1
+                continue
             if topic == S.RGB.topic:
                 img = decode_compressed_image(data)
                 bgr = cv2.imdecode(np.frombuffer(img.data, np.uint8), cv2.IMREAD_COLOR)
@@ -340,6 +348,10 @@ class EpisodeLogReader:
                     if r_intr != intr:
                         extras["rgb_intrinsics"] = r_intr
             pending_rgb = None
+            ids = None
+            if pending_ids is not None and pending_ids[0] == t:
+                ids = pending_ids[1]
+            pending_ids = None
             pos = heading = None
             j = int(np.searchsorted(step_t, t, side="right")) - 1
             if j >= 0:
@@ -355,6 +367,7 @@ class EpisodeLogReader:
                 rgb=rgb,
                 agent_position=pos,
                 agent_heading=heading,
+                instance_ids=ids,
                 extras=extras,
             )
 

@@ -97,6 +97,10 @@ class EpisodeRecorder:
         t = self.time_ns(step_index)
         self._writer._write_small(channel, t, {"timestamp": S.foxglove_time(t), "step_index": int(step_index), **message})
 
+    def on_image(self, channel, step_index: int, payload: bytes) -> None:
+        """An encoded image message on an image channel of ``schemas.CHANNELS`` at step ``step_index``'s time."""
+        self._writer._write_image(channel, self.time_ns(step_index), payload)
+
     def on_bev(self, image_rgb) -> None:
         self._writer.write_bev(self.time_ns(max(self._step, 0)), image_rgb)
 

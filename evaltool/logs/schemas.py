@@ -55,10 +55,13 @@ BEV = Channel("/agent/bev", "foxglove.CompressedImage", False, "protobuf")
 #: privileged per-frame truth for replayed trigger precision/recall (evaltool.logs.truth)
 TRUTH_VISIBILITY = Channel("/truth/visibility", "evaltool.VisibilityTruth", True)
 TRUTH_OBJECTS = Channel("/truth/objects", "evaltool.ObjectTruth", True)
+#: the instance image of each recorded frame (16UC1, value = object id + 1, 0 = no object); privileged
+TRUTH_INSTANCES = Channel("/truth/instances", "foxglove.RawImage", False, "protobuf")
 
 CHANNELS: tuple[Channel, ...] = (
     EPISODE, STEP, TF, DECISION, CANDIDATES, PROGRESS, TRIGGER, SEGMENTATION, LANDMARKS,
     DEPTH_CALIBRATION, RGB_CALIBRATION, DEPTH, RGB, BEV, TRUTH_VISIBILITY, TRUTH_OBJECTS,
+    TRUTH_INSTANCES,
 )  # fmt: skip
 BY_TOPIC = {c.topic: c for c in CHANNELS}
 #: what a trajectory-only pass reads

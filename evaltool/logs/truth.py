@@ -35,6 +35,39 @@ ACTIVE_DEFINITION = "reference-path progress (nearest gt location, monotone) vs 
 SIDECAR_VERSION = 1
 
 
+def encode_instances(t_ns: int, instance_ids) -> bytes:
+    """A ``foxglove.RawImage`` (16UC1, object id + 1, 0 = no object) of an instance image."""
+    from evaltool.logs.protobuf import encode_raw_image
+
+    ids = np.asarray(instance_ids)
+    if ids.size and int(ids.max()) >= 65535:
+        raise LogError(f"{S.TRUTH_INSTANCES.topic}: object id {int(ids.max())} does not fit 16UC1 (max 65534)")
+    raw = np.ascontiguousarray(np.where(ids >= 0, ids + 1, 0), dtype="<u2")
+    h, w = raw.shape
+    return encode_raw_image(t_ns, S.CAMERA_FRAME, w, h, "16UC1", 2 * w, raw)
+
+
+def decode_instances(raw) -> np.ndarray:
+    """(H, W) int32 object ids (-1 = none) of a decoded ``/truth/instances`` RawImage."""
+    if raw.encoding != "16UC1":
+        raise LogError(f"{S.TRUTH_INSTANCES.topic}: unexpected encoding {raw.encoding!r} (expected 16UC1)")
+    row = raw.step // 2 if raw.step else raw.width
+    arr = np.frombuffer(raw.data, dtype="<u2", count=row * raw.height).reshape(raw.height, row)[:, : raw.width]
+    return arr.astype(np.int32) - 1
+
+
+def log_ground_truth(track: TruthTrack, episode, goal_distance=None):
+    """A :class:`~evaltool.agent.truth.GroundTruth` handle from a log's truth: the objects it saw (category,
+    centre), the episode's gold sub-instructions and, where given, a goal distance. Privileged."""
+    from types import SimpleNamespace
+
+    from evaltool.agent.truth import GroundTruth
+
+    objects = {int(k): SimpleNamespace(category=o["category"], center=o["center"]) for k, o in track.objects.items()
+               if str(k).lstrip("-").isdigit()}
+    return GroundTruth(objects, tuple(episode.sub_instructions), goal_distance, str(episode.episode_id))
+
+
 class ReferenceProgress:
     """The benchmark's active sub-instruction at a pose (see the module doc); privileged."""
 
@@ -86,8 +119,9 @@ class TruthRecorder:
 
     privileged = True
 
-    def __init__(self, recorder, episode, truth):
+    def __init__(self, recorder, episode, truth, instances: bool = True):
         self._rec = recorder
+        self._instances = instances
         self._truth = truth
         self._progress = ReferenceProgress(episode)
         self._subs = tuple(episode.sub_instructions)
@@ -103,6 +137,9 @@ class TruthRecorder:
             self._seen.update(new)
             self._rec.on_record(S.TRUTH_OBJECTS, step_index, {"objects": [
                 {"id": str(i), "category": gt.category(i), "center": [float(v) for v in gt.centre(i)]} for i in new]})
+        if self._instances:
+            t = self._rec.time_ns(step_index)
+            self._rec.on_image(S.TRUTH_INSTANCES, step_index, encode_instances(t, obs.instance_ids))
         active, progress = self._progress.update(position)
         landmark_ids = list(self._subs[active].landmark_ids) if active is not None else []
         h, w = np.asarray(obs.instance_ids).shape[:2]

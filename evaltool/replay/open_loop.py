@@ -131,19 +131,47 @@ class _NoDecisions:
 def _episode_state(policy, agent: LoggedAgent, handle, decisions: bool):
     """SparseNav's own per-episode state (M_t, q_t, the maker, candidate ids) for the logged agent, built
     as the closed loop builds it (``SparseNavPolicy._start``); without decisions the maker is left out."""
-    from evaltool.agent.sparsenav import _Episode
     from evaltool.agent.task import TaskView
     from evaltool.perception.instructions import INSTRUCTION_MANAGERS
 
     if decisions:
         return policy._start(agent, handle)
+    from evaltool.agent.sparsenav import _Episode as Episode  # noqa: N814
+
     cfg = policy.config
     manager = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)()
     text = agent.episode.instruction.text
     goals = manager.decompose(text, handle if manager.privileged else None)
     if cfg.instruction_mode == "full":
         goals = manager.full(text, goals)
-    return _Episode(policy, agent, _NoDecisions(), manager, TaskView.of(agent.episode, goals, cfg.instruction_mode), handle)
+    task = TaskView.of(agent.episode, goals, cfg.instruction_mode)
+    return Episode(policy, agent, _NoDecisions(), manager, task, handle, policy._grounding(agent, handle))
+
+
+class _Records:
+    """Hooks that keep what the loop's perception step reports at each decision."""
+
+    def __init__(self):
+        self.records: dict[int, dict] = {}
+
+    def on_perception(self, index, record, *, trigger, segmenter, landmarks=None) -> None:
+        self.records[index] = record
+
+
+def _localization(memory, track) -> dict[str, Any]:
+    """Each memory entry's distance to the nearest true object of its label (where the truth knows
+    objects) and the share of queried labels never localized."""
+    entries = memory.history()
+    errs = []
+    if track is not None and track.objects:
+        by_cat: dict[str, list] = {}
+        for o in track.objects.values():
+            by_cat.setdefault(o["category"], []).append(o["center"])
+        for e in entries:
+            if e.label in by_cat:
+                errs.append(float(np.min(np.linalg.norm(np.stack(by_cat[e.label]) - np.asarray(e.centre)[None], axis=1))))
+    return {"entries": len(entries), "errors_m": [round(x, 4) for x in errs],
+            "mean_error_m": float(np.mean(errs)) if errs else None, "median_error_m": float(np.median(errs)) if errs else None}
 
 
 def _plane(position) -> np.ndarray:
@@ -263,19 +291,31 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
 
         # the strategy's components, built as the closed loop builds them (SparseNavPolicy._start)
         from evaltool.agent.decision import DECISION_MAKERS
+        from evaltool.logs.truth import log_ground_truth
         from evaltool.perception.instructions import INSTRUCTION_MANAGERS
+        from evaltool.perception.segmenters import SEGMENTERS
 
         maker_cls = DECISION_MAKERS.get(cfg.decision_maker) if strategy.config.decisions else None
-        needs = [n for n, c in ((cfg.decision_maker, maker_cls), (cfg.instruction_manager,
-                                INSTRUCTION_MANAGERS.get(cfg.instruction_manager))) if c is not None and c.privileged]
+        grounding_on = cfg.semantic_scope != "none"
+        has_instances = S.TRUTH_INSTANCES.topic in reader.topics()
+        scene_needs = [n for n, c in ((cfg.decision_maker, maker_cls),) if c is not None and c.privileged]
+        log_needs = [n for n, need in ((cfg.instruction_manager, INSTRUCTION_MANAGERS.get(cfg.instruction_manager).privileged),
+                                       (cfg.segmenter, grounding_on and SEGMENTERS.get(cfg.segmenter).privileged),
+                                       ("visibility stand-in", grounding_on and policy._trigger().needs_visibility)) if need]
         handle = None
-        if needs:
+        if scene_needs:
             root = options.scenes_root or src.scenes_root
             if not root:
-                raise ConfigError(f"privileged component(s) {', '.join(needs)} need the episode's ground truth (the scene): "
+                raise ConfigError(f"privileged component(s) {', '.join(scene_needs)} need the episode's ground truth (the scene): "
                                   "replay a run folder whose manifest names dataset.scenes_root, or give --scenes-root")
             handle = scene_truth(episode, preset, root, cache)
             row["privileged_truth"] = f"scene {episode.scene_id} under {root} (objects, geodesic goal distance)"
+        elif truth is not None and truth.source == "log":
+            handle = log_ground_truth(truth, episode)  # the objects the log saw, the gold sub-instructions
+        needs_instances = [n for n in log_needs if n != cfg.instruction_manager]
+        if log_needs and handle is None or needs_instances and not has_instances:
+            raise ConfigError(f"privileged component(s) {', '.join(log_needs)} need the log's ground truth (a --record log "
+                              "with /truth/objects and /truth/instances); this log has none")
         agent = LoggedAgent(episode, preset, steps)
         ep = _episode_state(policy, agent, handle, strategy.config.decisions)
         maker = ep.maker if strategy.config.decisions else None
@@ -283,7 +323,13 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         if reader.damage:  # frames past the last surviving pose would get a stale one
             cam_t = [t for t, m in reader.messages(S.TF.topic) if m.get("child_frame_id") == S.CAMERA_FRAME]
             cutoff = min(max(cam_t, default=-1), max(frame_steps, default=-1))
-        frames = _Frames(reader.observations(decode_rgb=False), ep.observe, meter, cutoff)
+        decode_rgb = bool(policy.needs_rgb)
+        frames = _Frames(reader.observations(decode_rgb=decode_rgb, instances=grounding_on and has_instances),
+                         ep.observe, meter, cutoff)
+        hooks = _Records()
+        logged_trig = {int(m["decision"]): m for _, m in reader.messages(S.TRIGGER.topic) if m.get("decision") is not None}
+        logged_seg = len(reader.messages(S.SEGMENTATION.topic))
+        trig_cmp = {"compared": 0, "same": 0}
         logged_cands = _logged_candidates(reader)
         cand_stats = {"compared": 0, "same": 0}
         points = [(i, int(d["step_index"]), d) for i, d in enumerate(logged)]
@@ -307,27 +353,33 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             triggers["fired"] += fired
             triggers["correct"] += fired and any(visible[k] in query for k in relevant)
 
+        def perceive(index: int, step: int) -> None:
+            """Steps 2-4 as the loop runs them; P/R from the loop's own record where it has truth."""
+            ep.state.query = ep.query()
+            if ep.grounding is None:
+                score_truth(step, False, ep.state.query)
+                return
+            with meter.measure("perception.step"):
+                ep.perceive(index, ep.state.query, hooks)
+            rec = hooks.records[index]
+            if rec["relevant"] is None:
+                score_truth(step, rec["fired"], tuple(rec["query"]))
+            else:
+                triggers["evaluated"] += 1
+                triggers["fired"] += rec["fired"]
+                triggers["possible"] += bool(rec["relevant"])
+                triggers["correct"] += rec["fired"] and bool(rec["relevant"])
+            lt = logged_trig.get(index)
+            if lt is not None:
+                trig_cmp["compared"] += 1
+                trig_cmp["same"] += (bool(lt["fired"]) == rec["fired"] and list(lt["query"]) == list(rec["query"])
+                                     and lt.get("relevant") == rec["relevant"])
+
         def run_point(index: int, step: int, logged_d: dict | None) -> None:
             nonlocal evaluated, decided, agree_c, agree_t, first_div, early_stop
-            frames.upto(step)
-            if step not in steps:
-                return
-            evaluated += 1
-            agent.at(step)
-            ep.state.query = ep.query()
-            score_truth(step, False, ep.state.query)  # scope none evaluates no trigger (perception: issue 8)
-            if maker is None:  # geometry only: the candidate set the strategy would offer
-                with meter.measure("geometry.candidates"):
-                    cands = ep.candidates()
-                if logged_d is not None and logged_cands.get(step):
-                    cand_stats["compared"] += 1
-                    cand_stats["same"] += _same_set(cands, logged_cands[step].pop(0))
-                if logged_d is not None and logged_d.get("target") is not None:
-                    ep.omap.mark_visited(_plane(logged_d["target"]))
-                return
             stop_here = None
-            if logged_d is not None and prev_step is not None:
-                for s in range(prev_step + 1, step + 1):
+            if maker is not None and logged_d is not None and prev_step is not None:
+                for s in range(prev_step + 1, step + 1):  # the execution feedback after each logged action
                     if s not in steps:
                         continue
                     frames.upto(s)
@@ -337,28 +389,34 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                     if reason:
                         stop_here = s
                         break
-                frames.upto(step)
-                agent.at(step)
+            frames.upto(step)
+            if step not in steps:
+                return
+            evaluated += 1
+            agent.at(step)
             chosen, stop = None, False
-            if stop_here is not None and stop_here < step:
-                early_stop = stop_here if early_stop is None else early_stop
+            if stop_here is not None:  # the strategy stops here (or earlier): no perception, no decision
                 stop = True
-            elif stop_here == step:
-                stop = True
+                if stop_here < step:
+                    early_stop = stop_here if early_stop is None else early_stop
             else:
+                perceive(index, step)
                 with meter.measure("geometry.candidates"):
                     cands = ep.candidates()
                 if logged_d is not None and logged_cands.get(step):
                     cand_stats["compared"] += 1
                     cand_stats["same"] += _same_set(cands, logged_cands[step].pop(0))
-                with meter.measure("decision_maker.decide"):
-                    d = maker.decide(ep.context(index, cands))
-                ep.apply(d)
-                stop = bool(d.stop)
-                chosen = next((c for c in cands if c.id == d.candidate_id), None)
-            decided += 1
-            if logged_d is None:
+                if maker is not None:
+                    with meter.measure("decision_maker.decide"):
+                        d = maker.decide(ep.context(index, cands))
+                    ep.apply(d)
+                    stop = bool(d.stop)
+                    chosen = next((c for c in cands if c.id == d.candidate_id), None)
+            if maker is None or logged_d is None:
+                if logged_d is not None and logged_d.get("target") is not None:
+                    ep.omap.mark_visited(_plane(logged_d["target"]))
                 return
+            decided += 1
             by_c, by_t = _agrees(logged_d, chosen, stop, options.agreement_radius)
             agree_c += by_c
             agree_t += by_t
@@ -390,7 +448,18 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 "share_by_target": agree_t / decided if decided else None,
                 "first_divergence": first_div, "early_stop_step": early_stop},
             "triggers": {**triggers, **_pr(triggers)} if truth is not None else {**triggers, "precision": None, "recall": None},
-            "segmentation": {"calls": 0, "pixels": 0, "seconds": 0.0},
+            "segmentation": ({"calls": 0, "pixels": 0, "seconds": 0.0} if ep.grounding is None else
+                             {"calls": ep.grounding.calls, "pixels": ep.grounding.pixels, "seconds": ep.grounding.seconds}),
+            "logged": {"triggers_compared": trig_cmp["compared"], "triggers_same": trig_cmp["same"],
+                       "triggers_fired": sum(bool(m.get("fired")) for m in logged_trig.values()),
+                       "segmentation_calls": logged_seg},
+            "perception": [{k: r[k] for k in ("decision", "step", "fired", "reason", "query", "active", "visible", "relevant",
+                                              "segments", "updated", "pixels")} for r in hooks.records.values()],
+            "memory": None if ep.grounding is None else {
+                **_localization(ep.grounding.memory, truth),
+                "queried_labels": sorted(ep.grounding.queried),
+                "never_localized": sorted(set(ep.grounding.queried) - {e.label for e in ep.grounding.memory.history()}),
+                "skips": dict(ep.grounding.memory.skips)},
             "progress": {"active": ep.state.progress.active, "sub_goals": len(ep.task.sub_goals)},
             "loop_stats": dict(ep.stats),
             "cost": meter.summary(),

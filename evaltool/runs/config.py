@@ -28,6 +28,8 @@ class RecordConfig:
         compression: ``zstd`` or ``lz4``.
         truth: with each logged frame, write the privileged visibility truth (objects in view with pixel
             counts, the active sub-instruction's landmark ids) on ``/truth/*`` for replayed trigger P/R.
+        truth_instances: with ``truth``, also the instance image itself (``/truth/instances``, 16UC1), so a
+            replay can run the oracle segmenter and the visibility stand-in without a simulator.
     """
 
     enabled: bool = False
@@ -37,6 +39,7 @@ class RecordConfig:
     depth_encoding: str = "16UC1"
     compression: str = "zstd"
     truth: bool = True
+    truth_instances: bool = True
 
     def __post_init__(self):
         if self.observation_every < 0 or self.bev_every < 0:

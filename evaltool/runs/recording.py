@@ -38,7 +38,7 @@ class RecordingEnv:
             from evaltool.logs.truth import TruthRecorder
 
             handle = GroundTruth.from_env(env)  # privileged: the recorder writes the truth a replay scores with
-            self._truth = None if handle is None else TruthRecorder(recorder, env.episode, handle)
+            self._truth = None if handle is None else TruthRecorder(recorder, env.episode, handle, instances=cfg.truth_instances)
 
     def __getattr__(self, name):
         return getattr(self._env, name)
@@ -51,9 +51,9 @@ class RecordingEnv:
         k = self._env.num_actions
         if self._every and k % self._every == 0 and k != self._last_obs_step:
             obs = obs if obs is not None else self._env.observe()
-            self._recorder.on_observation(obs, k)
-            if self._truth is not None:
+            if self._truth is not None:  # before the frame: the reader pairs an instance image with the next depth
                 self._truth.on_frame(obs, k, self._env.position)
+            self._recorder.on_observation(obs, k)
             self._last_obs_step = k
         return obs
 

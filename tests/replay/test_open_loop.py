@@ -12,6 +12,7 @@ from evaltool.logs.reader import EpisodeLogReader
 from evaltool.logs.writer import EpisodeLogWriter, LogConfig
 from evaltool.replay import ReplayOptions, replay_logs, strategy_from_mapping
 from evaltool.replay.sources import find_sources
+from tests.replay_fixtures import RECORDED
 
 ORACLE_FF = {"policy_config": {"decision_maker": "oracle", "candidate_set": "frontier+front"}}
 
@@ -21,27 +22,49 @@ def _strategy(doc, label):
 
 
 @pytest.mark.slow
-def test_replay_with_the_recorded_strategy_reproduces_every_decision(recorded_run):
+def test_replay_with_the_recorded_strategy_reproduces_triggers_segmentation_and_decisions(recorded_run):
     run, _ = recorded_run
-    result = replay_logs([run], [_strategy(ORACLE_FF, "as-recorded")])
+    result = replay_logs([run], [_strategy({"policy_config": RECORDED}, "as-recorded")])
     assert not result.failed and len(result.rows) == 4  # every episode of the run
     for r in result.rows:
         with EpisodeLogReader(r["log"]) as log:
             n_logged = len(log.decisions())
             n_frames = sum(1 for _ in log.observations(decode_rgb=False))
+            fired = [m for _, m in log.messages(S.TRIGGER.topic) if m["fired"]]
         a = r["agreement"]
         assert r["decisions_replayed"] == n_logged == a["decisions"] and r["frames"] == n_frames
         assert a["by_candidate"] == a["by_target"] == n_logged and a["first_divergence"] is None
         # the rebuilt M_G offers exactly the logged candidate sets (ids and positions) at every decision
         cs = r["candidate_sets"]
         assert cs["compared"] >= n_logged - 1 and cs["same"] == cs["compared"]
-        assert r["truth"] == "log" and r["triggers"]["evaluated"] == n_logged
+        # every logged trigger evaluation (fired, query, relevant objects) and segmentation call again
+        lg = r["logged"]
+        assert lg["triggers_compared"] >= n_logged - 1 and lg["triggers_same"] == lg["triggers_compared"]
+        assert r["segmentation"]["calls"] == lg["segmentation_calls"] == len(fired) >= 1
+        assert [d["decision"] for d in r["perception"] if d["fired"]] == [m["decision"] for m in fired]
+        assert r["truth"] == "log" and r["memory"]["entries"] >= 1 and r["memory"]["median_error_m"] < 1.0
     agg = result.aggregates["as-recorded"]
     assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
-    # scope none fires no trigger: no precision, zero recall over the decisions where the landmark was in view
-    assert agg["triggers"]["fired"] == 0 and agg["trigger_precision"] is None
-    assert agg["triggers"]["possible"] > 0 and agg["trigger_recall"] == 0.0
+    assert agg["trigger_precision"] == 1.0 and 0 < agg["trigger_recall"] <= 1.0
     assert any("privileged ground truth" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
+
+
+def test_dense_scope_segments_more_and_loses_precision_on_a_hand_checked_episode(recorded_run):
+    """Episode 1 ("... approach the cabinet ..."): with the instruction scope the sub-instruction trigger
+    fires once, at decision 4 (step 30), when cabinet 7 enters view: P = R = 1. With the dense scope it
+    fires at decision 0 (a judged shoe rack) and decision 2 (couch, tv, ...), and its cooldown then
+    covers decision 4: two calls, P = 0/2, R = 0/1."""
+    run, _ = recorded_run
+    inst = _strategy({"policy_config": RECORDED}, "instruction")
+    dense = _strategy({"policy_config": {**RECORDED, "semantic_scope": "dense"}}, "dense")
+    res = replay_logs([run / "episodes" / "1.mcap"], [inst, dense])
+    i, d = (next(r for r in res.rows if r["strategy"] == k) for k in ("instruction", "dense"))
+    assert [p["decision"] for p in i["perception"] if p["fired"]] == [4] and i["perception"][4]["relevant"] == [7]
+    assert [p["decision"] for p in d["perception"] if p["fired"]] == [0, 2]
+    assert d["segmentation"]["calls"] == 2 > i["segmentation"]["calls"] == 1
+    assert (i["triggers"]["precision"], i["triggers"]["recall"]) == (1.0, 1.0)
+    assert (d["triggers"]["precision"], d["triggers"]["recall"]) == (0.0, 0.0)
+    assert d["agreement"]["share_by_target"] == 1.0  # the oracle's choices do not depend on the memory
 
 
 def test_another_candidate_set_diverges_and_says_where(recorded_run):
@@ -112,6 +135,10 @@ def realsense_log(shared_data, tmp_path_factory):
 
 
 def test_imported_robot_log_without_truth_gives_counts_and_a_no_truth_note(realsense_log):
+    inst = _strategy({"decisions": False, "policy_config": {**RECORDED, "decision_maker": "log-replay",
+                                                            "decision_maker_config": {"log_dir": "."}}}, "oracle-seg")
+    res = replay_logs([realsense_log], [inst])  # the oracle segmenter needs the log's truth
+    assert len(res.failed) == 1 and "need the log's ground truth" in res.failed[0]["error"]
     geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
     res = replay_logs([realsense_log], [geo])
     row = res.rows[0]
