@@ -447,7 +447,10 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 "share_by_candidate": agree_c / decided if decided else None,
                 "share_by_target": agree_t / decided if decided else None,
                 "first_divergence": first_div, "early_stop_step": early_stop},
-            "triggers": {**triggers, **_pr(triggers)} if truth is not None else {**triggers, "precision": None, "recall": None},
+            "triggers": {**triggers, **(_pr(triggers) if truth is not None else {"precision": None, "recall": None}),
+                         "definition": None if truth is None else (
+                             "loop record (instance images)" if any(r["relevant"] is not None for r in hooks.records.values())
+                             else f"truth track ({truth.source}), >= {options.min_pixels} px")},
             "segmentation": ({"calls": 0, "pixels": 0, "seconds": 0.0} if ep.grounding is None else
                              {"calls": ep.grounding.calls, "pixels": ep.grounding.pixels, "seconds": ep.grounding.seconds}),
             "logged": {"triggers_compared": trig_cmp["compared"], "triggers_same": trig_cmp["same"],

@@ -14,7 +14,7 @@ from evaltool.replay.run import ReplayResult, _plain
 
 FORMATS = ("table", "md", "csv", "tex", "json")
 
-#: (aggregate key, header, kind) per column; kind: n = count, p = share in %, f = float, s = seconds
+#: (aggregate key, header, kind) per column; kind: n = count, p = share in %, f = float, s = seconds, m = metres
 COLUMNS = (
     ("episodes", "episodes", "n"),
     ("decisions", "decisions", "n"),
@@ -25,6 +25,8 @@ COLUMNS = (
     ("trigger_precision", "trigger P % (OL)", "p"),
     ("trigger_recall", "trigger R % (OL)", "p"),
     ("triggers_fired", "triggers", "n"),
+    ("localization_error_median", "loc. err. median m", "m"),
+    ("never_localized_share", "never localized %", "p"),
     ("segmentation_calls", "seg. calls", "n"),
     ("segmentation_mpx", "seg. Mpx", "f"),
     ("segmentation_seconds", "seg. s", "s"),
@@ -45,6 +47,8 @@ def _cell(v, kind: str) -> str:
         return f"{100 * v:.1f}"
     if kind == "s":
         return f"{v:.3f}"
+    if kind == "m":
+        return f"{v:.2f}"
     return f"{v:.1f}"
 
 

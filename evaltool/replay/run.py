@@ -58,6 +58,9 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     trig = {k: sum(r["triggers"][k] for r in with_truth) for k in ("evaluated", "fired", "correct", "possible")}
     seg = {k: sum(r["segmentation"][k] for r in ok) for k in ("calls", "pixels", "seconds")}
     divs = [a["first_divergence"]["index"] for a in agr if a.get("first_divergence")]
+    mem = [r["memory"] for r in ok if r.get("memory")]
+    errs = sorted(e for m in mem for e in m["errors_m"])
+    queried = sum(len(m["queried_labels"]) for m in mem)
     frames = sum(r["frames"] for r in ok)
     secs = sum(r["seconds"] for r in ok)
     return {
@@ -69,6 +72,9 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "episodes_with_truth": len(with_truth), "triggers": trig,
         "trigger_precision": _ratio(trig["correct"], trig["fired"]) if with_truth else None,
         "trigger_recall": _ratio(trig["correct"], trig["possible"]) if with_truth else None,
+        "localization_error_median": (errs[len(errs) // 2] if len(errs) % 2 else (errs[len(errs) // 2 - 1] + errs[len(errs) // 2]) / 2)
+        if errs else None,
+        "never_localized_share": _ratio(sum(len(m["never_localized"]) for m in mem), queried) if mem else None,
         "segmentation_calls": seg["calls"], "segmentation_pixels": seg["pixels"], "segmentation_seconds": seg["seconds"],
         "seconds": secs, "frames_per_s": _ratio(frames, secs),
     }
@@ -108,8 +114,11 @@ def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
     notes = [OPEN_LOOP_NOTE]
     o = result.options
     notes.append(f"agreement: the replayed target within {o.agreement_radius:g} m of the logged one (by candidate: and "
-                 f"the same id); trigger truth: objects with >= {o.min_pixels} px, relevant = the active "
-                 "sub-instruction's landmarks")
+                 "the same id); trigger P/R pooled over decisions: correct = fired while a visible gold landmark of an "
+                 "active label is not yet reliably localized (the loop's record, from the log's instance images); logs "
+                 f"with only /truth/visibility or a sidecar: a queried label among the visible (>= {o.min_pixels} px) "
+                 "objects of the benchmark's active sub-instruction; localization error: memory entry to the nearest "
+                 "true object of its label")
     stand = sorted({x for s in strategies for x in s.stand_ins})
     if stand:
         notes.append("stand-ins: " + "; ".join(stand))
