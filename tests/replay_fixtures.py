@@ -13,7 +13,7 @@ RECORDED = {"decision_maker": "oracle", "candidate_set": "frontier+front", "sema
             "schedule": "on-demand", "trigger": "subinstruction", "segmenter": "oracle"}
 
 
-def record_run(root: Path, **record):
+def record_run(root: Path, limit: int | None = None, **record):
     """(run folder, (manifest dir, datasets root, build)) of a recorded run with ``RECORDED``."""
     from evaltool.runs.config import RecordConfig, RunConfig
     from evaltool.runs.runner import run_benchmark
@@ -21,7 +21,7 @@ def record_run(root: Path, **record):
     mdir, broot, build = build_tiny(root / "bench")
     rec = {"enabled": True, "observation_every": 1, "bev_every": 0, "depth_encoding": "32FC1", "rgb": False, **record}
     cfg = RunConfig(benchmark="test-tiny", split="val_unseen", manifest_dir=str(mdir), datasets_root=str(broot),
-                    out=str(root / "run"), bootstrap=0, policy="sparsenav", policy_config=dict(RECORDED),
+                    out=str(root / "run"), bootstrap=0, limit=limit, policy="sparsenav", policy_config=dict(RECORDED),
                     record=RecordConfig(**rec))
     result = run_benchmark(cfg)
     return result.out_dir, (mdir, broot, build)

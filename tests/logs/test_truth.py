@@ -88,3 +88,19 @@ def test_sidecar_truth_and_its_bad_input(tmp_path):
     p.write_text("{not json")
     with pytest.raises(DataError, match="invalid JSON at line 1"):
         load_sidecar(p)
+
+
+@pytest.mark.slow
+def test_record_truth_settings_are_validated_and_can_be_turned_off(tmp_path):
+    from evaltool.errors import ConfigError
+    from evaltool.runs.config import load_run_config
+    from tests.replay_fixtures import record_run
+
+    for bad in ({"truth": "yes"}, {"truth_instances": 1}):
+        with pytest.raises(ConfigError, match="expected bool"):
+            load_run_config(None, {"record": bad})
+    run, _ = record_run(tmp_path, limit=1, truth_instances=False)
+    with EpisodeLogReader(run / "episodes" / "1.mcap") as r:
+        topics = r.topics()
+        assert "/truth/visibility" in topics and "/truth/instances" not in topics
+        assert all(o.instance_ids is None for o in r.observations(decode_rgb=False, instances=True))
