@@ -87,9 +87,9 @@ class EpisodeRecorder:
         k = max(self._step, 0)
         self._writer.write_trigger(self.time_ns(k), k, trigger, fired, query, reason, **truth)
 
-    def on_segmentation(self, segmenter: str, query, pixels: int, masks: int, seconds: float) -> None:
+    def on_segmentation(self, segmenter: str, query, pixels: int, masks: int, seconds: float, entries=None) -> None:
         k = max(self._step, 0)
-        self._writer.write_segmentation(self.time_ns(k), k, segmenter, query, pixels, masks, seconds)
+        self._writer.write_segmentation(self.time_ns(k), k, segmenter, query, pixels, masks, seconds, entries=entries)
 
     def on_record(self, channel, step_index: int, message: dict[str, Any]) -> None:
         """A JSON message on a small channel of ``schemas.CHANNELS`` (e.g. ``/truth/visibility``) at step
