@@ -57,14 +57,17 @@ def decode_instances(raw) -> np.ndarray:
 
 
 def log_ground_truth(track: TruthTrack, episode, goal_distance=None):
-    """A :class:`~evaltool.agent.truth.GroundTruth` handle from a log's truth: the objects it saw (category,
-    centre), the episode's gold sub-instructions and, where given, a goal distance. Privileged."""
+    """A :class:`~evaltool.agent.truth.GroundTruth` handle from a log's truth: the objects it saw and the
+    episode record's annotated landmarks (category, centre), the gold sub-instructions and, where given, a
+    goal distance. Privileged."""
     from types import SimpleNamespace
 
     from evaltool.agent.truth import GroundTruth
 
-    objects = {int(k): SimpleNamespace(category=o["category"], center=o["center"]) for k, o in track.objects.items()
-               if str(k).lstrip("-").isdigit()}
+    objects = {int(lm.object_id): SimpleNamespace(category=lm.category, center=np.asarray(lm.center, dtype=float))
+               for lm in episode.landmarks if str(lm.object_id).lstrip("-").isdigit()}  # gold landmarks, seen or not
+    objects.update({int(k): SimpleNamespace(category=o["category"], center=o["center"]) for k, o in track.objects.items()
+                    if str(k).lstrip("-").isdigit()})
     return GroundTruth(objects, tuple(episode.sub_instructions), goal_distance, str(episode.episode_id))
 
 

@@ -158,22 +158,6 @@ class _Records:
         self.records[index] = record
 
 
-def _localization(memory, track) -> dict[str, Any]:
-    """Each memory entry's distance to the nearest true object of its label (where the truth knows
-    objects) and the share of queried labels never localized."""
-    entries = memory.history()
-    errs = []
-    if track is not None and track.objects:
-        by_cat: dict[str, list] = {}
-        for o in track.objects.values():
-            by_cat.setdefault(o["category"], []).append(o["center"])
-        for e in entries:
-            if e.label in by_cat:
-                errs.append(float(np.min(np.linalg.norm(np.stack(by_cat[e.label]) - np.asarray(e.centre)[None], axis=1))))
-    return {"entries": len(entries), "errors_m": [round(x, 4) for x in errs],
-            "mean_error_m": float(np.mean(errs)) if errs else None, "median_error_m": float(np.median(errs)) if errs else None}
-
-
 def _plane(position) -> np.ndarray:
     from evaltool.data.pose import habitat_to_plane
 
@@ -458,11 +442,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                        "segmentation_calls": logged_seg},
             "perception": [{k: r[k] for k in ("decision", "step", "fired", "reason", "query", "active", "visible", "relevant",
                                               "segments", "updated", "pixels")} for r in hooks.records.values()],
-            "memory": None if ep.grounding is None else {
-                **_localization(ep.grounding.memory, truth),
-                "queried_labels": sorted(ep.grounding.queried),
-                "never_localized": sorted(set(ep.grounding.queried) - {e.label for e in ep.grounding.memory.history()}),
-                "skips": dict(ep.grounding.memory.skips)},
+            "perception_block": None if ep.grounding is None else ep.grounding.summary(),
             "progress": {"active": ep.state.progress.active, "sub_goals": len(ep.task.sub_goals)},
             "loop_stats": dict(ep.stats),
             "cost": meter.summary(),
@@ -473,6 +453,19 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                                 "frames_without_pose": frames.dropped, "decisions": len(logged)}
             row["notes"].append(f"truncated log: replayed up to step {last} ({frames.count} frames, {len(logged)} decisions; "
                                 f"{frames.dropped} frames past the last pose unused); {reader.damage}")
+        block = row["perception_block"]
+        if block is not None:  # the closed loop's perception metrics, from the loop's own records
+            from evaltool.metrics.perception import episode_metrics, from_block
+
+            pe = from_block(episode.episode_id, block)
+            m = episode_metrics(pe)
+            row["memory"] = {k: m[k] for k in ("localization_error_mean", "localization_error_median", "matched_entries",
+                                               "unmatched_entries", "queried_landmarks", "never_localized_share")}
+            row["memory"].update(entries=len(block["landmarks"]), skips=block["skips"])
+            if pe.possible is not None:
+                row["triggers"] = {"evaluated": m["decisions"], "fired": m["triggers"], "correct": m["correct_triggers"],
+                                   "possible": m["possible_triggers"], "precision": m["trigger_precision"],
+                                   "recall": m["trigger_recall"], "definition": "loop record (instance images)"}
     row["seconds"] = time.perf_counter() - t0
     row["frames_per_s"] = row["frames"] / row["seconds"] if row["seconds"] > 0 else None
     return row

@@ -58,9 +58,6 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     trig = {k: sum(r["triggers"][k] for r in with_truth) for k in ("evaluated", "fired", "correct", "possible")}
     seg = {k: sum(r["segmentation"][k] for r in ok) for k in ("calls", "pixels", "seconds")}
     divs = [a["first_divergence"]["index"] for a in agr if a.get("first_divergence")]
-    mem = [r["memory"] for r in ok if r.get("memory")]
-    errs = sorted(e for m in mem for e in m["errors_m"])
-    queried = sum(len(m["queried_labels"]) for m in mem)
     frames = sum(r["frames"] for r in ok)
     secs = sum(r["seconds"] for r in ok)
     return {
@@ -72,12 +69,26 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "episodes_with_truth": len(with_truth), "triggers": trig,
         "trigger_precision": _ratio(trig["correct"], trig["fired"]) if with_truth else None,
         "trigger_recall": _ratio(trig["correct"], trig["possible"]) if with_truth else None,
-        "localization_error_median": (errs[len(errs) // 2] if len(errs) % 2 else (errs[len(errs) // 2 - 1] + errs[len(errs) // 2]) / 2)
-        if errs else None,
-        "never_localized_share": _ratio(sum(len(m["never_localized"]) for m in mem), queried) if mem else None,
+        **_perception(ok),
         "segmentation_calls": seg["calls"], "segmentation_pixels": seg["pixels"], "segmentation_seconds": seg["seconds"],
         "seconds": secs, "frames_per_s": _ratio(frames, secs),
     }
+
+
+def _perception(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Localization error, never-localized share and, where every row has the loop's truth records, pooled
+    trigger P/R with an episode-bootstrap 95 % interval (:func:`evaltool.metrics.perception.summarize`)."""
+    from evaltool.metrics.perception import from_block, summarize
+
+    blocks = [from_block(r["episode_id"], r["perception_block"]) for r in rows if r.get("perception_block")]
+    if not blocks:
+        return {"localization_error_median": None, "never_localized_share": None}
+    s = summarize(blocks, n_boot=1000, seed=0)
+    out = {"localization_error_mean": s["localization_error_mean"], "localization_error_median": s["localization_error_median"],
+           "never_localized_share": s["never_localized_share"], "perception": s}
+    if s["episodes_with_truth"] == len(rows):
+        out.update(trigger_precision=s["trigger_precision"], trigger_recall=s["trigger_recall"], trigger_ci95=s["ci95"])
+    return out
 
 
 def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions | None = None, *,

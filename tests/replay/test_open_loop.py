@@ -42,7 +42,7 @@ def test_replay_with_the_recorded_strategy_reproduces_triggers_segmentation_and_
         assert lg["triggers_compared"] >= n_logged - 1 and lg["triggers_same"] == lg["triggers_compared"]
         assert r["segmentation"]["calls"] == lg["segmentation_calls"] == len(fired) >= 1
         assert [d["decision"] for d in r["perception"] if d["fired"]] == [m["decision"] for m in fired]
-        assert r["truth"] == "log" and r["memory"]["entries"] >= 1 and r["memory"]["median_error_m"] < 1.0
+        assert r["truth"] == "log" and r["memory"]["entries"] >= 1 and r["memory"]["localization_error_median"] < 1.0
     agg = result.aggregates["as-recorded"]
     assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
     assert agg["trigger_precision"] == 1.0 and 0 < agg["trigger_recall"] <= 1.0
