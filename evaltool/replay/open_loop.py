@@ -240,12 +240,20 @@ def _logged_candidates(reader) -> dict[int, list[list[dict]]]:
     return out
 
 
-def _same_set(replayed: list, logged: list[dict]) -> bool:
+#: a replayed candidate set is "close" to the logged one when ids match and positions lie within this (m)
+CLOSE_CANDIDATES_M = 0.1
+
+
+def _same_set(replayed: list, logged: list[dict]) -> tuple[bool, bool]:
+    """(identical: same ids and positions to 1e-6 m, close: same ids and positions within CLOSE_CANDIDATES_M)."""
     if len(replayed) != len(logged):
-        return False
-    got = sorted((int(c.id), *np.round(c.position, 6)) for c in replayed)
-    want = sorted((int(c["id"]), *np.round(np.asarray(c["position"], dtype=float), 6)) for c in logged)
-    return got == want
+        return False, False
+    got = {int(c.id): np.asarray(c.position, dtype=float) for c in replayed}
+    want = {int(c["id"]): np.asarray(c["position"], dtype=float) for c in logged}
+    if set(got) != set(want):
+        return False, False
+    d = max((float(np.linalg.norm(got[k] - want[k])) for k in got), default=0.0)
+    return d <= 1e-6, d <= CLOSE_CANDIDATES_M
 
 
 def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions, cache: dict | None = None) -> dict[str, Any]:
@@ -315,7 +323,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         logged_seg = len(reader.messages(S.SEGMENTATION.topic))
         trig_cmp = {"compared": 0, "same": 0}
         logged_cands = _logged_candidates(reader)
-        cand_stats = {"compared": 0, "same": 0}
+        cand_stats = {"compared": 0, "same": 0, "close": 0}
         points = [(i, int(d["step_index"]), d) for i, d in enumerate(logged)]
         if not points:
             row["notes"].append("the log has no decisions: every frame is a decision point, no agreement")
@@ -388,8 +396,10 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 with meter.measure("geometry.candidates"):
                     cands = ep.candidates()
                 if logged_d is not None and logged_cands.get(step):
+                    same, close = _same_set(cands, logged_cands[step].pop(0))
                     cand_stats["compared"] += 1
-                    cand_stats["same"] += _same_set(cands, logged_cands[step].pop(0))
+                    cand_stats["same"] += same
+                    cand_stats["close"] += close
                 if maker is not None:
                     with meter.measure("decision_maker.decide"):
                         d = maker.decide(ep.context(index, cands))
@@ -425,7 +435,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         frames.rest()
         row.update({
             "frames": frames.count, "steps": len(steps), "decisions_logged": len(logged), "decisions_replayed": evaluated,
-            "candidate_sets": {"compared": cand_stats["compared"], "same": cand_stats["same"]},
+            "candidate_sets": dict(cand_stats),
             "agreement": None if maker is None or not points else {
                 "by_candidate": agree_c, "by_target": agree_t, "decisions": decided,
                 "share_by_candidate": agree_c / decided if decided else None,
