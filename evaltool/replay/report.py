@@ -59,8 +59,15 @@ def format_replay(result: ReplayResult, fmt: str = "table", *, title: str = "") 
     if fmt == "json":
         return json.dumps(result.to_json(), indent=1, allow_nan=False, default=_plain)
     head = ["strategy"] + [c[1] for c in COLUMNS]
-    body = [[label] + [_cell(_values(agg).get(k), kind) for k, _, kind in COLUMNS] for label, agg in result.aggregates.items()]
-    notes = ([title] if title else []) + ["(OL) = open loop"] + result.notes
+    def cell(agg: dict, key: str, kind: str) -> str:
+        text = _cell(_values(agg).get(key), kind)
+        ci = (agg.get("trigger_ci95") or {}).get(key)
+        if ci and ci[0] is not None and fmt != "csv":
+            text += f" [{100 * ci[0]:.0f}, {100 * ci[1]:.0f}]"
+        return text
+
+    body = [[label] + [cell(agg, k, kind) for k, _, kind in COLUMNS] for label, agg in result.aggregates.items()]
+    notes = ([title] if title else []) + ["(OL) = open loop; trigger P/R with an episode-bootstrap 95 % interval"] + result.notes
     if fmt == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
