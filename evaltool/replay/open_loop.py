@@ -221,11 +221,13 @@ def _agrees(logged: dict, chosen, stop: bool, radius: float) -> tuple[bool, bool
         return stop, stop
     if stop:
         return False, False
-    target = logged.get("target")
-    if target is None or logged.get("candidate_id") is None:
+    target, cid = logged.get("target"), logged.get("candidate_id")
+    if cid is None:
         return chosen is None, chosen is None
     if chosen is None:
         return False, False
+    if target is None:  # a log without targets: only the id can be compared
+        return chosen.id == cid, chosen.id == cid
     d = float(np.linalg.norm(_plane(chosen.position) - _plane(target)))
     by_target = d <= radius
     return by_target and chosen.id == logged["candidate_id"], by_target

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from evaltool.errors import LogError
@@ -173,3 +174,19 @@ def test_missing_inputs_are_one_clear_error(tmp_path):
         find_sources([tmp_path / "x.txt"])
     with pytest.raises(LogError, match="no \\*.mcap episode logs"):
         find_sources([tmp_path])
+
+
+def test_agreement_rules():
+    from types import SimpleNamespace
+
+    from evaltool.replay.open_loop import _agrees
+
+    cand = SimpleNamespace(id=3, position=np.array([1.0, 0.0, -2.0]))
+    near = {"candidate_id": 3, "target": [1.3, 0.0, -2.0], "stop": False}
+    assert _agrees(near, cand, False, 0.5) == (True, True)
+    assert _agrees({**near, "candidate_id": 4}, cand, False, 0.5) == (False, True)  # another id, same place
+    assert _agrees({**near, "target": [2.0, 0.0, -2.0]}, cand, False, 0.5) == (False, False)  # 1 m away
+    assert _agrees({"candidate_id": 3, "target": None, "stop": False}, cand, False, 0.5) == (True, True)  # id only
+    assert _agrees({"candidate_id": None, "target": None, "stop": True}, None, True, 0.5) == (True, True)
+    assert _agrees(near, None, True, 0.5) == (False, False)  # replayed stop where the log went on
+    assert _agrees({"candidate_id": None, "target": None, "stop": False}, None, False, 0.5) == (True, True)
