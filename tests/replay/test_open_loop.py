@@ -86,6 +86,12 @@ def test_geometry_only_replay_needs_no_scene_and_a_privileged_maker_does(recorde
     assert not res.failed and row["agreement"] is None and row["frames"] > 0
     # the geometry alone reproduces the logged candidate sets too (the logged choices are marked visited)
     assert row["candidate_sets"]["compared"] > 0 and row["candidate_sets"]["same"] == row["candidate_sets"]["compared"]
+    # a non-privileged maker needs no scene either: the log-replay maker re-issues every logged decision
+    lr = _strategy({"policy_config": {**RECORDED, "decision_maker": "log-replay",
+                                      "decision_maker_config": {"log_dir": str(run / "episodes")}}}, "log-replay")
+    res = replay_logs([run / "episodes" / "1.mcap"], [lr], ReplayOptions(scenes_root=str(tmp_path / "nowhere")))
+    assert not res.failed and res.rows[0]["agreement"]["share_by_candidate"] == 1.0
+    assert not any("privileged ground truth" in n for n in res.notes)
     # a lone log outside its run folder: the oracle has no scene for its goal distance
     lone = tmp_path / "lone.mcap"
     lone.write_bytes((run / "episodes" / "1.mcap").read_bytes())
