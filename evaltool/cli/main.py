@@ -19,6 +19,7 @@ COMMANDS: tuple[str, ...] = (
     "evaltool.cli.run_cmd",
     "evaltool.cli.ablate_cmd",
     "evaltool.cli.regress_cmd",
+    "evaltool.cli.replay_cmd",
 )
 
 
