@@ -31,8 +31,6 @@ rows:
   - {name: local, set: {candidate_set: local}, run: {max_steps: 60}, paper: {sr: 0.291}}
   - {name: ref, run: {policy: reference}, paper: {sr: 0.5}}
   - {name: ref again, run: {policy: reference}}
-  - {name: lr, set: {decision_maker: language-rules}}
-  - {name: dense, set: {semantic_scope: dense}}
 """
 
 

@@ -41,21 +41,32 @@ def uninterrupted(two_bench, tmp_path_factory):
     return table, run_ablations([table], _options(two_bench, out))
 
 
-def test_rows_dedupe_and_missing(uninterrupted):
+def test_rows_dedupe(uninterrupted):
     _, res = uninterrupted
     assert len(res.runs) == 2  # local + ref; "ref again" is the same config and runs once
     ref = next(st for st in res.runs.values() if st.spec.config.policy == "reference")
     assert sorted(ref.labels) == ["tiny/ref", "tiny/ref again"]
-    missing = {c.row: c.reason for c in res.cells["tiny"] if hasattr(c, "reason")}
-    assert "language-rules" in missing["lr"] and "not registered" in missing["lr"]
-    assert "dense" in missing["dense"]
-    md = (res.out / "tables" / "tiny.md").read_text()
-    assert "| lr | MISSING |" in md and "| dense | MISSING |" in md and "language-rules" in md
     manifest = json.loads((ref.out / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["config_hash"] == ref.key
     assert sorted(manifest["files"]) == ["manifest.json", "per_episode.jsonl", "predictions.json", "summary.json",
                                          "trajectories.jsonl"]
     assert [r["episode_id"] for r in _rows(ref.out).values()] == ["1", "2", "3", "4", "5", "6"]
+
+
+def test_a_row_whose_component_is_not_registered_is_missing(uninterrupted, two_bench, monkeypatch):
+    """A vocabulary component the code lacks (here language-rules, taken out of the registry) is a MISSING
+    row with the reason, in the results and the Markdown; the runnable rows resume untouched."""
+    from evaltool.agent.decision import DECISION_MAKERS
+
+    table, res = uninterrupted
+    monkeypatch.delitem(DECISION_MAKERS._items, "language-rules")
+    with_lr = write_table(table.parent / "tiny-lr.yaml", table.read_text() + "  - {name: lr, set: {decision_maker: language-rules}}\n")
+    again = run_ablations([with_lr], _options(two_bench, res.out))
+    assert again.episodes_run == 0 and again.episodes_resumed == 12
+    missing = {c.row: c.reason for c in again.cells["tiny"] if hasattr(c, "reason")}
+    assert list(missing) == ["lr"] and "language-rules" in missing["lr"] and "not registered" in missing["lr"]
+    md = (again.out / "tables" / "tiny.md").read_text()
+    assert "| lr | MISSING |" in md and "language-rules" in md
 
 
 def test_rerun_skips_finished_episodes(uninterrupted, two_bench):
