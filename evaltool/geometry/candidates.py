@@ -16,7 +16,7 @@ import numpy as np
 
 from evaltool.data.pose import plane_to_habitat
 from evaltool.errors import GeometryError
-from evaltool.geometry.astar import component_labels, nearest_cell, reachable_from
+from evaltool.geometry.astar import nearest_cell
 from evaltool.geometry.config import CandidateConfig
 from evaltool.geometry.obstacle_map import ObstacleMap
 from evaltool.registry import Registry
@@ -88,7 +88,7 @@ def navigation_context(omap: ObstacleMap, agent_plane, heading: float, snap_radi
         raise GeometryError(
             f"agent at plane {p.round(3).tolist()} (cell {cell.tolist()}) has no navigable cell within {snap_radius} m"
         )
-    reach = reachable_from(nav, snapped, component_labels(nav))
+    reach = omap.components().reachable_from(snapped)
     return NavContext(omap, p, float(heading), snapped, reach)
 
 
@@ -96,23 +96,34 @@ def frontier_candidates(ctx: NavContext, cfg: CandidateConfig) -> list[_Raw]:
     """One representative per frontier component of at least ``min_frontier_size``, nearest first."""
     omap = ctx.omap
     rho = omap.frame.resolution
+    # everything below happens inside the window of the reachable cells (frontier cells are
+    # reachable ones), widened by one cell for the unknown neighbour test and by the clearance
+    # threshold plus a margin for the distance transform: a clearance below the threshold is then
+    # the whole-map value, and one above it stays above it (the values decide nothing else)
+    shape = omap.frame.shape
+    box = omap.components().box
+    margin = int(np.ceil(cfg.frontier_clearance / rho)) + 4
+    win = box.grow(margin, shape)
+    sl = win.slices
+    reach = ctx.reachable[sl]
     cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-    near_unknown = cv2.dilate(omap.unknown.astype(np.uint8), cross, borderType=cv2.BORDER_CONSTANT, borderValue=1)
-    frontier = (ctx.reachable & near_unknown.astype(bool)).astype(np.uint8)
+    near_unknown = cv2.dilate(omap.unknown[sl].astype(np.uint8), cross, borderType=cv2.BORDER_CONSTANT, borderValue=1)
+    frontier = (reach & near_unknown.astype(bool)).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(frontier, connectivity=8)
     min_cells = int(np.ceil(cfg.min_frontier_size / rho - 1e-9))
     keep = np.nonzero(stats[1:, cv2.CC_STAT_AREA] >= max(min_cells, 1))[0] + 1
     if keep.size == 0:
         return []
-    clearance = cv2.distanceTransform((~omap.obstacles).astype(np.uint8), cv2.DIST_L2, 5) * rho
+    clearance = cv2.distanceTransform((~omap.obstacles[sl]).astype(np.uint8), cv2.DIST_L2, 5) * rho
     rr, cc = np.nonzero(np.isin(labels, keep))
     lab = labels[rr, cc]
+    clear_all = clearance[rr, cc]
+    rr, cc = rr + win.r0, cc + win.c0
     order = np.argsort(lab, kind="stable")
-    rr, cc, lab = rr[order], cc[order], lab[order]
+    rr, cc, lab, clear_all = rr[order], cc[order], lab[order], clear_all[order]
     splits = np.nonzero(np.diff(lab))[0] + 1
     out = []
-    for r, c in zip(np.split(rr, splits), np.split(cc, splits), strict=True):
-        clear = clearance[r, c]
+    for r, c, clear in zip(np.split(rr, splits), np.split(cc, splits), np.split(clear_all, splits), strict=True):
         d2 = (r - r.mean()) ** 2 + (c - c.mean()) ** 2
         ok = clear >= cfg.frontier_clearance
         i = int(np.argmin(np.where(ok, d2, np.inf))) if ok.any() else int(np.argmax(clear))

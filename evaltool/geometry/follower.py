@@ -13,7 +13,7 @@ import numpy as np
 
 from evaltool.data.actions import Action
 from evaltool.data.pose import plane_to_habitat, wrap_angle
-from evaltool.geometry.astar import astar, component_labels, line_clear, nearest_cell, simplify_path
+from evaltool.geometry.astar import astar, line_clear, nearest_cell, simplify_path
 from evaltool.geometry.config import FollowerConfig
 from evaltool.geometry.obstacle_map import ObstacleMap
 
@@ -49,7 +49,15 @@ def plan_path(omap: ObstacleMap, start_plane, goal_plane, snap_radius: float = 0
     g = nearest_cell(nav, g_cell, k)
     if g is None:
         return Plan(None, None, f"goal cell {g_cell.tolist()} has no navigable cell within {snap_radius} m")
-    cells = astar(nav, s, g, component_labels(nav))
+    comps = omap.components()
+    box = comps.box
+    cells = None
+    if comps.label(s) and comps.label(s) == comps.label(g):
+        # A* inside the labelled window: every navigable cell lies in it, and the search orders
+        # cells by row-major index, which a window keeps, so the path is the whole-grid one
+        off = np.array([box.r0, box.c0])
+        cells = astar(nav[box.slices], np.subtract(s, off), np.subtract(g, off), comps.labels)
+        cells = None if cells is None else cells + off
     if cells is None:
         return Plan(None, None, f"no path from cell {list(s)} to cell {list(g)} on the navigable map")
     return Plan(cells, f.to_plane(cells))

@@ -10,6 +10,7 @@ free and not inflated. They are recomputed on demand once per map version.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -21,10 +22,10 @@ from evaltool.geometry.config import MapConfig
 from evaltool.geometry.grid import GridFrame
 from evaltool.geometry.projection import (
     DepthCounts,
-    backproject,
     camera_plane_forward,
     check_depth,
     check_pose,
+    classify_depth,
     free_space_polygon,
 )
 
@@ -60,6 +61,103 @@ class UpdateStats:
     grew: bool
 
 
+class _Box(NamedTuple):
+    """A half-open cell window ``[r0, r1) x [c0, c1)``; empty when ``r0 >= r1`` or ``c0 >= c1``."""
+
+    r0: int
+    r1: int
+    c0: int
+    c1: int
+
+    @classmethod
+    def empty(cls) -> _Box:
+        return cls(0, 0, 0, 0)
+
+    @classmethod
+    def around_cells(cls, cells: np.ndarray) -> _Box:
+        """The smallest window holding the (N, 2) ``(row, col)`` cells."""
+        if len(cells) == 0:
+            return cls.empty()
+        lo, hi = cells.min(axis=0), cells.max(axis=0)
+        return cls(int(lo[0]), int(hi[0]) + 1, int(lo[1]), int(hi[1]) + 1)
+
+    @classmethod
+    def around_pixels(cls, pts: np.ndarray, scale: int, shape) -> _Box:
+        """The window (clipped to ``shape``) holding (N, 2) fixed-point ``(x, y)`` pixel coordinates
+        (``scale`` units per pixel), with a margin of two cells."""
+        lo = np.floor_divide(pts.min(axis=0), scale)
+        hi = np.floor_divide(pts.max(axis=0), scale)
+        return cls(int(lo[1]) - 2, int(hi[1]) + 3, int(lo[0]) - 2, int(hi[0]) + 3).clip(shape)
+
+    @property
+    def is_empty(self) -> bool:
+        return self.r0 >= self.r1 or self.c0 >= self.c1
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.r1 - self.r0, self.c1 - self.c0
+
+    @property
+    def slices(self) -> tuple[slice, slice]:
+        return slice(self.r0, self.r1), slice(self.c0, self.c1)
+
+    def union(self, other: _Box | None) -> _Box:
+        if other is None or other.is_empty:
+            return self
+        if self.is_empty:
+            return other
+        return _Box(min(self.r0, other.r0), max(self.r1, other.r1), min(self.c0, other.c0), max(self.c1, other.c1))
+
+    def grow(self, k: int, shape) -> _Box:
+        """This window widened by ``k`` cells on every side, clipped to ``shape``."""
+        if self.is_empty:
+            return self
+        return _Box(self.r0 - k, self.r1 + k, self.c0 - k, self.c1 + k).clip(shape)
+
+    def clip(self, shape) -> _Box:
+        return _Box(max(self.r0, 0), min(self.r1, shape[0]), max(self.c0, 0), min(self.c1, shape[1]))
+
+
+LAYERS = ("obstacles", "inflated", "explored", "free", "navigable", "unknown")
+
+
+def _inner(win: _Box, src: _Box) -> tuple[slice, slice]:
+    """The slices of ``win`` inside an array covering ``src`` (``win`` lies inside ``src``)."""
+    return slice(win.r0 - src.r0, win.r1 - src.r0), slice(win.c0 - src.c0, win.c1 - src.c0)
+
+
+@dataclass(frozen=True)
+class NavComponents:
+    """The 8-connected components of a map version's navigable cells, labelled inside ``box``.
+
+    Attributes:
+        version: the map version they belong to.
+        box: the window labelled (``labels`` covers it; every cell outside is impassable).
+        labels: (box rows, box cols) int32 labels, 0 = impassable.
+        shape: the map's shape.
+    """
+
+    version: int
+    box: _Box
+    labels: np.ndarray
+    shape: tuple[int, int]
+
+    def label(self, cell) -> int:
+        """The component of ``(row, col)``; 0 for an impassable cell or one off the grid."""
+        r, c = int(cell[0]) - self.box.r0, int(cell[1]) - self.box.c0
+        if 0 <= r < self.labels.shape[0] and 0 <= c < self.labels.shape[1]:
+            return int(self.labels[r, c])
+        return 0
+
+    def reachable_from(self, cell) -> np.ndarray:
+        """(H, W) bool mask of the component of ``cell`` (all False when it is impassable)."""
+        out = np.zeros(self.shape, dtype=bool)
+        lab = self.label(cell)
+        if lab:
+            out[self.box.slices] = self.labels == lab
+        return out
+
+
 def _layer(name: str, doc: str) -> property:
     """A read-only derived layer of :class:`ObstacleMap` (recomputed once per map version)."""
     return property(lambda self: self._derived(name), doc=doc)
@@ -79,6 +177,15 @@ class ObstacleMap:
         self._visited: list[tuple[float, float]] = []
         self._cache: dict[str, np.ndarray] = {}
         self._cache_version = -1
+        self._work: dict[str, np.ndarray] = {}
+        self._layers: dict[str, np.ndarray] = {}
+        # incremental upkeep: the map version the dirty windows lead to (-1: recompute everything)
+        self._pending_version = -1
+        self._dirty_hits = _Box.empty()
+        self._dirty_explored = _Box.empty()
+        self._explored_box: _Box | None = None
+        self._box_version = -1
+        self._components: NavComponents | None = None
 
     # --- construction ------------------------------------------------------------------------
     @classmethod
@@ -120,40 +227,61 @@ class ObstacleMap:
         T = check_pose(T_world_camera, cfg.rotation_tolerance)
         if not np.isfinite(floor_height):
             raise GeometryError(f"floor height {floor_height} is not finite")
-        pts, counts = backproject(d, intrinsics, T, cfg.min_depth, cfg.max_depth)
-        h = pts[:, 1] - floor_height
-        is_obst = (h > cfg.z_min) & (h < cfg.z_max)
-        is_floor = np.abs(h) <= cfg.z_min
-        plane = habitat_to_plane(pts)
+        fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max)
         cam = habitat_to_plane(T[:3, 3])
-        poly = free_space_polygon(cam, camera_plane_forward(T), plane, is_obst, is_floor,
+        poly = free_space_polygon(cam, camera_plane_forward(T), fp.plane, fp.is_obstacle, fp.is_floor,
                                   np.deg2rad(cfg.ray_angle_step_deg))
-        extent = [cam[None], plane[is_obst]]
+        obst = fp.plane[fp.is_obstacle]
+        extent = [cam[None], obst]
         if poly is not None:
             extent.append(poly)
         if agent_plane is not None:
             agent_plane = np.asarray(agent_plane, dtype=float).reshape(2)
             extent.append(agent_plane[None] + np.array([[-1.0, -1.0], [1.0, 1.0]]) * cfg.agent_radius)
         box = np.vstack(extent)
+        tracked = self.version in (self._cache_version, self._pending_version)
         grew = self.ensure_contains(box.min(axis=0), box.max(axis=0))
         self.floor_height = float(floor_height)
 
-        free = np.zeros_like(self.explored_raw)
+        # free space is drawn in a window around what this frame carves (the whole polygon lies
+        # inside the grid after ensure_contains, so the window changes no pixel of the raster)
+        touched = _Box.empty()
         if poly is not None:
-            px = self._to_pixel_coords(poly)
-            cv2.fillPoly(free, [np.round(px * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+            pts = np.round(self._to_pixel_coords(poly) * 16).astype(np.int32)
+            win = _Box.around_pixels(pts, 16, self.frame.shape)
+            sub = np.zeros(win.shape, dtype=np.uint8)
+            cv2.fillPoly(sub, [pts - np.array([win.c0 * 16, win.r0 * 16], dtype=np.int32)], 1,
+                         lineType=cv2.LINE_8, shift=4)
+            np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
+            touched = touched.union(win)
         if agent_plane is not None:
             self._trajectory.append((float(agent_plane[0]), float(agent_plane[1])))
             c = self.frame.to_cell(agent_plane)
-            cv2.circle(free, (int(c[1]), int(c[0])), max(self.config.inflation_cells, 1), 1, thickness=-1)
-        cells = self.frame.to_cell(plane[is_obst])
+            radius = max(self.config.inflation_cells, 1)
+            win = _Box(int(c[0]) - radius - 1, int(c[0]) + radius + 2, int(c[1]) - radius - 1,
+                       int(c[1]) + radius + 2).clip(self.frame.shape)
+            if not win.is_empty:
+                sub = np.zeros(win.shape, dtype=np.uint8)
+                cv2.circle(sub, (int(c[1]) - win.c0, int(c[0]) - win.r0), radius, 1, thickness=-1)
+                np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
+                touched = touched.union(win)
+        cells = self.frame.to_cell(obst)
         self.hits[cells[:, 0], cells[:, 1]] = 1
-        np.maximum(self.explored_raw, free, out=self.explored_raw)
         self.explored_raw[cells[:, 0], cells[:, 1]] = 1
+        hit_box = _Box.around_cells(cells)
         self.version += 1
+        if tracked and not grew:
+            self._dirty_hits = self._dirty_hits.union(hit_box)
+            self._dirty_explored = self._dirty_explored.union(touched).union(hit_box)
+            self._pending_version = self.version
+        else:
+            self._pending_version = -1
+        if self._box_version == self.version - 1 and not grew:
+            self._explored_box = self._explored_box.union(touched).union(hit_box)
+            self._box_version = self.version
         return UpdateStats(
-            pixels=counts, obstacle_points=int(is_obst.sum()), floor_points=int(is_floor.sum()),
-            overhead_points=int((h >= cfg.z_max).sum()), below_floor_points=int((h < -cfg.z_min).sum()),
+            pixels=fp.counts, obstacle_points=int(fp.is_obstacle.sum()), floor_points=int(fp.is_floor.sum()),
+            overhead_points=fp.overhead, below_floor_points=fp.below_floor,
             free_carved=poly is not None, grew=grew,
         )
 
@@ -198,6 +326,7 @@ class ObstacleMap:
         origin = (f.origin[0] - int(pad_lo[1]) * f.resolution, f.origin[1] - int(pad_lo[0]) * f.resolution)
         self.frame = GridFrame(origin=origin, resolution=f.resolution, shape=shape)
         self.version += 1
+        self._pending_version = -1
         return True
 
     # --- trajectory and visited candidates -------------------------------------------------------
@@ -224,22 +353,106 @@ class ObstacleMap:
         if self.frame is None:
             raise GeometryError("the map is empty: integrate an observation first")
         if self._cache_version != self.version:
-            cfg = self.config
-            b = self.hits
-            if cfg.dilation_kernel > 1:
-                b = cv2.dilate(b, ellipse(cfg.dilation_kernel))
-            if cfg.closing_kernel > 1:
-                b = cv2.morphologyEx(b, cv2.MORPH_CLOSE, ellipse(cfg.closing_kernel))
-            infl = cv2.dilate(b, disk(cfg.inflation_cells)) if cfg.inflation_cells > 0 else b
-            obstacles = b.astype(bool)
-            explored = self.explored_raw.astype(bool) | obstacles
-            free = explored & ~obstacles
-            self._cache = {
-                "obstacles": obstacles, "inflated": infl.astype(bool), "explored": explored,
-                "free": free, "navigable": free & ~infl.astype(bool), "unknown": ~explored,
-            }
+            if self._pending_version == self.version and self._work:
+                self._update_windows()
+            else:
+                self._recompute()
+            self._dirty_hits = self._dirty_explored = _Box.empty()
+            self._pending_version = -1
             self._cache_version = self.version
         return self._cache[name]
+
+    def _closed(self, hits: np.ndarray) -> np.ndarray:
+        """B''_t (uint8) of a B_t array: dilation by the ellipse, then closing."""
+        cfg = self.config
+        b = hits
+        if cfg.dilation_kernel > 1:
+            b = cv2.dilate(b, ellipse(cfg.dilation_kernel))
+        if cfg.closing_kernel > 1:
+            b = cv2.morphologyEx(b, cv2.MORPH_CLOSE, ellipse(cfg.closing_kernel))
+        return b
+
+    def _inflate(self, b: np.ndarray) -> np.ndarray:
+        k = self.config.inflation_cells
+        return cv2.dilate(b, disk(k)) if k > 0 else b
+
+    def _recompute(self) -> None:
+        """Every derived layer over the whole grid."""
+        b = self._closed(self.hits)
+        infl = self._inflate(b)
+        self._work = {"b": np.array(b, dtype=np.uint8), "infl": np.array(infl, dtype=np.uint8)}
+        layers = {k: np.zeros(self.frame.shape, dtype=bool) for k in LAYERS}
+        self._cache = {}
+        for k, a in layers.items():
+            view = a.view()
+            view.setflags(write=False)
+            self._cache[k] = view
+        self._layers = layers
+        self._combine(_Box(0, self.frame.shape[0], 0, self.frame.shape[1]))
+
+    def _update_windows(self) -> None:
+        """The derived layers recomputed only where this version's updates can change them.
+
+        Dilation, closing and inflation are local operators: a B_t cell changed in window W changes
+        B''_t at most ``R = dilation/2 + 2 * closing/2`` cells around W and the inflation
+        ``ceil(r_a / rho)`` cells farther. Each is recomputed on its window padded by its own reach
+        (plus one cell), and only the window is written back, so every cell equals the whole-grid
+        computation (at the grid's edge the padded window ends at the same edge).
+        """
+        cfg, shape = self.config, self.frame.shape
+        reach = (cfg.dilation_kernel // 2) + 2 * (cfg.closing_kernel // 2)
+        win = self._dirty_explored
+        if not self._dirty_hits.is_empty:
+            w_obst = self._dirty_hits.grow(reach, shape)
+            src = w_obst.grow(reach + 1, shape)
+            b = self._closed(np.ascontiguousarray(self.hits[src.slices]))
+            self._work["b"][w_obst.slices] = b[_inner(w_obst, src)]
+            k = cfg.inflation_cells
+            w_infl = w_obst.grow(k, shape)
+            src = w_infl.grow(k + 1, shape)
+            infl = self._inflate(np.ascontiguousarray(self._work["b"][src.slices]))
+            self._work["infl"][w_infl.slices] = infl[_inner(w_infl, src)]
+            win = win.union(w_infl)
+        if not win.is_empty:
+            self._combine(win)
+
+    def _combine(self, win: _Box) -> None:
+        """The boolean layers inside ``win`` from B''_t, its inflation and the raw explored cells."""
+        sl = win.slices
+        L = self._layers
+        obst = self._work["b"][sl].astype(bool)
+        infl = self._work["infl"][sl].astype(bool)
+        explored = self.explored_raw[sl].astype(bool) | obst
+        free = explored & ~obst
+        L["obstacles"][sl] = obst
+        L["inflated"][sl] = infl
+        L["explored"][sl] = explored
+        L["free"][sl] = free
+        L["navigable"][sl] = free & ~infl
+        L["unknown"][sl] = ~explored
+
+    def explored_box(self) -> _Box:
+        """The smallest window holding every raw explored cell (every free and navigable cell lies in it)."""
+        if self.frame is None:
+            raise GeometryError("the map is empty: integrate an observation first")
+        if self._box_version != self.version:
+            rows = np.flatnonzero(self.explored_raw.any(axis=1))
+            cols = np.flatnonzero(self.explored_raw.any(axis=0))
+            self._explored_box = (_Box(int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
+                                  if rows.size else _Box.empty())
+            self._box_version = self.version
+        return self._explored_box
+
+    def components(self) -> NavComponents:
+        """8-connected components of :attr:`navigable`, labelled once per map version inside the
+        explored window (no navigable cell lies outside it)."""
+        nav = self.navigable
+        comps = self._components
+        if comps is None or comps.version != self.version:
+            box = self.explored_box()
+            labels = cv2.connectedComponents(np.ascontiguousarray(nav[box.slices]).astype(np.uint8), connectivity=8)[1]
+            comps = self._components = NavComponents(self.version, box, labels, self.frame.shape)
+        return comps
 
     obstacles = _layer("obstacles", "B''_t: the dilated and closed obstacle map (bool).")
     inflated = _layer("inflated", "B''_t inflated by ceil(r_a / rho) cells (bool).")

@@ -127,6 +127,75 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera:
     return transform_points(T_world_camera, pts_cam), counts
 
 
+@lru_cache(maxsize=8)
+def _pixel_uv(intrinsics: CameraIntrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """The x and y columns of :func:`_rays` as contiguous (H*W,) arrays (cached per intrinsics)."""
+    rays = _rays(intrinsics)
+    u, v = np.ascontiguousarray(rays[:, 0]), np.ascontiguousarray(rays[:, 1])
+    u.setflags(write=False)
+    v.setflags(write=False)
+    return u, v
+
+
+@dataclass(frozen=True)
+class FramePoints:
+    """The valid depth pixels of one frame split by height above the floor (see :func:`classify_depth`).
+
+    Attributes:
+        counts: the depth pixel counts.
+        plane: (N, 2) plane positions of the obstacle and floor points, in pixel order.
+        is_obstacle / is_floor: (N,) bool, which of ``plane`` are obstacle / floor points.
+        overhead / below_floor: how many valid points lie at or above ``z_max`` / below ``-z_min``.
+    """
+
+    counts: DepthCounts
+    plane: np.ndarray
+    is_obstacle: np.ndarray
+    is_floor: np.ndarray
+    overhead: int
+    below_floor: int
+
+
+def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
+                   min_depth: float, max_depth: float, floor_height: float, z_min: float,
+                   z_max: float) -> FramePoints:
+    """What :func:`backproject` followed by the obstacle map's height test gives, computed lean.
+
+    The height of every valid point is computed first (one row of the transform), and the plane
+    coordinates only for the obstacle and floor points the map uses (overhead and below-floor points
+    are only counted). Each coordinate is the same floating-point expression, in the same order, as
+    :func:`backproject` and :func:`transform_points`, so the values are bit-identical to theirs.
+    """
+    d = depth.ravel()
+    finite = np.isfinite(d)
+    dz = np.where(finite, d, 0.0)
+    positive = finite & (dz > 0)
+    near = positive & (dz < min_depth)
+    far = positive & (dz >= max_depth)
+    valid = positive & ~near & ~far
+    idx = np.flatnonzero(valid)
+    counts = DepthCounts(
+        total=int(d.size), valid=int(idx.size), non_finite=int(d.size - np.count_nonzero(finite)),
+        non_positive=int(np.count_nonzero(finite & ~positive)), too_near=int(np.count_nonzero(near)),
+        no_return=int(np.count_nonzero(far)),
+    )
+    U, V = _pixel_uv(intrinsics)
+    z = dz[idx].astype(np.float64)
+    x = U[idx] * z
+    y = V[idx] * z
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    h = x * R[1, 0] + y * R[1, 1] + z * R[1, 2] + t[1] - floor_height
+    is_obst = (h > z_min) & (h < z_max)
+    is_floor = np.abs(h) <= z_min
+    keep = np.flatnonzero(is_obst | is_floor)
+    xk, yk, zk = x[keep], y[keep], z[keep]
+    plane = np.empty((keep.size, 2))
+    plane[:, 0] = -(xk * R[2, 0] + yk * R[2, 1] + zk * R[2, 2] + t[2])
+    plane[:, 1] = -(xk * R[0, 0] + yk * R[0, 1] + zk * R[0, 2] + t[0])
+    return FramePoints(counts, plane, is_obst[keep], is_floor[keep], int(np.count_nonzero(h >= z_max)),
+                       int(np.count_nonzero(h < -z_min)))
+
+
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(N, 3) points mapped by a 4x4 transform.
 
