@@ -26,7 +26,7 @@ from evaltool.geometry.projection import (
     check_depth,
     check_pose,
     classify_depth,
-    free_space_polygon,
+    free_space_polygon_split,
 )
 
 
@@ -229,10 +229,15 @@ class ObstacleMap:
             raise GeometryError(f"floor height {floor_height} is not finite")
         fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max)
         cam = habitat_to_plane(T[:3, 3])
-        poly = free_space_polygon(cam, camera_plane_forward(T), fp.plane, fp.is_obstacle, fp.is_floor,
-                                  np.deg2rad(cfg.ray_angle_step_deg))
-        obst = fp.plane[fp.is_obstacle]
-        extent = [cam[None], obst]
+        poly = free_space_polygon_split(cam, camera_plane_forward(T), fp.obstacles, fp.floor,
+                                        np.deg2rad(cfg.ray_angle_step_deg))
+        obst = fp.obstacles
+        # the extent of what this frame adds (per-axis minima and maxima of 1-D columns)
+        extent = [cam[None]]
+        if len(obst):
+            ox, oy = obst[:, 0], obst[:, 1]
+            obst_lo, obst_hi = np.array([ox.min(), oy.min()]), np.array([ox.max(), oy.max()])
+            extent += [obst_lo[None], obst_hi[None]]
         if poly is not None:
             extent.append(poly)
         if agent_plane is not None:
@@ -268,7 +273,8 @@ class ObstacleMap:
         cells = self.frame.to_cell(obst)
         self.hits[cells[:, 0], cells[:, 1]] = 1
         self.explored_raw[cells[:, 0], cells[:, 1]] = 1
-        hit_box = _Box.around_cells(cells)
+        # to_cell is monotone per axis, so the cells' window is that of the points' extent
+        hit_box = _Box.around_cells(self.frame.to_cell(np.stack([obst_lo, obst_hi]))) if len(obst) else _Box.empty()
         self.version += 1
         if tracked and not grew:
             self._dirty_hits = self._dirty_hits.union(hit_box)
@@ -280,7 +286,7 @@ class ObstacleMap:
             self._explored_box = self._explored_box.union(touched).union(hit_box)
             self._box_version = self.version
         return UpdateStats(
-            pixels=fp.counts, obstacle_points=int(fp.is_obstacle.sum()), floor_points=int(fp.is_floor.sum()),
+            pixels=fp.counts, obstacle_points=len(fp.obstacles), floor_points=len(fp.floor),
             overhead_points=fp.overhead, below_floor_points=fp.below_floor,
             free_carved=poly is not None, grew=grew,
         )

@@ -143,15 +143,14 @@ class FramePoints:
 
     Attributes:
         counts: the depth pixel counts.
-        plane: (N, 2) plane positions of the obstacle and floor points, in pixel order.
-        is_obstacle / is_floor: (N,) bool, which of ``plane`` are obstacle / floor points.
+        obstacles: (N_o, 2) plane positions of the obstacle points (``z_min < h < z_max``), in pixel order.
+        floor: (N_f, 2) plane positions of the floor points (``|h| <= z_min``), in pixel order.
         overhead / below_floor: how many valid points lie at or above ``z_max`` / below ``-z_min``.
     """
 
     counts: DepthCounts
-    plane: np.ndarray
-    is_obstacle: np.ndarray
-    is_floor: np.ndarray
+    obstacles: np.ndarray
+    floor: np.ndarray
     overhead: int
     below_floor: int
 
@@ -168,32 +167,55 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     """
     d = depth.ravel()
     finite = np.isfinite(d)
-    dz = np.where(finite, d, 0.0)
+    dz = d if finite.all() else np.where(finite, d, np.float32(0.0))
     positive = finite & (dz > 0)
     near = positive & (dz < min_depth)
     far = positive & (dz >= max_depth)
     valid = positive & ~near & ~far
-    idx = np.flatnonzero(valid)
+    n_valid = int(np.count_nonzero(valid))
     counts = DepthCounts(
-        total=int(d.size), valid=int(idx.size), non_finite=int(d.size - np.count_nonzero(finite)),
+        total=int(d.size), valid=n_valid, non_finite=int(d.size - np.count_nonzero(finite)),
         non_positive=int(np.count_nonzero(finite & ~positive)), too_near=int(np.count_nonzero(near)),
         no_return=int(np.count_nonzero(far)),
     )
     U, V = _pixel_uv(intrinsics)
-    z = dz[idx].astype(np.float64)
-    x = U[idx] * z
-    y = V[idx] * z
+    if n_valid == d.size:  # every pixel valid (a clean simulator frame): no gathers
+        z = dz.astype(np.float64)
+    else:
+        idx = np.flatnonzero(valid)
+        z, U, V = dz[idx].astype(np.float64), U[idx], V[idx]
+    # in place where possible (each temporary of a 256x256 frame is half a megabyte); the order of
+    # the operations is that of transform_points, so every value is the same
+    x = U * z
+    y = V * z
     R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
-    h = x * R[1, 0] + y * R[1, 1] + z * R[1, 2] + t[1] - floor_height
-    is_obst = (h > z_min) & (h < z_max)
-    is_floor = np.abs(h) <= z_min
-    keep = np.flatnonzero(is_obst | is_floor)
-    xk, yk, zk = x[keep], y[keep], z[keep]
-    plane = np.empty((keep.size, 2))
-    plane[:, 0] = -(xk * R[2, 0] + yk * R[2, 1] + zk * R[2, 2] + t[2])
-    plane[:, 1] = -(xk * R[0, 0] + yk * R[0, 1] + zk * R[0, 2] + t[0])
-    return FramePoints(counts, plane, is_obst[keep], is_floor[keep], int(np.count_nonzero(h >= z_max)),
-                       int(np.count_nonzero(h < -z_min)))
+    h = x * R[1, 0]
+    tmp = y * R[1, 1]
+    h += tmp
+    np.multiply(z, R[1, 2], out=tmp)
+    h += tmp
+    h += t[1]
+    h -= floor_height
+    overhead = h >= z_max
+    below = h < -z_min
+
+    def plane_of(sel: np.ndarray) -> np.ndarray:
+        xs, ys, zs = x[sel], y[sel], z[sel]
+        out = np.empty((xs.size, 2))
+        for col, row in ((0, 2), (1, 0)):
+            acc = xs * R[row, 0]
+            part = ys * R[row, 1]
+            acc += part
+            np.multiply(zs, R[row, 2], out=part)
+            acc += part
+            acc += t[row]
+            np.negative(acc, out=out[:, col])
+        return out
+
+    obstacles = plane_of(np.flatnonzero((h > z_min) & ~overhead))
+    np.abs(h, out=tmp)
+    floor = plane_of(np.flatnonzero(tmp <= z_min))
+    return FramePoints(counts, obstacles, floor, int(np.count_nonzero(overhead)), int(np.count_nonzero(below)))
 
 
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -225,18 +247,35 @@ def free_space_polygon(origin, forward, points_2d: np.ndarray, is_obstacle: np.n
     its farthest floor point's distance; bins with neither carve nothing. The polygon is star-shaped
     around ``origin``, so ``cv2.fillPoly`` fills it exactly. ``None`` when nothing is carved.
     """
-    o = np.asarray(origin, dtype=float)
-    rel = points_2d - o
-    fwd = np.asarray(forward, dtype=float)
+    pts = np.asarray(points_2d, dtype=float).reshape(-1, 2)
+    return free_space_polygon_split(origin, forward, pts[is_obstacle], pts[is_floor], angle_step)
+
+
+def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step: float, n_bins: int):
+    """(bin index, distance) of each plane point around ``o`` (bearing relative to ``fwd``)."""
+    rel = points - o
     bearing = np.arctan2(fwd[0] * rel[:, 1] - fwd[1] * rel[:, 0], rel @ fwd)
     dist = np.hypot(rel[:, 0], rel[:, 1])
-    n_bins = int(np.ceil(2 * np.pi / angle_step))
     b = np.clip(((bearing + np.pi) / angle_step).astype(np.int64), 0, n_bins - 1)
+    return b, dist
+
+
+def free_space_polygon_split(origin, forward, obstacles: np.ndarray, floor: np.ndarray,
+                             angle_step: float) -> np.ndarray | None:
+    """:func:`free_space_polygon` of obstacle points (N_o, 2) and floor points (N_f, 2) given apart
+    (each point's bearing and distance are computed exactly as there, so the polygon is the same)."""
+    o = np.asarray(origin, dtype=float)
+    fwd = np.asarray(forward, dtype=float)
+    n_bins = int(np.ceil(2 * np.pi / angle_step))
     obst = np.full(n_bins, np.inf)
-    np.minimum.at(obst, b[is_obstacle], dist[is_obstacle])
-    floor = np.zeros(n_bins)
-    np.maximum.at(floor, b[is_floor], dist[is_floor])
-    rng = np.where(np.isfinite(obst), obst, floor)
+    if len(obstacles):
+        b, dist = _bearing_bins(o, fwd, obstacles, angle_step, n_bins)
+        np.minimum.at(obst, b, dist)
+    floor_rng = np.zeros(n_bins)
+    if len(floor):
+        b, dist = _bearing_bins(o, fwd, floor, angle_step, n_bins)
+        np.maximum.at(floor_rng, b, dist)
+    rng = np.where(np.isfinite(obst), obst, floor_rng)
     used = np.nonzero(rng > 0)[0]
     if used.size == 0:
         return None
