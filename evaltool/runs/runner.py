@@ -79,26 +79,31 @@ def _select(episodes: list, cfg: RunConfig, path) -> list:
 
 
 class _Scenes:
-    """Each scene loaded once, with the navigable map of the preset's body and a renderer."""
+    """Each scene loaded once, with the navigable map of the preset's body and a renderer; the scene,
+    its floor maps and the goals' distance fields come from :class:`~evaltool.sim.scene_cache.SceneCache`."""
 
     def __init__(self, root: Path, preset):
+        from evaltool.sim.scene_cache import SceneCache
+
         self.root, self.preset = root, preset
         self._items: dict[str, tuple] = {}
+        self.cache = SceneCache(root)
 
     def get(self, episode):
         import numpy as np
 
-        from evaltool.scenes.resolve import open_scene
-        from evaltool.sim.navigable import compute_navigable_map
         from evaltool.sim.render import Renderer
 
         start = np.asarray(episode.start_position, dtype=float)
         item = self._items.get(episode.scene_id)
         if item is None or not bool(item[1].is_navigable(start)):
-            scene = item[0] if item is not None else open_scene(episode.scene_id, self.root)
-            navmap = compute_navigable_map(scene, self.preset.agent_radius, self.preset.agent_height, start=start)
-            item = (scene, navmap, item[2] if item is not None else Renderer(scene))
+            scene = item[0] if item is not None else self.cache.scene(episode.scene_id)
+            renderer = item[2] if item is not None else Renderer(scene)
+            navmap = self.cache.navigable_map(scene, start, self.preset.agent_radius, self.preset.agent_height,
+                                              caster=renderer.caster)
+            item = (scene, navmap, renderer)
             self._items[episode.scene_id] = item
+        self.cache.prepare_goals(item[1], episode.goal_positions)
         return item
 
 

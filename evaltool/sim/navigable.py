@@ -178,8 +178,16 @@ def compute_navigable_map(
     """
     if config is None:
         config = NavigableConfig(agent_radius=agent_radius, agent_height=agent_height, resolution=resolution)
-    where = scene_label(scene)
     floor = floor_of(scene, start, config)
+    base = compute_floor_map(scene, floor, config, caster=caster)
+    return select_component(base, start, connected=connected, where=scene_label(scene))
+
+
+def compute_floor_map(scene: Scene, floor: float, config: NavigableConfig, *, caster=None) -> NavigableMap:
+    """Every navigable component of one floor level (``grid`` = ``all_components``): the part of
+    :func:`compute_navigable_map` that depends on the scene and the floor only (what
+    :mod:`evaltool.sim.scene_cache` keeps)."""
+    where = scene_label(scene)
     if caster is None:
         from evaltool.sim.raycast import RayCaster
 
@@ -196,14 +204,22 @@ def compute_navigable_map(
             f"{config.agent_height} m ({int(floor_mask.sum())} floor cells, {int(free.sum())} free before erosion)",
             path=where,
         )
-    base = NavigableMap(navigable, frame, floor, scene.scene_id, config, navigable)
+    return NavigableMap(navigable, frame, floor, scene.scene_id, config, navigable)
+
+
+def select_component(base: NavigableMap, start=None, *, connected: bool = True, where: str | None = None) -> NavigableMap:
+    """What :func:`compute_navigable_map` returns from a floor's map: ``base`` itself
+    (``connected=False``), the largest component (no start), or the start's component
+    (:class:`SimulationError` naming ``where`` when the start is not navigable)."""
     if not connected:
         return base
+    navigable, frame, floor, config = base.grid, base.frame, base.floor_height, base.config
     if start is None:
-        return NavigableMap(_largest_component(navigable), frame, floor, scene.scene_id, config, navigable)
+        return NavigableMap(_largest_component(navigable), frame, floor, base.scene_id, config, navigable)
     if not bool(base.is_navigable(np.asarray(start, dtype=float))):
         raise SimulationError(
-            f"start {np.round(np.asarray(start, dtype=float), 3).tolist()} is outside navigable space", path=where
+            f"start {np.round(np.asarray(start, dtype=float), 3).tolist()} is outside navigable space",
+            path=where or base.scene_id,
         )
     return base.component_map(start)
 
