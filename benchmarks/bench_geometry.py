@@ -1,12 +1,13 @@
-"""Per-decision cost of the geometric half of SparseNav on a 20 m x 20 m map at 5 cm, beside the
-same operations on a 10 m x 10 m map (the plain reference: how cost grows with map size).
+"""Per-decision cost of the geometric half of SparseNav on 10, 20 and 40 m maps at 5 cm with the
+same explored area (issue 14: flat in map size; candidates and one A* plan within 2 ms on 20 m).
 
 Timed (median of repeated runs): one map update from a 256x256 depth frame (back-projection, ray
-free space, rasterisation and the derived layers: dilation, closing, inflation), candidate
-generation (frontier + local, default set), and one A* plan across the map (and the same plan without the pillars: the pillars make A* search
-pockets behind each one, so its cost follows the layout more than the grid size).
-The scene: a square room of the map's side with a lattice of 0.4 m pillars every 2 m, explored
-over 70 % of its length (so frontiers exist); depth is analytic (tests/geometry/synthetic.py).
+free space, rasterisation and the derived layers: dilation, closing, inflation, updated in the
+window the frame touched), candidate generation (frontier + local, default set) and one A* plan
+of about 9 m, both with the navigable components relabelled as after a map update.
+The scene: a square room of the map's side with a lattice of 0.4 m pillars every 2 m, of which a
+9 m x 9 m square by the agent is explored (so frontiers exist); depth is analytic
+(tests/geometry/synthetic.py).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from evaltool.geometry.obstacle_map import ObstacleMap  # noqa: E402
 from tests.geometry.synthetic import CAMERA_HEIGHT, box_walls, depth_image, walls_grid  # noqa: E402
 
 RHO = 0.05
+#: side (m) of the explored square, the same on every map size
+EXPLORED = 9.0
 K = CameraIntrinsics.from_hfov(90.0, 256, 256)
 
 
@@ -51,45 +54,57 @@ def median_ms(fn, repeat: int) -> float:
 
 
 def measure(side: float, repeat: int = 21) -> dict[str, float]:
+    """Costs on a ``side`` x ``side`` m map of which a fixed EXPLORED x EXPLORED m square is explored."""
     walls = scene(side)
     frame = GridFrame.covering((-0.5, -0.5), (side + 0.5, side + 0.5), RHO)
     hits = walls_grid(walls, frame)
     explored = np.zeros(frame.shape, bool)
-    explored[:, : int(0.7 * frame.shape[1])] = True
+    base = 2.0 * round(side / 4)  # a pillar row near the middle: the same layout around the agent on every map
+    rows, cols = frame.to_cell(np.array([[0.0, base - EXPLORED / 2], [EXPLORED, base + EXPLORED / 2]])).T
+    explored[max(rows[0], 0):rows[1], max(cols[0], 0):cols[1]] = True
+    hits &= explored  # B_t only where the agent has looked
     omap = ObstacleMap.from_grids(hits, explored, frame)
-    agent = np.array([1.0, side / 2 + 1.0])  # between pillars, near the left wall, facing +X2
+    agent = np.array([1.0, base + 1.0])  # between pillars, near the left wall, facing +X2
     T = camera_pose_habitat(plane_to_habitat(agent, CAMERA_HEIGHT), 0.0)
     depth = depth_image(walls, K, T)
+    updated = ObstacleMap.from_grids(hits, explored, frame)  # a copy for the updates (they explore more)
+    updated.integrate(depth, K, T, 0.0)
+    updated.navigable  # noqa: B018 - the first whole-grid pass, outside the timing
 
     def update():
-        omap.integrate(depth, K, T, 0.0)
-        omap.navigable  # noqa: B018 - forces the derived layers, part of the update
+        updated.integrate(depth, K, T, 0.0)
+        updated.navigable  # noqa: B018 - forces the derived layers, part of the update
+
+    def fresh(fn):
+        """``fn`` as a decision right after a map update sees it: components not yet labelled."""
+        def run():
+            omap._components = None
+            return fn()
+        return run
 
     out = {"cells": float(frame.shape[0] * frame.shape[1])}
     out["map update"] = median_ms(update, repeat)
-    out["candidates"] = median_ms(lambda: generate_candidates(omap, agent, 0.0), repeat)
-    goal = np.array([0.7 * side - 1.0, 1.0])
+    out["candidates"] = median_ms(fresh(lambda: generate_candidates(omap, agent, 0.0)), repeat)
+    goal = np.array([EXPLORED - 1.0, base - 3.0])
     plan = plan_path(omap, agent, goal)
     assert plan.ok, plan.reason
-    out["A* plan"] = median_ms(lambda: plan_path(omap, agent, goal), repeat)
+    out["A* plan"] = median_ms(fresh(lambda: plan_path(omap, agent, goal)), repeat)
     out["path m"] = float(np.hypot(*np.diff(plan.plane, axis=0).T).sum())
-    # the same plan in the same room without pillars: A* cost of the grid size alone
-    empty = ObstacleMap.from_grids(walls_grid(walls[:4], frame), explored, frame)
-    assert plan_path(empty, agent, goal).ok
-    out["A* no pillars"] = median_ms(lambda: plan_path(empty, agent, goal), repeat)
     out["n candidates"] = float(len(generate_candidates(omap, agent, 0.0)))
     return out
 
 
 def main() -> int:
-    big, small = measure(20.0), measure(10.0)
-    print(f"map {20.0:.0f} m x {20.0:.0f} m at {RHO * 100:.0f} cm ({big['cells']:.0f} cells) vs "
-          f"reference {10.0:.0f} m x {10.0:.0f} m ({small['cells']:.0f} cells); depth 256x256")
-    print(f"{'operation':<14}{'20 m (ms)':>12}{'10 m (ms)':>12}{'ratio':>8}")
-    for key in ("map update", "candidates", "A* plan", "A* no pillars"):
-        print(f"{key:<14}{big[key]:>12.2f}{small[key]:>12.2f}{big[key] / small[key]:>8.2f}")
-    print(f"A* path length: {big['path m']:.1f} m vs {small['path m']:.1f} m; "
-          f"candidates: {big['n candidates']:.0f} vs {small['n candidates']:.0f}")
+    sides = (10.0, 20.0, 40.0)
+    res = {s: measure(s) for s in sides}
+    print(f"maps of 10 / 20 / 40 m at {RHO * 100:.0f} cm, a fixed {EXPLORED:.0f} m x {EXPLORED:.0f} m explored; depth 256x256; "
+          "median ms (candidates and A* include labelling the components, as a decision after an update does)")
+    print(f"{'operation':<14}" + "".join(f"{f'{s:.0f} m (ms)':>12}" for s in sides) + f"{'40/10':>8}{'goal':>9}")
+    for key, goal in (("map update", ""), ("candidates", "<= 2 ms"), ("A* plan", "<= 2 ms")):
+        print(f"{key:<14}" + "".join(f"{res[s][key]:>12.2f}" for s in sides) + f"{res[40.0][key] / res[10.0][key]:>8.2f}{goal:>9}")
+    print("cells: " + " / ".join(f"{res[s]['cells']:.0f}" for s in sides) + "; A* path: "
+          + " / ".join(f"{res[s]['path m']:.1f} m" for s in sides) + "; candidates: "
+          + " / ".join(f"{res[s]['n candidates']:.0f}" for s in sides))
     return 0
 
 

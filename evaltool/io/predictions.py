@@ -78,9 +78,10 @@ def _leaderboard_trajectory(key: str, records, path: Path) -> tuple[Trajectory, 
     return traj, has_repeats
 
 
-def _read_all_at_once(data: dict, path: Path) -> tuple[dict[str, Trajectory], bool] | None:
-    """Vectorized reading of a well-formed leaderboard file; ``None`` when anything is off (the
-    per-episode reader then finds and names the problem)."""
+def _read_all_at_once(data: dict, path: Path) -> tuple | None:
+    """Vectorized reading of a well-formed leaderboard file into columns (keys, positions, headings,
+    stop flags, episode bounds); ``None`` when anything is off (the per-episode reader then finds and
+    names the problem). :func:`_columns_to_trajectories` makes the Trajectories."""
     lists = list(data.values())
     if not all(type(r) is list and r for r in lists):
         return None
@@ -105,13 +106,22 @@ def _read_all_at_once(data: dict, path: Path) -> tuple[dict[str, Trajectory], bo
     stopped[stop_at] = True
     same = np.all(pos[1:] == pos[:-1], axis=1)
     same[ends[:-1]] = False  # the next episode's start is not a repeat
+    # the keys as one string: the parsed tree (whose strings the dict keys are) can then be freed
+    # before any long-lived object exists, so its memory goes back instead of staying pinned by a
+    # few survivors per allocator arena (the peak RSS of scoring a large file)
+    keys = "\0".join(data)
+    if keys.count("\0") != len(data) - 1:
+        return None
+    return keys, pos, head, stopped, ends - counts + 1, ends, bool(same.any())
+
+
+def _columns_to_trajectories(columns: tuple) -> tuple[dict[str, Trajectory], bool]:
+    keys, pos, head, stopped, starts, ends, any_repeats = columns
     out = {}
-    starts = ends - counts + 1
-    for key, a, b in zip(data, starts, ends + 1, strict=True):
-        out[str(key)] = Trajectory(
-            episode_id=str(key), positions=pos[a:b], stop_called=bool(stopped[b - 1]), headings=head[a:b], num_actions=int(b - a - 1)
-        )
-    return out, bool(same.any())
+    for key, a, b in zip(keys.split("\0"), starts.tolist(), (ends + 1).tolist(), strict=True):
+        out[key] = Trajectory(episode_id=key, positions=pos[a:b], stop_called=bool(stopped[b - 1]), headings=head[a:b],
+                              num_actions=b - a - 1)
+    return out, any_repeats
 
 
 def read_leaderboard(path: str | Path, fmt: str = "auto") -> tuple[dict[str, Trajectory], str]:
@@ -124,7 +134,8 @@ def read_leaderboard(path: str | Path, fmt: str = "auto") -> tuple[dict[str, Tra
         raise DataError("the file holds no predictions", path=p)
     fast = _read_all_at_once(data, p)
     if fast is not None:
-        out, any_repeats = fast
+        del data  # see _read_all_at_once: free the parsed tree first
+        out, any_repeats = _columns_to_trajectories(fast)
     else:
         out, any_repeats = {}, False
         for key, records in data.items():

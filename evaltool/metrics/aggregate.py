@@ -28,12 +28,36 @@ def aggregate(values: np.ndarray, *, n_boot: int = 1000, seed: int = 0, level: f
     mean = float(finite.mean())
     if finite.size == 1 or n_boot <= 0:
         return Aggregate(mean, (mean, mean), int(finite.size), excluded)
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, finite.size, size=(n_boot, finite.size))
-    boots = finite[idx].mean(axis=1)
+    n = finite.size
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n), dtype=np.int32 if n < 2**31 else np.int64)
+    # row blocks: each row's mean is the same reduction whatever the block, the gather stays small
+    boots = np.concatenate([finite[idx[r0 : r0 + _COUNT_ROWS]].mean(axis=1) for r0 in range(0, n_boot, _COUNT_ROWS)])
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(boots, [alpha, 1.0 - alpha])
     return Aggregate(mean, (float(lo), float(hi)), int(finite.size), excluded)
+
+
+#: bootstrap rows counted per bincount call in :func:`_resample_counts` (bounds its temporaries)
+_COUNT_ROWS = 64
+
+
+def _resample_counts(n: int, n_boot: int, seed: int) -> np.ndarray:
+    """(n_boot, n) float64: how often each episode is drawn in each resample of ``integers(0, n)``.
+
+    The draws are those of ``default_rng(seed).integers(0, n, size=(n_boot, n))`` (int32 holds the
+    same values: numpy draws both through its 32-bit generator when n < 2**32), counted a block of
+    rows at a time into a float array, so the peak memory is 12 bytes per (resample, episode)
+    instead of the 32 of offsetting, bincounting and converting the whole int64 matrix.
+    """
+    dtype = np.int32 if n < 2**31 else np.int64
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n), dtype=dtype)
+    counts = np.empty((n_boot, n))
+    for r0 in range(0, n_boot, _COUNT_ROWS):
+        block = idx[r0 : r0 + _COUNT_ROWS]
+        k = len(block)
+        flat = (block + (np.arange(k, dtype=np.int64) * n)[:, None]).ravel()
+        counts[r0 : r0 + k] = np.bincount(flat, minlength=k * n).reshape(k, n)
+    return counts
 
 
 def aggregate_many(values: dict[str, np.ndarray], *, n_boot: int = 1000, seed: int = 0, level: float = 0.95) -> dict[str, Aggregate]:
@@ -61,10 +85,7 @@ def aggregate_many(values: dict[str, np.ndarray], *, n_boot: int = 1000, seed: i
             m = float(row.mean())
             out[k] = Aggregate(m, (m, m), n, 0)
         return out
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, n, size=(n_boot, n))
-    counts = np.bincount((idx + (np.arange(n_boot) * n)[:, None]).ravel(), minlength=n_boot * n).reshape(n_boot, n)
-    boots = counts @ V.T / n  # (n_boot, metrics)
+    boots = _resample_counts(n, n_boot, seed) @ V.T / n  # (n_boot, metrics)
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(boots, [alpha, 1.0 - alpha], axis=0)
     for col, k in enumerate(same):

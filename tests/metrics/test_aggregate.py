@@ -31,3 +31,14 @@ def test_interval_width_shrinks_with_more_episodes():
     small = aggregate(rng.random(50), n_boot=1000, seed=1)
     large = aggregate(rng.random(5000), n_boot=1000, seed=1)
     assert (large.ci95[1] - large.ci95[0]) < (small.ci95[1] - small.ci95[0]) / 5
+
+
+def test_bootstrap_counts_block_by_block_equal_the_whole_int64_matrix():
+    from evaltool.metrics.aggregate import _resample_counts
+
+    for n, n_boot, seed in ((7, 5, 0), (300, 1000, 3), (1001, 130, 9)):
+        idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+        whole = np.bincount((idx + (np.arange(n_boot) * n)[:, None]).ravel(), minlength=n_boot * n).reshape(n_boot, n)
+        counts = _resample_counts(n, n_boot, seed)
+        assert counts.dtype == np.float64 and np.array_equal(counts, whole)
+        assert (counts.sum(axis=1) == n).all()
