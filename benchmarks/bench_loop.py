@@ -6,9 +6,12 @@
    at decisions, A* plans, the follower's steps, and the bare render of each frame
    (``Renderer.render``, what the simulator does per action). Printed: ms per action of each and
    the geometry's share as a ratio of the render (goal: map + candidates + A* + follower <= 0.5x).
-2. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
+2. Scene start: ``_Scenes.get`` for a scene's first episode with the scene cache warm, beside loading the
+   mesh, ray casting the navigable map and solving the goal field directly (issue 14: within 0.3 s).
+3. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
    of commit :data:`REFERENCE` (extracted with ``git archive``, the slow reference), alternated in
-   one run so both see the same machine load; their predictions.json must be byte-identical.
+   one run so both see the same machine load; their predictions.json must be byte-identical. Each
+   worker's peak RSS (``os.wait4``) is printed beside it.
 
 ``LOOP_EPISODES`` / ``RUN_EPISODES`` set the episode counts (the machine is shared: small counts).
 """
@@ -96,6 +99,61 @@ def per_action() -> None:
     print(f"  {'loop total':<12}{'':>7}{geometry:>13.2f}{geometry / render_ms:>10.2f}   (goal <= 0.50x the render)")
 
 
+def run_measured(cmd: list[str], cwd: Path, env: dict) -> tuple[float, float]:
+    """(wall seconds, peak RSS in MB) of one child process (its own rusage, from ``os.wait4``)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    if os.waitstatus_to_exitcode(status):
+        raise RuntimeError(f"{' '.join(cmd[:6])} failed: {proc.stderr.read().decode()[-800:]}")
+    return wall, usage.ru_maxrss / 1024.0  # KiB on Linux
+
+
+def scene_start() -> None:
+    """Seconds from ``_Scenes.get`` being called for a scene's first episode to it returning: the cache warm
+    (this tree) beside the direct path (load the mesh with trimesh, ray cast the map, solve the goal field)."""
+    import numpy as np
+    import open3d  # noqa: F401 - per-process imports, paid once whatever the cache
+    import scipy.ndimage  # noqa: F401
+    import scipy.sparse.csgraph  # noqa: F401
+
+    from evaltool.datasets.builder import build_datasets
+    from evaltool.runs.runner import _Scenes
+    from evaltool.scenes.resolve import open_scene
+    from evaltool.sim.env import SimEnv
+    from evaltool.sim.navigable import compute_navigable_map
+    from evaltool.sim.presets import get_preset
+    from evaltool.sim.render import Renderer
+
+    (build,) = build_datasets(benchmark="gen-r2r", split="val_unseen", manifest_dir=ROOT / "datasets", out_root=ROOT / "datasets" / "build")
+    from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+
+    eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
+    first: dict = {}
+    for e in eps:
+        first.setdefault(e.scene_id, e)
+    preset = get_preset("r2r")
+    root = ROOT / "datasets" / "build"
+    _Scenes(root, preset).get(next(iter(first.values())))  # fills the cache for the first scene, warms imports
+    warm, cold = [], []
+    for e in list(first.values())[:5]:
+        _Scenes(root, preset).get(e)  # make sure this scene is cached
+        t0 = time.perf_counter()
+        scene, navmap, renderer = _Scenes(root, preset).get(e)
+        SimEnv(scene, e, preset, navmap=navmap, renderer=renderer).distance_to_goal([e.start_position])
+        warm.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        scene = open_scene(e.scene_id, root)
+        renderer = Renderer(scene)
+        navmap = compute_navigable_map(scene, preset.agent_radius, preset.agent_height, start=np.asarray(e.start_position))
+        SimEnv(scene, e, preset, navmap=navmap, renderer=renderer).distance_to_goal([e.start_position])
+        cold.append(time.perf_counter() - t0)
+    print(f"\nscene start (first episode of a scene, to its first distance query; {len(warm)} scenes, per-process imports done):")
+    print(f"  cached:  median {np.median(warm):.3f} s, max {max(warm):.3f} s   (goal <= 0.3 s)")
+    print(f"  direct:  median {np.median(cold):.3f} s, max {max(cold):.3f} s   (mesh parse, map ray casting, Dijkstra)")
+
+
 def _export_reference(dest: Path) -> bool:
     try:
         archive = subprocess.run(["git", "-C", str(ROOT), "archive", REFERENCE, "evaltool"], check=True, capture_output=True).stdout
@@ -120,25 +178,28 @@ def episodes_per_second() -> None:
         config.write_text(f"datasets_root: {ROOT / 'datasets' / 'build'}\nmanifest_dir: {ROOT / 'datasets'}\n")
         runs = {"this tree": ROOT, f"reference {REFERENCE}": ref_tree}
         best: dict[str, float] = {}
+        peak: dict[str, float] = {}
         for rep in range(2):  # alternate, keep the faster of each (the machine is shared)
             for label, tree in runs.items():
                 out = tmp / f"{label.split()[0]}-{rep}"
                 cmd = [sys.executable, "-m", "evaltool", "run", "--policy", "sparsenav-oracle", "--limit", str(RUN_EPISODES),
                        "--config", str(config), "--out", str(out), "--overwrite", "--quiet"]
                 env = {**os.environ, "PYTHONPATH": str(tree)}
-                t0 = time.perf_counter()
-                subprocess.run(cmd, check=True, capture_output=True, cwd=tmp, env=env)
-                best[label] = min(best.get(label, float("inf")), time.perf_counter() - t0)
+                wall, rss_mb = run_measured(cmd, tmp, env)
+                best[label] = min(best.get(label, float("inf")), wall)
+                peak[label] = max(peak.get(label, 0.0), rss_mb)
         same = (tmp / "this-0" / "predictions.json").read_bytes() == (tmp / "reference-0" / "predictions.json").read_bytes()
         shutil.rmtree(ref_tree)
-    (ours, ref) = best.values()
-    print(f"\nevaltool run --policy sparsenav-oracle --limit {RUN_EPISODES} (gen-r2r val_unseen, whole process, best of 2):")
-    print(f"  this tree:            {RUN_EPISODES / ours:6.2f} episodes/s ({ours:.1f} s)")
-    print(f"  reference {REFERENCE}:    {RUN_EPISODES / ref:6.2f} episodes/s ({ref:.1f} s)")
+    (ours, ref), (rss_ours, rss_ref) = best.values(), peak.values()
+    print(f"\nevaltool run --policy sparsenav-oracle --limit {RUN_EPISODES} (gen-r2r val_unseen, whole process, best of 2;"
+          " the scene cache is warm after the first run):")
+    print(f"  this tree:            {RUN_EPISODES / ours:6.2f} episodes/s ({ours:.1f} s), worker peak RSS {rss_ours:.0f} MB")
+    print(f"  reference {REFERENCE}:    {RUN_EPISODES / ref:6.2f} episodes/s ({ref:.1f} s), worker peak RSS {rss_ref:.0f} MB")
     print(f"  speed-up {ref / ours:.2f}x (goal >= 3x); predictions.json byte-identical: {same}")
 
 
 if __name__ == "__main__":
     per_action()
+    scene_start()
     if "--no-reference" not in sys.argv:
         episodes_per_second()

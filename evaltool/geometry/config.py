@@ -36,6 +36,10 @@ class MapConfig:
         grow_chunk: the map grows by whole multiples of this (m) on a side that an update leaves.
         max_size: largest side (m) the map may reach; a larger request (a corrupt pose) is an error.
         rotation_tolerance: largest entry of |R^T R - I| (unitless) accepted in a camera pose.
+        depth_stride: the map uses every ``depth_stride``-th depth pixel along both image axes
+            (pixels, 1 = all). Larger is faster (about 1 / stride^2 of the projection work) but
+            changes the map, hence the run: opt-in; with 5 cm cells and a 256-pixel, 90-degree
+            camera, neighbouring pixels fall in one cell up to about 3 m (stride 2: 1.6 m).
     """
 
     resolution: float = 0.05
@@ -51,6 +55,7 @@ class MapConfig:
     grow_chunk: float = 4.0
     max_size: float = 400.0
     rotation_tolerance: float = 1e-3
+    depth_stride: int = 1
 
     def __post_init__(self) -> None:
         _require(self.resolution > 0, "resolution", self.resolution, "> 0 m")
@@ -64,6 +69,8 @@ class MapConfig:
         _require(self.grow_chunk >= self.resolution, "grow_chunk", self.grow_chunk, ">= resolution")
         _require(self.initial_size >= self.resolution, "initial_size", self.initial_size, ">= resolution")
         _require(self.max_size >= self.initial_size, "max_size", self.max_size, ">= initial_size")
+        _require(isinstance(self.depth_stride, int) and not isinstance(self.depth_stride, bool) and self.depth_stride >= 1,
+                 "depth_stride", self.depth_stride, "an integer >= 1 (pixels)")
 
     @property
     def inflation_cells(self) -> int:

@@ -45,7 +45,8 @@ class UpdateStats:
     """What one update did.
 
     Attributes:
-        pixels: the depth pixel counts (valid and each reason for ignoring a pixel).
+        pixels: the depth pixel counts (valid and each reason for ignoring a pixel), of the pixels the
+            map used (every ``depth_stride``-th along both axes).
         obstacle_points / floor_points / overhead_points / below_floor_points: valid points by
             height above the floor (z_min < h < z_max, |h| <= z_min, h >= z_max, h < -z_min).
         free_carved: whether the rays carved any free space.
@@ -227,7 +228,8 @@ class ObstacleMap:
         T = check_pose(T_world_camera, cfg.rotation_tolerance)
         if not np.isfinite(floor_height):
             raise GeometryError(f"floor height {floor_height} is not finite")
-        fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max)
+        fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max,
+                            cfg.depth_stride)
         cam = habitat_to_plane(T[:3, 3])
         poly = free_space_polygon_split(cam, camera_plane_forward(T), fp.obstacles, fp.floor,
                                         np.deg2rad(cfg.ray_angle_step_deg))

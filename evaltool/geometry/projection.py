@@ -128,10 +128,12 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera:
 
 
 @lru_cache(maxsize=8)
-def _pixel_uv(intrinsics: CameraIntrinsics) -> tuple[np.ndarray, np.ndarray]:
-    """The x and y columns of :func:`_rays` as contiguous (H*W,) arrays (cached per intrinsics)."""
+def _pixel_uv(intrinsics: CameraIntrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The x and y columns of :func:`_rays` as contiguous arrays, of every ``stride``-th pixel along
+    both axes (row-major, as ``depth[::stride, ::stride].ravel()``; cached per intrinsics)."""
     rays = _rays(intrinsics)
-    u, v = np.ascontiguousarray(rays[:, 0]), np.ascontiguousarray(rays[:, 1])
+    grid = rays.reshape(intrinsics.height, intrinsics.width, 3)[::stride, ::stride]
+    u, v = np.ascontiguousarray(grid[..., 0]).ravel(), np.ascontiguousarray(grid[..., 1]).ravel()
     u.setflags(write=False)
     v.setflags(write=False)
     return u, v
@@ -157,15 +159,16 @@ class FramePoints:
 
 def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
                    min_depth: float, max_depth: float, floor_height: float, z_min: float,
-                   z_max: float) -> FramePoints:
+                   z_max: float, stride: int = 1) -> FramePoints:
     """What :func:`backproject` followed by the obstacle map's height test gives, computed lean.
 
     The height of every valid point is computed first (one row of the transform), and the plane
     coordinates only for the obstacle and floor points the map uses (overhead and below-floor points
     are only counted). Each coordinate is the same floating-point expression, in the same order, as
     :func:`backproject` and :func:`transform_points`, so the values are bit-identical to theirs.
+    ``stride`` > 1 uses every ``stride``-th pixel along both axes only (the counts are of those).
     """
-    d = depth.ravel()
+    d = (depth[::stride, ::stride] if stride > 1 else depth).ravel()
     finite = np.isfinite(d)
     dz = d if finite.all() else np.where(finite, d, np.float32(0.0))
     positive = finite & (dz > 0)
@@ -178,7 +181,7 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
         non_positive=int(np.count_nonzero(finite & ~positive)), too_near=int(np.count_nonzero(near)),
         no_return=int(np.count_nonzero(far)),
     )
-    U, V = _pixel_uv(intrinsics)
+    U, V = _pixel_uv(intrinsics, stride)
     if n_valid == d.size:  # every pixel valid (a clean simulator frame): no gathers
         z = dz.astype(np.float64)
     else:

@@ -121,3 +121,26 @@ def test_update_from_observation_uses_agent_floor_and_position():
     assert np.allclose(m.trajectory, [[0.5, 0.0]])
     with pytest.raises(GeometryError, match="floor_height"):
         ObstacleMap().update(Observation(depth=d, intrinsics=K, T_world_camera=T))
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+def test_depth_stride_must_be_a_positive_integer(bad):
+    from evaltool.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="depth_stride"):
+        MapConfig(depth_stride=bad)
+
+
+def test_depth_stride_two_uses_a_quarter_of_the_pixels_and_keeps_the_room():
+    walls = box_walls(-2.0, -2.0, 2.0, 2.0)
+    frame = GridFrame((-3.0, -3.0), 0.05, (120, 120))
+    empty = np.zeros(frame.shape, bool)
+    full = ObstacleMap.from_grids(empty, empty, frame)
+    strided = ObstacleMap.from_grids(empty, empty, frame, config=MapConfig(depth_stride=2))
+    s_full = scan(full, walls, (0.0, 0.0), look_around())
+    s_half = scan(strided, walls, (0.0, 0.0), look_around())
+    assert s_full.pixels.total == 256 * 256 and s_half.pixels.total == 128 * 128
+    assert full.frame == strided.frame == frame
+    for layer, at_least in (("obstacles", 0.95), ("free", 0.98)):
+        a, b = getattr(full, layer), getattr(strided, layer)
+        assert (a & b).sum() / (a | b).sum() > at_least, layer  # the same room at 5 cm
