@@ -64,6 +64,48 @@ def _scan_batch(cost: np.ndarray, n: np.ndarray, m: np.ndarray) -> np.ndarray:
     return np.maximum(out, 0.0)
 
 
+def _pass_batch(P: np.ndarray, R: np.ndarray, n: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_scan_batch` of the Euclidean costs between padded paths ``P`` (3, N, B, 1) and references
+    ``R`` (3, 1, B, M), one row of costs at a time, and the per-reference-point minimum over the path.
+
+    Row by row, every array is (B, M) and stays in cache, instead of six (N, B, M) arrays passing
+    through memory; each value is computed by the same operations in the same order as building the
+    whole cost matrix first (running sums along a row are sequential either way, minima are exact),
+    so the results are identical.
+    """
+    N, B, M = P.shape[1], P.shape[2], R.shape[3]
+    out = np.empty(B)
+    rows = np.arange(B)
+    cost = np.empty((B, M))
+    diff = np.empty((B, M))
+    prefix = np.empty((B, M))
+    t = np.empty((B, M))
+    d = np.empty((B, M))
+    nearest = np.full((B, M), np.inf)
+    a = np.full((B, M), np.inf)
+    a[:, 0] = 0.0
+    for i in range(N):
+        np.subtract(P[0, i], R[0, 0], out=cost)
+        np.square(cost, out=cost)
+        for axis in (1, 2):
+            np.subtract(P[axis, i], R[axis, 0], out=diff)
+            np.square(diff, out=diff)
+            cost += diff
+        np.sqrt(cost, out=cost)
+        np.minimum(nearest, cost, out=nearest)
+        np.add.accumulate(cost, axis=1, out=prefix)  # S[i, j]
+        np.subtract(prefix, cost, out=diff)  # S[i, j-1]
+        np.subtract(a, diff, out=t)
+        np.minimum.accumulate(t, axis=1, out=t)
+        np.add(t, prefix, out=d)
+        done = n == i + 1
+        if done.any():
+            out[done] = d[rows[done], m[done] - 1]
+        a[:, 0] = d[:, 0]
+        np.minimum(d[:, 1:], d[:, :-1], out=a[:, 1:])
+    return np.maximum(out, 0.0), nearest
+
+
 def _batches(n_all: np.ndarray, m_all: np.ndarray, size: int = _BATCH, n_bin: int = 8) -> list[np.ndarray]:
     """Index groups of similar path and reference lengths (little padding)."""
     groups = []
@@ -96,16 +138,7 @@ def path_reference_pass(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray])
         for col, j in enumerate(idx):
             P[:, : n[col], col, 0] = paths[j].T
             R[:, 0, col, : m[col]] = refs[j].T
-        cost = np.subtract(P[0], R[0])
-        np.square(cost, out=cost)
-        diff = np.empty_like(cost)
-        for axis in (1, 2):
-            np.subtract(P[axis], R[axis], out=diff)
-            np.square(diff, out=diff)
-            cost += diff
-        np.sqrt(cost, out=cost)
-        dtw[idx] = _scan_batch(cost, n, m)
-        nearest = cost.min(axis=0)
+        dtw[idx], nearest = _pass_batch(P, R, n, m)
         for col, j in enumerate(idx):
             coverage[j] = nearest[col, : m[col]]
     return dtw, coverage
