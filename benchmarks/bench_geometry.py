@@ -1,7 +1,7 @@
 """Per-decision cost of the geometric half of SparseNav on 10, 20 and 40 m maps at 5 cm with the
 same explored area (issue 14: flat in map size; candidates and one A* plan within 2 ms on 20 m).
 
-Timed (median of repeated runs): one map update from a 256x256 depth frame (back-projection, ray
+Timed (minimum of repeated runs): one map update from a 256x256 depth frame (back-projection, ray
 free space, rasterisation and the derived layers: dilation, closing, inflation, updated in the
 window the frame touched), candidate generation (frontier + local, default set) and one A* plan
 of about 9 m, both with the navigable components relabelled as after a map update.
@@ -12,7 +12,6 @@ The scene: a square room of the map's side with a lattice of 0.4 m pillars every
 
 from __future__ import annotations
 
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -44,13 +43,15 @@ def scene(side: float):
 
 
 def median_ms(fn, repeat: int) -> float:
+    """The minimum ms of ``repeat`` runs after a warm-up (the machine is shared: the minimum keeps
+    other sessions' load out better than the median)."""
     fn()  # warm-up (caches, first-call costs)
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn()
         times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+    return min(times)
 
 
 def measure(side: float, repeat: int = 21) -> dict[str, float]:

@@ -5,7 +5,8 @@
    the map update (``ObstacleMap.integrate`` + derived layers + components), candidate generation
    at decisions, A* plans, the follower's steps, and the bare render of each frame
    (``Renderer.render``, what the simulator does per action). Printed: ms per action of each and
-   the geometry's share as a ratio of the render (goal: map + candidates + A* + follower <= 0.5x).
+   the geometry's share as a ratio of the render (goal: map + candidates + A* + follower <= 0.5x);
+   then the same with ``MapConfig.depth_stride=2`` (opt-in: a quarter of the pixels, another map).
 2. Scene start: ``_Scenes.get`` for a scene's first episode with the scene cache warm, beside loading the
    mesh, ray casting the navigable map and solving the goal field directly (issue 14: within 0.3 s).
 3. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
@@ -66,37 +67,57 @@ class ExclusiveTimer:
         setattr(owner, attr, timed)
 
 
-def per_action() -> None:
+COMPONENTS = (("map: depth", "ObstacleMap.integrate"), ("map: layers", "derived layers + components"),
+              ("candidates", "generate_candidates"), ("A*", "plan_path"), ("follower", "PathFollower.step"),
+              ("render", "Renderer.render"))
+
+
+def per_action(depth_stride: int = 1) -> None:
+    import dataclasses
+
+    from evaltool.agent import sparsenav
     from evaltool.geometry import candidates, follower, obstacle_map
     from evaltool.runs.config import RunConfig
     from evaltool.runs.runner import run_benchmark
     from evaltool.sim import render
 
+    saved = {(owner, attr): getattr(owner, attr) for owner, attr in (
+        (obstacle_map.ObstacleMap, "integrate"), (obstacle_map.ObstacleMap, "_derived"), (obstacle_map.ObstacleMap, "components"),
+        (candidates, "generate_candidates"), (follower, "plan_path"), (follower.PathFollower, "step"), (render.Renderer, "render"),
+        (sparsenav.SparseNavPolicy, "map_config"))}
     timer = ExclusiveTimer()
-    timer.wrap(obstacle_map.ObstacleMap, "integrate", "map update")
-    timer.wrap(obstacle_map.ObstacleMap, "_derived", "map update")
-    timer.wrap(obstacle_map.ObstacleMap, "components", "map update")
+    timer.wrap(obstacle_map.ObstacleMap, "integrate", "map: depth")
+    timer.wrap(obstacle_map.ObstacleMap, "_derived", "map: layers")
+    timer.wrap(obstacle_map.ObstacleMap, "components", "map: layers")
     timer.wrap(candidates, "generate_candidates", "candidates")
     timer.wrap(follower, "plan_path", "A*")
     timer.wrap(follower.PathFollower, "step", "follower")
     timer.wrap(render.Renderer, "render", "render")
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        res = run_benchmark(RunConfig(policy="sparsenav-oracle", limit=LOOP_EPISODES, out=str(Path(tmp) / "run"), overwrite=True))
-        wall = time.perf_counter() - t0
-        steps = sum(json.loads(line)["steps"] for line in (Path(tmp) / "run" / "per_episode.jsonl").read_text().splitlines())
+    if depth_stride != 1:
+        base = saved[(sparsenav.SparseNavPolicy, "map_config")]
+        sparsenav.SparseNavPolicy.map_config = lambda self, preset: dataclasses.replace(base(self, preset), depth_stride=depth_stride)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = run_benchmark(RunConfig(policy="sparsenav-oracle", limit=LOOP_EPISODES, out=str(Path(tmp) / "run"), overwrite=True))
+            wall = time.perf_counter() - t0
+            steps = sum(json.loads(line)["steps"] for line in (Path(tmp) / "run" / "per_episode.jsonl").read_text().splitlines())
+    finally:
+        for (owner, attr), fn in saved.items():
+            setattr(owner, attr, fn)
     frames = timer.calls["render"]
-    print(f"sparsenav-oracle, gen-r2r val_unseen, first {res.completed} episodes: {steps} actions, {frames} frames rendered, "
-          f"{wall:.1f} s wall")
-    print(f"  {'component':<12}{'calls':>7}{'ms / action':>13}{'x render':>10}")
+    label = "every depth pixel (default)" if depth_stride == 1 else f"depth_stride={depth_stride} (opt-in; changes the map)"
+    print(f"\nsparsenav-oracle, gen-r2r val_unseen, first {res.completed} episodes, {label}: {steps:.0f} actions, "
+          f"{frames} frames rendered, {wall:.1f} s wall, SR {res.summary.metrics['sr']:.3f} SPL {res.summary.metrics['spl']:.3f}")
+    print(f"  {'component':<13}{'calls':>7}{'ms / action':>13}{'x render':>10}")
     render_ms = 1e3 * timer.total["render"] / steps
     geometry = 0.0
-    for comp in ("map update", "candidates", "A*", "follower", "render"):
+    for comp, _ in COMPONENTS:
         ms = 1e3 * timer.total[comp] / steps
         if comp != "render":
             geometry += ms
-        print(f"  {comp:<12}{timer.calls[comp]:>7}{ms:>13.2f}{ms / render_ms:>10.2f}")
-    print(f"  {'loop total':<12}{'':>7}{geometry:>13.2f}{geometry / render_ms:>10.2f}   (goal <= 0.50x the render)")
+        print(f"  {comp:<13}{timer.calls[comp]:>7}{ms:>13.2f}{ms / render_ms:>10.2f}")
+    print(f"  {'loop total':<13}{'':>7}{geometry:>13.2f}{geometry / render_ms:>10.2f}   (goal <= 0.50x the render)")
 
 
 def run_measured(cmd: list[str], cwd: Path, env: dict) -> tuple[float, float]:
@@ -200,6 +221,7 @@ def episodes_per_second() -> None:
 
 if __name__ == "__main__":
     per_action()
+    per_action(depth_stride=2)
     scene_start()
     if "--no-reference" not in sys.argv:
         episodes_per_second()
