@@ -76,49 +76,58 @@ def astar(passable: np.ndarray, start, goal, labels: np.ndarray | None = None) -
     if labels[s] != labels[g]:
         return None
     Wp = W + 2
-    padded = np.zeros((H + 2, Wp), dtype=bool)
+    padded = np.zeros((H + 2, Wp), dtype=np.uint8)
     padded[1:-1, 1:-1] = passable
-    free = padded.ravel()
+    # plain Python containers: indexing bytes / lists is several times faster than numpy scalars
+    free = padded.tobytes()
+    size = len(free)
     si = (s[0] + 1) * Wp + s[1] + 1
     gi = (g[0] + 1) * Wp + g[1] + 1
     gr, gc = divmod(gi, Wp)
     orth = (-Wp, Wp, -1, 1)
     diag = ((-Wp - 1, -Wp, -1), (-Wp + 1, -Wp, 1), (Wp - 1, Wp, -1), (Wp + 1, Wp, 1))
+    k = SQRT2 - 2.0
+    inf = math.inf
+    push, pop = heapq.heappush, heapq.heappop
 
     def h(i: int) -> float:
         r, c = divmod(i, Wp)
         dr, dc = abs(r - gr), abs(c - gc)
-        return (dr + dc) + (SQRT2 - 2.0) * min(dr, dc)
+        return (dr + dc) + k * min(dr, dc)
 
-    cost = {si: 0.0}
-    parent = {si: -1}
-    closed = set()
+    cost = [inf] * size
+    parent = [-2] * size  # -2: never reached, -1: the start
+    closed = bytearray(size)
+    cost[si] = 0.0
+    parent[si] = -1
     heap = [(round(h(si) * QUANT), -0.0, si)]
     while heap:
-        i = heapq.heappop(heap)[2]
-        if i in closed:
+        i = pop(heap)[2]
+        if closed[i]:
             continue
         if i == gi:
             break
-        closed.add(i)
+        closed[i] = 1
         gcur = cost[i]
+        nc = gcur + 1.0
         for o in orth:
             j = i + o
-            if free[j] and j not in closed:
-                nc = gcur + 1.0
-                if nc < cost.get(j, math.inf):
-                    cost[j] = nc
-                    parent[j] = i
-                    heapq.heappush(heap, (round((nc + h(j)) * QUANT), -nc, j))
+            if free[j] and not closed[j] and nc < cost[j]:
+                cost[j] = nc
+                parent[j] = i
+                r, c = divmod(j, Wp)  # h(j), inlined
+                dr, dc = abs(r - gr), abs(c - gc)
+                push(heap, (round((nc + ((dr + dc) + k * min(dr, dc))) * QUANT), -nc, j))
+        nc = gcur + SQRT2
         for o, a, b in diag:
             j = i + o
-            if free[j] and free[i + a] and free[i + b] and j not in closed:
-                nc = gcur + SQRT2
-                if nc < cost.get(j, math.inf):
-                    cost[j] = nc
-                    parent[j] = i
-                    heapq.heappush(heap, (round((nc + h(j)) * QUANT), -nc, j))
-    if gi not in parent:
+            if free[j] and free[i + a] and free[i + b] and not closed[j] and nc < cost[j]:
+                cost[j] = nc
+                parent[j] = i
+                r, c = divmod(j, Wp)  # h(j), inlined
+                dr, dc = abs(r - gr), abs(c - gc)
+                push(heap, (round((nc + ((dr + dc) + k * min(dr, dc))) * QUANT), -nc, j))
+    if parent[gi] == -2:
         return None
     chain = []
     i = gi
