@@ -458,7 +458,10 @@ class ObstacleMap:
         comps = self._components
         if comps is None or comps.version != self.version:
             box = self.explored_box()
-            labels = cv2.connectedComponents(np.ascontiguousarray(nav[box.slices]).astype(np.uint8), connectivity=8)[1]
+            if box.is_empty:
+                labels = np.zeros((0, 0), dtype=np.int32)
+            else:
+                labels = cv2.connectedComponents(np.ascontiguousarray(nav[box.slices]).astype(np.uint8), connectivity=8)[1]
             comps = self._components = NavComponents(self.version, box, labels, self.frame.shape)
         return comps
 

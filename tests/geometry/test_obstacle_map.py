@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 import pytest
 
@@ -144,3 +145,20 @@ def test_depth_stride_two_uses_a_quarter_of_the_pixels_and_keeps_the_room():
     for layer, at_least in (("obstacles", 0.95), ("free", 0.98)):
         a, b = getattr(full, layer), getattr(strided, layer)
         assert (a & b).sum() / (a | b).sum() > at_least, layer  # the same room at 5 cm
+
+
+def test_windowed_layers_and_components_equal_a_whole_grid_recompute():
+    walls = box_walls(-2.0, -2.0, 2.0, 2.0) + [(0.5, -0.3, 0.9, 0.3)]
+    m = ObstacleMap()
+    for k, th in enumerate(look_around(6)):
+        scan(m, walls, (0.2 * k - 0.5, -0.1 * k), [th])
+        whole = ObstacleMap.from_grids(m.hits.astype(bool), m.explored_raw.astype(bool), m.frame, m.floor_height)
+        for layer in ("obstacles", "inflated", "explored", "free", "navigable", "unknown"):
+            assert np.array_equal(getattr(m, layer), getattr(whole, layer)), (k, layer)
+        comps = m.components()
+        assert comps.version == m.version and m.components() is comps  # labelled once per version
+        cell = np.argwhere(m.navigable)[0]
+        labels = cv2.connectedComponents(m.navigable.astype(np.uint8), connectivity=8)[1]
+        assert np.array_equal(comps.reachable_from(cell), labels == labels[tuple(cell)])
+    empty = ObstacleMap.from_grids(np.zeros((5, 5), bool), np.zeros((5, 5), bool), GridFrame((0.0, 0.0), 0.05, (5, 5)))
+    assert empty.components().label((2, 2)) == 0 and not empty.components().reachable_from((2, 2)).any()
