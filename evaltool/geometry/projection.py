@@ -127,6 +127,100 @@ def backproject(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera:
     return transform_points(T_world_camera, pts_cam), counts
 
 
+@lru_cache(maxsize=8)
+def _pixel_uv(intrinsics: CameraIntrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The x and y columns of :func:`_rays` as contiguous arrays, of every ``stride``-th pixel along
+    both axes (row-major, as ``depth[::stride, ::stride].ravel()``; cached per intrinsics)."""
+    rays = _rays(intrinsics)
+    grid = rays.reshape(intrinsics.height, intrinsics.width, 3)[::stride, ::stride]
+    u, v = np.ascontiguousarray(grid[..., 0]).ravel(), np.ascontiguousarray(grid[..., 1]).ravel()
+    u.setflags(write=False)
+    v.setflags(write=False)
+    return u, v
+
+
+@dataclass(frozen=True)
+class FramePoints:
+    """The valid depth pixels of one frame split by height above the floor (see :func:`classify_depth`).
+
+    Attributes:
+        counts: the depth pixel counts.
+        obstacles: (N_o, 2) plane positions of the obstacle points (``z_min < h < z_max``), in pixel order.
+        floor: (N_f, 2) plane positions of the floor points (``|h| <= z_min``), in pixel order.
+        overhead / below_floor: how many valid points lie at or above ``z_max`` / below ``-z_min``.
+    """
+
+    counts: DepthCounts
+    obstacles: np.ndarray
+    floor: np.ndarray
+    overhead: int
+    below_floor: int
+
+
+def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
+                   min_depth: float, max_depth: float, floor_height: float, z_min: float,
+                   z_max: float, stride: int = 1) -> FramePoints:
+    """What :func:`backproject` followed by the obstacle map's height test gives, computed lean.
+
+    The height of every valid point is computed first (one row of the transform), and the plane
+    coordinates only for the obstacle and floor points the map uses (overhead and below-floor points
+    are only counted). Each coordinate is the same floating-point expression, in the same order, as
+    :func:`backproject` and :func:`transform_points`, so the values are bit-identical to theirs.
+    ``stride`` > 1 uses every ``stride``-th pixel along both axes only (the counts are of those).
+    """
+    d = (depth[::stride, ::stride] if stride > 1 else depth).ravel()
+    finite = np.isfinite(d)
+    dz = d if finite.all() else np.where(finite, d, np.float32(0.0))
+    positive = finite & (dz > 0)
+    near = positive & (dz < min_depth)
+    far = positive & (dz >= max_depth)
+    valid = positive & ~near & ~far
+    n_valid = int(np.count_nonzero(valid))
+    counts = DepthCounts(
+        total=int(d.size), valid=n_valid, non_finite=int(d.size - np.count_nonzero(finite)),
+        non_positive=int(np.count_nonzero(finite & ~positive)), too_near=int(np.count_nonzero(near)),
+        no_return=int(np.count_nonzero(far)),
+    )
+    U, V = _pixel_uv(intrinsics, stride)
+    if n_valid == d.size:  # every pixel valid (a clean simulator frame): no gathers
+        z = dz.astype(np.float64)
+    else:
+        idx = np.flatnonzero(valid)
+        z, U, V = dz[idx].astype(np.float64), U[idx], V[idx]
+    # in place where possible (each temporary of a 256x256 frame is half a megabyte); the order of
+    # the operations is that of transform_points, so every value is the same
+    x = U * z
+    y = V * z
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    h = x * R[1, 0]
+    tmp = y * R[1, 1]
+    h += tmp
+    np.multiply(z, R[1, 2], out=tmp)
+    h += tmp
+    h += t[1]
+    h -= floor_height
+    overhead = h >= z_max
+    below = h < -z_min
+
+    def plane_of(sel: np.ndarray) -> np.ndarray:
+        xs, ys, zs = x[sel], y[sel], z[sel]
+        out = np.empty((xs.size, 2))
+        for col, row in ((0, 2), (1, 0)):
+            acc = xs * R[row, 0]
+            part = ys * R[row, 1]
+            acc += part
+            np.multiply(zs, R[row, 2], out=part)
+            acc += part
+            acc += t[row]
+            np.negative(acc, out=out[:, col])
+        return out
+
+    obstacles = plane_of(np.flatnonzero((h > z_min) & ~overhead))
+    np.abs(h, out=tmp)
+    floor = plane_of(np.flatnonzero(tmp <= z_min))
+    return FramePoints(counts, obstacles, floor, int(np.count_nonzero(overhead)), int(np.count_nonzero(below)))
+
+
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(N, 3) points mapped by a 4x4 transform.
 
@@ -156,18 +250,35 @@ def free_space_polygon(origin, forward, points_2d: np.ndarray, is_obstacle: np.n
     its farthest floor point's distance; bins with neither carve nothing. The polygon is star-shaped
     around ``origin``, so ``cv2.fillPoly`` fills it exactly. ``None`` when nothing is carved.
     """
-    o = np.asarray(origin, dtype=float)
-    rel = points_2d - o
-    fwd = np.asarray(forward, dtype=float)
+    pts = np.asarray(points_2d, dtype=float).reshape(-1, 2)
+    return free_space_polygon_split(origin, forward, pts[is_obstacle], pts[is_floor], angle_step)
+
+
+def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step: float, n_bins: int):
+    """(bin index, distance) of each plane point around ``o`` (bearing relative to ``fwd``)."""
+    rel = points - o
     bearing = np.arctan2(fwd[0] * rel[:, 1] - fwd[1] * rel[:, 0], rel @ fwd)
     dist = np.hypot(rel[:, 0], rel[:, 1])
-    n_bins = int(np.ceil(2 * np.pi / angle_step))
     b = np.clip(((bearing + np.pi) / angle_step).astype(np.int64), 0, n_bins - 1)
+    return b, dist
+
+
+def free_space_polygon_split(origin, forward, obstacles: np.ndarray, floor: np.ndarray,
+                             angle_step: float) -> np.ndarray | None:
+    """:func:`free_space_polygon` of obstacle points (N_o, 2) and floor points (N_f, 2) given apart
+    (each point's bearing and distance are computed exactly as there, so the polygon is the same)."""
+    o = np.asarray(origin, dtype=float)
+    fwd = np.asarray(forward, dtype=float)
+    n_bins = int(np.ceil(2 * np.pi / angle_step))
     obst = np.full(n_bins, np.inf)
-    np.minimum.at(obst, b[is_obstacle], dist[is_obstacle])
-    floor = np.zeros(n_bins)
-    np.maximum.at(floor, b[is_floor], dist[is_floor])
-    rng = np.where(np.isfinite(obst), obst, floor)
+    if len(obstacles):
+        b, dist = _bearing_bins(o, fwd, obstacles, angle_step, n_bins)
+        np.minimum.at(obst, b, dist)
+    floor_rng = np.zeros(n_bins)
+    if len(floor):
+        b, dist = _bearing_bins(o, fwd, floor, angle_step, n_bins)
+        np.maximum.at(floor_rng, b, dist)
+    rng = np.where(np.isfinite(obst), obst, floor_rng)
     used = np.nonzero(rng > 0)[0]
     if used.size == 0:
         return None

@@ -15,10 +15,14 @@ _MAX_DRAW = 1 << 24
 
 
 def _index_blocks(rng: np.random.Generator, n: int, n_boot: int):
-    """Resample index matrices (rows of ``n`` draws) totalling ``n_boot`` rows, in bounded blocks."""
+    """Resample index matrices (rows of ``n`` draws) totalling ``n_boot`` rows, in bounded blocks.
+
+    int32 holds the same values as int64 (numpy draws both through its 32-bit generator when n < 2**32)
+    in half the memory."""
     rows = max(1, _MAX_DRAW // max(n, 1))
+    dtype = np.int32 if n < 2**31 else np.int64
     for start in range(0, n_boot, rows):
-        yield rng.integers(0, n, size=(min(rows, n_boot - start), n))
+        yield rng.integers(0, n, size=(min(rows, n_boot - start), n), dtype=dtype)
 
 
 @dataclass(frozen=True)
@@ -40,10 +44,35 @@ def aggregate(values: np.ndarray, *, n_boot: int = 1000, seed: int = 0, level: f
     if finite.size == 1 or n_boot <= 0:
         return Aggregate(mean, (mean, mean), int(finite.size), excluded)
     rng = np.random.default_rng(seed)
-    boots = np.concatenate([finite[idx].mean(axis=1) for idx in _index_blocks(rng, finite.size, n_boot)])
+    # row chunks of each drawn block: each row's mean is the same reduction whatever the chunk
+    boots = np.concatenate([finite[idx[r0 : r0 + _COUNT_ROWS]].mean(axis=1)
+                            for idx in _index_blocks(rng, finite.size, n_boot) for r0 in range(0, len(idx), _COUNT_ROWS)])
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(boots, [alpha, 1.0 - alpha])
     return Aggregate(mean, (float(lo), float(hi)), int(finite.size), excluded)
+
+
+#: bootstrap rows counted per bincount call in :func:`_resample_counts` (bounds its temporaries)
+_COUNT_ROWS = 64
+
+
+def _counts(idx: np.ndarray, n: int) -> np.ndarray:
+    """(rows, n) float64: how often each episode is drawn in each resample row of ``idx``, counted a
+    chunk of rows at a time into a float array (12 bytes per (resample, episode) at the peak, not the 32
+    of offsetting, bincounting and converting the whole int64 matrix)."""
+    counts = np.empty((len(idx), n))
+    for r0 in range(0, len(idx), _COUNT_ROWS):
+        block = idx[r0 : r0 + _COUNT_ROWS]
+        k = len(block)
+        flat = (block + (np.arange(k, dtype=np.int64) * n)[:, None]).ravel()
+        counts[r0 : r0 + k] = np.bincount(flat, minlength=k * n).reshape(k, n)
+    return counts
+
+
+def _resample_counts(n: int, n_boot: int, seed: int) -> np.ndarray:
+    """(n_boot, n) float64 resample counts of the draws :func:`aggregate_many` makes with ``seed``."""
+    rng = np.random.default_rng(seed)
+    return np.concatenate([_counts(idx, n) for idx in _index_blocks(rng, n, n_boot)])
 
 
 def aggregate_many(values: dict[str, np.ndarray], *, n_boot: int = 1000, seed: int = 0, level: float = 0.95) -> dict[str, Aggregate]:
@@ -72,12 +101,7 @@ def aggregate_many(values: dict[str, np.ndarray], *, n_boot: int = 1000, seed: i
             out[k] = Aggregate(m, (m, m), n, 0)
         return out
     rng = np.random.default_rng(seed)
-    blocks = []
-    for idx in _index_blocks(rng, n, n_boot):
-        b = len(idx)
-        counts = np.bincount((idx + (np.arange(b) * n)[:, None]).ravel(), minlength=b * n).reshape(b, n)
-        blocks.append(counts @ V.T / n)
-    boots = np.concatenate(blocks)  # (n_boot, metrics)
+    boots = np.concatenate([_counts(idx, n) @ V.T / n for idx in _index_blocks(rng, n, n_boot)])  # (n_boot, metrics)
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(boots, [alpha, 1.0 - alpha], axis=0)
     for col, k in enumerate(same):
