@@ -196,3 +196,22 @@ def test_bad_config(field, value, msg):
     good = {"base_url": "http://127.0.0.1:1/v1", "model": "m", "cache_mode": "replay", "cache_dir": "/tmp/x"}
     with pytest.raises(ConfigError, match=msg):
         build_dataclass(VLMClientConfig, {**good, field: value}, where="client")
+
+
+def test_unwritable_cache_is_one_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with ScriptedServer(default=(200, completion("{}"))) as srv:
+        c = ChatClient(_cfg(srv, tmp_path, cache_mode="record", cache_dir=str(blocker)))
+        with pytest.raises(VLMError, match="cannot write the cache entry"):
+            c.complete(_msgs())
+
+
+def test_prompts_are_versioned_and_an_unknown_one_is_refused():
+    from evaltool.agent.vlm.prompts import load_prompt
+
+    for name in ("decision", "repair", "trigger", "instructions"):
+        p = load_prompt(name)
+        assert p.version >= 1 and p.user and p.tag == f"{name}@v{p.version}"
+    with pytest.raises(ConfigError, match="unknown prompt 'nope'; known: decision"):
+        load_prompt("nope")
