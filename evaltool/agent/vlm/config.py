@@ -59,7 +59,8 @@ class VLMClientConfig:
         if not self.model:
             raise ConfigError("model is empty: name the model the server serves (e.g. gpt-4o)")
         if self.api_key_env and not self.api_key_env.replace("_", "").isalnum():
-            raise ConfigError(f"api_key_env = {self.api_key_env!r}: expected an environment variable name (the key itself never goes in a config)")
+            raise ConfigError("api_key_env is not an environment variable name (value not shown, in case it is a key): "
+                              "name the variable that holds the key; the key itself never goes in a config")
         for name in ("timeout_s", "backoff_max_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected > 0 s")

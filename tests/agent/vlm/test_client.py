@@ -194,8 +194,10 @@ def _write_entry(root, i):
 ])
 def test_bad_config(field, value, msg):
     good = {"base_url": "http://127.0.0.1:1/v1", "model": "m", "cache_mode": "replay", "cache_dir": "/tmp/x"}
-    with pytest.raises(ConfigError, match=msg):
+    with pytest.raises(ConfigError, match=msg) as exc:
         build_dataclass(VLMClientConfig, {**good, field: value}, where="client")
+    if field == "api_key_env":
+        assert "sk-abc" not in str(exc.value)  # a key pasted in the wrong field is not echoed
 
 
 def test_unwritable_cache_is_one_clear_error(tmp_path):
