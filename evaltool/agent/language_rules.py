@@ -16,8 +16,10 @@ centre of each entry), the candidates (kind, position, visited) and the agent po
   brings the agent ``min_gain`` closer;
 - every other relation (to, toward, into, at, through, ...): go to the landmark; complete within
   ``reach_radius`` or when no candidate gets closer.
-Without the progress q_t (progress tracking off) it cannot know which sub-goal is active and heads for
-the final sub-goal's landmark. When every sub-goal is complete it stops.
+A sub-goal whose landmark is unknown while the next one's is in M_S completes (passed unseen); with
+``patience`` > 0 so does one that found nothing in that many decisions (never the last). Without the
+progress q_t (progress tracking off) it cannot know which sub-goal is active and heads for the final
+sub-goal's landmark. When every sub-goal is complete it stops.
 
 What can change its choices: the instruction manager and instruction mode (which sub-goals and
 labels), progress tracking, the semantic scope, schedule, trigger, segmenter and landmark memory (what
