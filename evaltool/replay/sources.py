@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from evaltool.errors import DataError, LogError
+from evaltool.errors import LogError
 from evaltool.logs.truth import sidecar_path
+from evaltool.runs.folder import read_manifest
 
 
 @dataclass(frozen=True)
@@ -39,24 +39,11 @@ class ReplaySource:
         return d.get("scenes_root") if isinstance(d, dict) else None
 
 
-def _manifest(run_dir: Path) -> dict[str, Any] | None:
-    path = run_dir / "manifest.json"
-    if not path.is_file():
-        return None
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=path) from None
-    if not isinstance(doc, dict):
-        raise DataError("a run manifest is a JSON object", path=path)
-    return doc
-
-
 def _source(log: Path, run_dir: Path | None) -> ReplaySource:
     if run_dir is None and log.parent.name == "episodes" and (log.parent.parent / "manifest.json").is_file():
         run_dir = log.parent.parent
     side = sidecar_path(log)
-    return ReplaySource(log=log, run_dir=run_dir, manifest=_manifest(run_dir) if run_dir else None,
+    return ReplaySource(log=log, run_dir=run_dir, manifest=read_manifest(run_dir) if run_dir else None,
                         sidecar=side if side.is_file() else None)
 
 
