@@ -347,6 +347,17 @@ class RulesInstructionManager(InstructionManager):
             merged.append(pending)
         return tuple(parse_clause(c) for _, c in merged)
 
+    @staticmethod
+    def query(sub_goals: tuple[SubGoal, ...], progress: Progress, lookahead: bool = False) -> tuple[str, ...]:
+        """The active sub-goal's labels and always the next landmark-bearing sub-goal's.
+
+        A parsed decomposition splits at every motion clause, finer than a follower's steps, and some
+        of its landmarks are never seen (behind the agent, flat, off the route). Searching the next
+        landmark with the active one lets a maker notice that the active step was passed unseen (the
+        next landmark is localized) instead of exploring for it until the step limit. Progress does not move.
+        """
+        return InstructionManager.query(sub_goals, progress, lookahead=True)
+
 
 @INSTRUCTION_MANAGERS.register("annotated")
 class AnnotatedInstructionManager(InstructionManager):

@@ -79,3 +79,13 @@ def test_annotated_reads_gold_through_the_handle_only():
     with pytest.raises(PerceptionError, match="needs the benchmark's gold sub-instructions"):
         m.decompose("Walk to the sink.", None)
     assert not INSTRUCTION_MANAGERS.get("rules").privileged
+
+
+def test_rules_query_always_looks_one_landmark_ahead():
+    # a parsed split is finer than a follower's steps: the next landmark is searched with the active one
+    goals = RULES.decompose("Walk past the couch. Turn left at the lamp. Stop next to the bed.")
+    p = RULES.start(goals)
+    assert RULES.query(goals, p) == ("couch", "lamp")
+    assert RULES.query(goals, p.advance().advance()) == ("bed",)  # the last sub-goal: nothing ahead
+    assert RULES.query(goals, Progress(3, 3)) == ()
+    assert InstructionManager.query(goals, p) == ("couch",)  # the shared logic is unchanged
