@@ -14,7 +14,8 @@ queries, and the progress q_t over them (METHOD.md, The loop, step 2).
 
 Every manager shares the progress logic: :meth:`InstructionManager.start`, :meth:`query` (the active
 sub-goal's labels; with ``lookahead`` the next landmark-bearing sub-goal's labels join without
-advancing) and :meth:`items` (completed / current / upcoming).
+advancing) and :meth:`items` (completed / current / upcoming). ``rules`` always looks one landmark-bearing
+sub-goal ahead (:meth:`RulesInstructionManager.query`).
 """
 
 from __future__ import annotations

@@ -111,3 +111,19 @@ def test_patience_gives_up_on_a_landmark_never_found():
     assert not any(forever.decide(subs, 0, [], (0, 0), 0.0, JUNCTION).subinstruction_complete for _ in range(20))
     last = RuleFollower(LanguageRulesConfig(patience=1))  # the final sub-goal is never given up
     assert not any(last.decide(subs, 1, [], (0, 0), 0.0, JUNCTION).stop for _ in range(5))
+
+
+def test_rules_look_ahead_query_lets_an_unseen_step_complete():
+    # the rules manager queries the next landmark with the active one; once only that one is localized,
+    # the active step (its landmark never seen) counts as passed, and the chain moves on
+    from evaltool.perception.instructions import INSTRUCTION_MANAGERS
+
+    rules = INSTRUCTION_MANAGERS.get("rules")()
+    goals = rules.decompose("Walk past the couch. Turn left at the lamp. Stop next to the bed.")
+    p = rules.start(goals)
+    assert "lamp" in rules.query(goals, p)
+    follower = RuleFollower(LanguageRulesConfig())
+    d = follower.decide(goals, p.active, [Landmark("lamp", np.array([3.0, 0.0]))], (0.0, 0.0), 0.0, JUNCTION)
+    assert d.subinstruction_complete and not d.stop and "the next one is known" in d.rationale
+    d = follower.decide(goals, p.active, [], (0.0, 0.0), 0.0, JUNCTION)
+    assert not d.subinstruction_complete  # nothing localized: it keeps looking (patience 0)
