@@ -46,25 +46,29 @@ def test_replay_with_the_recorded_strategy_reproduces_triggers_segmentation_and_
         assert r["truth"] == "log" and r["memory"]["entries"] >= 1 and r["memory"]["localization_error_median"] < 1.0
     agg = result.aggregates["as-recorded"]
     assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
-    assert agg["trigger_precision"] == 1.0 and 0 < agg["trigger_recall"] <= 1.0
+    # measured 6 / 7: the rules manager's look-ahead query also fires on the next sub-goal's labels
+    assert 0.8 <= agg["trigger_precision"] <= 1.0 and 0 < agg["trigger_recall"] <= 1.0
     assert any("privileged ground truth" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
 
 
 def test_dense_scope_segments_more_and_loses_precision_on_a_hand_checked_episode(recorded_run):
-    """Episode 1 ("... approach the cabinet ..."): with the instruction scope the sub-instruction trigger
-    fires once, at decision 4 (step 30), when cabinet 7 enters view: P = R = 1. With the dense scope it
-    fires at decision 0 (a judged shoe rack) and decision 2 (couch, tv, ...), and its cooldown then
-    covers decision 4: two calls, P = 0/2, R = 0/1."""
+    """Episode 1 ("... approach the cabinet ..."): with the instruction scope the query is the active
+    cabinet and, looked ahead (the rules manager), the next sub-goal's rug; the trigger fires once, at
+    decision 2, when rug 0 enters view, and its cooldown covers decision 4 (cabinet 7 in view):
+    P = 1/1, R = 1/3 (decisions 2, 3, 4 had a relevant object). With the dense scope it fires at
+    decision 0 (a judged shoe rack) and decision 2 (couch, tv, ...), and its cooldown then covers
+    decision 4: two calls, P = 1/2 (rug 0 in view at decision 2), R = 1/3."""
     run, _ = recorded_run
     inst = _strategy({"policy_config": RECORDED}, "instruction")
     dense = _strategy({"policy_config": {**RECORDED, "semantic_scope": "dense"}}, "dense")
     res = replay_logs([run / "episodes" / "1.mcap"], [inst, dense])
     i, d = (next(r for r in res.rows if r["strategy"] == k) for k in ("instruction", "dense"))
-    assert [p["decision"] for p in i["perception"] if p["fired"]] == [4] and i["perception"][4]["relevant"] == [7]
+    assert [p["decision"] for p in i["perception"] if p["fired"]] == [2] and i["perception"][2]["relevant"] == [0]
+    assert i["perception"][2]["query"] == ["cabinet", "rug"] and i["perception"][4]["relevant"] == [7]
     assert [p["decision"] for p in d["perception"] if p["fired"]] == [0, 2]
     assert d["segmentation"]["calls"] == 2 > i["segmentation"]["calls"] == 1
-    assert (i["triggers"]["precision"], i["triggers"]["recall"]) == (1.0, 1.0)
-    assert (d["triggers"]["precision"], d["triggers"]["recall"]) == (0.0, 0.0)
+    assert (i["triggers"]["precision"], i["triggers"]["recall"]) == (1.0, pytest.approx(1 / 3))
+    assert (d["triggers"]["precision"], d["triggers"]["recall"]) == (0.5, pytest.approx(1 / 3))
     assert d["agreement"]["share_by_target"] == 1.0  # the oracle's choices do not depend on the memory
 
 
