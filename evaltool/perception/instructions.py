@@ -14,7 +14,8 @@ queries, and the progress q_t over them (METHOD.md, The loop, step 2).
 
 Every manager shares the progress logic: :meth:`InstructionManager.start`, :meth:`query` (the active
 sub-goal's labels; with ``lookahead`` the next landmark-bearing sub-goal's labels join without
-advancing) and :meth:`items` (completed / current / upcoming).
+advancing) and :meth:`items` (completed / current / upcoming). ``rules`` always looks one landmark-bearing
+sub-goal ahead (:meth:`RulesInstructionManager.query`).
 """
 
 from __future__ import annotations
@@ -346,6 +347,17 @@ class RulesInstructionManager(InstructionManager):
         if pending is not None:
             merged.append(pending)
         return tuple(parse_clause(c) for _, c in merged)
+
+    @staticmethod
+    def query(sub_goals: tuple[SubGoal, ...], progress: Progress, lookahead: bool = False) -> tuple[str, ...]:
+        """The active sub-goal's labels and always the next landmark-bearing sub-goal's.
+
+        A parsed decomposition splits at every motion clause, finer than a follower's steps, and some
+        of its landmarks are never seen (behind the agent, flat, off the route). Searching the next
+        landmark with the active one lets a maker notice that the active step was passed unseen (the
+        next landmark is localized) instead of exploring for it until the step limit. Progress does not move.
+        """
+        return InstructionManager.query(sub_goals, progress, lookahead=True)
 
 
 @INSTRUCTION_MANAGERS.register("annotated")
