@@ -47,7 +47,7 @@ def test_replay_with_the_recorded_strategy_reproduces_triggers_segmentation_and_
     agg = result.aggregates["as-recorded"]
     assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
     # measured 6 / 7: the rules manager's look-ahead query also fires on the next sub-goal's labels
-    assert 0.8 <= agg["trigger_precision"] <= 1.0 and 0 < agg["trigger_recall"] <= 1.0
+    assert agg["trigger_precision"] == pytest.approx(6 / 7) and 0 < agg["trigger_recall"] <= 1.0
     assert any("privileged ground truth" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
 
 
