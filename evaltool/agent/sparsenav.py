@@ -318,6 +318,10 @@ class SparseNavPolicy(Policy):
     def stand_ins(self) -> tuple[str, ...]:
         cfg = self.config
         out = [*DECISION_MAKERS.get(cfg.decision_maker).stand_ins, *INSTRUCTION_MANAGERS.get(cfg.instruction_manager).stand_ins]
+        if cfg.decision_maker == "vlm":  # the decisions its fallback makes are not the model's
+            fb = self.maker_config.fallback
+            out.append(f"vlm dry run: no request is sent; every decision is the fallback {fb!r}'s" if self.maker_config.dry_run
+                       else f"vlm fallback: {fb!r} decides where the reply stays invalid after one repair (rows: vlm_fallbacks)")
         if cfg.semantic_scope == "none":
             out.append("semantics: none (no trigger, segmentation or landmark memory)")
             return tuple(out)
