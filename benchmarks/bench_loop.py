@@ -140,6 +140,7 @@ def scene_start() -> None:
     import scipy.sparse.csgraph  # noqa: F401
 
     from evaltool.datasets.builder import build_datasets
+    from evaltool.paths import datasets_root
     from evaltool.runs.runner import _Scenes
     from evaltool.scenes.resolve import open_scene
     from evaltool.sim.env import SimEnv
@@ -147,7 +148,8 @@ def scene_start() -> None:
     from evaltool.sim.presets import get_preset
     from evaltool.sim.render import Renderer
 
-    (build,) = build_datasets(benchmark="gen-r2r", split="val_unseen", manifest_dir=ROOT / "datasets", out_root=ROOT / "datasets" / "build")
+    root = datasets_root()  # $EVALTOOL_DATASETS (the Makefile: the checkout's datasets/build), else the user cache
+    (build,) = build_datasets(benchmark="gen-r2r", split="val_unseen", out_root=root)
     from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
 
     eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
@@ -155,7 +157,6 @@ def scene_start() -> None:
     for e in eps:
         first.setdefault(e.scene_id, e)
     preset = get_preset("r2r")
-    root = ROOT / "datasets" / "build"
     _Scenes(root, preset).get(next(iter(first.values())))  # fills the cache for the first scene, warms imports
     warm, cold = [], []
     for e in list(first.values())[:5]:
@@ -177,7 +178,8 @@ def scene_start() -> None:
 
 def _export_reference(dest: Path) -> bool:
     try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", REFERENCE, "evaltool"], check=True, capture_output=True).stdout
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", REFERENCE, "evaltool", "datasets"], check=True,
+                                 capture_output=True).stdout
     except (subprocess.CalledProcessError, FileNotFoundError) as exc:
         print(f"(reference commit {REFERENCE} not available: {exc}; episodes/s comparison skipped)")
         return False
@@ -187,16 +189,21 @@ def _export_reference(dest: Path) -> bool:
 
 def episodes_per_second() -> None:
     from evaltool.datasets.builder import build_datasets
+    from evaltool.paths import datasets_root
 
-    build_datasets(benchmark="gen-r2r", split="val_unseen", manifest_dir=ROOT / "datasets", out_root=ROOT / "datasets" / "build")
+    root = datasets_root()
+    build_datasets(benchmark="gen-r2r", split="val_unseen", out_root=root)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ref_tree = tmp / "reference"
         ref_tree.mkdir()
         if not _export_reference(ref_tree):
             return
-        config = tmp / "run.yaml"
-        config.write_text(f"datasets_root: {ROOT / 'datasets' / 'build'}\nmanifest_dir: {ROOT / 'datasets'}\n")
+        # each tree with its own manifests and build (the reference keeps its manifests in datasets/; the
+        # val_unseen episodes of both builds are byte-identical, the build reports are not)
+        configs = {"this tree": tmp / "run.yaml", f"reference {REFERENCE}": tmp / "run-reference.yaml"}
+        configs["this tree"].write_text(f"datasets_root: {root}\n")
+        configs[f"reference {REFERENCE}"].write_text(f"datasets_root: {tmp / 'reference-build'}\nmanifest_dir: {ref_tree / 'datasets'}\n")
         runs = {"this tree": ROOT, f"reference {REFERENCE}": ref_tree}
         best: dict[str, float] = {}
         peak: dict[str, float] = {}
@@ -204,7 +211,7 @@ def episodes_per_second() -> None:
             for label, tree in runs.items():
                 out = tmp / f"{label.split()[0]}-{rep}"
                 cmd = [sys.executable, "-m", "evaltool", "run", "--policy", "sparsenav-oracle", "--limit", str(RUN_EPISODES),
-                       "--config", str(config), "--out", str(out), "--overwrite", "--quiet"]
+                       "--config", str(configs[label]), "--out", str(out), "--overwrite", "--quiet"]
                 env = {**os.environ, "PYTHONPATH": str(tree)}
                 wall, rss_mb = run_measured(cmd, tmp, env)
                 best[label] = min(best.get(label, float("inf")), wall)
