@@ -52,7 +52,7 @@ def aggregate(values: np.ndarray, *, n_boot: int = 1000, seed: int = 0, level: f
     return Aggregate(mean, (float(lo), float(hi)), int(finite.size), excluded)
 
 
-#: bootstrap rows counted per bincount call in :func:`_resample_counts` (bounds its temporaries)
+#: bootstrap rows counted per bincount call in :func:`_counts` (bounds its temporaries)
 _COUNT_ROWS = 64
 
 
@@ -67,12 +67,6 @@ def _counts(idx: np.ndarray, n: int) -> np.ndarray:
         flat = (block + (np.arange(k, dtype=np.int64) * n)[:, None]).ravel()
         counts[r0 : r0 + k] = np.bincount(flat, minlength=k * n).reshape(k, n)
     return counts
-
-
-def _resample_counts(n: int, n_boot: int, seed: int) -> np.ndarray:
-    """(n_boot, n) float64 resample counts of the draws :func:`aggregate_many` makes with ``seed``."""
-    rng = np.random.default_rng(seed)
-    return np.concatenate([_counts(idx, n) for idx in _index_blocks(rng, n, n_boot)])
 
 
 def aggregate_many(values: dict[str, np.ndarray], *, n_boot: int = 1000, seed: int = 0, level: float = 0.95) -> dict[str, Aggregate]:

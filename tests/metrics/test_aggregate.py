@@ -34,11 +34,12 @@ def test_interval_width_shrinks_with_more_episodes():
 
 
 def test_bootstrap_counts_block_by_block_equal_the_whole_int64_matrix():
-    from evaltool.metrics.aggregate import _resample_counts
+    from evaltool.metrics.aggregate import _counts, _index_blocks
 
     for n, n_boot, seed in ((7, 5, 0), (300, 1000, 3), (1001, 130, 9)):
         idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
         whole = np.bincount((idx + (np.arange(n_boot) * n)[:, None]).ravel(), minlength=n_boot * n).reshape(n_boot, n)
-        counts = _resample_counts(n, n_boot, seed)
+        # the counts aggregate_many multiplies, block by block, from its own draws
+        counts = np.concatenate([_counts(b, n) for b in _index_blocks(np.random.default_rng(seed), n, n_boot)])
         assert counts.dtype == np.float64 and np.array_equal(counts, whole)
         assert (counts.sum(axis=1) == n).all()
