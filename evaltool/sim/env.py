@@ -43,6 +43,12 @@ class SimEnv:
         max_steps: overrides the preset's step limit.
         render_rgb: render the RGB image in :meth:`observe` (``False`` leaves ``Observation.rgb``
             ``None`` and saves the shading and, where the cameras differ, a second cast).
+        frame_stride: k > 1 makes :meth:`observe` cast only every k-th depth pixel's ray along both
+            axes (a *sparse frame*: depth 0, i.e. invalid, elsewhere; no instance ids, no RGB), for
+            an agent that reads no more than that between decisions (an obstacle map at depth
+            stride k); :meth:`full_observation` renders the same pose's whole frame when needed.
+            Every rendered pixel equals the full frame's, depth noise included, so an agent that
+            reads only those pixels acts exactly as with full frames.
     """
 
     def __init__(
@@ -56,9 +62,17 @@ class SimEnv:
         noise: DepthNoise | None = None,
         max_steps: int | None = None,
         render_rgb: bool = True,
+        frame_stride: int = 1,
     ):
         self.scene = scene
         self.render_rgb = bool(render_rgb)
+        if isinstance(frame_stride, bool) or not isinstance(frame_stride, int) or frame_stride < 1:
+            raise SimulationError(f"frame_stride = {frame_stride!r}: expected an integer >= 1 (pixels)",
+                                  record=episode.episode_id)
+        if frame_stride > 1 and self.render_rgb:
+            raise SimulationError("frame_stride > 1 renders sparse depth only: it needs render_rgb=False",
+                                  record=episode.episode_id)
+        self.frame_stride = int(frame_stride)
         self.episode = episode
         self.preset = get_preset(preset)
         self.max_steps = self.preset.max_steps if max_steps is None else int(max_steps)
@@ -74,6 +88,8 @@ class SimEnv:
             )
         self._rng = None
         self._started = False
+        self._resets = 0
+        self._last: tuple | None = None  # (pose key, observation, noise generator before its draws)
 
     def _build_navmap(self) -> NavigableMap:
         try:
@@ -109,6 +125,8 @@ class SimEnv:
         self._collided = False
         self._rng = self.noise.generator() if self.noise is not None else None
         self._started = True
+        self._resets += 1
+        self._last = None
         return self.observe()
 
     @property
@@ -184,7 +202,45 @@ class SimEnv:
         return camera_pose_habitat(eye, self._heading, self._pitch)
 
     def observe(self) -> Observation:
-        """Render the current view: depth and instance ids at the depth camera, RGB at the RGB camera."""
+        """Render the current view: depth and instance ids at the depth camera, RGB at the RGB camera
+        (with ``frame_stride`` > 1: a sparse frame, see the class doc)."""
+        if self.frame_stride > 1:
+            return self._observe_sparse()
+        return self._observe_full(self._rng)
+
+    def full_observation(self) -> Observation:
+        """The whole frame of the current pose: the last :meth:`observe`'s observation when it was
+        full, else that pose rendered in full with the same depth noise draws (nothing advances)."""
+        import copy
+
+        key = (self._resets, len(self._actions))
+        if self._last is not None and self._last[0] == key:
+            obs, rng = self._last[1], self._last[2]
+            if obs.extras.get("frame_stride", 1) == 1:
+                return obs
+            full = self._observe_full(None if rng is None else copy.deepcopy(rng))
+            self._last = (key, full, None)
+            return full
+        return self._observe_full(self._rng)  # acted since the last observe: what observe() gives
+
+    def _observe_sparse(self) -> Observation:
+        import copy
+
+        p, k = self.preset, self.frame_stride
+        T = self.camera_pose()
+        d_intr = p.depth_intrinsics
+        sub, _, _ = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=False, stride=k)
+        depth = np.zeros((d_intr.height, d_intr.width), dtype=np.float32)
+        depth[::k, ::k] = sub
+        before = None
+        if self._rng is not None:  # the full frame's draws (per pixel of the whole image), kept for it
+            before = copy.deepcopy(self._rng)
+            depth = self.noise.apply(depth, self._rng)
+        obs = self._observation(depth, T, None, None, {"frame_stride": k})
+        self._last = ((self._resets, len(self._actions)), obs, before)
+        return obs
+
+    def _observe_full(self, rng) -> Observation:
         p = self.preset
         T = self.camera_pose()
         d_intr, c_intr = p.depth_intrinsics, p.rgb_intrinsics
@@ -192,8 +248,15 @@ class SimEnv:
         depth, ids, rgb = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=same and self.render_rgb)
         if not same and self.render_rgb:
             _, _, rgb = self.renderer.render(c_intr, T, p.min_depth, p.max_depth)
-        if self._rng is not None:
-            depth = self.noise.apply(depth, self._rng)
+        if rng is not None:
+            depth = self.noise.apply(depth, rng)
+        obs = self._observation(depth, T, rgb, ids, {})
+        self._last = ((self._resets, len(self._actions)), obs, None)
+        return obs
+
+    def _observation(self, depth, T, rgb, ids, extra: dict) -> Observation:
+        p = self.preset
+        d_intr, c_intr = p.depth_intrinsics, p.rgb_intrinsics
         return Observation(
             depth=depth,
             intrinsics=d_intr,
@@ -209,6 +272,7 @@ class SimEnv:
                 "collided": self._collided,
                 "rgb_intrinsics": c_intr,
                 "pitch": self._pitch,
+                **extra,
             },
         )
 

@@ -78,26 +78,32 @@ class Renderer:
             self._vertex_colors = np.asarray(scene.vertex_colors, dtype=np.float32)[:, :3]
             self._faces = np.asarray(scene.faces, dtype=np.int64)
 
-    def rays(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray):
+    def rays(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, stride: int = 1):
         """The open3d rays (H, W, 6) of one frame, in a buffer reused per intrinsics: valid until the
         next :meth:`render` with the same intrinsics (copy to keep them).
 
         Same rays as open3d's ``create_rays_pinhole(K, extrinsic, w, h)`` (direction camera-z = 1,
         so ``t_hit`` is planar depth): the camera-frame directions are made once per intrinsics and
         rotated per pose into a buffer allocated once, which spares the allocation of a fresh
-        (H, W, 6) tensor per frame (about a quarter of a 640x480 ``cast_rays`` here).
+        (H, W, 6) tensor per frame (about a quarter of a 640x480 ``cast_rays`` here). ``stride`` > 1:
+        only the rays of every ``stride``-th pixel along both axes (``[::stride, ::stride]`` of the
+        full image's), so each ray is bit for bit the full image's ray of that pixel.
         """
-        cached = self._ray_buffers.get(intrinsics)
+        key = (intrinsics, int(stride))
+        cached = self._ray_buffers.get(key)
         if cached is None:
             u, v = np.meshgrid(np.arange(intrinsics.width) + 0.5, np.arange(intrinsics.height) + 0.5)
             x, y = (u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy
-            d_cam = np.stack([x, y, np.ones_like(u)], axis=-1)
-            buf = np.empty((intrinsics.height, intrinsics.width, 6), dtype=np.float32)
-            cached = (d_cam.astype(np.float32), buf, self.caster.tensor(buf))
-            self._ray_buffers[intrinsics] = cached
+            d_cam = np.stack([x, y, np.ones_like(u)], axis=-1).astype(np.float32)[::stride, ::stride]
+            d_cam = np.ascontiguousarray(d_cam)
+            buf = np.empty((*d_cam.shape[:2], 6), dtype=np.float32)
+            cached = (d_cam, buf, self.caster.tensor(buf))
+            self._ray_buffers[key] = cached
         d_cam, buf, tensor = cached
         T = np.asarray(T_world_camera, dtype=np.float64)
         buf[..., :3] = T[:3, 3].astype(np.float32)
+        # into the strided half of the buffer: numpy's own loop, not BLAS, so each ray's value does
+        # not depend on the image size (tests/sim/test_render.py checks strided == full[::k, ::k])
         np.matmul(d_cam, T[:3, :3].T.astype(np.float32), out=buf[..., 3:])
         return tensor
 
@@ -109,14 +115,17 @@ class Renderer:
         max_depth: float = 10.0,
         *,
         with_rgb: bool = True,
+        stride: int = 1,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """One frame: ``(depth, instance_ids, rgb)``.
 
         ``depth`` (H, W) float32 is planar z-depth (m), 0 outside ``[min_depth, max_depth]`` and on
         misses; ``instance_ids`` (H, W) int32 is the object each pixel's ray hits (-1: structure or
         nothing), whatever the depth range; ``rgb`` (H, W, 3) uint8, or ``None`` without ``with_rgb``.
+        ``stride`` > 1 casts only every ``stride``-th pixel's ray along both axes: the images are
+        ``[::stride, ::stride]`` of the full frame's, value for value.
         """
-        rays = self.rays(intrinsics, T_world_camera)
+        rays = self.rays(intrinsics, T_world_camera, stride)
         ans = self.caster.cast(rays)
         t_hit = ans["t_hit"].numpy()
         prim = ans["primitive_ids"].numpy()

@@ -160,3 +160,46 @@ def test_observe_without_rgb_keeps_depth_and_ids(room, room_map):
     assert bare.rgb is None
     np.testing.assert_array_equal(bare.depth, full.depth)
     np.testing.assert_array_equal(bare.instance_ids, full.instance_ids)
+
+
+def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included(room, room_map):
+    from evaltool.scenes.generator import generate_scene
+
+    scene = generate_scene(1)
+    nav = compute_navigable_map(scene, agent_radius=0.18, agent_height=0.88)
+    a, b = nav.cell_centers(np.argwhere(nav.grid)[[0, -1]])
+    ep = episode(a, b, scene_id=scene.scene_id)
+    noise = DepthNoise(sigma_quadratic=0.003, dropout=0.05, seed=5)
+    full = SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False)
+    sparse = SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False, frame_stride=3)
+    frames = [(full.reset(), sparse.reset())]
+    for action in (Action.LEFT, Action.FORWARD, Action.LOOK_DOWN, Action.RIGHT, Action.FORWARD):
+        frames.append((full.step(action), sparse.step(action)))
+    for f, s in frames:
+        assert s.extras["frame_stride"] == 3 and s.instance_ids is None and s.rgb is None
+        np.testing.assert_array_equal(s.depth[::3, ::3], f.depth[::3, ::3])
+        mask = np.ones(s.depth.shape, bool)
+        mask[::3, ::3] = False
+        assert not s.depth[mask].any()  # 0 (invalid) where no ray was cast
+        np.testing.assert_array_equal(s.T_world_camera, f.T_world_camera)
+    # the whole frame of the last pose, with the same noise draws, and nothing advanced
+    whole = sparse.full_observation()
+    np.testing.assert_array_equal(whole.depth, frames[-1][0].depth)
+    np.testing.assert_array_equal(whole.instance_ids, frames[-1][0].instance_ids)
+    assert sparse.full_observation() is whole
+    np.testing.assert_array_equal(sparse.step(Action.LEFT).depth[::3, ::3], full.step(Action.LEFT).depth[::3, ::3])
+    # after an action without observe, the whole frame is that pose's
+    sparse.act(Action.LEFT)
+    full.act(Action.LEFT)
+    np.testing.assert_array_equal(sparse.full_observation().depth, full.observe().depth)
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, True, "3"])
+def test_frame_stride_must_be_a_positive_integer(room, room_map, bad):
+    with pytest.raises(SimulationError, match="frame_stride"):
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, render_rgb=False, frame_stride=bad)
+
+
+def test_sparse_frames_render_no_rgb(room, room_map):
+    with pytest.raises(SimulationError, match="render_rgb=False"):
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, frame_stride=2)

@@ -153,3 +153,23 @@ def test_rays_equal_open3d_create_rays_pinhole(big_room):
     np.testing.assert_allclose(
         big_room.rays(INTR, T2).numpy(), big_room.caster.rays_pinhole(INTR.K, T2, 64, 48).numpy(), atol=1e-5
     )
+
+
+def test_a_strided_render_is_the_full_frame_at_those_pixels_bit_for_bit():
+    from evaltool.scenes.generator import generate_scene
+
+    r = Renderer(generate_scene(3))
+    rng = np.random.default_rng(4)
+    lo, hi = r.scene.vertices.min(0), r.scene.vertices.max(0)
+    for intr, max_depth in ((CameraIntrinsics.from_hfov(90.0, 256, 256), 10.0), (CameraIntrinsics.from_hfov(79.0, 640, 480), 5.0)):
+        for _ in range(6):
+            pos = lo + rng.random(3) * (hi - lo)
+            T = camera_pose_habitat([pos[0], 1.25, pos[2]], rng.uniform(-math.pi, math.pi), rng.choice([0.0, 0.5236]))
+            depth, ids, _ = r.render(intr, T, 0.0, max_depth, with_rgb=False)
+            depth, ids = depth.copy(), ids.copy()
+            assert (depth > 0).mean() > 0.5  # the view sees the apartment, not the void
+            for k in (2, 3, 4):
+                d_k, ids_k, rgb_k = r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=k)
+                assert rgb_k is None and d_k.shape == depth[::k, ::k].shape
+                np.testing.assert_array_equal(d_k, depth[::k, ::k])
+                np.testing.assert_array_equal(ids_k, ids[::k, ::k])
