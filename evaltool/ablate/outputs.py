@@ -82,6 +82,30 @@ def _meanings(stand_ins: list[str]) -> list[str]:
     return out
 
 
+def shared_run_notes(result, table) -> list[str]:
+    """A note per group of this table's rows that are one run (their configs differ only in fields
+    no component reads, ``Policy.unread_config``): their numbers are equal by construction."""
+    notes = []
+    for split in table.splits:
+        groups: dict[str, list[str]] = {}
+        for row in table.rows:
+            key = result.cell_runs.get((table.id, row.name, split.key))
+            if key is not None:
+                groups.setdefault(key, []).append(row.name)
+        for key, names in groups.items():
+            if len(names) < 2:
+                continue
+            unread = result.runs[key].policy.unread_config()
+            where = f" ({split.key})" if len(table.splits) > 1 else ""
+            if unread:
+                why = "; ".join(sorted({f"`{k}`: {v}" for k, v in unread.items()}))
+                notes.append(f"Rows {', '.join(names)}{where} are one run, equal by construction: they differ only "
+                             f"in settings no component of this policy reads ({why}).")
+            else:
+                notes.append(f"Rows {', '.join(names)}{where} have identical configs: one run.")
+    return notes
+
+
 def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[Path]:
     """Every table's files, the index README and ablate.json; returns the files written."""
     out = Path(result.out)
@@ -93,7 +117,8 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
     for table in result.tables:
         cells, splits = _table_cells(result, table)
         rep = build_table(table.id, table.title, table.default, splits, [r.name for r in table.rows], cells,
-                          paper_source=table.paper_source, notes=table.notes, n_boot=n_boot)
+                          paper_source=table.paper_source, notes=[*table.notes, *shared_run_notes(result, table)],
+                          n_boot=n_boot)
         files = {
             "md": format_markdown(rep), "csv": format_csv(rep), "tex": format_latex(rep),
             "failures.csv": format_failures_csv(rep),

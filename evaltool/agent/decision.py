@@ -71,6 +71,9 @@ class DecisionMaker(ABC):
     stand_ins: ClassVar[tuple[str, ...]] = ()
     #: the maker reads the RGB frames of E_t: the simulator must render RGB (else only depth renders)
     needs_rgb: ClassVar[bool] = False
+    #: the maker looks at ``DecisionContext.bev`` (the BEV image); when not, the BEV settings
+    #: (``bev_view``, ``bev_size``) cannot change its decisions (``Policy.unread_config``)
+    reads_bev: ClassVar[bool] = False
 
     def __init__(self, config: Any = None):
         self.config = config if config is not None else self.Config()

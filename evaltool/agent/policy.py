@@ -71,6 +71,18 @@ class Policy(ABC):
         """Whether the policy reads RGB images (the runner renders them only then or for logs)."""
         return False
 
+    def unread_config(self) -> dict[str, str]:
+        """Config fields (of ``describe()["config"]``) that no component of this policy reads, each
+        with the reason: they cannot change a result, so a run's identity leaves them out and rows
+        that differ only in them are one run."""
+        return {}
+
+    def frame_stride(self, preset) -> int:
+        """k > 1: between decisions the policy reads only every k-th depth pixel along both axes (no
+        instance ids, no RGB), so the runner may hand it sparse frames (``SimEnv(frame_stride=k)``)
+        and the policy asks ``env.full_observation()`` where it needs a whole frame. 1: full frames."""
+        return 1
+
     @property
     @abstractmethod
     def stand_ins(self) -> tuple[str, ...]:

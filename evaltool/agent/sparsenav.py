@@ -185,6 +185,14 @@ class _Episode:
         self.state.observe(obs)
         self.last_obs = obs
 
+    def whole_frame(self):
+        """The last observation as a whole frame (a sparse frame of ``SimEnv(frame_stride=k)`` is
+        rendered in full for its pose): what perception reads at a decision."""
+        obs = self.last_obs
+        if obs is not None and obs.extras.get("frame_stride", 1) > 1:
+            obs = self.last_obs = self.env.full_observation()
+        return obs
+
     def act(self, action: Action) -> None:
         self.observe(self.env.step(action))
 
@@ -212,7 +220,7 @@ class _Episode:
         if g is None:
             return
         query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else active
-        rec = g.step(index, self.env.num_actions, self.last_obs, query, active)
+        rec = g.step(index, self.env.num_actions, self.whole_frame(), query, active)
         entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
         hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 
@@ -361,6 +369,20 @@ class SparseNavPolicy(Policy):
         d["config"]["segmenter_config"] = to_plain(self.segmenter_config)
         return {**d, "decision_maker": self.config.decision_maker, "candidate_set": self.config.candidate_set,
                 "semantic_scope": self.config.semantic_scope, "instruction_manager": self.config.instruction_manager}
+
+    def unread_config(self) -> dict[str, str]:
+        cfg = self.config
+        if DECISION_MAKERS.get(cfg.decision_maker).reads_bev:
+            return {}
+        why = f"the {cfg.decision_maker} decision maker reads no BEV image"
+        return {"bev_view": why, "bev_size": why}
+
+    def frame_stride(self, preset) -> int:
+        """The map's depth stride for the preset's camera, unless something reads whole frames between
+        decisions (RGB for a maker or segmenter): the frame memory E_t then needs full frames."""
+        if self.needs_rgb:
+            return 1
+        return self.map_config(preset).stride_for(preset.depth_intrinsics)
 
     def map_config(self, preset) -> MapConfig:
         if self.config.map is not None:

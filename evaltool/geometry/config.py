@@ -37,9 +37,12 @@ class MapConfig:
         max_size: largest side (m) the map may reach; a larger request (a corrupt pose) is an error.
         rotation_tolerance: largest entry of |R^T R - I| (unitless) accepted in a camera pose.
         depth_stride: the map uses every ``depth_stride``-th depth pixel along both image axes
-            (pixels, 1 = all). Larger is faster (about 1 / stride^2 of the projection work) but
-            changes the map, hence the run: opt-in; with 5 cm cells and a 256-pixel, 90-degree
-            camera, neighbouring pixels fall in one cell up to about 3 m (stride 2: 1.6 m).
+            (pixels, 1 = all), or ``"auto"`` (the default): the stride that leaves about two samples
+            per cell across at ``max_depth`` (:meth:`stride_for`). With 5 cm cells that is 1 for
+            R2R-CE's camera (256 pixels, 90 degrees, 10 m: pixels already 7.8 cm apart at 10 m)
+            and 2 for RxR-CE's (640 x 480, 79 degrees, 5 m: 1.3 cm apart, 2.6 cm at stride 2).
+            A larger stride is about 1 / stride^2 of the projection work but changes the map,
+            hence the run (docs/performance.md has the measurement behind "two samples").
     """
 
     resolution: float = 0.05
@@ -55,7 +58,7 @@ class MapConfig:
     grow_chunk: float = 4.0
     max_size: float = 400.0
     rotation_tolerance: float = 1e-3
-    depth_stride: int = 1
+    depth_stride: int | str = "auto"
 
     def __post_init__(self) -> None:
         _require(self.resolution > 0, "resolution", self.resolution, "> 0 m")
@@ -69,8 +72,21 @@ class MapConfig:
         _require(self.grow_chunk >= self.resolution, "grow_chunk", self.grow_chunk, ">= resolution")
         _require(self.initial_size >= self.resolution, "initial_size", self.initial_size, ">= resolution")
         _require(self.max_size >= self.initial_size, "max_size", self.max_size, ">= initial_size")
-        _require(isinstance(self.depth_stride, int) and not isinstance(self.depth_stride, bool) and self.depth_stride >= 1,
-                 "depth_stride", self.depth_stride, "an integer >= 1 (pixels)")
+        _require(self.depth_stride == "auto" or (isinstance(self.depth_stride, int) and not isinstance(self.depth_stride, bool)
+                                                 and self.depth_stride >= 1),
+                 "depth_stride", self.depth_stride, '"auto" or an integer >= 1 (pixels)')
+
+    def stride_for(self, intrinsics) -> int:
+        """The pixel stride the map uses for frames of ``intrinsics``: ``depth_stride``, or for
+        ``"auto"`` resolution * f / (2 * max_depth) rounded to the nearest integer, at least 1 (f:
+        the smaller focal length in pixels): about two samples per cell across at the far end of
+        the range. Fewer leave gaps in walls seen at a grazing angle: on 20 gen-rxr episodes,
+        stride 3 (1.2 samples per cell at 5 m) doubled the collisions that strides 1 and 2 had."""
+        if self.depth_stride != "auto":
+            return int(self.depth_stride)
+        f = min(float(intrinsics.fx), float(intrinsics.fy))
+        k = int(math.floor(self.resolution * f / (2.0 * self.max_depth) + 0.5))
+        return max(1, k)
 
     @property
     def inflation_cells(self) -> int:

@@ -229,7 +229,7 @@ class ObstacleMap:
         if not np.isfinite(floor_height):
             raise GeometryError(f"floor height {floor_height} is not finite")
         fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max,
-                            cfg.depth_stride)
+                            cfg.stride_for(intrinsics))
         cam = habitat_to_plane(T[:3, 3])
         poly = free_space_polygon_split(cam, camera_plane_forward(T), fp.obstacles, fp.floor,
                                         np.deg2rad(cfg.ray_angle_step_deg))

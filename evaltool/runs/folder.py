@@ -35,6 +35,10 @@ from evaltool.errors import ConfigError, DataError
 
 #: bump when the run folder's files change meaning
 RUN_SCHEMA_VERSION = 1
+#: part of every config hash: bumped when a change of the loop's algorithms changes the results of an
+#: unchanged config, so a folder run before it is never resumed with rows from after it
+#: (2: the obstacle map's automatic depth stride, 2 on RxR-CE's camera)
+RESULTS_VERSION = 2
 MANIFEST = "manifest.json"
 PREDICTIONS = "predictions.json"
 TRAJECTORIES = "trajectories.jsonl"
@@ -64,13 +68,15 @@ def config_identity(config_plain: dict[str, Any], policy_config: Any, dataset_ke
     """What decides a run's per-episode results: the fields hashed into ``config_hash``.
 
     The run config without where it is written or which episodes are selected (``out``,
-    ``overwrite``, ``limit``, ``episodes``, ``bootstrap``, ``record``, folders), the policy's resolved
-    config (defaults filled in), the dataset's cache key and the folder schema. So a run extended to
+    ``overwrite``, ``limit``, ``episodes``, ``bootstrap``, ``record``, folders, and ``sparse_frames``,
+    which changes no result), the policy's resolved config (defaults filled in), the dataset's cache
+    key, the folder schema and :data:`RESULTS_VERSION`. So a run extended to
     more episodes, or a table rerun with a different episode count, resumes the same folder.
     """
     skip = {"out", "overwrite", "limit", "episodes", "bootstrap", "record", "datasets_root", "manifest_dir",
-            "policy_config", "candidates"}
-    return {"schema": RUN_SCHEMA_VERSION, "run": {k: v for k, v in config_plain.items() if k not in skip},
+            "policy_config", "candidates", "sparse_frames"}
+    return {"schema": RUN_SCHEMA_VERSION, "results": RESULTS_VERSION,
+            "run": {k: v for k, v in config_plain.items() if k not in skip},
             "policy_config": policy_config, "dataset": dataset_key}
 
 

@@ -121,9 +121,12 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
         noise = None
         if cfg.depth_noise is not None:
             noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
+        render_rgb = policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb)
+        # sparse frames where the policy reads no more between decisions and no log records frames
+        stride = 1 if (render_rgb or cfg.record.enabled or not cfg.sparse_frames) else policy.frame_stride(scenes.preset)
         env = SimEnv(
             scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-            render_rgb=policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb),
+            render_rgb=render_rgb, frame_stride=stride,
         )
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:
@@ -185,7 +188,11 @@ def run_identity(cfg: RunConfig, policy, build) -> tuple[dict[str, Any], str]:
     """(what decides the run's results, its config hash): see ``runs.folder.config_identity``."""
     from evaltool.runs.folder import canonical_hash, config_identity
 
-    ident = config_identity(to_plain(cfg), policy.describe()["config"],
+    policy_config = policy.describe()["config"]
+    unread = policy.unread_config()
+    if isinstance(policy_config, dict) and unread:  # fields no component reads cannot change a result
+        policy_config = {k: ("(unread)" if k in unread else v) for k, v in policy_config.items()}
+    ident = config_identity(to_plain(cfg), policy_config,
                             {"cache_key": build.report.get("cache_key"), "manifest_hash": build.report.get("manifest_hash")})
     ident["policy"] = policy.name
     return ident, canonical_hash(ident)
@@ -210,6 +217,7 @@ def build_manifest(cfg: RunConfig, policy, build, root: Path, all_eps: list, epi
         **{k: described[k] for k in ("policy", "decision_maker", "candidate_set", "semantic_scope")},
         "policy_config": described["config"],
         "stand_ins": described["stand_ins"],
+        "unread_config": policy.unread_config(),
         "dataset": {"benchmark": cfg.benchmark, "split": cfg.split, "manifest_hash": build.report.get("manifest_hash"),
                     "cache_key": build.report.get("cache_key"), "episodes_file": str(build.episodes_path),
                     "gt_file": str(build.gt_path), "scenes_root": str(root), "episodes_in_split": len(all_eps),

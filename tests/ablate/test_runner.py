@@ -152,3 +152,35 @@ def test_example_bevs_of_a_row(uninterrupted, tmp_path):
     img = cv2.imread(str(png))
     assert img.shape[0] == 512 and img.shape[1] >= 512 and img.std() > 0  # a strip of 512 x 512 BEVs
     assert example_bevs(ref, tmp_path / "ref.png") is None  # the reference policy shows no BEV
+
+
+BEV_TABLE = """\
+table: bevs
+title: BEV rows
+base: {{policy: sparsenav, policy_config: {{decision_maker: {maker}{extra}}}}}
+splits: [{{benchmark: test-two, split: val_unseen, metrics: [sr]}}]
+default: heading-up
+rows:
+  - {{name: global, set: {{bev_view: global_north_up}}}}
+  - {{name: north-up, set: {{bev_view: agent_north_up, bev_size: [256, 256]}}}}
+  - {{name: heading-up, set: {{}}}}
+"""
+
+
+def test_rows_that_differ_only_in_settings_the_maker_never_reads_are_one_run(two_bench, tmp_path):
+    from types import SimpleNamespace
+
+    from evaltool.ablate.outputs import shared_run_notes
+    from evaltool.ablate.runner import plan
+    from evaltool.ablate.suite import load_table
+
+    table = load_table(write_table(tmp_path / "bevs.yaml", BEV_TABLE.format(maker="oracle", extra="")))
+    _, runs, cell_run = plan([table], _options(two_bench, tmp_path / "o"))
+    assert len(runs) == 1 and len(next(iter(runs.values())).labels) == 3  # oracle reads no BEV image
+    notes = shared_run_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), table)
+    assert len(notes) == 1 and "global, north-up, heading-up are one run" in notes[0] and "`bev_view`" in notes[0]
+    vlm = load_table(write_table(tmp_path / "bevs-vlm.yaml", BEV_TABLE.format(
+        maker="vlm", extra=", decision_maker_config: {dry_run: true, client: {model: test-model}}")))
+    _, runs, cell_run = plan([vlm], _options(two_bench, tmp_path / "v"))
+    assert len(runs) == 3  # the VLM maker sends the BEV render: three runs
+    assert shared_run_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), vlm) == []

@@ -148,3 +148,20 @@ def test_vlm_maker_names_its_fallback_as_a_stand_in(dry_run, words):
                                                              "dry_run": dry_run}}
     stand_ins = make_policy("sparsenav", cfg).describe()["stand_ins"]
     assert sum(words in s for s in stand_ins) == 1
+
+
+def test_frame_stride_and_unread_settings_follow_what_the_components_read():
+    from evaltool.agent.policy import make_policy
+    from evaltool.sim.presets import get_preset
+
+    r2r, rxr = get_preset("r2r"), get_preset("rxr")
+    rules = make_policy("sparsenav", {"decision_maker": "language-rules"})
+    assert rules.frame_stride(r2r) == 1 and rules.frame_stride(rxr) == 2  # the map's auto depth stride
+    assert set(rules.unread_config()) == {"bev_view", "bev_size"}
+    assert "language-rules decision maker reads no BEV image" in rules.unread_config()["bev_view"]
+    vlm = {"decision_maker": "vlm", "decision_maker_config": {"dry_run": True, "client": {"model": "m"}}}
+    assert make_policy("sparsenav", {**vlm, "frame_memory": 3}).frame_stride(rxr) == 1  # E_t's frames go to the model
+    assert make_policy("sparsenav", {**vlm, "frame_memory": 0}).frame_stride(rxr) == 2
+    assert make_policy("sparsenav", vlm).unread_config() == {}  # it sends the BEV render
+    assert make_policy("sparsenav", {"map": {"depth_stride": 1}}).frame_stride(rxr) == 1
+    assert make_policy("reference", None).frame_stride(rxr) == 1

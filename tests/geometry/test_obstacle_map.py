@@ -124,12 +124,30 @@ def test_update_from_observation_uses_agent_floor_and_position():
         ObstacleMap().update(Observation(depth=d, intrinsics=K, T_world_camera=T))
 
 
-@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2", "Auto", None])
 def test_depth_stride_must_be_a_positive_integer(bad):
     from evaltool.errors import ConfigError
 
     with pytest.raises(ConfigError, match="depth_stride"):
         MapConfig(depth_stride=bad)
+
+
+def test_auto_depth_stride_leaves_two_samples_per_cell_at_the_far_end_of_the_range():
+    from evaltool.data.observation import CameraIntrinsics
+
+    r2r, rxr = CameraIntrinsics.from_hfov(90.0, 256, 256), CameraIntrinsics.from_hfov(79.0, 640, 480)
+    assert MapConfig().depth_stride == "auto"
+    assert MapConfig(max_depth=10.0).stride_for(r2r) == 1  # 0.64 samples per cell at 10 m already
+    assert MapConfig(max_depth=5.0).stride_for(rxr) == 2  # 3.9 samples per cell at 5 m: 1.9 at stride 2
+    assert MapConfig(max_depth=5.0, resolution=0.1).stride_for(rxr) == 4
+    assert MapConfig(max_depth=2.0).stride_for(r2r) == 2
+    assert MapConfig(max_depth=5.0, depth_stride=1).stride_for(rxr) == 1
+    assert MapConfig(max_depth=5.0, depth_stride=3).stride_for(r2r) == 3
+    for cfg, intr in ((MapConfig(max_depth=5.0), rxr), (MapConfig(max_depth=10.0), r2r), (MapConfig(max_depth=2.0), r2r),
+                      (MapConfig(max_depth=1.0, resolution=0.1), rxr)):
+        k = cfg.stride_for(intr)
+        per_cell = cfg.resolution * intr.fx / cfg.max_depth / k  # samples per cell across at max_depth
+        assert 1.33 <= per_cell <= 4.0 or k == 1, (k, per_cell)
 
 
 def test_depth_stride_two_uses_a_quarter_of_the_pixels_and_keeps_the_room():

@@ -181,3 +181,39 @@ def test_score_run_dir_reads_only_the_listed_logs_of_finished_episodes(oracle_ru
     assert scored["episodes"] == 3
     assert any("unfinished episodes not scored: 4" in n for n in scored["notes"])
     assert any("not listed in the run's manifest ignored" in n for n in scored["notes"])
+
+
+SEMANTIC = {"decision_maker": "language-rules", "instruction_manager": "rules", "semantic_scope": "instruction",
+            "schedule": "on-demand", "trigger": "subinstruction", "segmenter": "oracle", "map": {"depth_stride": 2}}
+
+
+def test_sparse_frames_give_the_same_run_as_whole_frames(tiny_bench, tmp_path):
+    from evaltool.agent.policy import make_policy
+    from evaltool.sim.presets import get_preset
+
+    assert make_policy("sparsenav", SEMANTIC).frame_stride(get_preset("r2r")) == 2
+    a = run_benchmark(_config(tiny_bench, tmp_path / "sparse", policy="sparsenav", policy_config=SEMANTIC, limit=2))
+    b = run_benchmark(_config(tiny_bench, tmp_path / "whole", policy="sparsenav", policy_config=SEMANTIC, limit=2,
+                              sparse_frames=False))
+    assert (a.out_dir / "predictions.json").read_bytes() == (b.out_dir / "predictions.json").read_bytes()
+
+    def timeless(x):  # wall times aside
+        if isinstance(x, dict):
+            return {k: timeless(v) for k, v in x.items() if not k.endswith("seconds")}
+        return [timeless(v) for v in x] if isinstance(x, list) else x
+
+    def rows(run):
+        return [timeless(json.loads(x)) for x in (run.out_dir / "per_episode.jsonl").read_text().splitlines()]
+
+    ra, rb = rows(a), rows(b)
+    assert ra == rb and sum(r["perception"]["segmentation_calls"] for r in ra) > 0  # grounding saw whole frames
+    ma, mb = (json.loads((r.out_dir / "manifest.json").read_text()) for r in (a, b))
+    assert ma["config_hash"] == mb["config_hash"]  # sparse_frames changes no result: not part of the identity
+
+
+@pytest.mark.parametrize("bad", ["yes", 1, None])
+def test_sparse_frames_must_be_a_bool(bad):
+    from evaltool.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="sparse_frames"):
+        RunConfig(sparse_frames=bad)

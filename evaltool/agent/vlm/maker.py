@@ -108,6 +108,7 @@ class VLMDecisionMaker(DecisionMaker):
     Config = VLMMakerConfig
     privileged = False
     needs_rgb = True
+    reads_bev = True
     stand_ins = ()
 
     def __init__(self, config: VLMMakerConfig | None = None):
