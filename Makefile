@@ -56,12 +56,18 @@ ablations: setup
 	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT)
 	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
 
-# --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume).
+# --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with
+# open3d casting rays on every core (the default: --jobs 1 already uses both cores while it renders), and
+# with one ray-casting thread per worker (EVALTOOL_CAST_THREADS=1: the process pool's own scaling).
+SCALING_RUN = $(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --quiet --no-examples
 ablations-scaling: setup
 	rm -rf reports/out/scaling
-	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 1 --out reports/out/scaling/jobs1 --quiet --no-examples > /dev/null
-	$(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --jobs 2 --out reports/out/scaling/jobs2 --quiet --no-examples > /dev/null
-	@$(PY) -c 'from evaltool.ablate.summary import scaling_line; print(scaling_line("reports/out/scaling/jobs1", "reports/out/scaling/jobs2"))'
+	$(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1 > /dev/null
+	$(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2 > /dev/null
+	EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1-t1 > /dev/null
+	EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2-t1 > /dev/null
+	@$(PY) -c 'from evaltool.ablate.summary import scaling_line as s; d = "reports/out/scaling/"; \
+	print(s(d + "jobs1", d + "jobs2"), "[ray casting on every core]"); print(s(d + "jobs1-t1", d + "jobs2-t1"), "[one ray-casting thread per worker]")'
 
 # The CI regression gate: a fresh quick suite against the committed baseline (exit 1 on a regression).
 gate: setup

@@ -6,7 +6,10 @@
    at decisions, A* plans, the follower's steps, and the bare render of each frame
    (``Renderer.render``, what the simulator does per action). Printed: ms per action of each and
    the geometry's share as a ratio of the render (goal: map + candidates + A* + follower <= 0.5x);
-   then the same with ``MapConfig.depth_stride=2`` (opt-in: a quarter of the pixels, another map).
+   then the same with ``MapConfig.depth_stride=2`` (opt-in on R2R-CE's camera: a quarter of the
+   pixels, another map, and sparse frames: the simulator casts only those rays between decisions),
+   and on gen-rxr (640x480 depth; the automatic stride is 2 there) with sparse frames and with whole
+   frames (``sparse_frames: false``; the same run), so the render column shows what each costs.
 2. Scene start: ``_Scenes.get`` for a scene's first episode with the scene cache warm, beside loading the
    mesh, ray casting the navigable map and solving the goal field directly (issue 14: within 0.3 s).
 3. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
@@ -72,7 +75,7 @@ COMPONENTS = (("map: depth", "ObstacleMap.integrate"), ("map: layers", "derived 
               ("render", "Renderer.render"))
 
 
-def per_action(depth_stride: int = 1) -> None:
+def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", sparse_frames: bool = True) -> None:
     import dataclasses
 
     from evaltool.agent import sparsenav
@@ -93,21 +96,23 @@ def per_action(depth_stride: int = 1) -> None:
     timer.wrap(follower, "plan_path", "A*")
     timer.wrap(follower.PathFollower, "step", "follower")
     timer.wrap(render.Renderer, "render", "render")
-    if depth_stride != 1:
+    if depth_stride is not None:
         base = saved[(sparsenav.SparseNavPolicy, "map_config")]
         sparsenav.SparseNavPolicy.map_config = lambda self, preset: dataclasses.replace(base(self, preset), depth_stride=depth_stride)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            res = run_benchmark(RunConfig(policy="sparsenav-oracle", limit=LOOP_EPISODES, out=str(Path(tmp) / "run"), overwrite=True))
+            res = run_benchmark(RunConfig(benchmark=benchmark, policy="sparsenav-oracle", limit=LOOP_EPISODES,
+                                          out=str(Path(tmp) / "run"), overwrite=True, sparse_frames=sparse_frames))
             wall = time.perf_counter() - t0
             steps = sum(json.loads(line)["steps"] for line in (Path(tmp) / "run" / "per_episode.jsonl").read_text().splitlines())
     finally:
         for (owner, attr), fn in saved.items():
             setattr(owner, attr, fn)
     frames = timer.calls["render"]
-    label = "every depth pixel (default)" if depth_stride == 1 else f"depth_stride={depth_stride} (opt-in; changes the map)"
-    print(f"\nsparsenav-oracle, gen-r2r val_unseen, first {res.completed} episodes, {label}: {steps:.0f} actions, "
+    label = "automatic depth stride (default)" if depth_stride is None else f"depth_stride={depth_stride} (opt-in; changes the map)"
+    label += ", sparse frames" if sparse_frames else ", whole frames"
+    print(f"\nsparsenav-oracle, {benchmark} val_unseen, first {res.completed} episodes, {label}: {steps:.0f} actions, "
           f"{frames} frames rendered, {wall:.1f} s wall, SR {res.summary.metrics['sr']:.3f} SPL {res.summary.metrics['spl']:.3f}")
     print(f"  {'component':<13}{'calls':>7}{'ms / action':>13}{'x render':>10}")
     render_ms = 1e3 * timer.total["render"] / steps
@@ -229,6 +234,8 @@ def episodes_per_second() -> None:
 if __name__ == "__main__":
     per_action()
     per_action(depth_stride=2)
+    per_action(benchmark="gen-rxr")
+    per_action(benchmark="gen-rxr", sparse_frames=False)
     scene_start()
     if "--no-reference" not in sys.argv:
         episodes_per_second()

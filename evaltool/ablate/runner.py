@@ -213,8 +213,10 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     """Run every runnable row of the tables (resuming), write the run folders and the reports."""
     from evaltool.ablate.executors import EXECUTORS
     from evaltool.runs.runner import _now
+    from evaltool.sim.raycast import cast_threads
 
     options = options or AblateOptions()
+    cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
     run_exec = EXECUTORS.get(options.executor)
     if options.address:
         if options.executor != "ray":

@@ -254,9 +254,11 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     from evaltool.reports.score_format import format_json
     from evaltool.scoring import ScoreOptions, score
     from evaltool.sim.presets import get_preset
+    from evaltool.sim.raycast import cast_threads
 
     t_start = time.perf_counter()
     cfg = config
+    cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
     policy = make_policy(cfg.policy, cfg.policy_mapping())
     build, all_eps, episodes, root = load_split(cfg)
     preset = get_preset(cfg.preset or build.report["preset"])

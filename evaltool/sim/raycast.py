@@ -2,10 +2,31 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from evaltool.errors import ConfigError
 from evaltool.scenes.scene import Scene
 from evaltool.sim.meshcheck import check_scene
+
+#: environment variable: threads per ``cast_rays`` call (0 or unset: open3d's default, every core);
+#: ``1`` keeps each process on one core, e.g. one per ablation worker (docs/performance.md)
+THREADS_ENV = "EVALTOOL_CAST_THREADS"
+
+
+def cast_threads() -> int:
+    """The ``nthreads`` of every ``cast_rays`` call, from :data:`THREADS_ENV` (0: open3d's default)."""
+    raw = os.environ.get(THREADS_ENV, "").strip()
+    if not raw:
+        return 0
+    try:
+        n = int(raw)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise ConfigError(f"${THREADS_ENV} = {raw!r}: expected a thread count >= 0 (0: every core)")
+    return n
 
 
 class RayCaster:
@@ -16,6 +37,7 @@ class RayCaster:
 
         check_scene(scene)
         self._o3d = o3d
+        self.threads = cast_threads()
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor(np.ascontiguousarray(scene.vertices, dtype=np.float32)),
@@ -37,7 +59,7 @@ class RayCaster:
         """``cast_rays`` on open3d rays, or on a (..., 6) float32 numpy array; returns the open3d dict."""
         if isinstance(rays, np.ndarray):
             rays = self._o3d.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32))
-        return self.scene.cast_rays(rays)
+        return self.scene.cast_rays(rays, nthreads=self.threads)
 
     def hit_distance(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """(N,) ray parameter of the first hit (inf on a miss) for numpy origins/directions (N, 3)."""

@@ -87,3 +87,13 @@ def test_out_that_is_a_file(capsys, tmp_path, two_bench):
     (tmp_path / "out").write_text("not a folder")
     assert "--out exists and is not a folder" in _err(capsys, _argv(two_bench, table, tmp_path / "out"))
     assert (tmp_path / "out").read_text() == "not a folder"
+
+
+def test_a_bad_cast_thread_count_in_the_environment(capsys, tmp_path, two_bench, monkeypatch):
+    monkeypatch.setenv("EVALTOOL_CAST_THREADS", "many")
+    table = write_table(tmp_path / "t.yaml")
+    assert "$EVALTOOL_CAST_THREADS = 'many': expected a thread count >= 0" in _err(capsys, _argv(two_bench, table, tmp_path / "out"))
+    assert not (tmp_path / "out" / "runs").exists()
+    mdir, root = two_bench
+    assert "$EVALTOOL_CAST_THREADS" in _err(capsys, ["run", "--benchmark", "test-two", "--manifests", str(mdir), "--datasets-root",
+                                                      str(root), "--out", str(tmp_path / "run"), "--quiet"])

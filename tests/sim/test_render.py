@@ -173,3 +173,23 @@ def test_a_strided_render_is_the_full_frame_at_those_pixels_bit_for_bit():
                 assert rgb_k is None and d_k.shape == depth[::k, ::k].shape
                 np.testing.assert_array_equal(d_k, depth[::k, ::k])
                 np.testing.assert_array_equal(ids_k, ids[::k, ::k])
+
+
+def test_cast_threads_come_from_the_environment_and_do_not_change_the_frame(big_room, monkeypatch):
+    from evaltool.sim.raycast import THREADS_ENV, cast_threads
+
+    T = camera_pose_habitat([0.3, 1.2, -0.4], 0.7, pitch=0.2)
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    assert cast_threads() == 0
+    depth, ids, _ = big_room.render(INTR, T, 0.0, 10.0, with_rgb=False)
+    depth, ids = depth.copy(), ids.copy()
+    monkeypatch.setenv(THREADS_ENV, "1")
+    one = Renderer(big_room.scene)
+    assert one.caster.threads == 1
+    d1, ids1, _ = one.render(INTR, T, 0.0, 10.0, with_rgb=False)
+    np.testing.assert_array_equal(d1, depth)
+    np.testing.assert_array_equal(ids1, ids)
+    for bad in ("two", "-1", "1.5"):
+        monkeypatch.setenv(THREADS_ENV, bad)
+        with pytest.raises(ConfigError, match=f"EVALTOOL_CAST_THREADS = '{bad}'"):
+            Renderer(big_room.scene)
