@@ -94,8 +94,10 @@ def _read_sidecar_stamp(side: Path) -> Any:
     return doc.get("generator") if isinstance(doc, dict) else None
 
 
-def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path):
-    """The scene of ``seed``, generated and exported once, then loaded back from its GLB."""
+def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path, *, force: bool = False):
+    """The scene of ``seed``, generated and exported once, then loaded back from its GLB. A GLB there
+    whose sidecar carries no generator stamp was not written by the builder: it is refused (never
+    overwritten) unless ``force``."""
     from evaltool.scenes.export import export_scene
     from evaltool.scenes.generator import GENERATOR_VERSION, GeneratorConfig, generate_scene
     from evaltool.scenes.generator.layout import LayoutConfig
@@ -106,8 +108,13 @@ def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path):
     config = GeneratorConfig(layout=replace(LayoutConfig(), **manifest.layout))
     side = glb.with_name(f"{scene_name(seed)}.objects.json")
     stamp = {"generator": {"version": GENERATOR_VERSION, "seed": int(seed), "layout": manifest.layout}}
-    current = side.is_file() and glb.is_file() and _read_sidecar_stamp(side) == stamp["generator"]
-    if not current:
+    found = _read_sidecar_stamp(side) if side.is_file() else None
+    if glb.is_dir() or side.is_dir():
+        raise ConfigError("is a folder where the build writes a scene file", path=glb if glb.is_dir() else side)
+    if glb.exists() and found is None and not force:
+        raise ConfigError(f"{glb.name} exists but was not written by `evaltool datasets build` (its sidecar "
+                          f"{side.name} has no generator stamp); move it away or pass --force to replace it", path=glb)
+    if not (glb.is_file() and found == stamp["generator"]):
         export_scene(generate_scene(seed, scene_id=sid, config=config), glb, extra=stamp)
     return load_scene(glb, scene_id=sid)
 
@@ -143,7 +150,7 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
     per_scene, candidates = [], 0
     for index, seed in enumerate(spec.scene_seeds):
         ts = time.perf_counter()
-        scene = ensure_scene(manifest, seed, bench_dir / "scenes")
+        scene = ensure_scene(manifest, seed, bench_dir / "scenes", force=force)
         navmap = compute_navigable_map(scene, preset.agent_radius, preset.agent_height)
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), index, 0xE915]))
         got = scene_episodes(

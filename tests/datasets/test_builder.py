@@ -145,3 +145,28 @@ def test_cli_list_and_build_up_to_date(built, capsys):
     assert main(["datasets", "--manifests", str(root), "build", "--benchmark", "tiny-r2r"]) == 0
     assert "up to date" in capsys.readouterr().out
     assert main(["datasets", "--manifests", str(root), "build", "--benchmark", "nope"]) == 2
+
+
+def test_a_scene_file_the_builder_did_not_write_is_never_overwritten(tmp_path):
+    from evaltool.datasets.builder import ensure_scene
+    from evaltool.datasets.manifest import BenchmarkManifest
+
+    m = SMALL["tiny-r2r"]
+    doc = {"name": "tiny-r2r", "generator_version": "1.0.0", "style": "r2r", "preset": "r2r", "layout": m["layout"],
+           "splits": {"val_unseen": m["split"]}}
+    (tmp_path / "tiny-r2r.yaml").write_text(yaml.safe_dump(doc))
+    manifest = find_manifests(tmp_path)["tiny-r2r"]
+    assert isinstance(manifest, BenchmarkManifest)
+    scenes = tmp_path / "build" / "tiny-r2r" / "scenes"
+    scenes.mkdir(parents=True)
+    mine = scenes / "scene_00011.glb"
+    mine.write_bytes(b"my own scan, not a generated apartment")
+    with pytest.raises(ConfigError, match="scene_00011.glb exists but was not written by `evaltool datasets build`"):
+        build_datasets(manifest_dir=tmp_path, out_root=tmp_path / "build")
+    assert mine.read_bytes() == b"my own scan, not a generated apartment"
+    (scenes / "scene_00011.objects.json").write_text('{"objects": []}')  # a sidecar without the stamp: still not ours
+    with pytest.raises(ConfigError, match="has no generator stamp"):
+        ensure_scene(manifest, 11, scenes)
+    scene = ensure_scene(manifest, 11, scenes, force=True)  # --force replaces it
+    assert len(scene.faces) > 0 and mine.read_bytes() != b"my own scan, not a generated apartment"
+    assert ensure_scene(manifest, 11, scenes).scene_id == scene.scene_id  # now the builder's: reused
