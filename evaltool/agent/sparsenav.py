@@ -148,14 +148,25 @@ class SparseNavConfig:
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected a count >= {0 if name == 'initial_turns' else 1}")
 
 
+class NoDecisions:
+    """The maker slot of an episode started without decisions: never consulted, sees no truth."""
+
+    name = "none"
+    privileged = False
+
+    def reset(self, task) -> None:
+        """Nothing to reset."""
+
+
 def candidate_dicts(candidates) -> list[dict[str, Any]]:
     """JSON-ready candidates for the log: id, kind, position (3, m), visited, projected."""
     return [{"id": int(c.id), "kind": c.kind.value, "position": [float(v) for v in c.position],
              "visited": bool(c.visited), "projected": bool(c.projected)} for c in candidates]
 
 
-class _Episode:
-    """The state of one episode of the loop (M_t, ids, follower, components) and its actions.
+class EpisodeLoop:
+    """The state of one episode of the loop (M_t, ids, follower, components) and its actions
+    (:meth:`SparseNavPolicy.start_episode` builds it; the open-loop replay drives it over a log).
 
     ``env`` is the simulator (trusted infrastructure, never handed to a component); ``truth`` reaches
     only the components whose class says ``privileged = True``.
@@ -305,7 +316,7 @@ class SparseNavPolicy(Policy):
         raw = self.config.segmenter_config
         self.segmenter_config = raw if isinstance(raw, seg_cls.Config) else build_dataclass(
             seg_cls.Config, raw, where="policy_config.segmenter_config")
-        self._trigger()  # validates trigger_config now
+        self.make_trigger()  # validates trigger_config now
         man_cls = INSTRUCTION_MANAGERS.get(self.config.instruction_manager)
         raw = self.config.instruction_manager_config
         man_config_cls = getattr(man_cls, "Config", None)
@@ -334,11 +345,11 @@ class SparseNavPolicy(Policy):
             out.append("semantics: none (no trigger, segmentation or landmark memory)")
             return tuple(out)
         out += make_segmenter(cfg.segmenter, self.segmenter_config).stand_ins
-        if self._trigger().needs_visibility and cfg.visibility_judge == "stand-in":
+        if self.make_trigger().needs_visibility and cfg.visibility_judge == "stand-in":
             out += VisibilityModel(cfg.visibility).stand_ins
         return tuple(out)
 
-    def _trigger(self):
+    def make_trigger(self):
         """The schedule's trigger: every decision, the ``periodic`` trigger, or the named one."""
         cfg = self.config
         if cfg.schedule == "continuous":
@@ -390,10 +401,11 @@ class SparseNavPolicy(Policy):
         return MapConfig(z_max=preset.agent_height, agent_radius=preset.agent_radius,
                          min_depth=max(0.05, preset.min_depth), max_depth=preset.max_depth)
 
-    def _start(self, env, truth: GroundTruth | None) -> _Episode:
-        """Build the episode's components: ground truth reaches only the privileged ones."""
+    def start_episode(self, env, truth: GroundTruth | None, *, decisions: bool = True) -> EpisodeLoop:
+        """Build the episode's components: ground truth reaches only the privileged ones. Without
+        ``decisions`` (an open-loop replay that only perceives) the maker is :class:`NoDecisions`."""
         cfg = self.config
-        maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config)
+        maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config) if decisions else NoDecisions()
         man_cls = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)
         manager = man_cls() if self.manager_config is None else man_cls(self.manager_config)
         truth = truth if truth is not None else GroundTruth.from_env(env)
@@ -407,16 +419,16 @@ class SparseNavPolicy(Policy):
             goals = manager.full(text, goals)
         task = TaskView.of(env.episode, goals, cfg.instruction_mode)
         maker.reset(task)
-        return _Episode(self, env, maker, manager, task, truth, self._grounding(env, truth))
+        return EpisodeLoop(self, env, maker, manager, task, truth, self.make_grounding(env, truth))
 
-    def _grounding(self, env, truth: GroundTruth | None):
+    def make_grounding(self, env, truth: GroundTruth | None):
         """Steps 3-4 for one episode (``None`` with scope ``none``); truth only to privileged parts."""
         from evaltool.perception.step import Grounding
 
         cfg = self.config
         if cfg.semantic_scope == "none":
             return None
-        trigger = self._trigger()
+        trigger = self.make_trigger()
         segmenter = make_segmenter(cfg.segmenter, self.segmenter_config)
         needing = [n for n, need in ((cfg.segmenter, segmenter.privileged), ("visibility stand-in", trigger.needs_visibility))
                    if need]
@@ -439,7 +451,7 @@ class SparseNavPolicy(Policy):
 
     def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
         """One episode; ``truth`` is the runner's ground-truth handle (built from ``env`` when omitted)."""
-        ep = self._start(env, truth)
+        ep = self.start_episode(env, truth)
         maker = ep.maker
         ep.observe(env.reset())
         ep.turn(self.config.initial_turns)

@@ -121,31 +121,11 @@ class LoggedAgent:
         raise ConfigError("open-loop replay: the logged agent does not act")
 
 
-class _NoDecisions:
-    """The maker slot of a strategy with ``decisions: false``: never consulted, sees no truth."""
-
-    name = "none"
-    privileged = False
-
-
 def _episode_state(policy, agent: LoggedAgent, handle, decisions: bool):
     """SparseNav's own per-episode state (M_t, q_t, the maker, candidate ids) for the logged agent, built
-    as the closed loop builds it (``SparseNavPolicy._start``); without decisions the maker is left out."""
-    from evaltool.agent.task import TaskView
-    from evaltool.perception.instructions import INSTRUCTION_MANAGERS
-
-    if decisions:
-        return policy._start(agent, handle)
-    from evaltool.agent.sparsenav import _Episode as Episode  # noqa: N814
-
-    cfg = policy.config
-    manager = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)()
-    text = agent.episode.instruction.text
-    goals = manager.decompose(text, handle if manager.privileged else None)
-    if cfg.instruction_mode == "full":
-        goals = manager.full(text, goals)
-    task = TaskView.of(agent.episode, goals, cfg.instruction_mode)
-    return Episode(policy, agent, _NoDecisions(), manager, task, handle, policy._grounding(agent, handle))
+    as the closed loop builds it (``SparseNavPolicy.start_episode``); without decisions the maker is
+    left out."""
+    return policy.start_episode(agent, handle, decisions=decisions)
 
 
 class _Records:
@@ -283,7 +263,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             row["notes"].append("no truth: the log has no /truth/visibility and no <log>.truth.json sidecar; "
                                 "trigger P/R needs annotated truth (docs/replay.md)")
 
-        # the strategy's components, built as the closed loop builds them (SparseNavPolicy._start)
+        # the strategy's components, built as the closed loop builds them (SparseNavPolicy.start_episode)
         from evaltool.agent.decision import DECISION_MAKERS
         from evaltool.logs.truth import log_ground_truth
         from evaltool.perception.instructions import INSTRUCTION_MANAGERS
@@ -295,7 +275,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         scene_needs = [n for n, c in ((cfg.decision_maker, maker_cls),) if c is not None and c.privileged]
         log_needs = [n for n, need in ((cfg.instruction_manager, INSTRUCTION_MANAGERS.get(cfg.instruction_manager).privileged),
                                        (cfg.segmenter, grounding_on and SEGMENTERS.get(cfg.segmenter).privileged),
-                                       ("visibility stand-in", grounding_on and policy._trigger().needs_visibility)) if need]
+                                       ("visibility stand-in", grounding_on and policy.make_trigger().needs_visibility)) if need]
         handle = None
         if scene_needs:
             root = options.scenes_root or src.scenes_root

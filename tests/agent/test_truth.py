@@ -136,7 +136,7 @@ def test_a_privileged_component_without_truth_is_one_clear_error(tiny_bench):
     env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r")
     bare = types.SimpleNamespace(episode=ep, preset=env.preset)
     with pytest.raises(ConfigError, match="privileged component.*oracle.*ground truth"):
-        make_policy("sparsenav", {"decision_maker": "oracle"})._start(bare, None)
+        make_policy("sparsenav", {"decision_maker": "oracle"}).start_episode(bare, None)
 
 
 def test_an_empty_instruction_is_one_clear_error_before_the_episode_runs(tiny_bench):
@@ -147,4 +147,4 @@ def test_an_empty_instruction_is_one_clear_error_before_the_episode_runs(tiny_be
     blank = replace(ep, instruction=replace(ep.instruction, text="  \n "))
     env = SimEnv(open_scene(ep.scene_id, root), blank, "r2r")
     with pytest.raises(PerceptionError, match="instruction text is empty"):
-        make_policy("sparsenav")._start(env, None)
+        make_policy("sparsenav").start_episode(env, None)
