@@ -84,6 +84,9 @@ class SparseNavConfig:
     visibility_judge_config: for ``vlm``: a :class:`~evaltool.agent.vlm.config.VLMClientConfig` mapping.
     map: M_G settings; ``None``: ``MapConfig`` defaults with the preset's agent height (z_max),
         agent radius (inflation) and depth range.
+    depth_stride: the pixel stride of those preset-derived map settings (``"auto"``: about two
+        samples per cell at the far end of the range, ``MapConfig.stride_for``; an integer >= 1
+        otherwise); with ``map`` given, its own ``depth_stride`` applies and this must stay ``"auto"``.
     candidates: candidate generation settings.
     follower: path-follower settings; ``None``: defaults. Its forward step and turn angle are always
         the preset's.
@@ -114,6 +117,7 @@ class SparseNavConfig:
     visibility_judge: str = "stand-in"
     visibility_judge_config: Any = None
     map: MapConfig | None = None
+    depth_stride: int | str = "auto"
     candidates: CandidateConfig = field(default_factory=CandidateConfig)
     follower: FollowerConfig | None = None
     bev_view: str = "agent_heading_up"
@@ -143,6 +147,9 @@ class SparseNavConfig:
             raise ConfigError("visibility_judge = 'vlm' needs visibility_judge_config (the chat model's client settings)")
         if self.frame_memory < 0:
             raise ConfigError(f"frame_memory = {self.frame_memory!r}: expected a count >= 0")
+        MapConfig(depth_stride=self.depth_stride)  # the same check as the map's own field
+        if self.map is not None and self.depth_stride != "auto":
+            raise ConfigError(f"depth_stride = {self.depth_stride!r} with a map: set map.depth_stride instead")
         for name in ("initial_turns", "max_idle_decisions", "idle_turns"):
             if getattr(self, name) < (0 if name == "initial_turns" else 1):
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected a count >= {0 if name == 'initial_turns' else 1}")
@@ -399,7 +406,8 @@ class SparseNavPolicy(Policy):
         if self.config.map is not None:
             return self.config.map
         return MapConfig(z_max=preset.agent_height, agent_radius=preset.agent_radius,
-                         min_depth=max(0.05, preset.min_depth), max_depth=preset.max_depth)
+                         min_depth=max(0.05, preset.min_depth), max_depth=preset.max_depth,
+                         depth_stride=self.config.depth_stride)
 
     def start_episode(self, env, truth: GroundTruth | None, *, decisions: bool = True) -> EpisodeLoop:
         """Build the episode's components: ground truth reaches only the privileged ones. Without

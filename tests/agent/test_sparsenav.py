@@ -165,3 +165,20 @@ def test_frame_stride_and_unread_settings_follow_what_the_components_read():
     assert make_policy("sparsenav", vlm).unread_config() == {}  # it sends the BEV render
     assert make_policy("sparsenav", {"map": {"depth_stride": 1}}).frame_stride(rxr) == 1
     assert make_policy("reference", None).frame_stride(rxr) == 1
+
+
+def test_depth_stride_sets_only_the_stride_of_the_preset_derived_map():
+    from evaltool.agent.policy import make_policy
+    from evaltool.errors import ConfigError
+    from evaltool.sim.presets import get_preset
+
+    rxr = get_preset("rxr")
+    mc = make_policy("sparsenav", {"depth_stride": 3}).map_config(rxr)
+    assert (mc.depth_stride, mc.z_max, mc.agent_radius, mc.max_depth) == (3, rxr.agent_height, rxr.agent_radius, rxr.max_depth)
+    assert make_policy("sparsenav", {"depth_stride": 3}).frame_stride(rxr) == 3
+    assert make_policy("sparsenav", None).map_config(rxr).depth_stride == "auto"
+    for bad in (0, "two", 1.5, True):
+        with pytest.raises(ConfigError, match="depth_stride"):
+            make_policy("sparsenav", {"depth_stride": bad})
+    with pytest.raises(ConfigError, match="set map.depth_stride instead"):
+        make_policy("sparsenav", {"depth_stride": 2, "map": {"depth_stride": 1}})
