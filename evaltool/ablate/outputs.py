@@ -98,7 +98,10 @@ def shared_run_notes(result, table) -> list[str]:
             unread = result.runs[key].policy.unread_config()
             where = f" ({split.key})" if len(table.splits) > 1 else ""
             if unread:
-                why = "; ".join(sorted({f"`{k}`: {v}" for k, v in unread.items()}))
+                by_reason: dict[str, list[str]] = {}
+                for k, v in sorted(unread.items()):
+                    by_reason.setdefault(v, []).append(f"`{k}`")
+                why = "; ".join(f"{', '.join(ks)}: {v}" for v, ks in by_reason.items())
                 notes.append(f"Rows {', '.join(names)}{where} are one run, equal by construction: they differ only "
                              f"in settings no component of this policy reads ({why}).")
             else:
