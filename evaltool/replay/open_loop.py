@@ -121,13 +121,6 @@ class LoggedAgent:
         raise ConfigError("open-loop replay: the logged agent does not act")
 
 
-def _episode_state(policy, agent: LoggedAgent, handle, decisions: bool):
-    """SparseNav's own per-episode state (M_t, q_t, the maker, candidate ids) for the logged agent, built
-    as the closed loop builds it (``SparseNavPolicy.start_episode``); without decisions the maker is
-    left out."""
-    return policy.start_episode(agent, handle, decisions=decisions)
-
-
 class _Records:
     """Hooks that keep what the loop's perception step reports at each decision."""
 
@@ -291,7 +284,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             raise ConfigError(f"privileged component(s) {', '.join(log_needs)} need the log's ground truth (a --record log "
                               "with /truth/objects and /truth/instances); this log has none")
         agent = LoggedAgent(episode, preset, steps)
-        ep = _episode_state(policy, agent, handle, strategy.config.decisions)
+        ep = policy.start_episode(agent, handle, decisions=strategy.config.decisions)  # as the closed loop builds it
         maker = ep.maker if strategy.config.decisions else None
         cutoff = None
         if reader.damage:  # frames past the last surviving pose would get a stale one

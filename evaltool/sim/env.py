@@ -213,15 +213,16 @@ class SimEnv:
         full, else that pose rendered in full with the same depth noise draws (nothing advances)."""
         import copy
 
-        key = (self._resets, len(self._actions))
-        if self._last is not None and self._last[0] == key:
+        if self._last is not None and self._last[0] == self._pose_key():
             obs, rng = self._last[1], self._last[2]
             if obs.extras.get("frame_stride", 1) == 1:
                 return obs
-            full = self._observe_full(None if rng is None else copy.deepcopy(rng))
-            self._last = (key, full, None)
-            return full
+            return self._observe_full(None if rng is None else copy.deepcopy(rng))  # kept in _last
         return self._observe_full(self._rng)  # acted since the last observe: what observe() gives
+
+    def _pose_key(self) -> tuple[int, int]:
+        """Which pose the last observation is of: (resets, records) change with every reset and action."""
+        return self._resets, len(self._actions)
 
     def _observe_sparse(self) -> Observation:
         import copy
@@ -237,7 +238,7 @@ class SimEnv:
             before = copy.deepcopy(self._rng)
             depth = self.noise.apply(depth, self._rng)
         obs = self._observation(depth, T, None, None, {"frame_stride": k})
-        self._last = ((self._resets, len(self._actions)), obs, before)
+        self._last = (self._pose_key(), obs, before)
         return obs
 
     def _observe_full(self, rng) -> Observation:
@@ -251,7 +252,7 @@ class SimEnv:
         if rng is not None:
             depth = self.noise.apply(depth, rng)
         obs = self._observation(depth, T, rgb, ids, {})
-        self._last = ((self._resets, len(self._actions)), obs, None)
+        self._last = (self._pose_key(), obs, None)
         return obs
 
     def _observation(self, depth, T, rgb, ids, extra: dict) -> Observation:
