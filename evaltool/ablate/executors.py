@@ -21,8 +21,14 @@ from evaltool.registry import Registry
 EXECUTORS: Registry = Registry("executor")
 
 
-def _process_main(session: str, runs: dict[str, RunWork], tasks, results) -> None:
-    """A local worker process: run units from ``tasks`` until ``None``, results to ``results``."""
+def _process_main(session: str, runs: dict[str, RunWork], tasks, results, workers: int = 1) -> None:
+    """A local worker process: run units from ``tasks`` until ``None``, results to ``results``; ray
+    casting on its share of the cores (one of ``workers``) unless $EVALTOOL_CAST_THREADS is set."""
+    import os
+
+    from evaltool.sim.raycast import default_threads
+
+    default_threads(os.environ, workers)
     try:
         worker = Worker(runs)
         while True:
@@ -57,7 +63,7 @@ def run_local(session: str, runs: dict[str, RunWork], units: list[Unit], *, jobs
     n = min(jobs, len(units))
     for _ in range(n):
         tasks.put(None)
-    procs = [ctx.Process(target=_process_main, args=(session, runs, tasks, results), daemon=True) for _ in range(n)]
+    procs = [ctx.Process(target=_process_main, args=(session, runs, tasks, results, n), daemon=True) for _ in range(n)]
     for p in procs:
         p.start()
     left = len(units)
@@ -103,6 +109,17 @@ def _check_address(address: str) -> None:
                           "(`ray start --head`) or drop --address to start a local instance") from None
 
 
+def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[EpisodeDone]:
+    """A Ray task (one CPU): the unit's results, ray casting on one thread unless $EVALTOOL_CAST_THREADS is set."""
+    import os
+
+    from evaltool.sim.raycast import THREADS_ENV
+
+    if not os.environ.get(THREADS_ENV, "").strip():
+        os.environ[THREADS_ENV] = "1"
+    return run_unit_list(session, runs, unit)
+
+
 @EXECUTORS.register("ray")
 def run_ray(session: str, runs: dict[str, RunWork], units: list[Unit], *, jobs: int, address: str | None = None
             ) -> Iterator[EpisodeDone]:
@@ -120,7 +137,7 @@ def run_ray(session: str, runs: dict[str, RunWork], units: list[Unit], *, jobs: 
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise ConfigError(f"Ray did not start{' at ' + address if address else ''}: {str(exc).splitlines()[0]}") from None
     try:
-        task = ray.remote(num_cpus=1)(run_unit_list)
+        task = ray.remote(num_cpus=1)(_ray_unit)
         runs_ref = ray.put(runs)
         pending = [task.remote(session, runs_ref, u) for u in units]
         while pending:

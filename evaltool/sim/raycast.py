@@ -10,9 +10,19 @@ from evaltool.errors import ConfigError
 from evaltool.scenes.scene import Scene
 from evaltool.sim.meshcheck import check_scene
 
-#: environment variable: threads per ``cast_rays`` call (0 or unset: open3d's default, every core);
-#: ``1`` keeps each process on one core, e.g. one per ablation worker (docs/performance.md)
+#: environment variable: threads per ``cast_rays`` call (0 or unset: open3d's default, every core;
+#: a pool's workers default to their share of the cores, :func:`default_threads`); ``1`` keeps each
+#: process on one core (docs/performance.md)
 THREADS_ENV = "EVALTOOL_CAST_THREADS"
+
+
+def default_threads(env: dict, workers: int) -> None:
+    """In a worker process of a pool of ``workers`` on this machine: open3d's casting threads become
+    the worker's share of the cores (``cores // workers``, at least 1) unless :data:`THREADS_ENV` says
+    otherwise. With every worker casting on every core the workers only contend (docs/performance.md);
+    the frames are the same either way."""
+    if not env.get(THREADS_ENV, "").strip():
+        env[THREADS_ENV] = str(max(1, (os.cpu_count() or 1) // max(1, workers)))
 
 
 def cast_threads() -> int:

@@ -193,3 +193,23 @@ def test_cast_threads_come_from_the_environment_and_do_not_change_the_frame(big_
         monkeypatch.setenv(THREADS_ENV, bad)
         with pytest.raises(ConfigError, match=f"EVALTOOL_CAST_THREADS = '{bad}'"):
             Renderer(big_room.scene)
+
+
+def test_a_pool_worker_casts_on_its_share_of_the_cores_unless_told(monkeypatch):
+    import os
+
+    from evaltool.sim.raycast import THREADS_ENV, default_threads
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    env: dict = {}
+    default_threads(env, 2)
+    assert env[THREADS_ENV] == "4"
+    env = {}
+    default_threads(env, 16)  # more workers than cores: one thread each, never 0 (0 means every core)
+    assert env[THREADS_ENV] == "1"
+    env = {THREADS_ENV: "3"}
+    default_threads(env, 2)  # the user's setting wins
+    assert env[THREADS_ENV] == "3"
+    env = {THREADS_ENV: " "}
+    default_threads(env, 4)
+    assert env[THREADS_ENV] == "2"
