@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from evaltool.ablate.suite import Missing
+from evaltool.ablate.suite import Missing, row_mapping
 from evaltool.reports.ablation import (
     Cell,
     build_table,
@@ -96,6 +96,11 @@ def shared_run_notes(result, table) -> list[str]:
             if len(names) < 2:
                 continue
             unread = result.runs[key].policy.unread_config()
+            # name only the unread settings these rows set differently (all of them if none is told apart)
+            by_name = {r.name: r for r in table.rows}
+            pcs = [row_mapping(table, by_name[n], split).get("policy_config") or {} for n in names]
+            differ = {k for k in set().union(*pcs) if len({repr(pc.get(k)) for pc in pcs}) > 1}
+            unread = {k: v for k, v in unread.items() if k in differ} or unread
             where = f" ({split.key})" if len(table.splits) > 1 else ""
             if unread:
                 by_reason: dict[str, list[str]] = {}
@@ -106,6 +111,38 @@ def shared_run_notes(result, table) -> list[str]:
                              f"in settings no component of this policy reads ({why}).")
             else:
                 notes.append(f"Rows {', '.join(names)}{where} have identical configs: one run.")
+    return notes
+
+
+def depth_stride_notes(result, table) -> list[str]:
+    """A note per split where rows set the obstacle map's depth stride instead of its automatic one
+    (``SparseNavConfig.depth_stride``): the map then reads fewer (or more) pixels than the camera's
+    own rule would, which a reader of the numbers should know."""
+    import dataclasses
+
+    notes = []
+    for split in table.splits:
+        by_stride: dict[int, list[str]] = {}
+        st = None
+        for row in table.rows:
+            key = result.cell_runs.get((table.id, row.name, split.key))
+            if key is None:
+                continue
+            st = result.runs[key]
+            pc = getattr(st.policy, "config", None)
+            stride = getattr(pc, "depth_stride", "auto")
+            if stride == "auto" or getattr(pc, "map", None) is not None:
+                continue
+            by_stride.setdefault(int(stride), []).append(row.name)
+        for k, names in sorted(by_stride.items()):
+            intr = st.preset.depth_intrinsics
+            auto = dataclasses.replace(st.policy.map_config(st.preset), depth_stride="auto").stride_for(intr)
+            if k == auto:
+                continue
+            every = "every depth pixel" if k == 1 else f"every {({2: '2nd', 3: '3rd'}).get(k, f'{k}th')} depth pixel along both axes"
+            notes.append(f"{split.key}: the obstacle map reads {every} in rows "
+                         f"{', '.join(names)} (`depth_stride: {k}`; the automatic stride for this {intr.width}x"
+                         f"{intr.height} camera is {auto}): see docs/ablations.md, \"Depth stride\".")
     return notes
 
 
@@ -120,7 +157,7 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
     for table in result.tables:
         cells, splits = _table_cells(result, table)
         rep = build_table(table.id, table.title, table.default, splits, [r.name for r in table.rows], cells,
-                          paper_source=table.paper_source, notes=[*table.notes, *shared_run_notes(result, table)],
+                          paper_source=table.paper_source, notes=[*table.notes, *shared_run_notes(result, table), *depth_stride_notes(result, table)],
                           n_boot=n_boot)
         files = {
             "md": format_markdown(rep), "csv": format_csv(rep), "tex": format_latex(rep),

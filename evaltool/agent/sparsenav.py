@@ -390,10 +390,14 @@ class SparseNavPolicy(Policy):
 
     def unread_config(self) -> dict[str, str]:
         cfg = self.config
-        if DECISION_MAKERS.get(cfg.decision_maker).reads_bev:
-            return {}
-        why = f"the {cfg.decision_maker} decision maker reads no BEV image"
-        return {"bev_view": why, "bev_size": why}
+        maker = DECISION_MAKERS.get(cfg.decision_maker)
+        out = {}
+        if not maker.reads_bev:
+            why = f"the {cfg.decision_maker} decision maker reads no BEV image"
+            out.update(bev_view=why, bev_size=why)
+        if not maker.needs_rgb:  # E_t reaches only the maker (the loop pushes frames; nothing else reads them)
+            out["frame_memory"] = f"the {cfg.decision_maker} decision maker reads no frames of E_t"
+        return out
 
     def frame_stride(self, preset) -> int:
         """The map's depth stride for the preset's camera, unless something reads whole frames between

@@ -179,8 +179,33 @@ def test_rows_that_differ_only_in_settings_the_maker_never_reads_are_one_run(two
     assert len(runs) == 1 and len(next(iter(runs.values())).labels) == 3  # oracle reads no BEV image
     notes = shared_run_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), table)
     assert len(notes) == 1 and "global, north-up, heading-up are one run" in notes[0] and "`bev_view`" in notes[0]
+    assert "frame_memory" not in notes[0]  # unread too, but these rows do not set it apart: not named
+    two = load_table(write_table(tmp_path / "frames.yaml", BEV_TABLE.format(maker="oracle", extra="").replace(
+        "set: {{bev_view: global_north_up}}".replace("{{", "{").replace("}}", "}"), "set: {frame_memory: 0}")))
+    _, runs, cell_run = plan([two], _options(two_bench, tmp_path / "f"))
+    assert len(runs) == 1
+    note = shared_run_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), two)[0]
+    assert "`frame_memory`: the oracle decision maker reads no frames of E_t" in note and "`bev_view`" in note
     vlm = load_table(write_table(tmp_path / "bevs-vlm.yaml", BEV_TABLE.format(
         maker="vlm", extra=", decision_maker_config: {dry_run: true, client: {model: test-model}}")))
     _, runs, cell_run = plan([vlm], _options(two_bench, tmp_path / "v"))
     assert len(runs) == 3  # the VLM maker sends the BEV render: three runs
     assert shared_run_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), vlm) == []
+
+
+def test_a_depth_stride_other_than_the_cameras_own_is_said_under_the_table(two_bench, tmp_path):
+    from types import SimpleNamespace
+
+    from evaltool.ablate.outputs import depth_stride_notes
+    from evaltool.ablate.runner import plan
+    from evaltool.ablate.suite import load_table
+
+    text = BEV_TABLE.format(maker="oracle", extra=", depth_stride: 2")
+    table = load_table(write_table(tmp_path / "strided.yaml", text))
+    _, runs, cell_run = plan([table], _options(two_bench, tmp_path / "o"))
+    notes = depth_stride_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), table)  # test-two: the r2r camera
+    assert len(notes) == 1 and "every 2nd depth pixel along both axes in rows global, north-up, heading-up" in notes[0]
+    assert "the automatic stride for this 256x256 camera is 1" in notes[0]
+    plain = load_table(write_table(tmp_path / "plain.yaml", BEV_TABLE.format(maker="oracle", extra="")))
+    _, runs, cell_run = plan([plain], _options(two_bench, tmp_path / "p"))
+    assert depth_stride_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), plain) == []
