@@ -21,6 +21,12 @@ A sub-goal whose landmark is unknown while the next one's is in M_S completes (p
 progress q_t (progress tracking off) it cannot know which sub-goal is active and heads for the final
 sub-goal's landmark. When every sub-goal is complete it stops.
 
+In ``full`` instruction mode the one sub-goal is the whole instruction and its labels are every
+landmark in the order the instruction names them, so the route's order: the rules head for the
+latest-named landmark already in M_S (the farthest known point along the route), explore on once
+they reach one that is not the last, and stop only at the last-named landmark (within
+``stop_radius``, or when no candidate gets closer to it).
+
 What can change its choices: the instruction manager and instruction mode (which sub-goals and
 labels), progress tracking, the semantic scope, schedule, trigger, segmenter and landmark memory (what
 M_S holds and when), the candidate set, the step budget. What cannot: the BEV view and size and the
@@ -145,6 +151,7 @@ class RuleFollower:
         self.cfg = cfg
         self.closest: dict[int, float] = {}  # sub-goal index -> closest approach to its landmark (m)
         self.searching: dict[int, int] = {}  # sub-goal index -> decisions spent looking for its landmark
+        self.reached = -1  # whole-instruction mode: index of the latest-named label reached so far
 
     # --- choosing among candidates --------------------------------------------------------------
     def _toward(self, target: np.ndarray, agent: np.ndarray, cands) -> tuple[object | None, float]:
@@ -181,10 +188,43 @@ class RuleFollower:
         return cands[i] if lateral[i] >= self.cfg.turn_min_lateral else None
 
     # --- one decision ---------------------------------------------------------------------------
-    def decide(self, sub_goals, active: int | None, memory: list[Landmark], agent, heading, cands) -> Decision:
-        """``active``: index of the active sub-goal (``None``: progress unknown; ``len`` = all done)."""
+    def along_route(self, labels, memory: list[Landmark], agent, heading, cands) -> Decision:
+        """Whole-instruction mode: ``labels`` in route order (see the module)."""
+        final = len(labels) - 1
+        known = [(k, hit[0]) for k, lab in enumerate(labels) if k > self.reached
+                 for hit in [_match((lab,), memory, agent)] if hit]
+        tag = f"whole instruction ({len(labels)} landmarks)"
+        if not known:
+            c, why = self.explore(agent, heading, cands)
+            if c is None:
+                return Decision(None, stop=True, rationale=f"{tag}: no landmark ahead in memory and nothing left to explore: stop")
+            return Decision(c.id, rationale=f"{tag}: no landmark ahead in memory; {why}")
+        k, mark = known[-1]
+        here = float(np.hypot(*(mark.plane - agent)))
+        best, gain = self._toward(mark.plane, agent, cands)
+        stuck = best is None or gain < self.cfg.min_gain
+        where = f"landmark {k + 1}/{final + 1} {mark.label} {here:.1f} m away"
+        if k == final:
+            if here <= self.cfg.stop_radius or stuck:
+                reason = "within stop radius" if here <= self.cfg.stop_radius else "no candidate gets closer"
+                return Decision(None, stop=True, rationale=f"{tag}: last {where}, {reason}: stop")
+            return Decision(best.id, rationale=f"{tag}: last {where}; candidate {best.id} gets {gain:.1f} m closer")
+        if here <= self.cfg.reach_radius or stuck:
+            self.reached = k
+            c, why = self.explore(agent, heading, cands)
+            if c is None:
+                return Decision(None, stop=True, rationale=f"{tag}: at {where}, nothing left to explore: stop")
+            return Decision(c.id, rationale=f"{tag}: at {where}, reached; {why}")
+        return Decision(best.id, rationale=f"{tag}: {where}; candidate {best.id} gets {gain:.1f} m closer")
+
+    def decide(self, sub_goals, active: int | None, memory: list[Landmark], agent, heading, cands,
+               whole: bool = False) -> Decision:
+        """``active``: index of the active sub-goal (``None``: progress unknown; ``len`` = all done);
+        ``whole``: the one sub-goal is the whole instruction (``full`` mode), its labels in route order."""
         agent = np.asarray(agent, dtype=float)
         n = len(sub_goals)
+        if whole and n == 1 and getattr(sub_goals[0], "landmarks", ()):
+            return self.along_route(tuple(sub_goals[0].landmarks), memory, agent, heading, cands)
         if n == 0:
             c, why = self.explore(agent, heading, cands)
             return Decision(None if c is None else c.id, stop=c is None, rationale=f"no sub-goals; {why}")
@@ -277,14 +317,23 @@ class LanguageRulesMaker(DecisionMaker):
         if not hasattr(self, "_rules"):
             self.reset(getattr(ctx, "task", None))
         subs, active, memory = self._inputs(ctx)
-        return self._rules.decide(subs, active, memory, ctx.agent_plane, ctx.heading, list(ctx.candidates))
+        return self._rules.decide(subs, active, memory, ctx.agent_plane, ctx.heading, list(ctx.candidates),
+                                  whole=self._whole(ctx))
+
+    @staticmethod
+    def _whole(ctx: DecisionContext) -> bool:
+        return getattr(getattr(ctx, "task", None), "mode", None) == "full"
 
     def check_stop(self, ctx: DecisionContext) -> str | None:
-        """Stop on the way when the final sub-goal's landmark is within ``stop_radius``."""
+        """Stop on the way when the final sub-goal's landmark (in ``full`` mode: the instruction's
+        last-named landmark) is within ``stop_radius``."""
         subs, active, memory = self._inputs(ctx)
         if not subs or (active is not None and active != len(subs) - 1):
             return None
-        found = _match(tuple(getattr(subs[-1], "landmarks", ()) or ()), memory, np.asarray(ctx.agent_plane, dtype=float))
+        labels = tuple(getattr(subs[-1], "landmarks", ()) or ())
+        if self._whole(ctx):
+            labels = labels[-1:]
+        found = _match(labels, memory, np.asarray(ctx.agent_plane, dtype=float))
         if found:
             d = float(np.hypot(*(found[0].plane - np.asarray(ctx.agent_plane, dtype=float))))
             if d <= self.config.stop_radius:

@@ -127,3 +127,39 @@ def test_rules_look_ahead_query_lets_an_unseen_step_complete():
     assert d.subinstruction_complete and not d.stop and "the next one is known" in d.rationale
     d = follower.decide(goals, p.active, [], (0.0, 0.0), 0.0, JUNCTION)
     assert not d.subinstruction_complete  # nothing localized: it keeps looking (patience 0)
+
+
+def test_whole_instruction_heads_for_the_latest_named_known_landmark_and_stops_only_at_the_last():
+    # full mode: one sub-goal, every label in the order the instruction names them (the route's order)
+    whole = [sub("Walk past the table, go through the door and stop by the bed.", ["table", "door", "bed"], "walk")]
+    table, bed = Landmark("table", np.array([1.0, 4.0])), Landmark("bed", np.array([1.0, -4.0]))
+    d = RuleFollower(LanguageRulesConfig()).decide(whole, 0, [table, bed], (0.0, 0.0), 0.0, JUNCTION, whole=True)
+    assert d.candidate_id == 2 and not d.stop  # toward the bed, past the nearer table
+    rules = RuleFollower(LanguageRulesConfig())
+    at_table = rules.decide(whole, 0, [Landmark("table", np.array([0.5, 0.0]))], (0.0, 0.0), 0.0, JUNCTION, whole=True)
+    assert not at_table.stop and "reached" in at_table.rationale  # the first landmark is not where it ends
+    on = rules.decide(whole, 0, [Landmark("table", np.array([0.5, 0.0]))], (3.0, 0.0), 0.0, JUNCTION, whole=True)
+    assert not on.stop and "no landmark ahead" in on.rationale  # it does not walk back to the table
+    near_bed = rules.decide(whole, 0, [table, bed], (1.0, -3.0), 0.0, JUNCTION, whole=True)
+    assert near_bed.stop and "last landmark 3/3 bed" in near_bed.rationale
+    # without the flag the same sub-goal is an ordinary last step: it stops at the first label it knows
+    assert RuleFollower(LanguageRulesConfig()).decide(whole, 0, [table, bed], (0.8, 3.5), 0.0, JUNCTION).stop
+
+
+def test_check_stop_in_full_mode_waits_for_the_last_named_landmark():
+    from evaltool.agent.decision import DecisionContext
+    from evaltool.agent.task import TaskView
+
+    goals = (sub("Walk past the table and stop by the bed.", ["table", "bed"], "walk"),)
+    maker = DECISION_MAKERS.get("language-rules")(LanguageRulesConfig())
+    state = NS(landmarks=[NS(label="table", plane=np.array([1.0, 0.0])), NS(label="bed", plane=np.array([6.0, 0.0]))],
+               progress=None)
+
+    def ctx(mode, at):
+        task = TaskView("e", "s", goals[0].text, None, goals, mode)
+        return DecisionContext(task=task, index=0, step=0, agent_plane=np.asarray(at, float), heading=0.0,
+                               candidates=[], omap=None, state=state)
+
+    assert maker.check_stop(ctx("subinstructions", (1.2, 0.0)))  # the first label near: an ordinary last step stops
+    assert maker.check_stop(ctx("full", (1.2, 0.0))) is None
+    assert "final landmark bed" in maker.check_stop(ctx("full", (5.5, 0.0)))
