@@ -4,7 +4,7 @@
 # values (a VLM) stand beside it only for orientation.
 table: waypoints_oracle
 title: "Waypoint candidate sets with oracle decisions (stand-in), gen-r2r Val-Unseen"
-base: {policy: sparsenav, policy_config: {decision_maker: oracle, semantic_scope: none}}
+base: {policy: sparsenav, policy_config: {decision_maker: oracle, semantic_scope: none, depth_stride: 2}}
 splits:
   - {benchmark: gen-r2r, split: val_unseen, metrics: [sr, spl, ne, osr, ndtw]}
 default: frontier+front+sides
