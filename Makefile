@@ -57,8 +57,9 @@ ablations: setup
 	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
 
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with
-# open3d casting rays on every core (the default: --jobs 1 already uses both cores while it renders), and
-# with one ray-casting thread per worker (EVALTOOL_CAST_THREADS=1: the process pool's own scaling).
+# the defaults (--jobs 1 casts rays on every core, so it already uses both cores while it renders; each
+# of the pool's workers casts on its share, one core here), and with one ray-casting thread in every
+# process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling).
 SCALING_RUN = $(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --quiet --no-examples
 ablations-scaling: setup
 	rm -rf reports/out/scaling
@@ -67,7 +68,7 @@ ablations-scaling: setup
 	EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1-t1 > /dev/null
 	EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2-t1 > /dev/null
 	@$(PY) -c 'from evaltool.ablate.summary import scaling_line as s; d = "reports/out/scaling/"; \
-	print(s(d + "jobs1", d + "jobs2"), "[ray casting on every core]"); print(s(d + "jobs1-t1", d + "jobs2-t1"), "[one ray-casting thread per worker]")'
+	print(s(d + "jobs1", d + "jobs2"), "[defaults: --jobs 1 casts on every core, a worker on its share]"); print(s(d + "jobs1-t1", d + "jobs2-t1"), "[one ray-casting thread in every process]")'
 
 # The CI regression gate: a fresh quick suite against the committed baseline (exit 1 on a regression).
 gate: setup

@@ -122,27 +122,28 @@ def depth_stride_notes(result, table) -> list[str]:
 
     notes = []
     for split in table.splits:
-        by_stride: dict[int, list[str]] = {}
-        st = None
+        by_stride: dict[tuple[int, int], list[str]] = {}  # (stride, automatic stride) -> rows
+        intr = None
         for row in table.rows:
             key = result.cell_runs.get((table.id, row.name, split.key))
             if key is None:
                 continue
             st = result.runs[key]
-            pc = getattr(st.policy, "config", None)
+            if not hasattr(st.policy, "map_config"):  # a policy without an obstacle map (reference)
+                continue
+            pc = st.policy.config
             stride = getattr(pc, "depth_stride", "auto")
             if stride == "auto" or getattr(pc, "map", None) is not None:
                 continue
-            by_stride.setdefault(int(stride), []).append(row.name)
-        for k, names in sorted(by_stride.items()):
             intr = st.preset.depth_intrinsics
             auto = dataclasses.replace(st.policy.map_config(st.preset), depth_stride="auto").stride_for(intr)
-            if k == auto:
-                continue
+            if int(stride) != auto:
+                by_stride.setdefault((int(stride), auto), []).append(row.name)
+        for (k, auto), names in sorted(by_stride.items()):
             every = "every depth pixel" if k == 1 else f"every {({2: '2nd', 3: '3rd'}).get(k, f'{k}th')} depth pixel along both axes"
-            notes.append(f"{split.key}: the obstacle map reads {every} in rows "
-                         f"{', '.join(names)} (`depth_stride: {k}`; the automatic stride for this {intr.width}x"
-                         f"{intr.height} camera is {auto}): see docs/ablations.md, \"Depth stride\".")
+            notes.append(f"{split.key}: the obstacle map reads {every} in rows {', '.join(names)} (`depth_stride: {k}`; "
+                         f"the automatic stride for this {intr.width}x{intr.height} camera is {auto}): see "
+                         "docs/ablations.md, \"Depth stride\".")
     return notes
 
 

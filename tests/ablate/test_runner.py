@@ -200,7 +200,7 @@ def test_a_depth_stride_other_than_the_cameras_own_is_said_under_the_table(two_b
     from evaltool.ablate.runner import plan
     from evaltool.ablate.suite import load_table
 
-    text = BEV_TABLE.format(maker="oracle", extra=", depth_stride: 2")
+    text = BEV_TABLE.format(maker="oracle", extra=", depth_stride: 2") + "  - {name: reference, run: {policy: reference}}\n"
     table = load_table(write_table(tmp_path / "strided.yaml", text))
     _, runs, cell_run = plan([table], _options(two_bench, tmp_path / "o"))
     notes = depth_stride_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), table)  # test-two: the r2r camera
