@@ -1,9 +1,11 @@
 """Dynamic time warping for path fidelity (nDTW, SDTW).
 
 ``exact``: the DTW of Ilharco et al. (2019), D[i, j] = c[i, j] + min(D[i-1, j], D[i, j-1], D[i-1, j-1]),
-computed without a per-cell Python loop: along a row, ``D[i, j] = min(a[j], D[i, j-1]) + c[i, j]`` with
-``a[j] = min(D[i-1, j], D[i-1, j-1])`` is a min-plus prefix scan, ``D[i, j] = S[j] + cummin_k(a[k] - S[k-1])``
-with ``S`` the running sum of the row's costs, and many episodes are scanned at once as a padded batch.
+computed without a per-cell Python loop: the cells of one anti-diagonal (i + j = k) depend only on the
+two diagonals before it, so each diagonal is a few vector operations over all its cells, and many
+episodes are swept at once as a padded batch. Every cell is the textbook recurrence's own expression
+(one addition after exact minima), so the values are those of the plain O(n*m) loop given the same
+point costs.
 
 ``fastdtw``: the approximation of Salvador & Chan as implemented by the ``fastdtw`` package (radius 1),
 which VLN-CE uses by default; re-implemented step for step (coarsening by pairwise means, window
@@ -17,7 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 
 DTW_MODES = ("exact", "fastdtw")
-_BATCH = 128
+_BATCH = 256
+_N_BIN = 16
 
 
 def pairwise_euclidean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -25,88 +28,91 @@ def pairwise_euclidean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=-1))
 
 
+def _diagonal_rows(k: int, N: int, M: int) -> tuple[int, int]:
+    """The rows ``lo..hi`` of anti-diagonal ``k`` of an (N, M) table (its cells are (i, k - i))."""
+    return max(0, k - M + 1), min(k, N - 1)
+
+
+def _step(k: int, lo: int, hi: int, c: np.ndarray, prev1: np.ndarray, prev2: np.ndarray, cur: np.ndarray,
+          best: np.ndarray) -> None:
+    """Diagonal ``k`` of D from its costs ``c`` (rows lo..hi, first axis) and the two diagonals before.
+
+    The diagonals are stored by row in slots ``i + 1``; slot 0 is the i = -1 border and stays inf, and
+    a slot outside a diagonal's rows is never read by the next two, so no slot needs resetting.
+    """
+    if k == 0:
+        cur[1] = c[0]  # D[0, 0] = c[0, 0]
+        return
+    b = best[: hi - lo + 1]
+    np.minimum(prev1[lo : hi + 1], prev1[lo + 1 : hi + 2], out=b)  # D[i-1, j], D[i, j-1]
+    np.minimum(b, prev2[lo : hi + 1], out=b)  # D[i-1, j-1]
+    np.add(c, b, out=cur[lo + 1 : hi + 2])
+
+
 def dtw_from_cost(cost: np.ndarray) -> float:
     """Exact DTW of a precomputed (N, M) point-cost matrix (any distance, e.g. graph shortest paths)."""
     c = np.asarray(cost, dtype=float)
     if c.ndim != 2 or 0 in c.shape:
         raise ValueError(f"cost matrix must be 2-D and non-empty, got shape {c.shape}")
-    return float(_scan_batch(c[:, None, :], np.array([c.shape[0]]), np.array([c.shape[1]]))[0])
+    N, M = c.shape
+    flipped = c[:, ::-1]  # anti-diagonal k of c is diagonal M-1-k of the flipped matrix, rows ascending
+    prev2, prev1, cur = (np.full(N + 1, np.inf) for _ in range(3))
+    best = np.empty(N)
+    for k in range(N + M - 1):
+        lo, hi = _diagonal_rows(k, N, M)
+        _step(k, lo, hi, np.diagonal(flipped, offset=M - 1 - k), prev1, prev2, cur, best)
+        prev2, prev1, cur = prev1, cur, prev2
+    return float(prev1[N])
 
 
-_PAD = 1.0e6  # coordinate of padding points: far from everything, finite (no inf - inf in the scan)
-
-
-def _scan_batch(cost: np.ndarray, n: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Exact DTW for a padded batch ``cost`` laid out (N, B, M): episode b uses ``cost[:n[b], b, :m[b]]``."""
-    N, B, M = cost.shape
-    out = np.empty(B)
-    rows = np.arange(B)
-    # S[i, j], running sums along every row of every episode at once; a loop of M vector additions
-    # is several times faster than np.cumsum along the short last axis
-    prefix = np.empty_like(cost)
-    prefix[:, :, 0] = cost[:, :, 0]
-    for j in range(1, M):
-        np.add(prefix[:, :, j - 1], cost[:, :, j], out=prefix[:, :, j])
-    shifted = prefix - cost  # S[i, j-1]
-    t = np.empty((B, M))
-    d = np.empty((B, M))
-    a = np.full((B, M), np.inf)
-    a[:, 0] = 0.0
-    for i in range(N):
-        np.subtract(a, shifted[i], out=t)
-        np.minimum.accumulate(t, axis=1, out=t)
-        np.add(t, prefix[i], out=d)
-        done = n == i + 1
-        if done.any():
-            out[done] = d[rows[done], m[done] - 1]
-        a[:, 0] = d[:, 0]
-        np.minimum(d[:, 1:], d[:, :-1], out=a[:, 1:])
-    return np.maximum(out, 0.0)
+_PAD = 1.0e6  # coordinate of padding points: far from everything, finite
 
 
 def _pass_batch(P: np.ndarray, R: np.ndarray, n: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_scan_batch` of the Euclidean costs between padded paths ``P`` (3, N, B, 1) and references
-    ``R`` (3, 1, B, M), one row of costs at a time, and the per-reference-point minimum over the path.
+    """Exact DTW of the Euclidean costs between padded paths ``P`` (3, N, B) and references ``R``
+    (3, M, B), episode b using ``P[:, :n[b], b]`` and ``R[:, :m[b], b]``, and the per-reference-point
+    distance to the nearest path point (B, M), in one sweep over the anti-diagonals.
 
-    Row by row, every array is (B, M) and stays in cache, instead of six (N, B, M) arrays passing
-    through memory; each value is computed by the same operations in the same order as building the
-    whole cost matrix first (running sums along a row are sequential either way, minima are exact),
-    so the results are identical.
+    A diagonal's costs are computed as it is swept, ``sqrt((dx^2 + dy^2) + dz^2)``, with the
+    references reversed once so that its cells (i, k - i) are two ascending slices. Padding never
+    reaches a result: D[n-1, m-1] depends only on cells (i < n, j < m), and a padded path point is
+    far from every reference point, so it is never the nearest one.
     """
-    N, B, M = P.shape[1], P.shape[2], R.shape[3]
+    _, N, B = P.shape
+    M = R.shape[1]
+    rev = np.ascontiguousarray(R[:, ::-1])  # slot M-1-j holds reference point j
+    nearest = np.full((M, B), np.inf)  # by slot, like rev
+    prev2, prev1, cur = (np.full((N + 1, B), np.inf) for _ in range(3))
+    diff = np.empty((3, N, B))
+    cost = np.empty((N, B))
+    best = np.empty((N, B))
     out = np.empty(B)
-    rows = np.arange(B)
-    cost = np.empty((B, M))
-    diff = np.empty((B, M))
-    prefix = np.empty((B, M))
-    t = np.empty((B, M))
-    d = np.empty((B, M))
-    nearest = np.full((B, M), np.inf)
-    a = np.full((B, M), np.inf)
-    a[:, 0] = 0.0
-    for i in range(N):
-        np.subtract(P[0, i], R[0, 0], out=cost)
-        np.square(cost, out=cost)
-        for axis in (1, 2):
-            np.subtract(P[axis, i], R[axis, 0], out=diff)
-            np.square(diff, out=diff)
-            cost += diff
-        np.sqrt(cost, out=cost)
-        np.minimum(nearest, cost, out=nearest)
-        np.add.accumulate(cost, axis=1, out=prefix)  # S[i, j]
-        np.subtract(prefix, cost, out=diff)  # S[i, j-1]
-        np.subtract(a, diff, out=t)
-        np.minimum.accumulate(t, axis=1, out=t)
-        np.add(t, prefix, out=d)
-        done = n == i + 1
-        if done.any():
-            out[done] = d[rows[done], m[done] - 1]
-        a[:, 0] = d[:, 0]
-        np.minimum(d[:, 1:], d[:, :-1], out=a[:, 1:])
-    return np.maximum(out, 0.0), nearest
+    # the episodes whose last cell (n-1, m-1) lies on each diagonal
+    last = n + m - 2
+    order = np.argsort(last, kind="stable")
+    ending = {int(last[g[0]]): g for g in np.split(order, np.flatnonzero(np.diff(last[order])) + 1) if g.size}
+    for k in range(N + M - 1):
+        lo, hi = _diagonal_rows(k, N, M)
+        length = hi - lo + 1
+        slots = slice(M - 1 - k + lo, M - k + hi)  # j = k-lo down to k-hi, ascending slots
+        d = diff[:, :length]
+        np.subtract(P[:, lo : hi + 1], rev[:, slots], out=d)
+        np.square(d, out=d)
+        c = cost[:length]
+        np.add(d[0], d[1], out=c)
+        c += d[2]
+        np.sqrt(c, out=c)
+        near = nearest[slots]
+        np.minimum(near, c, out=near)
+        _step(k, lo, hi, c, prev1, prev2, cur, best)
+        done = ending.get(k)
+        if done is not None:
+            out[done] = cur[n[done], done]
+        prev2, prev1, cur = prev1, cur, prev2
+    return out, nearest[::-1].T
 
 
-def _batches(n_all: np.ndarray, m_all: np.ndarray, size: int = _BATCH, n_bin: int = 8) -> list[np.ndarray]:
+def _batches(n_all: np.ndarray, m_all: np.ndarray, size: int = _BATCH, n_bin: int = _N_BIN) -> list[np.ndarray]:
     """Index groups of similar path and reference lengths (little padding)."""
     groups = []
     bins = n_all // n_bin
@@ -133,11 +139,11 @@ def path_reference_pass(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray])
     for idx in _batches(n_all, m_all):
         n, m = n_all[idx], m_all[idx]
         N, M, B = int(n.max()), int(m.max()), len(idx)
-        P = np.full((3, N, B, 1), _PAD)
-        R = np.full((3, 1, B, M), -_PAD)
+        P = np.full((3, N, B), _PAD)
+        R = np.full((3, M, B), -_PAD)
         for col, j in enumerate(idx):
-            P[:, : n[col], col, 0] = paths[j].T
-            R[:, 0, col, : m[col]] = refs[j].T
+            P[:, : n[col], col] = paths[j].T
+            R[:, : m[col], col] = refs[j].T
         dtw[idx], nearest = _pass_batch(P, R, n, m)
         for col, j in enumerate(idx):
             coverage[j] = nearest[col, : m[col]]

@@ -108,3 +108,31 @@ def test_fastdtw_can_exceed_exact_dtw():
 def test_unknown_dtw_mode():
     with pytest.raises(ValueError, match="valid: exact, fastdtw"):
         dtw_many([np.zeros((1, 3))], [np.zeros((1, 3))], "banana")
+
+
+def _textbook(cost: np.ndarray) -> float:
+    n, m = cost.shape
+    D = [[math.inf] * (m + 1) for _ in range(n + 1)]
+    D[0][0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            D[i][j] = float(cost[i - 1, j - 1]) + min(D[i - 1][j], D[i][j - 1], D[i - 1][j - 1])
+    return D[n][m]
+
+
+def test_the_diagonal_sweep_is_the_textbook_recurrence_bit_for_bit():
+    from evaltool.metrics.dtw import path_reference_pass
+
+    rng = np.random.default_rng(11)
+    shapes = [(1, 1), (1, 7), (7, 1), (2, 2), (3, 9), (9, 3), (40, 17), (17, 40)]
+    for n, m in shapes:
+        cost = rng.random((n, m)) * 5
+        assert dtw_from_cost(cost) == _textbook(cost)
+    paths = [rng.normal(size=(rng.integers(1, 60), 3)).cumsum(axis=0) for _ in range(300)]
+    refs = [rng.normal(size=(rng.integers(1, 60), 3)).cumsum(axis=0) for _ in range(300)]
+    got, coverage = path_reference_pass(paths, refs)
+    for p, r, g, cov in zip(paths, refs, got, coverage, strict=True):
+        d = p[:, None, :] - r[None, :, :]
+        cost = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2 + d[..., 2] ** 2)  # the sweep's own point cost
+        assert g == _textbook(cost)
+        np.testing.assert_array_equal(cov, cost.min(axis=0))
