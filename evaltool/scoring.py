@@ -142,8 +142,9 @@ def score(
     metrics, ci95, excluded = {}, {}, {}
     for n, agg in aggregate_many(values, n_boot=opts.n_boot, seed=opts.seed).items():
         metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
+    columns = {n: np.asarray(values[n], dtype=float).tolist() for n in names}  # Python floats, one call per metric
     per_episode = [
-        EpisodeResult(ep.episode_id, {n: float(values[n][i]) for n in names}) for i, ep in enumerate(eps)
+        EpisodeResult(ep.episode_id, {n: columns[n][i] for n in names}) for i, ep in enumerate(eps)
     ]
     n_logged = int(ctx.logged_distance_mask.sum())
     if n_logged:

@@ -112,7 +112,9 @@ def _read_all_at_once(data: dict, path: Path) -> tuple | None:
     counts = np.fromiter((len(r) for r in lists), dtype=np.int64, count=len(lists))
     ends = np.cumsum(counts) - 1
     stop_at = np.flatnonzero(np.asarray(stops, dtype=bool))
-    if not np.isin(stop_at, ends).all():
+    is_end = np.zeros(len(pos), dtype=bool)
+    is_end[ends] = True
+    if not is_end[stop_at].all():  # a stop only on an episode's last record (np.isin would import numpy.ma: 15 ms)
         return None
     stopped = np.zeros(len(pos), dtype=bool)
     stopped[stop_at] = True
