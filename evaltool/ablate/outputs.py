@@ -82,6 +82,11 @@ def _meanings(stand_ins: list[str]) -> list[str]:
     return out
 
 
+def _quoted(names) -> str:
+    """Row names for a sentence: quoted, since a name may hold a comma ("sparsenav, oracle decisions")."""
+    return ", ".join(f'"{n}"' for n in names)
+
+
 def shared_run_notes(result, table) -> list[str]:
     """A note per group of this table's rows that are one run (their configs differ only in fields
     no component reads, ``Policy.unread_config``): their numbers are equal by construction."""
@@ -107,10 +112,10 @@ def shared_run_notes(result, table) -> list[str]:
                 for k, v in sorted(unread.items()):
                     by_reason.setdefault(v, []).append(f"`{k}`")
                 why = "; ".join(f"{', '.join(ks)}: {v}" for v, ks in by_reason.items())
-                notes.append(f"Rows {', '.join(names)}{where} are one run, equal by construction: they differ only "
+                notes.append(f"Rows {_quoted(names)}{where} are one run, equal by construction: they differ only "
                              f"in settings no component of this policy reads ({why}).")
             else:
-                notes.append(f"Rows {', '.join(names)}{where} have identical configs: one run.")
+                notes.append(f"Rows {_quoted(names)}{where} have identical configs: one run.")
     return notes
 
 
@@ -141,7 +146,7 @@ def depth_stride_notes(result, table) -> list[str]:
                 by_stride.setdefault((int(stride), auto), []).append(row.name)
         for (k, auto), names in sorted(by_stride.items()):
             every = "every depth pixel" if k == 1 else f"every {({2: '2nd', 3: '3rd'}).get(k, f'{k}th')} depth pixel along both axes"
-            notes.append(f"{split.key}: the obstacle map reads {every} in rows {', '.join(names)} (`depth_stride: {k}`; "
+            notes.append(f"{split.key}: the obstacle map reads {every} in rows {_quoted(names)} (`depth_stride: {k}`; "
                          f"the automatic stride for this {intr.width}x{intr.height} camera is {auto}): see "
                          "docs/ablations.md, \"Depth stride\".")
     return notes

@@ -178,7 +178,7 @@ def test_rows_that_differ_only_in_settings_the_maker_never_reads_are_one_run(two
     _, runs, cell_run = plan([table], _options(two_bench, tmp_path / "o"))
     assert len(runs) == 1 and len(next(iter(runs.values())).labels) == 3  # oracle reads no BEV image
     notes = shared_run_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), table)
-    assert len(notes) == 1 and "global, north-up, heading-up are one run" in notes[0] and "`bev_view`" in notes[0]
+    assert len(notes) == 1 and '"global", "north-up", "heading-up" are one run' in notes[0] and "`bev_view`" in notes[0]
     assert "frame_memory" not in notes[0]  # unread too, but these rows do not set it apart: not named
     two = load_table(write_table(tmp_path / "frames.yaml", BEV_TABLE.format(maker="oracle", extra="").replace(
         "set: {{bev_view: global_north_up}}".replace("{{", "{").replace("}}", "}"), "set: {frame_memory: 0}")))
@@ -204,7 +204,7 @@ def test_a_depth_stride_other_than_the_cameras_own_is_said_under_the_table(two_b
     table = load_table(write_table(tmp_path / "strided.yaml", text))
     _, runs, cell_run = plan([table], _options(two_bench, tmp_path / "o"))
     notes = depth_stride_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), table)  # test-two: the r2r camera
-    assert len(notes) == 1 and "every 2nd depth pixel along both axes in rows global, north-up, heading-up" in notes[0]
+    assert len(notes) == 1 and 'every 2nd depth pixel along both axes in rows "global", "north-up", "heading-up"' in notes[0]
     assert "the automatic stride for this 256x256 camera is 1" in notes[0]
     plain = load_table(write_table(tmp_path / "plain.yaml", BEV_TABLE.format(maker="oracle", extra="")))
     _, runs, cell_run = plan([plain], _options(two_bench, tmp_path / "p"))
