@@ -291,6 +291,8 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
     cfg = build_dataclass(RunConfig, _episode_ids(mapping), path=table.path, where=f"rows[{row.name}]")
     try:
         make_policy(cfg.policy, cfg.policy_mapping())
+    except ConfigError as exc:  # a bad value (a nested config's range, settings refused together): a typo
+        raise ConfigError(exc.message, path=table.path, record=row.name) from None
     except EvaltoolError as exc:
         # every name the row uses is in the shared vocabulary (checked above): the code lacks it yet
         return Missing(table.id, row.name, split, exc.message)
