@@ -83,6 +83,13 @@ class Policy(ABC):
         and the policy asks ``env.full_observation()`` where it needs a whole frame. 1: full frames."""
         return 1
 
+    def frame_ceiling(self, preset) -> tuple[float, float] | None:
+        """``(height, min_depth)`` where, between decisions, the policy also ignores every depth point
+        at or above ``height`` over the agent's floor and every depth below ``min_depth`` (an obstacle
+        map's ``z_max`` and ``min_depth``): the runner's sparse frames then leave out the pixel rows
+        that can only give such points (``SimEnv(frame_ceiling=...)``). ``None``: every row."""
+        return None
+
     @property
     @abstractmethod
     def stand_ins(self) -> tuple[str, ...]:

@@ -207,7 +207,7 @@ class EpisodeLoop:
         """The last observation as a whole frame (a sparse frame of ``SimEnv(frame_stride=k)`` is
         rendered in full for its pose): what perception reads at a decision."""
         obs = self.last_obs
-        if obs is not None and obs.extras.get("frame_stride", 1) > 1:
+        if obs is not None and obs.extras.get("sparse"):
             obs = self.last_obs = self.env.full_observation()
         return obs
 
@@ -405,6 +405,14 @@ class SparseNavPolicy(Policy):
         if self.needs_rgb:
             return 1
         return self.map_config(preset).stride_for(preset.depth_intrinsics)
+
+    def frame_ceiling(self, preset) -> tuple[float, float] | None:
+        """The obstacle map ignores points at or above ``z_max`` over the floor and depths below its
+        ``min_depth``; nothing else reads a frame between decisions unless whole frames are needed."""
+        if self.needs_rgb:
+            return None
+        m = self.map_config(preset)
+        return (m.z_max, m.min_depth)
 
     def map_config(self, preset) -> MapConfig:
         if self.config.map is not None:

@@ -123,10 +123,12 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
             noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
         render_rgb = policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb)
         # sparse frames where the policy reads no more between decisions and no log records frames
-        stride = 1 if (render_rgb or cfg.record.enabled or not cfg.sparse_frames) else policy.frame_stride(scenes.preset)
+        sparse = not (render_rgb or cfg.record.enabled or not cfg.sparse_frames)
+        stride = policy.frame_stride(scenes.preset) if sparse else 1
+        ceiling = policy.frame_ceiling(scenes.preset) if sparse else None
         env = SimEnv(
             scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-            render_rgb=render_rgb, frame_stride=stride,
+            render_rgb=render_rgb, frame_stride=stride, frame_ceiling=ceiling,
         )
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:

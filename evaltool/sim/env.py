@@ -49,6 +49,12 @@ class SimEnv:
             stride k); :meth:`full_observation` renders the same pose's whole frame when needed.
             Every rendered pixel equals the full frame's, depth noise included, so an agent that
             reads only those pixels acts exactly as with full frames.
+        frame_ceiling: ``(height, min_depth)``: the agent also ignores, between decisions, every depth
+            point at or above ``height`` (m) over its floor and every depth below ``min_depth`` (m),
+            as an obstacle map with ``z_max = height`` does. Sparse frames then leave out the top
+            pixel rows whose rays all point upward steeply enough that any depth of at least
+            ``min_depth`` gives such a point (with a 1 um margin over floating-point rounding): for a
+            level camera at the agent's height, the upper half of the image. Those pixels read 0.
     """
 
     def __init__(
@@ -63,6 +69,7 @@ class SimEnv:
         max_steps: int | None = None,
         render_rgb: bool = True,
         frame_stride: int = 1,
+        frame_ceiling: tuple[float, float] | None = None,
     ):
         self.scene = scene
         self.render_rgb = bool(render_rgb)
@@ -73,6 +80,19 @@ class SimEnv:
             raise SimulationError("frame_stride > 1 renders sparse depth only: it needs render_rgb=False",
                                   record=episode.episode_id)
         self.frame_stride = int(frame_stride)
+        if frame_ceiling is not None:
+            try:
+                height, min_depth = (float(v) for v in frame_ceiling)
+            except (TypeError, ValueError):
+                height = min_depth = float("nan")
+            if not (np.isfinite(height) and np.isfinite(min_depth) and min_depth >= 0):
+                raise SimulationError(f"frame_ceiling = {frame_ceiling!r}: expected (height m, min_depth m >= 0)",
+                                      record=episode.episode_id)
+            if self.render_rgb:
+                raise SimulationError("frame_ceiling renders sparse depth only: it needs render_rgb=False",
+                                      record=episode.episode_id)
+            frame_ceiling = (height, min_depth)
+        self.frame_ceiling = frame_ceiling
         self.episode = episode
         self.preset = get_preset(preset)
         self.max_steps = self.preset.max_steps if max_steps is None else int(max_steps)
@@ -204,7 +224,7 @@ class SimEnv:
     def observe(self) -> Observation:
         """Render the current view: depth and instance ids at the depth camera, RGB at the RGB camera
         (with ``frame_stride`` > 1: a sparse frame, see the class doc)."""
-        if self.frame_stride > 1:
+        if self.frame_stride > 1 or self.frame_ceiling is not None:
             return self._observe_sparse()
         return self._observe_full(self._rng)
 
@@ -215,7 +235,7 @@ class SimEnv:
 
         if self._last is not None and self._last[0] == self._pose_key():
             obs, rng = self._last[1], self._last[2]
-            if obs.extras.get("frame_stride", 1) == 1:
+            if not obs.extras.get("sparse"):
                 return obs
             return self._observe_full(None if rng is None else copy.deepcopy(rng))  # kept in _last
         return self._observe_full(self._rng)  # acted since the last observe: what observe() gives
@@ -230,16 +250,36 @@ class SimEnv:
         p, k = self.preset, self.frame_stride
         T = self.camera_pose()
         d_intr = p.depth_intrinsics
-        sub, _, _ = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=False, stride=k)
+        r0 = self._first_needed_row(T)
+        sub, _, _ = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=False, stride=k, row_start=r0)
         depth = np.zeros((d_intr.height, d_intr.width), dtype=np.float32)
-        depth[::k, ::k] = sub
+        depth[r0 * k :: k, ::k] = sub
         before = None
         if self._rng is not None:  # the full frame's draws (per pixel of the whole image), kept for it
             before = copy.deepcopy(self._rng)
             depth = self.noise.apply(depth, self._rng)
-        obs = self._observation(depth, T, None, None, {"frame_stride": k})
+        obs = self._observation(depth, T, None, None, {"sparse": True, "frame_stride": k, "rows_from": r0 * k})
         self._last = (self._pose_key(), obs, before)
         return obs
+
+    def _first_needed_row(self, T: np.ndarray) -> int:
+        """The first strided pixel row a sparse frame casts: the rows above it are those whose every
+        ray can only give a point the agent ignores (``frame_ceiling``); 0 without a ceiling."""
+        if self.frame_ceiling is None:
+            return 0
+        height, min_depth = self.frame_ceiling
+        intr, k = self.preset.depth_intrinsics, self.frame_stride
+        y = (np.arange(0, intr.height, k) + 0.5 - intr.cy) / intr.fy
+        x = (np.arange(0, intr.width, k) + 0.5 - intr.cx) / intr.fx
+        R = np.asarray(T, dtype=float)[:3, :3]
+        # the smallest world-up component of each row's rays (camera z = 1: a point at planar depth z
+        # lies z * up above the camera), and the camera's height over the agent's floor
+        up = R[1, 1] * y + R[1, 2] + float(np.min(R[1, 0] * x))
+        over_floor = float(T[1, 3]) - float(self.position[1])
+        ignored = (up >= 0) & (over_floor + min_depth * up >= height + 1e-6)
+        if ignored.all():
+            return len(y) - 1
+        return int(np.argmin(ignored))  # the rows before the first needed one
 
     def _observe_full(self, rng) -> Observation:
         p = self.preset

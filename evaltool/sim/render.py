@@ -78,7 +78,7 @@ class Renderer:
             self._vertex_colors = np.asarray(scene.vertex_colors, dtype=np.float32)[:, :3]
             self._faces = np.asarray(scene.faces, dtype=np.int64)
 
-    def rays(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, stride: int = 1):
+    def rays(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, stride: int = 1, row_start: int = 0):
         """The open3d rays (H, W, 6) of one frame, in a buffer reused per intrinsics: valid until the
         next :meth:`render` with the same intrinsics (copy to keep them).
 
@@ -87,7 +87,8 @@ class Renderer:
         rotated per pose into a buffer allocated once, which spares the allocation of a fresh
         (H, W, 6) tensor per frame (about a quarter of a 640x480 ``cast_rays`` here). ``stride`` > 1:
         only the rays of every ``stride``-th pixel along both axes (``[::stride, ::stride]`` of the
-        full image's), so each ray is bit for bit the full image's ray of that pixel.
+        full image's), so each ray is bit for bit the full image's ray of that pixel. ``row_start``:
+        only the (strided) rows from this one down, the same rays again.
         """
         key = (intrinsics, int(stride))
         cached = self._ray_buffers.get(key)
@@ -100,6 +101,12 @@ class Renderer:
             cached = (d_cam, buf, self.caster.tensor(buf))
             self._ray_buffers[key] = cached
         d_cam, buf, tensor = cached
+        r0 = int(row_start)
+        if not 0 <= r0 < len(buf):
+            raise ValueError(f"row_start = {row_start!r}: expected 0 <= row_start < {len(buf)}")
+        if r0:
+            d_cam, buf = d_cam[r0:], buf[r0:]
+            tensor = self.caster.tensor(buf)  # a view of the rows (contiguous): no copy
         T = np.asarray(T_world_camera, dtype=np.float64)
         buf[..., :3] = T[:3, 3].astype(np.float32)
         # into the strided half of the buffer: numpy's own loop, not BLAS, so each ray's value does
@@ -116,6 +123,7 @@ class Renderer:
         *,
         with_rgb: bool = True,
         stride: int = 1,
+        row_start: int = 0,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """One frame: ``(depth, instance_ids, rgb)``.
 
@@ -123,9 +131,10 @@ class Renderer:
         misses; ``instance_ids`` (H, W) int32 is the object each pixel's ray hits (-1: structure or
         nothing), whatever the depth range; ``rgb`` (H, W, 3) uint8, or ``None`` without ``with_rgb``.
         ``stride`` > 1 casts only every ``stride``-th pixel's ray along both axes: the images are
-        ``[::stride, ::stride]`` of the full frame's, value for value.
+        ``[::stride, ::stride]`` of the full frame's, value for value; ``row_start`` > 0 casts only
+        the strided rows from that one down: ``[row_start * stride::stride, ::stride]``.
         """
-        rays = self.rays(intrinsics, T_world_camera, stride)
+        rays = self.rays(intrinsics, T_world_camera, stride, row_start)
         ans = self.caster.cast(rays)
         t_hit = ans["t_hit"].numpy()
         prim = ans["primitive_ids"].numpy()

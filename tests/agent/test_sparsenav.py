@@ -166,6 +166,9 @@ def test_frame_stride_and_unread_settings_follow_what_the_components_read():
     assert make_policy("sparsenav", vlm).unread_config() == {}  # it sends the BEV render
     assert make_policy("sparsenav", {"map": {"depth_stride": 1}}).frame_stride(rxr) == 1
     assert make_policy("reference", None).frame_stride(rxr) == 1
+    assert rules.frame_ceiling(r2r) == (r2r.agent_height, 0.05)  # the map's z_max and min_depth
+    assert make_policy("sparsenav", {**vlm, "frame_memory": 3}).frame_ceiling(rxr) is None  # whole frames to the model
+    assert make_policy("reference", None).frame_ceiling(rxr) is None
 
 
 def test_depth_stride_sets_only_the_stride_of_the_preset_derived_map():

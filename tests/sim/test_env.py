@@ -194,6 +194,63 @@ def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included(roo
     np.testing.assert_array_equal(sparse.full_observation().depth, full.observe().depth)
 
 
+@pytest.mark.parametrize("preset, stride", [("r2r", 1), ("r2r", 2), ("rxr", 2)])
+def test_a_frame_ceiling_leaves_out_only_rows_the_obstacle_map_ignores(preset, stride):
+    """Rows whose rays can only give points at or above the map's z_max (or nearer than its min_depth)
+    are not cast; the obstacle map built from such frames is the map of whole frames, cell for cell."""
+    from evaltool.geometry.config import MapConfig
+    from evaltool.geometry.obstacle_map import ObstacleMap
+    from evaltool.scenes.generator import generate_scene
+    from evaltool.sim.presets import get_preset
+
+    scene = generate_scene(2)
+    p = get_preset(preset)
+    nav = compute_navigable_map(scene, agent_radius=p.agent_radius, agent_height=p.agent_height)
+    a, b = nav.cell_centers(np.argwhere(nav.grid)[[0, -1]])
+    ep = episode(a, b, scene_id=scene.scene_id)
+    cfg = MapConfig(z_max=p.agent_height, agent_radius=p.agent_radius, min_depth=0.05, max_depth=p.max_depth,
+                    depth_stride=stride)
+    noise = DepthNoise(sigma_quadratic=0.003, dropout=0.05, seed=5)
+    whole = SimEnv(scene, ep, preset, navmap=nav, noise=noise, render_rgb=False)
+    culled = SimEnv(scene, ep, preset, navmap=nav, noise=noise, render_rgb=False, frame_stride=stride,
+                    frame_ceiling=(cfg.z_max, cfg.min_depth))
+    maps = ObstacleMap(cfg), ObstacleMap(cfg)
+    pairs = [(whole.reset(), culled.reset())]
+    looks = p.tilt_angle > 0
+    actions = (Action.LEFT, Action.FORWARD, Action.LOOK_DOWN, Action.RIGHT, Action.LOOK_UP, Action.LOOK_UP,
+               Action.FORWARD, Action.LEFT)
+    for action in actions if looks else [a for a in actions if a not in (Action.LOOK_UP, Action.LOOK_DOWN)]:
+        pairs.append((whole.step(action), culled.step(action)))
+    rows_from = []
+    for w, c in pairs:
+        r0 = c.extras["rows_from"]
+        rows_from.append(r0)
+        assert c.extras["sparse"] and not c.depth[:r0].any()
+        np.testing.assert_array_equal(c.depth[r0::stride, ::stride], w.depth[r0::stride, ::stride])
+        # what was left out can only be ignored by the map: valid depths there give points at or above z_max
+        T, floor = w.T_world_camera, w.agent_position[1]
+        v, u = np.nonzero(w.depth[:r0] >= cfg.min_depth)
+        z = w.depth[:r0][v, u].astype(float)
+        x, y = (u + 0.5 - w.intrinsics.cx) / w.intrinsics.fx * z, (v + 0.5 - w.intrinsics.cy) / w.intrinsics.fy * z
+        assert (T[1, 0] * x + T[1, 1] * y + T[1, 2] * z + T[1, 3] - floor >= cfg.z_max).all()
+        for m, obs in zip(maps, (w, c), strict=True):
+            m.update(obs)
+    assert max(rows_from) > 0.4 * whole.preset.depth_intrinsics.height  # about the upper half of a level view
+    assert min(rows_from) < max(rows_from) or not looks  # looking down or up moves the horizon
+    for layer in ("obstacles", "explored", "navigable"):
+        np.testing.assert_array_equal(getattr(maps[0], layer), getattr(maps[1], layer))
+    # the whole frame at a decision is still whole
+    np.testing.assert_array_equal(culled.full_observation().depth, pairs[-1][0].depth)
+
+
+@pytest.mark.parametrize("bad", [(1.5,), ("a", 0.1), (1.5, -0.1), (float("nan"), 0.1), 3])
+def test_frame_ceiling_is_checked(room, room_map, bad):
+    with pytest.raises(SimulationError, match="frame_ceiling"):
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, render_rgb=False, frame_ceiling=bad)
+    with pytest.raises(SimulationError, match="render_rgb=False"):
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, frame_ceiling=(1.5, 0.05))
+
+
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True, "3"])
 def test_frame_stride_must_be_a_positive_integer(room, room_map, bad):
     with pytest.raises(SimulationError, match="frame_stride"):

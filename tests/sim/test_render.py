@@ -173,6 +173,12 @@ def test_a_strided_render_is_the_full_frame_at_those_pixels_bit_for_bit():
                 assert rgb_k is None and d_k.shape == depth[::k, ::k].shape
                 np.testing.assert_array_equal(d_k, depth[::k, ::k])
                 np.testing.assert_array_equal(ids_k, ids[::k, ::k])
+                for r0 in (1, d_k.shape[0] // 2, d_k.shape[0] - 1):  # only the rows from r0 down
+                    d_r, ids_r, _ = r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=k, row_start=r0)
+                    np.testing.assert_array_equal(d_r, depth[r0 * k :: k, ::k])
+                    np.testing.assert_array_equal(ids_r, ids[r0 * k :: k, ::k])
+            with pytest.raises(ValueError, match="row_start"):
+                r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=2, row_start=intr.height)
 
 
 def test_cast_threads_come_from_the_environment_and_do_not_change_the_frame(big_room, monkeypatch):
