@@ -168,7 +168,9 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     :func:`backproject` and :func:`transform_points`, so the values are bit-identical to theirs.
     ``stride`` > 1 uses every ``stride``-th pixel along both axes only (the counts are of those).
     """
-    d = (depth[::stride, ::stride] if stride > 1 else depth).ravel()
+    sub = depth[::stride, ::stride] if stride > 1 else depth
+    n_cols = sub.shape[1] if sub.ndim == 2 else sub.size
+    d = sub.ravel()
     finite = np.isfinite(d)
     dz = d if finite.all() else np.where(finite, d, np.float32(0.0))
     positive = finite & (dz > 0)
@@ -182,8 +184,14 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
         no_return=int(np.count_nonzero(far)),
     )
     U, V = _pixel_uv(intrinsics, stride)
-    if n_valid == d.size:  # every pixel valid (a clean simulator frame): no gathers
-        z = dz.astype(np.float64)
+    # the first row holding a valid pixel: a sparse frame leaves the top rows out (0), and when every
+    # pixel from there on is valid the points are that block's, in the same order, without gathers
+    start = 0
+    if n_valid and n_valid < d.size and n_cols:
+        start = int(np.argmax(valid.reshape(-1, n_cols).any(axis=1))) * n_cols
+    if n_valid == d.size - start:  # every pixel (from the first valid row) valid: no gathers
+        z = dz[start:].astype(np.float64)
+        U, V = U[start:], V[start:]
     else:
         idx = np.flatnonzero(valid)
         z, U, V = dz[idx].astype(np.float64), U[idx], V[idx]

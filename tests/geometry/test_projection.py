@@ -82,3 +82,24 @@ def test_free_polygon_stops_at_obstacles_and_reaches_far_floor():
     ahead = poly[np.abs(np.arctan2(poly[:, 1], poly[:, 0])) < np.deg2rad(1.01)]
     assert np.isclose(np.hypot(*ahead.T).max(), 2.0)
     assert free_space_polygon([0, 0], [1, 0], pts[:0], np.zeros(0, bool), np.zeros(0, bool), 0.01) is None
+
+
+
+def test_classify_depth_of_a_frame_without_its_top_rows_is_backproject_and_the_height_test():
+    # a sparse frame leaves its top rows out (0) and every pixel below valid: the points come from that
+    # block without gathers, and must be backproject's, bit for bit and in order
+    from evaltool.data.pose import habitat_to_plane
+    from evaltool.geometry.projection import classify_depth
+
+    intr = CameraIntrinsics.from_hfov(90.0, 64, 48)
+    depth = np.random.default_rng(3).uniform(0.3, 4.0, size=(48, 64)).astype(np.float32)
+    T = camera_pose_habitat([0.4, 1.5, -0.2], 0.6)
+    for top in (0, 7, 24, 48):
+        d = depth.copy()
+        d[:top] = 0.0
+        got = classify_depth(d, intr, T, 0.05, 10.0, 0.0, 0.15, 1.5)
+        pts, counts = backproject(d, intr, T, 0.05, 10.0)
+        h = pts[:, 1]
+        np.testing.assert_array_equal(got.obstacles, habitat_to_plane(pts[(h > 0.15) & (h < 1.5)]).reshape(-1, 2))
+        np.testing.assert_array_equal(got.floor, habitat_to_plane(pts[np.abs(h) <= 0.15]).reshape(-1, 2))
+        assert got.counts == counts and counts.non_positive == top * 64
