@@ -113,10 +113,9 @@ def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Episod
     """A Ray task (one CPU): the unit's results, ray casting on one thread unless $EVALTOOL_CAST_THREADS is set."""
     import os
 
-    from evaltool.sim.raycast import THREADS_ENV
+    from evaltool.sim.raycast import default_threads
 
-    if not os.environ.get(THREADS_ENV, "").strip():
-        os.environ[THREADS_ENV] = "1"
+    default_threads(os.environ, os.cpu_count() or 1)  # one CPU per task: one of as many workers as cores
     return run_unit_list(session, runs, unit)
 
 

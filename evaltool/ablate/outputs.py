@@ -91,6 +91,7 @@ def shared_run_notes(result, table) -> list[str]:
     """A note per group of this table's rows that are one run (their configs differ only in fields
     no component reads, ``Policy.unread_config``): their numbers are equal by construction."""
     notes = []
+    by_name = {r.name: r for r in table.rows}
     for split in table.splits:
         groups: dict[str, list[str]] = {}
         for row in table.rows:
@@ -102,7 +103,6 @@ def shared_run_notes(result, table) -> list[str]:
                 continue
             unread = result.runs[key].policy.unread_config()
             # name only the unread settings these rows set differently (all of them if none is told apart)
-            by_name = {r.name: r for r in table.rows}
             pcs = [row_mapping(table, by_name[n], split).get("policy_config") or {} for n in names]
             differ = {k for k in set().union(*pcs) if len({repr(pc.get(k)) for pc in pcs}) > 1}
             unread = {k: v for k, v in unread.items() if k in differ} or unread

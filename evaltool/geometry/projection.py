@@ -169,7 +169,6 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     ``stride`` > 1 uses every ``stride``-th pixel along both axes only (the counts are of those).
     """
     sub = depth[::stride, ::stride] if stride > 1 else depth
-    n_cols = sub.shape[1] if sub.ndim == 2 else sub.size
     d = sub.ravel()
     finite = np.isfinite(d)
     dz = d if finite.all() else np.where(finite, d, np.float32(0.0))
@@ -187,8 +186,8 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     # the first row holding a valid pixel: a sparse frame leaves the top rows out (0), and when every
     # pixel from there on is valid the points are that block's, in the same order, without gathers
     start = 0
-    if n_valid and n_valid < d.size and n_cols:
-        start = int(np.argmax(valid.reshape(-1, n_cols).any(axis=1))) * n_cols
+    if 0 < n_valid < d.size:
+        start = int(np.argmax(valid.reshape(sub.shape).any(axis=1))) * sub.shape[1]
     if n_valid == d.size - start:  # every pixel (from the first valid row) valid: no gathers
         z = dz[start:].astype(np.float64)
         U, V = U[start:], V[start:]
