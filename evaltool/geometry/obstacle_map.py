@@ -272,9 +272,15 @@ class ObstacleMap:
                 cv2.circle(sub, (int(c[1]) - win.c0, int(c[0]) - win.r0), radius, 1, thickness=-1)
                 np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
                 touched = touched.union(win)
-        cells = self.frame.to_cell(obst)
-        self.hits[cells[:, 0], cells[:, 1]] = 1
-        self.explored_raw[cells[:, 0], cells[:, 1]] = 1
+        if len(obst):
+            # GridFrame.to_cell per coordinate column, as flat indices (the grid holds every point)
+            f = self.frame
+            col = np.floor((obst[:, 0] - f.origin[0]) / f.resolution).astype(np.int64)
+            flat = np.floor((obst[:, 1] - f.origin[1]) / f.resolution).astype(np.int64)
+            flat *= f.shape[1]
+            flat += col
+            np.put(self.hits, flat, 1)
+            np.put(self.explored_raw, flat, 1)
         # to_cell is monotone per axis, so the cells' window is that of the points' extent
         hit_box = _Box.around_cells(self.frame.to_cell(np.stack([obst_lo, obst_hi]))) if len(obst) else _Box.empty()
         self.version += 1

@@ -210,8 +210,10 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     below = h < -z_min
 
     def plane_of(sel: np.ndarray) -> np.ndarray:
+        # built as (2, N) and returned as its (N, 2) transpose, so each coordinate column is
+        # contiguous for the per-column work downstream (bearings, cells)
         xs, ys, zs = x[sel], y[sel], z[sel]
-        out = np.empty((xs.size, 2))
+        out = np.empty((2, xs.size))
         for col, row in ((0, 2), (1, 0)):
             acc = xs * R[row, 0]
             part = ys * R[row, 1]
@@ -219,8 +221,8 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
             np.multiply(zs, R[row, 2], out=part)
             acc += part
             acc += t[row]
-            np.negative(acc, out=out[:, col])
-        return out
+            np.negative(acc, out=out[col])
+        return out.T
 
     obstacles = plane_of(np.flatnonzero((h > z_min) & ~overhead))
     np.abs(h, out=tmp)
@@ -263,11 +265,22 @@ def free_space_polygon(origin, forward, points_2d: np.ndarray, is_obstacle: np.n
 
 def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step: float, n_bins: int):
     """(bin index, distance) of each plane point around ``o`` (bearing relative to ``fwd``)."""
-    rel = points - o
-    bearing = np.arctan2(fwd[0] * rel[:, 1] - fwd[1] * rel[:, 0], rel @ fwd)
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    b = np.clip(((bearing + np.pi) / angle_step).astype(np.int64), 0, n_bins - 1)
-    return b, dist
+    # per coordinate column (contiguous in classify_depth's points); sqrt(dx^2 + dy^2), not
+    # np.hypot, which is a scalar libm call per point here (8x slower) and can differ in the last bit
+    rx = points[:, 0] - o[0]
+    ry = points[:, 1] - o[1]
+    cross = fwd[0] * ry
+    cross -= fwd[1] * rx
+    dot = rx * fwd[0]
+    dot += ry * fwd[1]
+    bearing = np.arctan2(cross, dot)
+    bearing += np.pi
+    bearing /= angle_step
+    b = np.clip(bearing.astype(np.int64), 0, n_bins - 1)
+    rx *= rx
+    ry *= ry
+    rx += ry
+    return b, np.sqrt(rx, out=rx)
 
 
 def free_space_polygon_split(origin, forward, obstacles: np.ndarray, floor: np.ndarray,
