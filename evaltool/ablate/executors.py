@@ -26,9 +26,11 @@ def _process_main(session: str, runs: dict[str, RunWork], tasks, results, worker
     casting on its share of the cores (one of ``workers``) unless $EVALTOOL_CAST_THREADS is set."""
     import os
 
+    from evaltool.runs.allocator import keep_freed_memory
     from evaltool.sim.raycast import default_threads
 
     default_threads(os.environ, workers)
+    keep_freed_memory()
     try:
         worker = Worker(runs)
         while True:
@@ -113,9 +115,11 @@ def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Episod
     """A Ray task (one CPU): the unit's results, ray casting on one thread unless $EVALTOOL_CAST_THREADS is set."""
     import os
 
+    from evaltool.runs.allocator import keep_freed_memory
     from evaltool.sim.raycast import default_threads
 
     default_threads(os.environ, os.cpu_count() or 1)  # one CPU per task: one of as many workers as cores
+    keep_freed_memory()
     return run_unit_list(session, runs, unit)
 
 

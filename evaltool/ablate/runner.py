@@ -212,11 +212,13 @@ def _finalize(st: RunState) -> None:
 def run_ablations(table_paths: list[str | Path], options: AblateOptions | None = None) -> AblateResult:
     """Run every runnable row of the tables (resuming), write the run folders and the reports."""
     from evaltool.ablate.executors import EXECUTORS
+    from evaltool.runs.allocator import keep_freed_memory
     from evaltool.runs.runner import _now
     from evaltool.sim.raycast import cast_threads
 
     options = options or AblateOptions()
     cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
+    keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING; the spawned workers apply it themselves
     run_exec = EXECUTORS.get(options.executor)
     if options.address:
         if options.executor != "ray":

@@ -254,6 +254,7 @@ def summarize(cfg: RunConfig, root: Path, episodes: list, trajectories: dict, ma
 def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
     """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
     from evaltool.reports.score_format import format_json
+    from evaltool.runs.allocator import keep_freed_memory
     from evaltool.scoring import ScoreOptions, score
     from evaltool.sim.presets import get_preset
     from evaltool.sim.raycast import cast_threads
@@ -261,6 +262,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     t_start = time.perf_counter()
     cfg = config
     cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
+    keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING
     policy = make_policy(cfg.policy, cfg.policy_mapping())
     build, all_eps, episodes, root = load_split(cfg)
     preset = get_preset(cfg.preset or build.report["preset"])

@@ -92,11 +92,16 @@ def test_out_that_is_a_file(capsys, tmp_path, two_bench):
     assert (tmp_path / "out").read_text() == "not a folder"
 
 
-def test_a_bad_cast_thread_count_in_the_environment(capsys, tmp_path, two_bench, monkeypatch):
-    monkeypatch.setenv("EVALTOOL_CAST_THREADS", "many")
+@pytest.mark.parametrize("var, value, expect", [
+    ("EVALTOOL_CAST_THREADS", "many", "$EVALTOOL_CAST_THREADS = 'many': expected a thread count >= 0"),
+    ("EVALTOOL_MALLOC_TUNING", "yes", "$EVALTOOL_MALLOC_TUNING = 'yes': expected 1"),
+])
+def test_a_bad_setting_in_the_environment(capsys, tmp_path, two_bench, monkeypatch, var, value, expect):
+    monkeypatch.setenv(var, value)
     table = write_table(tmp_path / "t.yaml")
-    assert "$EVALTOOL_CAST_THREADS = 'many': expected a thread count >= 0" in _err(capsys, _argv(two_bench, table, tmp_path / "out"))
+    assert expect in _err(capsys, _argv(two_bench, table, tmp_path / "out"))
     assert not (tmp_path / "out" / "runs").exists()
     mdir, root = two_bench
-    assert "$EVALTOOL_CAST_THREADS" in _err(capsys, ["run", "--benchmark", "test-two", "--manifests", str(mdir), "--datasets-root",
-                                                      str(root), "--out", str(tmp_path / "run"), "--quiet"])
+    assert expect in _err(capsys, ["run", "--benchmark", "test-two", "--manifests", str(mdir), "--datasets-root",
+                                   str(root), "--out", str(tmp_path / "run"), "--quiet"])
+    assert not (tmp_path / "run").exists()
