@@ -53,6 +53,8 @@ def wrap_angle(theta):
 def habitat_to_plane(points) -> np.ndarray:
     """(..., 3) Habitat points -> (..., 2) plane coordinates ``(-z, -x)``."""
     p = np.asarray(points, dtype=float)
+    if p.ndim == 1:  # one point (the common case per action): without np.stack's overhead
+        return np.array([-p[2], -p[0]])
     return np.stack([-p[..., 2], -p[..., 0]], axis=-1)
 
 
@@ -73,6 +75,13 @@ def ros_to_habitat(points) -> np.ndarray:
 R_HABITAT_FROM_ROS = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, the same products and differences (np.cross costs 50 us a call)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def camera_pose_habitat(position, heading: float, pitch: float = 0.0) -> np.ndarray:
     """4x4 ``T_world_camera`` of an OpenCV-convention camera at ``position`` (Habitat frame).
 
@@ -83,9 +92,9 @@ def camera_pose_habitat(position, heading: float, pitch: float = 0.0) -> np.ndar
     up = np.array([0.0, 1.0, 0.0])
     if pitch:
         forward = np.cos(pitch) * forward + np.sin(pitch) * up
-    right = np.cross(forward, up)
+    right = _cross3(forward, up)
     right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
+    down = _cross3(forward, right)
     T = np.eye(4)
     T[:3, 0] = right
     T[:3, 1] = down

@@ -7,6 +7,7 @@ flips or rotates as it needs; the grid itself never does.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,13 @@ class GridFrame:
     def to_cell(self, points_2d) -> np.ndarray:
         """(..., 2) plane points -> (..., 2) integer ``(row, col)`` (may lie outside the grid)."""
         q = np.asarray(points_2d, dtype=float)
+        if q.ndim == 1:  # one point (the common case per action): the same floors, without np.stack
+            x, y = q.tolist()
+            try:
+                return np.array([math.floor((y - self.origin[1]) / self.resolution),
+                                 math.floor((x - self.origin[0]) / self.resolution)], dtype=np.int64)
+            except (ValueError, OverflowError):  # not finite, or beyond int64: numpy's cast, as below
+                pass
         col = np.floor((q[..., 0] - self.origin[0]) / self.resolution)
         row = np.floor((q[..., 1] - self.origin[1]) / self.resolution)
         return np.stack([row, col], axis=-1).astype(np.int64)
