@@ -98,17 +98,23 @@ class Renderer:
             d_cam = np.stack([x, y, np.ones_like(u)], axis=-1).astype(np.float32)[::stride, ::stride]
             d_cam = np.ascontiguousarray(d_cam)
             buf = np.empty((*d_cam.shape[:2], 6), dtype=np.float32)
-            cached = (d_cam, buf, self.caster.tensor(buf))
+            # [d_cam, buffer, its tensor, the origin its rows hold, the first row holding it]
+            cached = [d_cam, buf, self.caster.tensor(buf), None, len(buf)]
             self._ray_buffers[key] = cached
-        d_cam, buf, tensor = cached
+        d_cam, buf, tensor, held, held_from = cached
         r0 = int(row_start)
         if not 0 <= r0 < len(buf):
             raise ValueError(f"row_start = {row_start!r}: expected 0 <= row_start < {len(buf)}")
+        T = np.asarray(T_world_camera, dtype=np.float64)
+        origin = T[:3, 3].astype(np.float32)
+        # the origin columns are rewritten only when the camera moved (not after a turn) or rows
+        # above those written are needed: a strided write of 3 of every 6 floats costs a third of this
+        if r0 < held_from or origin.tobytes() != held:
+            buf[r0:, :, :3] = origin
+            cached[3], cached[4] = origin.tobytes(), r0
         if r0:
             d_cam, buf = d_cam[r0:], buf[r0:]
             tensor = self.caster.tensor(buf)  # a view of the rows (contiguous): no copy
-        T = np.asarray(T_world_camera, dtype=np.float64)
-        buf[..., :3] = T[:3, 3].astype(np.float32)
         # into the strided half of the buffer: numpy's own loop, not BLAS, so each ray's value does
         # not depend on the image size (tests/sim/test_render.py checks strided == full[::k, ::k])
         np.matmul(d_cam, T[:3, :3].T.astype(np.float32), out=buf[..., 3:])

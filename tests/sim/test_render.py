@@ -155,6 +155,19 @@ def test_rays_equal_open3d_create_rays_pinhole(big_room):
     )
 
 
+def test_reused_ray_buffers_hold_each_frames_origin_through_turns_moves_and_row_starts(big_room):
+    # the origin columns are rewritten only when the camera moved or rows above those written are
+    # needed: every sequence of frames must give the rays a fresh renderer gives for the last one
+    fresh = Renderer(big_room.scene)
+    poses = [([0.3, 1.2, -0.4], 0.7), ([0.3, 1.2, -0.4], 1.2), ([0.5, 1.2, -0.4], 1.2), ([0.5, 1.2, -0.4], -0.3)]
+    for stride, starts in ((1, (0, 10, 3, 0)), (2, (5, 0, 7, 2))):
+        for (pos, heading), r0 in zip(poses * 2, starts * 2, strict=True):
+            T = camera_pose_habitat(pos, heading)
+            ours = big_room.rays(INTR, T, stride, r0).numpy().copy()
+            fresh._ray_buffers.clear()
+            np.testing.assert_array_equal(ours, fresh.rays(INTR, T, stride, r0).numpy())
+
+
 def test_a_strided_render_is_the_full_frame_at_those_pixels_bit_for_bit():
     from evaltool.scenes.generator import generate_scene
 
