@@ -251,7 +251,8 @@ class SimEnv:
         T = self.camera_pose()
         d_intr = p.depth_intrinsics
         r0 = self._first_needed_row(T)
-        sub, _, _ = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=False, stride=k, row_start=r0)
+        sub, _, _ = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=False, stride=k, row_start=r0,
+                                         with_ids=False)
         depth = np.zeros((d_intr.height, d_intr.width), dtype=np.float32)
         depth[r0 * k :: k, ::k] = sub
         before = None

@@ -130,7 +130,8 @@ class Renderer:
         with_rgb: bool = True,
         stride: int = 1,
         row_start: int = 0,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        with_ids: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """One frame: ``(depth, instance_ids, rgb)``.
 
         ``depth`` (H, W) float32 is planar z-depth (m), 0 outside ``[min_depth, max_depth]`` and on
@@ -138,15 +139,17 @@ class Renderer:
         nothing), whatever the depth range; ``rgb`` (H, W, 3) uint8, or ``None`` without ``with_rgb``.
         ``stride`` > 1 casts only every ``stride``-th pixel's ray along both axes: the images are
         ``[::stride, ::stride]`` of the full frame's, value for value; ``row_start`` > 0 casts only
-        the strided rows from that one down: ``[row_start * stride::stride, ::stride]``.
+        the strided rows from that one down: ``[row_start * stride::stride, ::stride]``. Without
+        ``with_ids`` the instance ids are ``None`` (a sparse frame's depth is all its reader uses).
         """
         rays = self.rays(intrinsics, T_world_camera, stride, row_start)
         ans = self.caster.cast(rays)
         t_hit = ans["t_hit"].numpy()
-        prim = ans["primitive_ids"].numpy()
         depth = np.where((t_hit >= min_depth) & (t_hit <= max_depth), t_hit, np.float32(0.0))
-        face = np.minimum(prim, len(self._face_ids) - 1)
-        ids = self._face_ids[face]
+        if not (with_ids or with_rgb):
+            return depth, None, None
+        face = np.minimum(ans["primitive_ids"].numpy(), len(self._face_ids) - 1)
+        ids = self._face_ids[face] if with_ids else None
         rgb = self._shade(ans, rays, face) if with_rgb else None
         return depth, ids, rgb
 

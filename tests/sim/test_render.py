@@ -190,6 +190,9 @@ def test_a_strided_render_is_the_full_frame_at_those_pixels_bit_for_bit():
                     d_r, ids_r, _ = r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=k, row_start=r0)
                     np.testing.assert_array_equal(d_r, depth[r0 * k :: k, ::k])
                     np.testing.assert_array_equal(ids_r, ids[r0 * k :: k, ::k])
+                d_n, ids_n, rgb_n = r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=k, with_ids=False)
+                assert ids_n is None and rgb_n is None
+                np.testing.assert_array_equal(d_n, d_k)
             with pytest.raises(ValueError, match="row_start"):
                 r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=2, row_start=intr.height)
 
