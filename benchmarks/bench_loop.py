@@ -15,7 +15,10 @@
 3. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
    of commit :data:`REFERENCE` (extracted with ``git archive``, the slow reference), alternated in
    one run so both see the same machine load; their predictions.json must be byte-identical. Each
-   worker's peak RSS (``os.wait4``) is printed beside it.
+   tree runs ``RUN_EPISODES`` episodes and 1: the rate of the whole process, and the rate past the
+   process's start ((N - 1) episodes over the difference of the two walls: imports, the dataset and the
+   first scene cancel), which is what a whole split (120 episodes) runs at. Each worker's peak RSS
+   (``os.wait4``) is printed beside it.
 
 ``LOOP_EPISODES`` / ``RUN_EPISODES`` set the episode counts (the machine is shared: small counts).
 """
@@ -39,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 #: the commit whose algorithms are the slow reference (before issue 14)
 REFERENCE = "1222400"
 LOOP_EPISODES = int(os.environ.get("LOOP_EPISODES", "4"))
-RUN_EPISODES = int(os.environ.get("RUN_EPISODES", "6"))
+RUN_EPISODES = int(os.environ.get("RUN_EPISODES", "12"))
 
 
 class ExclusiveTimer:
@@ -96,6 +99,22 @@ def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", spar
     timer.wrap(follower, "plan_path", "A*")
     timer.wrap(follower.PathFollower, "step", "follower")
     timer.wrap(render.Renderer, "render", "render")
+    if sparse_frames:  # beside each sparse frame, the whole frame of the same pose (timed apart, not in the loop)
+        timed_render = render.Renderer.render
+
+        def with_whole_frame(self, intrinsics, T, min_depth=0.0, max_depth=10.0, **kw):
+            out = timed_render(self, intrinsics, T, min_depth, max_depth, **kw)
+            if kw.get("stride", 1) > 1 or kw.get("row_start", 0) > 0:
+                t0 = time.perf_counter()
+                saved[(render.Renderer, "render")](self, intrinsics, T, min_depth, max_depth, with_rgb=False)
+                dt = time.perf_counter() - t0
+                timer.total["whole frame"] += dt
+                timer.calls["whole frame"] += 1
+                if timer._stack:  # not the caller's time either
+                    timer._stack[-1] += dt
+            return out
+
+        render.Renderer.render = with_whole_frame
     if depth_stride is not None:
         base = saved[(sparsenav.SparseNavPolicy, "map_config")]
         sparsenav.SparseNavPolicy.map_config = lambda self, preset: dataclasses.replace(base(self, preset), depth_stride=depth_stride)
@@ -123,6 +142,10 @@ def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", spar
             geometry += ms
         print(f"  {comp:<13}{timer.calls[comp]:>7}{ms:>13.2f}{ms / render_ms:>10.2f}")
     print(f"  {'loop total':<13}{'':>7}{geometry:>13.2f}{geometry / render_ms:>10.2f}   (goal <= 0.50x the render)")
+    if timer.calls["whole frame"]:
+        whole_ms = 1e3 * timer.total["whole frame"] / steps
+        print(f"  beside it, the whole frame of each sparse frame's pose (depth and ids, timed apart): {whole_ms:.2f} ms per "
+              f"action ({timer.calls['whole frame']} frames); the loop is {geometry / whole_ms:.2f}x that render")
 
 
 def run_measured(cmd: list[str], cwd: Path, env: dict) -> tuple[float, float]:
@@ -210,26 +233,36 @@ def episodes_per_second() -> None:
         configs["this tree"].write_text(f"datasets_root: {root}\n")
         configs[f"reference {REFERENCE}"].write_text(f"datasets_root: {tmp / 'reference-build'}\nmanifest_dir: {ref_tree / 'datasets'}\n")
         runs = {"this tree": ROOT, f"reference {REFERENCE}": ref_tree}
-        best: dict[str, float] = {}
+        best: dict[tuple[str, int], float] = {}
         peak: dict[str, float] = {}
+        sizes = (1, RUN_EPISODES)
         for rep in range(2):  # alternate, keep the faster of each (the machine is shared)
             for label, tree in runs.items():
-                out = tmp / f"{label.split()[0]}-{rep}"
-                cmd = [sys.executable, "-m", "evaltool", "run", "--policy", "sparsenav-oracle", "--limit", str(RUN_EPISODES),
-                       "--config", str(configs[label]), "--out", str(out), "--overwrite", "--quiet"]
-                env = {**os.environ, "PYTHONPATH": str(tree)}
-                wall, rss_mb = run_measured(cmd, tmp, env)
-                best[label] = min(best.get(label, float("inf")), wall)
-                peak[label] = max(peak.get(label, 0.0), rss_mb)
-        same = (tmp / "this-0" / "predictions.json").read_bytes() == (tmp / "reference-0" / "predictions.json").read_bytes()
+                for n in sizes:
+                    out = tmp / f"{label.split()[0]}-{rep}-{n}"
+                    cmd = [sys.executable, "-m", "evaltool", "run", "--policy", "sparsenav-oracle", "--limit", str(n),
+                           "--config", str(configs[label]), "--out", str(out), "--overwrite", "--quiet"]
+                    env = {**os.environ, "PYTHONPATH": str(tree)}
+                    wall, rss_mb = run_measured(cmd, tmp, env)
+                    best[label, n] = min(best.get((label, n), float("inf")), wall)
+                    peak[label] = max(peak.get(label, 0.0), rss_mb)
+        same = all((tmp / f"this-0-{n}" / "predictions.json").read_bytes()
+                   == (tmp / f"reference-0-{n}" / "predictions.json").read_bytes() for n in sizes)
         shutil.rmtree(ref_tree)
-    (ours, ref), (rss_ours, rss_ref) = best.values(), peak.values()
-    print(f"\nevaltool run --policy sparsenav-oracle --limit {RUN_EPISODES} (gen-r2r val_unseen, whole process, best of 2;"
+    n = RUN_EPISODES
+    print(f"\nevaltool run --policy sparsenav-oracle (gen-r2r val_unseen, {n} episodes and 1, whole process, best of 2 each;"
           " the scene cache is warm after the first run):")
-    print(f"  this tree:            {RUN_EPISODES / ours:6.2f} episodes/s ({ours:.1f} s), worker peak RSS {rss_ours:.0f} MB")
-    print(f"  reference {REFERENCE}:    {RUN_EPISODES / ref:6.2f} episodes/s ({ref:.1f} s), worker peak RSS {rss_ref:.0f} MB")
-    print(f"  speed-up {ref / ours:.2f}x (goal >= 3x); predictions.json byte-identical: {same}")
-
+    whole, steady = {}, {}
+    for label in runs:
+        t1, tn = best[label, 1], best[label, n]
+        whole[label] = n / tn
+        # the rate past the process's start (imports, dataset, first scene): what a whole split runs at
+        steady[label] = (n - 1) / max(tn - t1, 1e-9)
+        print(f"  {label + ':':<22}{whole[label]:6.2f} episodes/s whole process ({tn:.1f} s), {steady[label]:5.2f} past the "
+              f"start ({t1:.1f} s for 1 episode), worker peak RSS {peak[label]:.0f} MB")
+    (ours, ref) = runs
+    print(f"  speed-up {whole[ours] / whole[ref]:.2f}x whole process, {steady[ours] / steady[ref]:.2f}x past the start "
+          f"(goal >= 3x); predictions.json byte-identical: {same}")
 
 if __name__ == "__main__":
     per_action()
