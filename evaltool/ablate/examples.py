@@ -28,23 +28,34 @@ class _Capture(EpisodeHooks):
             self.frames.append((index, "stop" if stop else f"candidate {candidate_id}", np.asarray(bev())))
 
 
+def rerun_first_episode(state):
+    """``state``'s (a runner ``RunState``) first episode run again as the run ran it: (episode, its
+    simulator after the run, the decisions' BEV captures); ``None`` without episodes."""
+    from dataclasses import replace
+
+    from evaltool.agent.truth import GroundTruth
+    from evaltool.runs.runner import _Scenes, episode_env, seed_episode
+
+    if not state.episodes:
+        return None
+    ep, cfg = state.episodes[0], state.spec.config
+    # the simulator the run drove (its depth noise, sparse frames), recording nothing
+    env = episode_env(state.policy, ep, _Scenes(state.root, state.preset), replace(cfg, record=replace(cfg.record, enabled=False)))
+    hooks = _Capture()
+    seed_episode(cfg, ep.episode_id)
+    state.policy.run_episode(env, hooks, truth=GroundTruth.from_env(env))  # privileged parts get it, as in the run
+    return ep, env, hooks
+
+
 def example_bevs(state, path: Path) -> Path | None:
     """Run ``state``'s (a runner ``RunState``) first episode once more and save its BEV strip to
     ``path``; ``None`` when the policy shows no BEV (e.g. the reference policy)."""
     import cv2
 
-    from evaltool.agent.truth import GroundTruth
-    from evaltool.runs.runner import _Scenes, seed_episode
-    from evaltool.sim.env import SimEnv
-
-    if not state.episodes:
+    rerun = rerun_first_episode(state)
+    if rerun is None:
         return None
-    ep, cfg = state.episodes[0], state.spec.config
-    scene, navmap, renderer = _Scenes(state.root, state.preset).get(ep)
-    env = SimEnv(scene, ep, state.preset, navmap=navmap, renderer=renderer, max_steps=cfg.max_steps, render_rgb=False)
-    hooks = _Capture()
-    seed_episode(cfg, ep.episode_id)
-    state.policy.run_episode(env, hooks, truth=GroundTruth.from_env(env))  # privileged parts get it, as in the run
+    ep, _, hooks = rerun
     if not hooks.frames:
         return None
     pick = np.unique(np.linspace(0, len(hooks.frames) - 1, min(FRAMES, len(hooks.frames))).round().astype(int))

@@ -109,27 +109,33 @@ class _Scenes:
         return item
 
 
-def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder, log_meta: dict[str, str]):
-    """(trajectory or None, outcome or None, error or None, seconds) of one episode."""
+def episode_env(policy, episode, scenes: _Scenes, cfg: RunConfig):
+    """The simulator of one episode as a run drives it: the scene from ``scenes``, the config's depth
+    noise (seeded per episode), RGB only where the policy or a log reads it, and sparse frames where
+    the policy reads no more between decisions and no log records frames."""
     from evaltool.sim.env import SimEnv
     from evaltool.sim.render import DepthNoise
 
+    scene, navmap, renderer = scenes.get(episode)
+    noise = None
+    if cfg.depth_noise is not None:
+        noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
+    render_rgb = policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb)
+    sparse = not (render_rgb or cfg.record.enabled or not cfg.sparse_frames)
+    stride = policy.frame_stride(scenes.preset) if sparse else 1
+    ceiling = policy.frame_ceiling(scenes.preset) if sparse else None
+    return SimEnv(
+        scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
+        render_rgb=render_rgb, frame_stride=stride, frame_ceiling=ceiling,
+    )
+
+
+def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder, log_meta: dict[str, str]):
+    """(trajectory or None, outcome or None, error or None, seconds) of one episode."""
     t0 = time.perf_counter()
     env = recorder = None
     try:
-        scene, navmap, renderer = scenes.get(episode)
-        noise = None
-        if cfg.depth_noise is not None:
-            noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
-        render_rgb = policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb)
-        # sparse frames where the policy reads no more between decisions and no log records frames
-        sparse = not (render_rgb or cfg.record.enabled or not cfg.sparse_frames)
-        stride = policy.frame_stride(scenes.preset) if sparse else 1
-        ceiling = policy.frame_ceiling(scenes.preset) if sparse else None
-        env = SimEnv(
-            scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-            render_rgb=render_rgb, frame_stride=stride, frame_ceiling=ceiling,
-        )
+        env = episode_env(policy, episode, scenes, cfg)
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:
             from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder

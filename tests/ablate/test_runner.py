@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evaltool.ablate.runner import AblateOptions, run_ablations
@@ -19,8 +20,8 @@ from tests.ablate.conftest import write_table
 def _options(two_bench, out, **kw) -> AblateOptions:
     mdir, root = two_bench
     kw.setdefault("jobs", 1)
-    return AblateOptions(out=str(out), episodes=None, manifest_dir=str(mdir), datasets_root=str(root), progress=False,
-                         n_boot=200, **kw)
+    kw.setdefault("episodes", None)
+    return AblateOptions(out=str(out), manifest_dir=str(mdir), datasets_root=str(root), progress=False, n_boot=200, **kw)
 
 
 def _rows(run_dir: Path) -> dict[str, dict]:
@@ -152,6 +153,35 @@ def test_example_bevs_of_a_row(uninterrupted, tmp_path):
     img = cv2.imread(str(png))
     assert img.shape[0] == 512 and img.shape[1] >= 512 and img.std() > 0  # a strip of 512 x 512 BEVs
     assert example_bevs(ref, tmp_path / "ref.png") is None  # the reference policy shows no BEV
+
+
+NOISY_TABLE = """\
+table: noisy
+title: Noisy depth
+base: {policy: sparsenav, policy_config: {decision_maker: oracle}}
+splits: [{benchmark: test-two, split: val_unseen, metrics: [sr]}]
+default: noisy
+rows:
+  - {name: noisy, run: {max_steps: 60, depth_noise: {sigma_base: 0.05, dropout: 0.2}}}
+"""
+
+
+def test_an_example_reruns_the_tables_episode_as_the_run_drove_it(uninterrupted, two_bench, tmp_path):
+    # the same simulator settings (sparse frames, depth noise) and seed: the same trajectory, record for record
+    from evaltool.ablate.examples import rerun_first_episode
+
+    _, res = uninterrupted
+    noisy = run_ablations([write_table(tmp_path / "noisy.yaml", NOISY_TABLE)],
+                          _options(two_bench, tmp_path / "out", episodes=2, reports=False))
+    (st_noisy,) = noisy.runs.values()
+    assert st_noisy.spec.config.depth_noise is not None
+    for st in [*res.runs.values(), st_noisy]:
+        ep, env, _ = rerun_first_episode(st)
+        assert env.frame_stride > 1 or env.frame_ceiling is not None or st.spec.config.policy == "reference"
+        saved = json.loads((st.out / "predictions.json").read_text())[ep.episode_id]
+        traj = env.trajectory()
+        assert len(saved) == len(traj.positions)
+        np.testing.assert_array_equal(np.array([r["position"] for r in saved]), traj.positions)
 
 
 BEV_TABLE = """\
