@@ -56,8 +56,10 @@ def check_pose(T, tolerance: float = 1e-3) -> np.ndarray:
         raise GeometryError(f"camera pose: expected a 4x4 matrix, found shape {M.shape}")
     if not np.all(np.isfinite(M)):
         raise GeometryError("camera pose contains NaN or inf")
-    if not np.allclose(M[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
-        raise GeometryError(f"camera pose: last row must be [0, 0, 0, 1], found {M[3].tolist()}")
+    # np.allclose(M[3], [0, 0, 0, 1], atol=1e-9) written out (np.allclose costs 20 us a call)
+    last = M[3].tolist()
+    if not all(abs(v - w) <= 1e-9 + 1e-5 * abs(w) for v, w in zip(last, (0.0, 0.0, 0.0, 1.0), strict=True)):
+        raise GeometryError(f"camera pose: last row must be [0, 0, 0, 1], found {last}")
     R = M[:3, :3]
     err = float(np.abs(R.T @ R - np.eye(3)).max())
     if err > tolerance or np.linalg.det(R) <= 0:
