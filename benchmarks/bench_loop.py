@@ -9,7 +9,10 @@
    then the same with ``MapConfig.depth_stride=2`` (opt-in on R2R-CE's camera: a quarter of the
    pixels, another map, and sparse frames: the simulator casts only those rays between decisions),
    and on gen-rxr (640x480 depth; the automatic stride is 2 there) with sparse frames and with whole
-   frames (``sparse_frames: false``; the same run), so the render column shows what each costs.
+   frames (``sparse_frames: false``; the same run), so the render column shows what each costs. With
+   sparse frames, the whole frame of each sparse frame's pose is rendered beside it (timed apart, not
+   part of the loop), and the loop is printed as a ratio of that render too: the bare render of the
+   same frame, measured in the same run.
 2. Scene start: ``_Scenes.get`` for a scene's first episode with the scene cache warm, beside loading the
    mesh, ray casting the navigable map and solving the goal field directly (issue 14: within 0.3 s).
 3. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
