@@ -3,9 +3,11 @@
 Each action allocates and frees dozens of arrays of 0.1-2 MB (depth pixels, rays, point columns).
 With glibc's defaults, blocks past the mmap threshold are ``mmap``-ed and ``munmap``-ed one by one
 and the heap top above 128 KiB is trimmed after frees, so every frame's arrays fault their pages
-in afresh: measured here, that was a third of the obstacle-map update (2.44 -> 1.64 ms per gen-r2r
-frame) and a tenth of a whole ``evaltool run``, for 3 MB more peak RSS (docs/performance.md). Raising
-both thresholds keeps that memory in the process for reuse; allocation never changes a result.
+in afresh: measured here, that was a third of the obstacle-map update on replayed frames (2.44 ->
+1.64 ms per gen-r2r frame), a tenth of one whole ``evaltool run`` (10 ``sparsenav-oracle`` episodes)
+and within the noise of another (12 rule-based episodes), for 3 MB more peak RSS
+(docs/performance.md). Raising both thresholds keeps that memory in the process for reuse;
+allocation never changes a result.
 
 :func:`keep_freed_memory` applies it in the process it runs in (``run_benchmark``, ``evaltool
 ablate`` and each worker process call it); ``$EVALTOOL_MALLOC_TUNING=0`` keeps glibc's defaults.
