@@ -41,6 +41,16 @@ class GridFrame:
         row = np.floor((q[..., 1] - self.origin[1]) / self.resolution)
         return np.stack([row, col], axis=-1).astype(np.int64)
 
+    def to_flat(self, points_2d) -> np.ndarray:
+        """(N, 2) plane points -> (N,) flat indices ``row * cols + col`` of their :meth:`to_cell` cells
+        (the same floors, per coordinate column): for points the grid holds, to index it raveled."""
+        q = np.asarray(points_2d, dtype=float)
+        col = np.floor((q[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        flat = np.floor((q[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        flat *= self.shape[1]
+        flat += col
+        return flat
+
     def to_plane(self, cells) -> np.ndarray:
         """(..., 2) ``(row, col)`` -> (..., 2) plane coordinates of the cell centres."""
         c = np.asarray(cells, dtype=float)

@@ -272,13 +272,8 @@ class ObstacleMap:
                 cv2.circle(sub, (int(c[1]) - win.c0, int(c[0]) - win.r0), radius, 1, thickness=-1)
                 np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
                 touched = touched.union(win)
-        if len(obst):
-            # GridFrame.to_cell per coordinate column, as flat indices (the grid holds every point)
-            f = self.frame
-            col = np.floor((obst[:, 0] - f.origin[0]) / f.resolution).astype(np.int64)
-            flat = np.floor((obst[:, 1] - f.origin[1]) / f.resolution).astype(np.int64)
-            flat *= f.shape[1]
-            flat += col
+        if len(obst):  # the grid holds every point (ensure_contains above)
+            flat = self.frame.to_flat(obst)
             np.put(self.hits, flat, 1)
             np.put(self.explored_raw, flat, 1)
         # to_cell is monotone per axis, so the cells' window is that of the points' extent

@@ -180,3 +180,17 @@ def test_windowed_layers_and_components_equal_a_whole_grid_recompute():
         assert np.array_equal(comps.reachable_from(cell), labels == labels[tuple(cell)])
     empty = ObstacleMap.from_grids(np.zeros((5, 5), bool), np.zeros((5, 5), bool), GridFrame((0.0, 0.0), 0.05, (5, 5)))
     assert empty.components().label((2, 2)) == 0 and not empty.components().reachable_from((2, 2)).any()
+
+
+def test_grid_cells_of_one_point_and_flat_indices_equal_the_general_path():
+    rng = np.random.default_rng(7)
+    frame = GridFrame((-3.1, -2.7), 0.05, (130, 117))
+    pts = rng.uniform(-3.0, 2.5, size=(500, 2))
+    pts[:10] = np.array(frame.origin) + np.arange(10)[:, None] * 0.05  # on cell borders
+    cells = frame.to_cell(pts)
+    assert [frame.to_cell(p).tolist() for p in pts] == cells.tolist()
+    np.testing.assert_array_equal(frame.to_flat(pts), cells[:, 0] * frame.shape[1] + cells[:, 1])
+    # a point no int64 holds or no floor has takes numpy's cast, as a batch does
+    with np.errstate(invalid="ignore"):  # numpy's cast of nan / 1e300 warns, in both paths alike
+        for bad in ([np.nan, 0.0], [1e300, 0.0]):
+            np.testing.assert_array_equal(frame.to_cell(np.array(bad)), frame.to_cell(np.array([bad]))[0])
