@@ -10,7 +10,7 @@ caller (:class:`DepthNoise`) so that the renderer itself stays deterministic.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -58,6 +58,22 @@ class DepthNoise:
         return np.where(valid, np.maximum(noisy, 0.0), 0.0).astype(np.float32)
 
 
+@dataclass
+class _RayBuffer:
+    """The reused rays of one (intrinsics, stride): camera-frame directions (H, W, 3), the open3d rays
+    (H, W, 6) and their tensor (shared memory), and which origin the rays' rows from ``origin_from``
+    down hold (its float32 bytes; ``None``: none yet)."""
+
+    directions: np.ndarray
+    rays: np.ndarray
+    tensor: object
+    origin: bytes | None = None
+    origin_from: int = field(init=False)
+
+    def __post_init__(self):
+        self.origin_from = len(self.rays)
+
+
 class Renderer:
     """Renders a :class:`~evaltool.scenes.scene.Scene` from OpenCV-convention camera poses."""
 
@@ -98,10 +114,9 @@ class Renderer:
             d_cam = np.stack([x, y, np.ones_like(u)], axis=-1).astype(np.float32)[::stride, ::stride]
             d_cam = np.ascontiguousarray(d_cam)
             buf = np.empty((*d_cam.shape[:2], 6), dtype=np.float32)
-            # [d_cam, buffer, its tensor, the origin its rows hold, the first row holding it]
-            cached = [d_cam, buf, self.caster.tensor(buf), None, len(buf)]
+            cached = _RayBuffer(d_cam, buf, self.caster.tensor(buf))
             self._ray_buffers[key] = cached
-        d_cam, buf, tensor, held, held_from = cached
+        d_cam, buf, tensor = cached.directions, cached.rays, cached.tensor
         r0 = int(row_start)
         if not 0 <= r0 < len(buf):
             raise ValueError(f"row_start = {row_start!r}: expected 0 <= row_start < {len(buf)}")
@@ -109,9 +124,9 @@ class Renderer:
         origin = T[:3, 3].astype(np.float32)
         # the origin columns are rewritten only when the camera moved (not after a turn) or rows
         # above those written are needed: a strided write of 3 of every 6 floats costs a third of this
-        if r0 < held_from or origin.tobytes() != held:
+        if r0 < cached.origin_from or origin.tobytes() != cached.origin:
             buf[r0:, :, :3] = origin
-            cached[3], cached[4] = origin.tobytes(), r0
+            cached.origin, cached.origin_from = origin.tobytes(), r0
         if r0:
             d_cam, buf = d_cam[r0:], buf[r0:]
             tensor = self.caster.tensor(buf)  # a view of the rows (contiguous): no copy
