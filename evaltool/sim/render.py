@@ -61,17 +61,20 @@ class DepthNoise:
 @dataclass
 class _RayBuffer:
     """The reused rays of one (intrinsics, stride): camera-frame directions (H, W, 3), the open3d rays
-    (H, W, 6) and their tensor (shared memory), and which origin the rays' rows from ``origin_from``
-    down hold (its float32 bytes; ``None``: none yet)."""
+    (H, W, 6) and their tensor (shared memory), which origin the rays' rows from ``origin_from``
+    down hold (its float32 bytes; ``None``: none yet), and which rotation the direction columns of
+    the rows from ``rotation_from`` down were made with (its float32 bytes)."""
 
     directions: np.ndarray
     rays: np.ndarray
     tensor: object
     origin: bytes | None = None
     origin_from: int = field(init=False)
+    rotation: bytes | None = None
+    rotation_from: int = field(init=False)
 
     def __post_init__(self):
-        self.origin_from = len(self.rays)
+        self.origin_from = self.rotation_from = len(self.rays)
 
 
 class Renderer:
@@ -127,12 +130,18 @@ class Renderer:
         if r0 < cached.origin_from or origin.tobytes() != cached.origin:
             buf[r0:, :, :3] = origin
             cached.origin, cached.origin_from = origin.tobytes(), r0
+        # the direction columns likewise only when the camera turned (not after a step forward)
+        R = T[:3, :3].T.astype(np.float32)
+        rewrite = r0 < cached.rotation_from or R.tobytes() != cached.rotation
+        if rewrite:
+            cached.rotation, cached.rotation_from = R.tobytes(), r0
         if r0:
             d_cam, buf = d_cam[r0:], buf[r0:]
             tensor = self.caster.tensor(buf)  # a view of the rows (contiguous): no copy
-        # into the strided half of the buffer: numpy's own loop, not BLAS, so each ray's value does
-        # not depend on the image size (tests/sim/test_render.py checks strided == full[::k, ::k])
-        np.matmul(d_cam, T[:3, :3].T.astype(np.float32), out=buf[..., 3:])
+        if rewrite:
+            # into the strided half of the buffer: numpy's own loop, not BLAS, so each ray's value
+            # does not depend on the image size (tests/sim/test_render.py checks strided == full[::k, ::k])
+            np.matmul(d_cam, R, out=buf[..., 3:])
         return tensor
 
     def render(

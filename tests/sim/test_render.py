@@ -155,14 +155,16 @@ def test_rays_equal_open3d_create_rays_pinhole(big_room):
     )
 
 
-def test_reused_ray_buffers_hold_each_frames_origin_through_turns_moves_and_row_starts(big_room):
-    # the origin columns are rewritten only when the camera moved or rows above those written are
-    # needed: every sequence of frames must give the rays a fresh renderer gives for the last one
+def test_reused_ray_buffers_hold_each_frames_origin_and_rotation_through_turns_moves_and_row_starts(big_room):
+    # the origin columns are rewritten only when the camera moved, the direction columns only when
+    # it turned or tilted, either when rows above those written are needed: every sequence of
+    # frames must give the rays a fresh renderer gives for the last one
     fresh = Renderer(big_room.scene)
-    poses = [([0.3, 1.2, -0.4], 0.7), ([0.3, 1.2, -0.4], 1.2), ([0.5, 1.2, -0.4], 1.2), ([0.5, 1.2, -0.4], -0.3)]
-    for stride, starts in ((1, (0, 10, 3, 0)), (2, (5, 0, 7, 2))):
-        for (pos, heading), r0 in zip(poses * 2, starts * 2, strict=True):
-            T = camera_pose_habitat(pos, heading)
+    poses = [([0.3, 1.2, -0.4], 0.7, 0.0), ([0.3, 1.2, -0.4], 1.2, 0.0), ([0.5, 1.2, -0.4], 1.2, 0.0),
+             ([0.5, 1.2, -0.4], -0.3, 0.0), ([0.5, 1.2, -0.4], -0.3, 0.5236), ([0.7, 1.2, -0.4], -0.3, 0.5236)]
+    for stride, starts in ((1, (0, 10, 3, 0, 0, 4)), (2, (5, 0, 7, 2, 2, 1))):
+        for (pos, heading, pitch), r0 in zip(poses * 2, starts * 2, strict=True):
+            T = camera_pose_habitat(pos, heading, pitch)
             ours = big_room.rays(INTR, T, stride, r0).numpy().copy()
             fresh._ray_buffers.clear()
             np.testing.assert_array_equal(ours, fresh.rays(INTR, T, stride, r0).numpy())
