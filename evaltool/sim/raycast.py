@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
+import types
 
 import numpy as np
 
@@ -39,12 +42,60 @@ def cast_threads() -> int:
     return n
 
 
+#: open3d's plotly viewer: ``import open3d`` imports it, and with it dash, plotly and flask
+PLOTLY_VIEWER = "open3d.visualization.draw_plotly"
+#: the names ``open3d.visualization`` takes from it while open3d is imported
+_VIEWER_NAMES = ("get_plotly_fig", "draw_plotly", "draw_plotly_server")
+
+
+class _DeferredViewer(types.ModuleType):
+    """Stands in for :data:`PLOTLY_VIEWER` while open3d is imported: its functions, and any other name
+    of the module, import the real module the first time they are used."""
+
+    def __init__(self):
+        super().__init__(PLOTLY_VIEWER, "open3d's plotly viewer, imported on first use (evaltool.sim.raycast)")
+        for name in _VIEWER_NAMES:
+            setattr(self, name, self._forward(name))
+
+    def _real(self) -> types.ModuleType:
+        if sys.modules.get(PLOTLY_VIEWER) is self:
+            del sys.modules[PLOTLY_VIEWER]
+        return importlib.import_module(PLOTLY_VIEWER)
+
+    def _forward(self, name: str):
+        def call(*args, **kwargs):
+            return getattr(self._real(), name)(*args, **kwargs)
+
+        call.__name__ = call.__qualname__ = name
+        return call
+
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self._real(), name)
+
+
+def import_open3d() -> types.ModuleType:
+    """``import open3d`` without importing its plotly viewer until someone uses it.
+
+    open3d's ``__init__`` imports ``open3d.visualization``, whose ``draw_plotly`` module imports dash,
+    plotly and flask: 0.3-0.4 s of open3d's 0.9-1.0 s import here, paid by every process that
+    renders (each run, each pool worker). evaltool never draws with plotly, so that one module is
+    registered first as a stand-in whose names import the real one when used:
+    ``open3d.visualization.draw_plotly(...)`` still works. An open3d imported before is returned as it is.
+    """
+    if "open3d" not in sys.modules and PLOTLY_VIEWER not in sys.modules:
+        sys.modules[PLOTLY_VIEWER] = _DeferredViewer()
+    import open3d
+
+    return open3d
+
+
 class RayCaster:
     """All triangles of a scene in one open3d ``RaycastingScene`` (geometry 0; primitive id = face index)."""
 
     def __init__(self, scene: Scene):
-        import open3d as o3d
-
+        o3d = import_open3d()
         check_scene(scene)
         self._o3d = o3d
         self.threads = cast_threads()
