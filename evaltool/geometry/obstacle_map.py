@@ -232,7 +232,7 @@ class ObstacleMap:
                             cfg.stride_for(intrinsics))
         cam = habitat_to_plane(T[:3, 3])
         poly = free_space_polygon_split(cam, camera_plane_forward(T), fp.obstacles, fp.floor,
-                                        np.deg2rad(cfg.ray_angle_step_deg))
+                                        np.deg2rad(cfg.ray_angle_step_deg), fp.columns)
         obst = fp.obstacles
         # the extent of what this frame adds (per-axis minima and maxima of 1-D columns)
         extent = [cam[None]]

@@ -141,6 +141,71 @@ def _pixel_uv(intrinsics: CameraIntrinsics, stride: int = 1) -> tuple[np.ndarray
     return u, v
 
 
+@lru_cache(maxsize=8)
+def _pixel_columns(intrinsics: CameraIntrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarray, float]:
+    """The column (of the strided image) of every ``stride``-th pixel, row-major as :func:`_pixel_uv`;
+    each column's x at depth 1; and the largest ``|x| + |y|`` bound of the pixels (``max |x| + max |y|``)."""
+    U, V = _pixel_uv(intrinsics, stride)
+    width = len(range(0, intrinsics.width, stride))
+    cols = np.tile(np.arange(width, dtype=np.int32), len(range(0, intrinsics.height, stride)))
+    cols.setflags(write=False)
+    return cols, U[:width], float(np.abs(U).max() + np.abs(V).max())
+
+
+@dataclass(frozen=True)
+class ColumnBearings:
+    """The pixel columns of a level camera's points, which share a bearing per column.
+
+    When the camera's image-down axis is exactly vertical (no roll or pitch: ``R[0, 1] == R[2, 1]
+    == 0``), the rays of one pixel column span a vertical plane through the camera centre, so every
+    point of the column lies on one plane ray from the camera: the column's bearing is each point's,
+    up to the rounding of the point's coordinates. :func:`free_space_polygon_split` then bins the
+    columns instead of every point (one ``arctan2`` per column, not per point: ``arctan2`` is a
+    scalar libm call per point on CPUs without AVX-512), and bins per point only the points of a
+    column whose bearing lies within ``error`` of a bin border, so the bins are those of the per-point
+    computation.
+
+    Attributes:
+        directions: (W, 2) plane direction of each column's rays (at depth 1).
+        obstacle, floor: (N_o,), (N_f,) column of each obstacle / floor point.
+        error: bound (rad) on how far a point's bearing, as :func:`_bearing_bins` computes it, lies
+            from its column's, as computed from ``directions``.
+    """
+
+    directions: np.ndarray
+    obstacle: np.ndarray
+    floor: np.ndarray
+    error: float
+
+
+#: 2**-53: the unit roundoff of float64
+_EPS = float(np.finfo(np.float64).eps) / 2
+
+
+def _level_columns(intrinsics: CameraIntrinsics, stride: int, T: np.ndarray,
+                   min_depth: float) -> tuple[np.ndarray, float] | None:
+    """(W, 2) plane directions of a level camera's pixel columns, and the error bound of
+    :class:`ColumnBearings`; ``None`` when the camera is not level or the bound is not small."""
+    R, t = T[:3, :3], T[:3, 3]
+    if R[0, 1] != 0.0 or R[2, 1] != 0.0 or not min_depth > 0.0:
+        return None
+    _, u, uv_extent = _pixel_columns(intrinsics, stride)
+    # A point at depth z in [min_depth, max_depth] has plane coordinates -(x R[r, 0] + y R[r, 1] +
+    # z R[r, 2] + t[r]) (r = 2, 0), each within 8 eps of the sum of its terms' magnitudes, and lies
+    # at least z from the camera in the plane (the camera's x and z axes are horizontal and unit):
+    # its bearing, after the subtraction of the camera's position, the cross and dot products and
+    # arctan2, is within 16 eps (|u| + |v| + 2 + |t| / min_depth) + 32 eps of the column's (the
+    # products' and arctan2's own rounding, the point's and the column's).
+    scale = uv_extent + 2.0 + max(abs(float(t[0])), abs(float(t[2]))) / min_depth
+    error = 16.0 * _EPS * scale + 32.0 * _EPS
+    if not error < 1e-6:
+        return None
+    directions = np.empty((u.size, 2))
+    directions[:, 0] = -(u * R[2, 0] + R[2, 2])
+    directions[:, 1] = -(u * R[0, 0] + R[0, 2])
+    return directions, error
+
+
 @dataclass(frozen=True)
 class FramePoints:
     """The valid depth pixels of one frame split by height above the floor (see :func:`classify_depth`).
@@ -150,6 +215,7 @@ class FramePoints:
         obstacles: (N_o, 2) plane positions of the obstacle points (``z_min < h < z_max``), in pixel order.
         floor: (N_f, 2) plane positions of the floor points (``|h| <= z_min``), in pixel order.
         overhead / below_floor: how many valid points lie at or above ``z_max`` / below ``-z_min``.
+        columns: the points' pixel columns when the camera is level (:class:`ColumnBearings`), else ``None``.
     """
 
     counts: DepthCounts
@@ -157,6 +223,7 @@ class FramePoints:
     floor: np.ndarray
     overhead: int
     below_floor: int
+    columns: ColumnBearings | None = None
 
 
 def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
@@ -190,12 +257,16 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     start = 0
     if 0 < n_valid < d.size:
         start = int(np.argmax(valid.reshape(sub.shape).any(axis=1))) * sub.shape[1]
+    level = _level_columns(intrinsics, stride, T_world_camera, min_depth)
+    cols = _pixel_columns(intrinsics, stride)[0] if level is not None else None
     if n_valid == d.size - start:  # every pixel (from the first valid row) valid: no gathers
         z = dz[start:].astype(np.float64)
         U, V = U[start:], V[start:]
+        cols = None if cols is None else cols[start:]
     else:
         idx = np.flatnonzero(valid)
         z, U, V = dz[idx].astype(np.float64), U[idx], V[idx]
+        cols = None if cols is None else cols[idx]
     # in place where possible (each temporary of a 256x256 frame is half a megabyte); the order of
     # the operations is that of transform_points, so every value is the same
     x = U * z
@@ -226,10 +297,16 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
             np.negative(acc, out=out[col])
         return out.T
 
-    obstacles = plane_of(np.flatnonzero((h > z_min) & ~overhead))
+    sel_obstacles = np.flatnonzero((h > z_min) & ~overhead)
+    obstacles = plane_of(sel_obstacles)
     np.abs(h, out=tmp)
-    floor = plane_of(np.flatnonzero(tmp <= z_min))
-    return FramePoints(counts, obstacles, floor, int(np.count_nonzero(overhead)), int(np.count_nonzero(below)))
+    sel_floor = np.flatnonzero(tmp <= z_min)
+    floor = plane_of(sel_floor)
+    columns = None
+    if level is not None:
+        columns = ColumnBearings(level[0], cols[sel_obstacles], cols[sel_floor], level[1])
+    return FramePoints(counts, obstacles, floor, int(np.count_nonzero(overhead)), int(np.count_nonzero(below)),
+                       columns)
 
 
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -265,12 +342,8 @@ def free_space_polygon(origin, forward, points_2d: np.ndarray, is_obstacle: np.n
     return free_space_polygon_split(origin, forward, pts[is_obstacle], pts[is_floor], angle_step)
 
 
-def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step: float, n_bins: int):
-    """(bin index, distance) of each plane point around ``o`` (bearing relative to ``fwd``)."""
-    # per coordinate column (contiguous in classify_depth's points); sqrt(dx^2 + dy^2), not
-    # np.hypot, which is a scalar libm call per point here (8x slower) and can differ in the last bit
-    rx = points[:, 0] - o[0]
-    ry = points[:, 1] - o[1]
+def _bins_of(fwd: np.ndarray, rx: np.ndarray, ry: np.ndarray, angle_step: float, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """(bin index, bin coordinate ``(bearing + pi) / angle_step``) of plane offsets ``(rx, ry)``."""
     cross = fwd[0] * ry
     cross -= fwd[1] * rx
     dot = rx * fwd[0]
@@ -278,7 +351,41 @@ def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step
     bearing = np.arctan2(cross, dot)
     bearing += np.pi
     bearing /= angle_step
-    b = np.clip(bearing.astype(np.int64), 0, n_bins - 1)
+    return np.clip(bearing.astype(np.int64), 0, n_bins - 1), bearing
+
+
+def _column_bins(fwd: np.ndarray, columns: ColumnBearings, angle_step: float, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's bin and whether every point of the column is sure to share it: its bin
+    coordinate lies farther than the points' error (:class:`ColumnBearings`) from a bin border."""
+    d = columns.directions
+    b, coord = _bins_of(fwd, d[:, 0].copy(), d[:, 1].copy(), angle_step, n_bins)
+    # the points' coordinates differ from the column's by at most error / angle_step, plus the
+    # rounding of adding pi and dividing (an ulp of each result), with a factor 4 to spare
+    margin = 4.0 * (columns.error / angle_step + 4.0 * _EPS * (np.pi / angle_step + n_bins))
+    frac = coord - np.floor(coord)
+    return b, (frac > margin) & (frac < 1.0 - margin)
+
+
+def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step: float, n_bins: int,
+                  columns: np.ndarray | None = None, column_bins=None):
+    """(bin index, distance) of each plane point around ``o`` (bearing relative to ``fwd``).
+
+    With ``columns`` (each point's pixel column) and ``column_bins`` (:func:`_column_bins`), a
+    point takes its column's bin unless the column is near a border, where it is binned itself.
+    """
+    # per coordinate column (contiguous in classify_depth's points); sqrt(dx^2 + dy^2), not
+    # np.hypot, which is a scalar libm call per point here (8x slower) and can differ in the last bit
+    rx = points[:, 0] - o[0]
+    ry = points[:, 1] - o[1]
+    if columns is None:
+        b, _ = _bins_of(fwd, rx, ry, angle_step, n_bins)
+    else:
+        col_bin, col_safe = column_bins
+        b = col_bin[columns]
+        if not col_safe.all():
+            near = np.flatnonzero(~col_safe[columns])
+            if near.size:
+                b[near], _ = _bins_of(fwd, rx[near], ry[near], angle_step, n_bins)
     rx *= rx
     ry *= ry
     rx += ry
@@ -286,19 +393,25 @@ def _bearing_bins(o: np.ndarray, fwd: np.ndarray, points: np.ndarray, angle_step
 
 
 def free_space_polygon_split(origin, forward, obstacles: np.ndarray, floor: np.ndarray,
-                             angle_step: float) -> np.ndarray | None:
+                             angle_step: float, columns: ColumnBearings | None = None) -> np.ndarray | None:
     """:func:`free_space_polygon` of obstacle points (N_o, 2) and floor points (N_f, 2) given apart
-    (each point's bearing and distance are computed exactly as there, so the polygon is the same)."""
+    (each point's bearing and distance are computed exactly as there, so the polygon is the same).
+
+    ``columns`` (:attr:`FramePoints.columns`, with ``origin`` the camera's plane position): the
+    points are binned by their pixel columns' bearings, giving the same bins.
+    """
     o = np.asarray(origin, dtype=float)
     fwd = np.asarray(forward, dtype=float)
     n_bins = int(np.ceil(2 * np.pi / angle_step))
+    col_bins = None if columns is None else _column_bins(fwd, columns, angle_step, n_bins)
     obst = np.full(n_bins, np.inf)
     if len(obstacles):
-        b, dist = _bearing_bins(o, fwd, obstacles, angle_step, n_bins)
+        b, dist = _bearing_bins(o, fwd, obstacles, angle_step, n_bins, None if columns is None else columns.obstacle,
+                                col_bins)
         np.minimum.at(obst, b, dist)
     floor_rng = np.zeros(n_bins)
     if len(floor):
-        b, dist = _bearing_bins(o, fwd, floor, angle_step, n_bins)
+        b, dist = _bearing_bins(o, fwd, floor, angle_step, n_bins, None if columns is None else columns.floor, col_bins)
         np.maximum.at(floor_rng, b, dist)
     rng = np.where(np.isfinite(obst), obst, floor_rng)
     used = np.nonzero(rng > 0)[0]

@@ -103,3 +103,60 @@ def test_classify_depth_of_a_frame_without_its_top_rows_is_backproject_and_the_h
         np.testing.assert_array_equal(got.obstacles, habitat_to_plane(pts[(h > 0.15) & (h < 1.5)]).reshape(-1, 2))
         np.testing.assert_array_equal(got.floor, habitat_to_plane(pts[np.abs(h) <= 0.15]).reshape(-1, 2))
         assert got.counts == counts and counts.non_positive == top * 64
+
+
+@pytest.mark.parametrize("hfov, width, height, stride", [(90.0, 256, 256, 1), (79.0, 640, 480, 2), (90.0, 64, 48, 3), (90.0, 65, 48, 1)])
+def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfov, width, height, stride):
+    # the column path must give every point the bin the per-point arctan2 gives it, whatever the
+    # heading, the position (far from the origin) and the depth (down to min_depth); with an odd width
+    # the middle column looks straight ahead, on a bin border (bins are relative to the camera axis)
+    from dataclasses import replace
+
+    from evaltool.data.pose import habitat_to_plane
+    from evaltool.geometry.projection import (
+        _bearing_bins,
+        _column_bins,
+        camera_plane_forward,
+        classify_depth,
+        free_space_polygon_split,
+    )
+
+    intr = CameraIntrinsics.from_hfov(hfov, width, height)
+    rng = np.random.default_rng(width + stride)
+    step = math.radians(0.5)
+    n_bins = int(np.ceil(2 * np.pi / step))
+    headings = [*rng.uniform(-math.pi, math.pi, 6), 0.0, math.pi / 2, 37 * step, -101 * step + 1e-12]
+    unsafe_seen = 0
+    for k, heading in enumerate(headings):
+        depth = rng.uniform(0.05, 6.0, size=(height, width)).astype(np.float32)
+        depth[rng.random(depth.shape) < 0.1] = 0.0  # invalid pixels: the gather path
+        if k % 2:
+            depth[: height // 2] = 0.0  # a sparse frame's top rows: the block path
+        pos = [rng.uniform(-60, 60), 1.25, rng.uniform(-60, 60)]
+        T = camera_pose_habitat(pos, heading)
+        fp = classify_depth(depth, intr, T, 0.05, 10.0, 0.0, 0.15, 1.5, stride)
+        assert fp.columns is not None and len(fp.columns.directions) == len(range(0, width, stride))
+        cam, fwd = habitat_to_plane(T[:3, 3]), camera_plane_forward(T)
+        for cols in (fp.columns, replace(fp.columns, error=2e-3)):  # the real bound, and one that forces per-point bins
+            col_bins = _column_bins(fwd, cols, step, n_bins)
+            unsafe_seen += int(np.count_nonzero(~col_bins[1]))
+            for pts, which in ((fp.obstacles, cols.obstacle), (fp.floor, cols.floor)):
+                b_pt, d_pt = _bearing_bins(cam, fwd, pts, step, n_bins)
+                b_col, d_col = _bearing_bins(cam, fwd, pts, step, n_bins, which, col_bins)
+                np.testing.assert_array_equal(b_col, b_pt)
+                np.testing.assert_array_equal(d_col, d_pt)
+            np.testing.assert_array_equal(free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step, cols),
+                                          free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step))
+    assert unsafe_seen > 0  # the forced bound left columns to the per-point path
+
+
+def test_only_a_level_camera_with_a_positive_min_depth_gets_column_bearings():
+    from evaltool.geometry.projection import classify_depth
+
+    intr = CameraIntrinsics.from_hfov(90.0, 32, 32)
+    depth = np.full((32, 32), 2.0, dtype=np.float32)
+    level = camera_pose_habitat([0.0, 1.25, 0.0], 0.3)
+    tilted = camera_pose_habitat([0.0, 1.25, 0.0], 0.3, 0.5236)
+    assert classify_depth(depth, intr, level, 0.05, 10.0, 0.0, 0.15, 1.5).columns is not None
+    assert classify_depth(depth, intr, tilted, 0.05, 10.0, 0.0, 0.15, 1.5).columns is None
+    assert classify_depth(depth, intr, level, 0.0, 10.0, 0.0, 0.15, 1.5).columns is None  # points at the camera
