@@ -194,3 +194,16 @@ def test_grid_cells_of_one_point_and_flat_indices_equal_the_general_path():
     with np.errstate(invalid="ignore"):  # numpy's cast of nan / 1e300 warns, in both paths alike
         for bad in ([np.nan, 0.0], [1e300, 0.0]):
             np.testing.assert_array_equal(frame.to_cell(np.array(bad)), frame.to_cell(np.array([bad]))[0])
+
+
+def test_cells_marked_by_flat_index_are_np_puts_on_c_and_fortran_ordered_grids():
+    from evaltool.geometry.obstacle_map import _mark_flat
+
+    rng = np.random.default_rng(11)
+    flat = rng.integers(0, 40 * 30, 300)
+    for grid in (np.zeros((40, 30), np.uint8), np.asfortranarray(np.zeros((40, 30), np.uint8))):
+        want = grid.copy(order="K")
+        np.put(want, flat, 1)
+        _mark_flat(grid, flat)
+        np.testing.assert_array_equal(grid, want)
+        assert grid.sum() == len(set(flat.tolist()))
