@@ -43,13 +43,20 @@ class GridFrame:
 
     def to_flat(self, points_2d) -> np.ndarray:
         """(N, 2) plane points -> (N,) flat indices ``row * cols + col`` of their :meth:`to_cell` cells
-        (the same floors, per coordinate column): for points the grid holds, to index it raveled."""
+        (the same floors, per coordinate column): for points the grid holds, to index it raveled.
+
+        The index is summed in float64, exact for any grid below 2**53 cells, and cast once.
+        """
         q = np.asarray(points_2d, dtype=float)
-        col = np.floor((q[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
-        flat = np.floor((q[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        col = q[:, 0] - self.origin[0]
+        col /= self.resolution
+        np.floor(col, out=col)
+        flat = q[:, 1] - self.origin[1]
+        flat /= self.resolution
+        np.floor(flat, out=flat)
         flat *= self.shape[1]
         flat += col
-        return flat
+        return flat.astype(np.int64)
 
     def to_plane(self, cells) -> np.ndarray:
         """(..., 2) ``(row, col)`` -> (..., 2) plane coordinates of the cell centres."""
