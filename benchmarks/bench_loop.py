@@ -21,7 +21,8 @@
    tree runs ``RUN_EPISODES`` episodes and 1: the rate of the whole process, and the rate past the
    process's start ((N - 1) episodes over the difference of the two walls: imports, the dataset and the
    first scene cancel), which is what a whole split (120 episodes) runs at. Each worker's peak RSS
-   (``os.wait4``) is printed beside it.
+   (``os.wait4``) is printed beside it. Both trees' bytecode is compiled before (``compileall``), as
+   an installed package's is, so neither pays compiling its sources in every process.
 
 ``LOOP_EPISODES`` / ``RUN_EPISODES`` set the episode counts (the machine is shared: small counts).
 """
@@ -236,6 +237,11 @@ def episodes_per_second() -> None:
         configs["this tree"].write_text(f"datasets_root: {root}\n")
         configs[f"reference {REFERENCE}"].write_text(f"datasets_root: {tmp / 'reference-build'}\nmanifest_dir: {ref_tree / 'datasets'}\n")
         runs = {"this tree": ROOT, f"reference {REFERENCE}": ref_tree}
+        # both trees' bytecode compiled first, as an installed package's is: with PYTHONDONTWRITEBYTECODE
+        # set (this machine's environment), every process would compile the sources again (0.2 s each)
+        for tree in runs.values():
+            subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "evaltool")], check=True,
+                           stdout=subprocess.DEVNULL)
         best: dict[tuple[str, int], float] = {}
         peak: dict[str, float] = {}
         sizes = (1, RUN_EPISODES)
