@@ -9,6 +9,7 @@ free and not inflated. They are recomputed on demand once per map version.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -285,7 +286,10 @@ class ObstacleMap:
             _mark_flat(self.hits, flat)
             _mark_flat(self.explored_raw, flat)
         # to_cell is monotone per axis, so the cells' window is that of the points' extent
-        hit_box = _Box.around_cells(self.frame.to_cell(np.stack([obst_lo, obst_hi]))) if len(obst) else _Box.empty()
+        hit_box = _Box.empty()
+        if len(obst):  # the two corners' cells, each by to_cell's one-point path
+            (r0, c0), (r1, c1) = self.frame.to_cell(obst_lo).tolist(), self.frame.to_cell(obst_hi).tolist()
+            hit_box = _Box(r0, r1 + 1, c0, c1 + 1)
         self.version += 1
         if tracked and not grew:
             self._dirty_hits = self._dirty_hits.union(hit_box)
@@ -313,8 +317,17 @@ class ObstacleMap:
         cfg = self.config
         lo = np.asarray(lo, dtype=float)
         hi = np.asarray(hi, dtype=float)
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        pair = lo.shape == hi.shape == (2,)  # the common case per frame: in scalars
+        if pair:
+            finite = all(math.isfinite(v) for v in (*lo.tolist(), *hi.tolist()))
+        else:
+            finite = bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)))
+        if not finite:
             raise GeometryError("points to add to the map are not finite")
+        if self.frame is not None and pair:
+            (r0, c0), (r1, c1) = self.frame.to_cell(lo).tolist(), self.frame.to_cell(hi).tolist()
+            if r0 >= 0 and c0 >= 0 and r1 < self.frame.shape[0] and c1 < self.frame.shape[1]:
+                return False  # inside already
         if self.frame is None:
             centre = (lo + hi) / 2.0
             half = cfg.initial_size / 2.0

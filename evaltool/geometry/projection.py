@@ -166,30 +166,48 @@ class ColumnBearings:
     computation.
 
     Attributes:
-        directions: (W, 2) plane direction of each column's rays (at depth 1).
+        key: (intrinsics, stride, R[0, 0], R[0, 2], R[2, 0], R[2, 2]): what the columns' directions
+            depend on (they are cached per key: a step forward keeps the rotation).
         obstacle, floor: (N_o,), (N_f,) column of each obstacle / floor point.
         error: bound (rad) on how far a point's bearing, as :func:`_bearing_bins` computes it, lies
-            from its column's, as computed from ``directions``.
+            from its column's, as computed from :attr:`directions`.
     """
 
-    directions: np.ndarray
+    key: tuple
     obstacle: np.ndarray
     floor: np.ndarray
     error: float
+
+    @property
+    def directions(self) -> np.ndarray:
+        """(W, 2) plane direction of each column's rays (at depth 1; read-only)."""
+        return _column_directions(*self.key)
 
 
 #: 2**-53: the unit roundoff of float64
 _EPS = float(np.finfo(np.float64).eps) / 2
 
 
+@lru_cache(maxsize=64)
+def _column_directions(intrinsics: CameraIntrinsics, stride: int, r00: float, r02: float, r20: float,
+                       r22: float) -> np.ndarray:
+    """(W, 2) plane directions of a level camera's pixel columns (:attr:`ColumnBearings.key`)."""
+    _, u, _ = _pixel_columns(intrinsics, stride)
+    directions = np.empty((u.size, 2))
+    directions[:, 0] = -(u * r20 + r22)
+    directions[:, 1] = -(u * r00 + r02)
+    directions.setflags(write=False)
+    return directions
+
+
 def _level_columns(intrinsics: CameraIntrinsics, stride: int, T: np.ndarray,
-                   min_depth: float) -> tuple[np.ndarray, float] | None:
-    """(W, 2) plane directions of a level camera's pixel columns, and the error bound of
+                   min_depth: float) -> tuple[tuple, float] | None:
+    """The :attr:`ColumnBearings.key` of a level camera and the error bound of
     :class:`ColumnBearings`; ``None`` when the camera is not level or the bound is not small."""
     R, t = T[:3, :3], T[:3, 3]
     if R[0, 1] != 0.0 or R[2, 1] != 0.0 or not min_depth > 0.0:
         return None
-    _, u, uv_extent = _pixel_columns(intrinsics, stride)
+    uv_extent = _pixel_columns(intrinsics, stride)[2]
     # A point at depth z in [min_depth, max_depth] has plane coordinates -(x R[r, 0] + y R[r, 1] +
     # z R[r, 2] + t[r]) (r = 2, 0), each within 8 eps of the sum of its terms' magnitudes, and lies
     # at least z from the camera in the plane (the camera's x and z axes are horizontal and unit):
@@ -200,10 +218,7 @@ def _level_columns(intrinsics: CameraIntrinsics, stride: int, T: np.ndarray,
     error = 16.0 * _EPS * scale + 32.0 * _EPS
     if not error < 1e-6:
         return None
-    directions = np.empty((u.size, 2))
-    directions[:, 0] = -(u * R[2, 0] + R[2, 2])
-    directions[:, 1] = -(u * R[0, 0] + R[0, 2])
-    return directions, error
+    return (intrinsics, int(stride), float(R[0, 0]), float(R[0, 2]), float(R[2, 0]), float(R[2, 2])), error
 
 
 @dataclass(frozen=True)
@@ -354,15 +369,25 @@ def _bins_of(fwd: np.ndarray, rx: np.ndarray, ry: np.ndarray, angle_step: float,
     return np.clip(bearing.astype(np.int64), 0, n_bins - 1), bearing
 
 
+@lru_cache(maxsize=64)
+def _column_coords(key: tuple, fwd0: float, fwd1: float, angle_step: float, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's bin and the fractional part of its bin coordinate (read-only; cached per
+    rotation and forward direction)."""
+    d = _column_directions(*key)
+    b, coord = _bins_of(np.array([fwd0, fwd1]), d[:, 0].copy(), d[:, 1].copy(), angle_step, n_bins)
+    frac = coord - np.floor(coord)
+    b.setflags(write=False)
+    frac.setflags(write=False)
+    return b, frac
+
+
 def _column_bins(fwd: np.ndarray, columns: ColumnBearings, angle_step: float, n_bins: int) -> tuple[np.ndarray, np.ndarray]:
     """Each column's bin and whether every point of the column is sure to share it: its bin
     coordinate lies farther than the points' error (:class:`ColumnBearings`) from a bin border."""
-    d = columns.directions
-    b, coord = _bins_of(fwd, d[:, 0].copy(), d[:, 1].copy(), angle_step, n_bins)
+    b, frac = _column_coords(columns.key, float(fwd[0]), float(fwd[1]), float(angle_step), int(n_bins))
     # the points' coordinates differ from the column's by at most error / angle_step, plus the
     # rounding of adding pi and dividing (an ulp of each result), with a factor 4 to spare
     margin = 4.0 * (columns.error / angle_step + 4.0 * _EPS * (np.pi / angle_step + n_bins))
-    frac = coord - np.floor(coord)
     return b, (frac > margin) & (frac < 1.0 - margin)
 
 
