@@ -24,7 +24,8 @@
    (``os.wait4``) is printed beside it. Both trees' bytecode is compiled before (``compileall``), as
    an installed package's is, so neither pays compiling its sources in every process.
 
-``LOOP_EPISODES`` / ``RUN_EPISODES`` set the episode counts (the machine is shared: small counts).
+``LOOP_EPISODES`` / ``RUN_EPISODES`` set the episode counts (the machine is shared: small counts);
+``LOOP_REPEATS`` (3) how often the default per-action measurement runs (its median ratio is printed).
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ sys.path.insert(0, str(ROOT))
 REFERENCE = "1222400"
 LOOP_EPISODES = int(os.environ.get("LOOP_EPISODES", "4"))
 RUN_EPISODES = int(os.environ.get("RUN_EPISODES", "12"))
+#: runs of the default per-action measurement (the median ratio is printed)
+LOOP_REPEATS = max(1, int(os.environ.get("LOOP_REPEATS", "3")))
 
 
 class ExclusiveTimer:
@@ -146,10 +149,13 @@ def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", spar
             geometry += ms
         print(f"  {comp:<13}{timer.calls[comp]:>7}{ms:>13.2f}{ms / render_ms:>10.2f}")
     print(f"  {'loop total':<13}{'':>7}{geometry:>13.2f}{geometry / render_ms:>10.2f}   (goal <= 0.50x the render)")
+    ratio = None
     if timer.calls["whole frame"]:
         whole_ms = 1e3 * timer.total["whole frame"] / steps
+        ratio = geometry / whole_ms
         print(f"  beside it, the whole frame of each sparse frame's pose (depth and ids, timed apart): {whole_ms:.2f} ms per "
               f"action ({timer.calls['whole frame']} frames); the loop is {geometry / whole_ms:.2f}x that render")
+    return ratio
 
 
 def run_measured(cmd: list[str], cwd: Path, env: dict) -> tuple[float, float]:
@@ -274,7 +280,11 @@ def episodes_per_second() -> None:
           f"(goal >= 3x); predictions.json byte-identical: {same}")
 
 if __name__ == "__main__":
-    per_action()
+    # the default configuration (the goal's) several times: on a shared machine one run's ratio
+    # swings by +-0.05 (the map update is bound by memory, the render by compute)
+    ratios = [per_action() for _ in range(LOOP_REPEATS)]
+    print(f"\nthe loop / the whole frame of the same pose (gen-r2r, default), {len(ratios)} runs: "
+          f"{', '.join(f'{r:.2f}x' for r in ratios)}; median {sorted(ratios)[len(ratios) // 2]:.2f}x (goal <= 0.50x)")
     per_action(depth_stride=2)
     per_action(benchmark="gen-rxr")
     per_action(benchmark="gen-rxr", sparse_frames=False)
