@@ -173,6 +173,7 @@ def _mark_flat(grid: np.ndarray, flat: np.ndarray) -> None:
     else:
         np.put(grid, flat, 1)
 
+
 class ObstacleMap:
     """M_G over the BEV plane (see :mod:`evaltool.geometry.grid` for the cell convention)."""
 
@@ -315,19 +316,11 @@ class ObstacleMap:
     def ensure_contains(self, lo, hi) -> bool:
         """Grow the grid (in chunks of ``grow_chunk``) so the plane box lo..hi lies inside; True if it grew."""
         cfg = self.config
-        lo = np.asarray(lo, dtype=float)
-        hi = np.asarray(hi, dtype=float)
-        pair = lo.shape == hi.shape == (2,)  # the common case per frame: in scalars
-        if pair:
-            finite = all(math.isfinite(v) for v in (*lo.tolist(), *hi.tolist()))
-        else:
-            finite = bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)))
-        if not finite:
+        # one box corner each (2,): the per-frame check is in scalars (numpy calls cost more here)
+        lo = np.asarray(lo, dtype=float).reshape(2)
+        hi = np.asarray(hi, dtype=float).reshape(2)
+        if not all(math.isfinite(v) for v in (*lo.tolist(), *hi.tolist())):
             raise GeometryError("points to add to the map are not finite")
-        if self.frame is not None and pair:
-            (r0, c0), (r1, c1) = self.frame.to_cell(lo).tolist(), self.frame.to_cell(hi).tolist()
-            if r0 >= 0 and c0 >= 0 and r1 < self.frame.shape[0] and c1 < self.frame.shape[1]:
-                return False  # inside already
         if self.frame is None:
             centre = (lo + hi) / 2.0
             half = cfg.initial_size / 2.0
@@ -335,25 +328,24 @@ class ObstacleMap:
             self.hits = np.zeros(self.frame.shape, dtype=np.uint8)
             self.explored_raw = np.zeros(self.frame.shape, dtype=np.uint8)
         f = self.frame
-        chunk = max(int(round(cfg.grow_chunk / cfg.resolution)), 1)
-        c_lo = f.to_cell(lo)  # (row, col)
-        c_hi = f.to_cell(hi)
-        need_lo = np.maximum(-c_lo, 0)
-        need_hi = np.maximum(c_hi - (np.array(f.shape) - 1), 0)
-        if not (need_lo.any() or need_hi.any()):
+        (r0, c0), (r1, c1) = f.to_cell(lo).tolist(), f.to_cell(hi).tolist()  # (row, col)
+        need_lo = (max(-r0, 0), max(-c0, 0))
+        need_hi = (max(r1 - (f.shape[0] - 1), 0), max(c1 - (f.shape[1] - 1), 0))
+        if not any(need_lo + need_hi):
             return False
-        pad_lo = -(-need_lo // chunk) * chunk
-        pad_hi = -(-need_hi // chunk) * chunk
-        shape = (f.shape[0] + int(pad_lo[0] + pad_hi[0]), f.shape[1] + int(pad_lo[1] + pad_hi[1]))
+        chunk = max(int(round(cfg.grow_chunk / cfg.resolution)), 1)
+        pad_lo = tuple(-(-n // chunk) * chunk for n in need_lo)
+        pad_hi = tuple(-(-n // chunk) * chunk for n in need_hi)
+        shape = (f.shape[0] + pad_lo[0] + pad_hi[0], f.shape[1] + pad_lo[1] + pad_hi[1])
         if max(shape) * cfg.resolution > cfg.max_size:
             raise GeometryError(
                 f"map would grow to {shape[1] * cfg.resolution:.1f} x {shape[0] * cfg.resolution:.1f} m, beyond "
                 f"max_size {cfg.max_size} m (points reach {lo.round(2).tolist()}..{hi.round(2).tolist()}; a corrupt pose?)"
             )
-        pads = ((int(pad_lo[0]), int(pad_hi[0])), (int(pad_lo[1]), int(pad_hi[1])))
+        pads = ((pad_lo[0], pad_hi[0]), (pad_lo[1], pad_hi[1]))
         self.hits = np.pad(self.hits, pads)
         self.explored_raw = np.pad(self.explored_raw, pads)
-        origin = (f.origin[0] - int(pad_lo[1]) * f.resolution, f.origin[1] - int(pad_lo[0]) * f.resolution)
+        origin = (f.origin[0] - pad_lo[1] * f.resolution, f.origin[1] - pad_lo[0] * f.resolution)
         self.frame = GridFrame(origin=origin, resolution=f.resolution, shape=shape)
         self.version += 1
         self._pending_version = -1
