@@ -59,22 +59,34 @@ class DepthNoise:
 
 
 @dataclass
+class _Rows:
+    """Which value (its bytes; ``None``: none yet) a part of a ray buffer's rows holds, from which row down."""
+
+    value: bytes | None
+    start: int
+
+    def stale(self, value: bytes, r0: int) -> bool:
+        """Whether rows ``r0``.. must be rewritten to hold ``value``; if so, they are taken as rewritten."""
+        if r0 >= self.start and value == self.value:
+            return False
+        self.value, self.start = value, r0
+        return True
+
+
+@dataclass
 class _RayBuffer:
     """The reused rays of one (intrinsics, stride): camera-frame directions (H, W, 3), the open3d rays
-    (H, W, 6) and their tensor (shared memory), which origin the rays' rows from ``origin_from``
-    down hold (its float32 bytes; ``None``: none yet), and which rotation the direction columns of
-    the rows from ``rotation_from`` down were made with (its float32 bytes)."""
+    (H, W, 6) and their tensor (shared memory), and which origin (float32 bytes) the origin columns
+    and which rotation the direction columns hold, each from some row down."""
 
     directions: np.ndarray
     rays: np.ndarray
     tensor: object
-    origin: bytes | None = None
-    origin_from: int = field(init=False)
-    rotation: bytes | None = None
-    rotation_from: int = field(init=False)
+    origin: _Rows = field(init=False)
+    rotation: _Rows = field(init=False)
 
     def __post_init__(self):
-        self.origin_from = self.rotation_from = len(self.rays)
+        self.origin, self.rotation = _Rows(None, len(self.rays)), _Rows(None, len(self.rays))
 
 
 class Renderer:
@@ -127,14 +139,11 @@ class Renderer:
         origin = T[:3, 3].astype(np.float32)
         # the origin columns are rewritten only when the camera moved (not after a turn) or rows
         # above those written are needed: a strided write of 3 of every 6 floats costs a third of this
-        if r0 < cached.origin_from or origin.tobytes() != cached.origin:
+        if cached.origin.stale(origin.tobytes(), r0):
             buf[r0:, :, :3] = origin
-            cached.origin, cached.origin_from = origin.tobytes(), r0
         # the direction columns likewise only when the camera turned (not after a step forward)
         R = T[:3, :3].T.astype(np.float32)
-        rewrite = r0 < cached.rotation_from or R.tobytes() != cached.rotation
-        if rewrite:
-            cached.rotation, cached.rotation_from = R.tobytes(), r0
+        rewrite = cached.rotation.stale(R.tobytes(), r0)
         if r0:
             d_cam, buf = d_cam[r0:], buf[r0:]
             tensor = self.caster.tensor(buf)  # a view of the rows (contiguous): no copy
