@@ -154,7 +154,7 @@ def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", spar
         whole_ms = 1e3 * timer.total["whole frame"] / steps
         ratio = geometry / whole_ms
         print(f"  beside it, the whole frame of each sparse frame's pose (depth and ids, timed apart): {whole_ms:.2f} ms per "
-              f"action ({timer.calls['whole frame']} frames); the loop is {geometry / whole_ms:.2f}x that render")
+              f"action ({timer.calls['whole frame']} frames); the loop is {ratio:.2f}x that render")
     return ratio
 
 

@@ -374,7 +374,7 @@ def _column_coords(key: tuple, fwd0: float, fwd1: float, angle_step: float, n_bi
     """Each column's bin and the fractional part of its bin coordinate (read-only; cached per
     rotation and forward direction)."""
     d = _column_directions(*key)
-    b, coord = _bins_of(np.array([fwd0, fwd1]), d[:, 0].copy(), d[:, 1].copy(), angle_step, n_bins)
+    b, coord = _bins_of(np.array([fwd0, fwd1]), d[:, 0], d[:, 1], angle_step, n_bins)  # reads them only
     frac = coord - np.floor(coord)
     b.setflags(write=False)
     frac.setflags(write=False)
