@@ -211,6 +211,17 @@ class EpisodeLoop:
             obs = self.last_obs = self.env.full_observation()
         return obs
 
+    def decision_frame(self, object_ids=None, pad: int = 0):
+        """What perception reads at a decision: the whole frame (:meth:`whole_frame`), or, given
+        ``object_ids`` (privileged: the ground-truth handle's, for a reader of those objects' pixels
+        and ``pad`` pixels around them only), the simulator's frame cast only there
+        (``SimEnv.observation_of``) where the last observation is a sparse frame: the same pixels
+        there, fewer rays."""
+        obs = self.last_obs
+        if object_ids is not None and obs is not None and obs.extras.get("sparse") and hasattr(self.env, "observation_of"):
+            return self.env.observation_of(object_ids, pad)
+        return self.whole_frame()
+
     def act(self, action: Action) -> None:
         self.observe(self.env.step(action))
 
@@ -238,7 +249,7 @@ class EpisodeLoop:
         if g is None:
             return
         query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else active
-        rec = g.step(index, self.env.num_actions, self.whole_frame(), query, active)
+        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active)
         entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
         hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 

@@ -84,6 +84,9 @@ class Grounding:
         self.queried: set[str] = set()
         self.no_mask: dict[str, int] = {}
         self._gold = set()
+        self._by_category: dict[str, np.ndarray] = {}
+        # the visibility stand-in reads only the asked categories' pixels: its frame may leave out the rest
+        self._targeted = truth is not None and bool(getattr(visibility, "reads_asked_objects_only", False))
         if truth is not None:
             self._gold = {i for k in range(len(truth.sub_instructions)) for i in truth.landmark_ids(k) if truth.has(i)}
         trigger.reset()
@@ -94,17 +97,38 @@ class Grounding:
         r = self.memory.config.match_radius
         return any(e.reliable and e.label == cat and float(np.linalg.norm(e.centre - c)) <= r for e in self.memory.snapshot())
 
-    def step(self, index: int, step: int, obs, query: tuple[str, ...], active: tuple[str, ...]) -> DecisionRecord:
-        """One decision: judge, decide, ground when fired; returns (and keeps) its record."""
+    def _objects_of(self, labels: tuple[str, ...]) -> np.ndarray:
+        """Privileged: the scene's object ids of the labels' categories (from the truth handle)."""
+        for lab in labels:
+            if lab not in self._by_category:
+                self._by_category[lab] = self.truth.objects_of(lab)
+        return np.concatenate([self._by_category[lab] for lab in labels]) if labels else np.zeros(0, dtype=np.int64)
+
+    def step(self, index: int, step: int, frame, query: tuple[str, ...], active: tuple[str, ...]) -> DecisionRecord:
+        """One decision: judge, decide, ground when fired; returns (and keeps) its record.
+
+        ``frame``: the decision's observation, or a callable ``frame(object_ids=None, pad=0)``
+        giving it: the whole frame, or with object ids one that may be cast only where those objects
+        can show and ``pad`` pixels around (``SimEnv.observation_of``). The visibility stand-in
+        reads only the asked categories' pixels, so it gets the latter (with the truth handle's ids);
+        so does the oracle segmenter (``segment_frames``); any other segmenter gets the whole frame.
+        """
+        frames = frame if callable(frame) else (lambda object_ids=None, pad=0: frame)
         self.queried.update(active)
         if not self.keep_memory:
             self.memory.retain(query)
+        labels = tuple(dict.fromkeys((*query, *active)))
+        judge = bool(self.trigger.needs_visibility and query)
+        record_truth = self.truth is not None and self.visibility is not None
+        obs = None
+        if judge or record_truth:
+            obs = frames(self._objects_of(labels) if self._targeted else None)
         judged: dict[str, bool] = {}
-        if self.trigger.needs_visibility and query:
+        if judge:
             judged = self.visibility.judge(obs, query)
         visible = relevant = None
-        if self.truth is not None and self.visibility is not None and obs.instance_ids is not None:
-            vis = self.visibility.visible(obs, tuple(dict.fromkeys((*query, *active))))
+        if record_truth and obs.instance_ids is not None:
+            vis = self.visibility.visible(obs, labels)
             visible = tuple(sorted({o for lab in query for o in vis.get(lab, ())}))
             act = set(active)
             relevant = tuple(sorted(o for o in visible if o in self._gold and self.truth.category(o) in act
@@ -114,17 +138,37 @@ class Grounding:
         rec = DecisionRecord(index, step, query, active, fired, reason, tuple(k for k, v in judged.items() if v),
                              visible, relevant)
         if fired:
-            rec = self._ground(rec, obs, index)
+            rec = self._ground(rec, frames, index)
         self.records.append(rec)
         return rec
 
-    def _ground(self, rec: DecisionRecord, obs, index: int) -> DecisionRecord:
+    def _segment(self, frames, query: tuple[str, ...]) -> tuple[list, object, float]:
+        """The segmenter's segments, the frame their masks are of, and its wall time (s) without
+        the time spent rendering frames. A segmenter with ``segment_frames`` (the oracle) asks for
+        the pixels it reads; any other gets the whole frame."""
+        if not hasattr(self.segmenter, "segment_frames"):
+            obs = frames(None)
+            t0 = time.perf_counter()
+            segments = self.segmenter.segment(obs, query)
+            return segments, obs, time.perf_counter() - t0
+        rendering = [0.0]
+
+        def timed(object_ids=None, pad: int = 0):
+            t = time.perf_counter()
+            try:
+                return frames(object_ids, pad)
+            finally:
+                rendering[0] += time.perf_counter() - t
+
+        t0 = time.perf_counter()
+        segments, obs = self.segmenter.segment_frames(timed, query)
+        return segments, obs, time.perf_counter() - t0 - rendering[0]
+
+    def _ground(self, rec: DecisionRecord, frames, index: int) -> DecisionRecord:
         from dataclasses import replace
 
+        segments, obs, secs = self._segment(frames, rec.query)
         image = self.segmenter.input_image(obs)
-        t0 = time.perf_counter()
-        segments = self.segmenter.segment(obs, rec.query)
-        secs = time.perf_counter() - t0
         px = int(image.shape[0] * image.shape[1])
         self.calls += 1
         self.pixels += px

@@ -46,6 +46,8 @@ class VisibilityModel:
     """
 
     privileged = True
+    #: :meth:`visible` and :meth:`judge` read only the pixels of the asked labels' objects
+    reads_asked_objects_only = True
 
     def __init__(self, config: VisibilityConfig | None = None):
         self.config = config or VisibilityConfig()

@@ -28,6 +28,9 @@ from evaltool.sim.navigable import NavigableMap, compute_navigable_map
 from evaltool.sim.presets import SimPreset, get_preset
 from evaltool.sim.render import DepthNoise, Renderer
 
+#: :meth:`SimEnv.observation_of` renders the whole frame when its window holds more of the image than this
+WHOLE_SHARE = 0.6
+
 
 class SimEnv:
     """One episode in one scene.
@@ -110,6 +113,7 @@ class SimEnv:
         self._started = False
         self._resets = 0
         self._last: tuple | None = None  # (pose key, observation, noise generator before its draws)
+        self._window: tuple | None = None  # (pose key, cast (flat bool), raw depth, ids) of observation_of
 
     def _build_navmap(self) -> NavigableMap:
         try:
@@ -230,15 +234,75 @@ class SimEnv:
 
     def full_observation(self) -> Observation:
         """The whole frame of the current pose: the last :meth:`observe`'s observation when it was
-        full, else that pose rendered in full with the same depth noise draws (nothing advances)."""
+        full, else that pose rendered in full with the same depth noise draws (nothing advances).
+        Pixels :meth:`observation_of` cast for this pose are not cast again."""
         import copy
 
         if self._last is not None and self._last[0] == self._pose_key():
             obs, rng = self._last[1], self._last[2]
             if not obs.extras.get("sparse"):
                 return obs
+            if self._window is not None and self._window[0] == self._pose_key():
+                return self._whole_from_window(rng)
             return self._observe_full(None if rng is None else copy.deepcopy(rng))  # kept in _last
         return self._observe_full(self._rng)  # acted since the last observe: what observe() gives
+
+    def observation_of(self, object_ids, pad: int = 0) -> Observation:
+        """Privileged (the ids come from the ground-truth handle): the current pose's frame cast only
+        where ``object_ids`` may show, and ``pad`` pixels around (:func:`evaltool.sim.footprint.pixel_window`). At each cast
+        pixel the depth (noise included) and the instance id equal the whole frame's; elsewhere depth
+        is 0 and the id -1, and ``extras["partial"]`` is true. For a reader of those objects' pixels
+        only (the visibility stand-in at a decision): a pixel left out cannot show one of them. The
+        whole frame (:meth:`full_observation`) when the last observation is not a sparse frame of
+        this pose, or when the window holds more than :data:`WHOLE_SHARE` of the image."""
+        import copy
+
+        last = self._last
+        if last is None or last[0] != self._pose_key() or not last[1].extras.get("sparse") or self.render_rgb:
+            return self.full_observation()
+        intr, T = self.preset.depth_intrinsics, last[1].T_world_camera
+        want = self.renderer.window(intr, T, object_ids, pad).ravel()
+        if want.mean() > WHOLE_SHARE:
+            return self.full_observation()
+        cast, depth, ids = self._cast_window(want, T)
+        if last[2] is not None:
+            depth = self.noise.apply(depth.reshape(intr.height, intr.width), copy.deepcopy(last[2])).ravel()
+        shape = (intr.height, intr.width)
+        return self._observation(depth.reshape(shape), T, None, ids.reshape(shape),
+                                 {"partial": True, "cast_pixels": int(cast.sum())})
+
+    def _cast_window(self, want: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cast the pixels of ``want`` (flat bool) not cast yet at this pose; (cast, raw depth, ids), flat."""
+        from evaltool.scenes.scene import NO_OBJECT
+
+        key, p = self._pose_key(), self.preset
+        intr = p.depth_intrinsics
+        if self._window is None or self._window[0] != key:
+            n = intr.width * intr.height
+            self._window = (key, np.zeros(n, dtype=bool), np.zeros(n, dtype=np.float32),
+                            np.full(n, NO_OBJECT, dtype=np.int32))
+        _, cast, depth, ids = self._window
+        todo = np.flatnonzero(want & ~cast)
+        if len(todo):
+            depth[todo], ids[todo] = self.renderer.render_pixels(intr, T, todo, p.min_depth, p.max_depth)
+            cast[todo] = True
+        return cast, depth.copy(), ids.copy()
+
+    def _whole_from_window(self, rng) -> Observation:
+        """The whole frame of a pose whose window :meth:`observation_of` cast: the rest of its pixels,
+        then the same noise draws as :meth:`_observe_full` (from ``rng``, the state before them)."""
+        import copy
+
+        intr = self.preset.depth_intrinsics
+        T = self._last[1].T_world_camera
+        _, depth, ids = self._cast_window(np.ones(intr.width * intr.height, dtype=bool), T)
+        depth, ids = depth.reshape(intr.height, intr.width), ids.reshape(intr.height, intr.width)
+        if rng is not None:
+            depth = self.noise.apply(depth, copy.deepcopy(rng))
+        obs = self._observation(depth, T, None, ids, {})
+        self._last = (self._pose_key(), obs, None)
+        self._window = None
+        return obs
 
     def _pose_key(self) -> tuple[int, int]:
         """Which pose the last observation is of: (resets, records) change with every reset and action."""

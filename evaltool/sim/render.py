@@ -104,6 +104,7 @@ class Renderer:
             colors[np.append(ids == oid, False)] = color
         self._face_colors = colors
         self._ray_buffers: dict = {}
+        self._boxes = None
         self._vertex_colors = None
         if scene.vertex_colors is not None:
             self._vertex_colors = np.asarray(scene.vertex_colors, dtype=np.float32)[:, :3]
@@ -185,6 +186,37 @@ class Renderer:
         ids = self._face_ids[face] if with_ids else None
         rgb = self._shade(ans, rays, face) if with_rgb else None
         return depth, ids, rgb
+
+    @property
+    def object_boxes(self):
+        """The scene's per-object boxes (:class:`~evaltool.sim.footprint.ObjectBoxes`), made on first use."""
+        if self._boxes is None:
+            from evaltool.sim.footprint import ObjectBoxes
+
+            self._boxes = ObjectBoxes.of(self.scene)
+        return self._boxes
+
+    def window(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, object_ids, pad: int = 0) -> np.ndarray:
+        """(H, W) bool: the pixels that may show one of ``object_ids``, and ``pad`` more around them
+        (:func:`~evaltool.sim.footprint.pixel_window`)."""
+        from evaltool.sim.footprint import pixel_window
+
+        lo, hi = self.object_boxes.select(object_ids)
+        return pixel_window(lo, hi, intrinsics, T_world_camera, pad)
+
+    def render_pixels(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, pixels: np.ndarray,
+                      min_depth: float = 0.0, max_depth: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+        """Depth and instance ids (each (N,)) of some pixels of the whole frame: ``pixels`` are flat
+        indices into the (H, W) image. The rays are the whole frame's own (the same buffer), so each
+        value equals :meth:`render`'s at that pixel."""
+        self.rays(intrinsics, T_world_camera)
+        buf = self._ray_buffers[(intrinsics, 1)].rays
+        rays = buf.reshape(-1, 6)[np.asarray(pixels, dtype=np.intp)]  # a fresh C-contiguous copy
+        ans = self.caster.cast(self.caster.tensor(rays))
+        t_hit = ans["t_hit"].numpy()
+        depth = np.where((t_hit >= min_depth) & (t_hit <= max_depth), t_hit, np.float32(0.0))
+        face = np.minimum(ans["primitive_ids"].numpy(), len(self._face_ids) - 1)
+        return depth, self._face_ids[face]
 
     def _shade(self, ans: dict, rays, face: np.ndarray) -> np.ndarray:
         hit = face < len(self._face_ids) - 1

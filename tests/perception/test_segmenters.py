@@ -100,3 +100,33 @@ def test_masks_are_resampled_from_rgb_to_depth_pixels():
     assert np.array_equal(resample_mask(m, rgb, rgb), m)
     with pytest.raises(PerceptionError, match="mask is 256x256 .* its camera is 224x224"):
         resample_mask(out, rgb, depth)
+
+
+@pytest.mark.parametrize("fp", [0.0, 1.0])
+def test_oracle_asks_for_the_pixels_it_reads_and_the_whole_frame_only_for_a_false_positive(fp):
+    """segment_frames first asks for the asked labels' and look-alikes' objects (with the boundary
+    as padding); only a drawn false positive, whose pool is every visible object, needs the whole
+    frame. The segments are those of segment() on the whole frame, draw for draw."""
+    from dataclasses import replace
+
+    cfg = {"boundary_rate": 1.0, "boundary_px": 2, "confusion_rate": 1.0, "false_positive_rate": fp}
+    whole_seg, obs = _oracle(**cfg)
+    want = whole_seg.segment(obs, ("couch",))
+    s, _ = _oracle(**cfg)
+    asked = []
+
+    def frames(object_ids=None, pad=0):
+        asked.append(None if object_ids is None else (sorted(int(i) for i in object_ids), pad))
+        if object_ids is None:
+            return obs
+        keep = np.isin(obs.instance_ids, list(object_ids))
+        return replace(obs, instance_ids=np.where(keep, obs.instance_ids, -1), extras={"partial": True})
+
+    got, used = s.segment_frames(frames, ("couch",))
+    assert asked[0] == ([1, 2], 2)  # the couch and its look-alike armchair, padded by boundary_px
+    assert asked[1:] == ([None] if fp else [])
+    assert used is obs if fp else used.extras["partial"]
+    assert [(g.label, g.score) for g in got] == [(w.label, w.score) for w in want]
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g.mask, w.mask)
+    assert len(got) == (3 if fp else 2)  # couch, armchair as couch, and the lamp as a false positive

@@ -162,16 +162,22 @@ def test_observe_without_rgb_keeps_depth_and_ids(room, room_map):
     np.testing.assert_array_equal(bare.instance_ids, full.instance_ids)
 
 
-def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included(room, room_map):
+def _noisy_pair(seed: int, stride: int) -> tuple[SimEnv, SimEnv]:
+    """Two rxr envs of one episode of generated scene ``seed`` with depth noise: whole frames, and
+    sparse frames at ``stride``."""
     from evaltool.scenes.generator import generate_scene
 
-    scene = generate_scene(1)
+    scene = generate_scene(seed)
     nav = compute_navigable_map(scene, agent_radius=0.18, agent_height=0.88)
     a, b = nav.cell_centers(np.argwhere(nav.grid)[[0, -1]])
     ep = episode(a, b, scene_id=scene.scene_id)
     noise = DepthNoise(sigma_quadratic=0.003, dropout=0.05, seed=5)
-    full = SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False)
-    sparse = SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False, frame_stride=3)
+    return (SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False),
+            SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False, frame_stride=stride))
+
+
+def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included():
+    full, sparse = _noisy_pair(1, 3)
     frames = [(full.reset(), sparse.reset())]
     for action in (Action.LEFT, Action.FORWARD, Action.LOOK_DOWN, Action.RIGHT, Action.FORWARD):
         frames.append((full.step(action), sparse.step(action)))
@@ -192,6 +198,42 @@ def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included(roo
     sparse.act(Action.LEFT)
     full.act(Action.LEFT)
     np.testing.assert_array_equal(sparse.full_observation().depth, full.observe().depth)
+
+
+def test_a_frame_of_some_objects_is_the_whole_frame_where_it_was_cast():
+    """observation_of casts only the window of some objects: the whole frame's depth (noise included)
+    and ids there, 0 / -1 elsewhere; the whole frame after it is the same as without it, and so is
+    everything after (the noise generator did not advance)."""
+    ref, env = _noisy_pair(2, 2)
+    objects = sorted(env.scene.objects)
+    partial_seen = 0
+    pairs = [(ref.reset(), env.reset())]
+    for action in (Action.LEFT, Action.FORWARD, Action.LEFT, Action.LEFT, Action.FORWARD, Action.RIGHT):
+        pairs.append((ref.step(action), env.step(action)))
+        whole = pairs[-1][0]
+        some = objects[len(pairs) % len(objects) :][:3]
+        part = env.observation_of(some)
+        if part.extras.get("partial"):
+            partial_seen += 1
+            for oid in some:  # every pixel of the asked objects was cast, with the whole frame's depth
+                shown = whole.instance_ids == oid
+                np.testing.assert_array_equal(part.instance_ids[shown], oid)
+                np.testing.assert_array_equal(part.depth[shown], whole.depth[shown])
+            cast = part.depth != 0
+            np.testing.assert_array_equal(part.depth[cast], whole.depth[cast])
+            np.testing.assert_array_equal(part.instance_ids[cast], whole.instance_ids[cast])
+            assert part.extras["cast_pixels"] < whole.depth.size
+        else:
+            np.testing.assert_array_equal(part.depth, whole.depth)
+        if len(pairs) % 2:  # the whole frame after a partial one is the whole frame
+            w = env.full_observation()
+            np.testing.assert_array_equal(w.depth, whole.depth)
+            np.testing.assert_array_equal(w.instance_ids, whole.instance_ids)
+            assert not w.extras.get("partial") and env.observation_of(some) is w
+    assert partial_seen >= 3
+    np.testing.assert_array_equal(env.step(Action.FORWARD).depth[::2, ::2], ref.step(Action.FORWARD).depth[::2, ::2])
+    # a full-frame env has nothing to leave out
+    assert ref.observation_of(objects[:1]) is ref.full_observation()
 
 
 @pytest.mark.parametrize("preset, stride", [("r2r", 1), ("r2r", 2), ("rxr", 2)])

@@ -80,16 +80,20 @@ class OracleSegmenter(Segmenter):
         return op(mask.astype(np.uint8), k).astype(bool)
 
     def segment(self, obs, labels: tuple[str, ...]) -> list[Segment]:
+        return self.segment_frames(lambda object_ids=None, pad=0: obs, labels)[0]
+
+    def segment_frames(self, frames, labels: tuple[str, ...]) -> tuple[list[Segment], object]:
+        """:meth:`segment` of the frame ``frames(object_ids=None, pad=0)`` gives (see
+        ``Grounding.step``), and the frame the masks are of. It reads only the pixels of the asked
+        labels' and their look-alikes' objects, and ``boundary_px`` around them, so it first asks for
+        those; the whole frame only when a false positive is drawn (its pool is every visible object)."""
         truth, c = self.truth, self.config
         if truth is None:
             raise PerceptionError("segmenter 'oracle' needs the simulator's ground truth (none given)")
-        if obs.instance_ids is None:
-            raise PerceptionError("segmenter 'oracle' needs the observation's instance image (none rendered)")
-        ids = np.asarray(obs.instance_ids)
-        visible = {oid: n for oid, n in truth.visible_objects(ids).items() if n >= c.min_pixels}
-        by_cat: dict[str, list[int]] = {}
-        for oid in sorted(visible):
-            by_cat.setdefault(truth.category(oid), []).append(oid)
+        cats = tuple(dict.fromkeys(cat for lab in labels for cat in (lab, *LOOKALIKES.get(lab, ()))))
+        wanted = [truth.objects_of(cat) for cat in cats]
+        obs = frames(np.concatenate(wanted) if wanted else np.zeros(0, dtype=np.int64), c.boundary_px)
+        by_cat = self._visible_by_category(obs)
         asked = set(labels)
         out: list[Segment] = []
         for label in labels:
@@ -102,10 +106,25 @@ class OracleSegmenter(Segmenter):
                     if self.rng.random() < c.confusion_rate:
                         picks.append((oid, float(0.4 + 0.3 * self.rng.random())))
             if self.rng.random() < c.false_positive_rate:
+                if obs.extras.get("partial"):  # the pool is every visible object: the whole frame
+                    obs = frames(None)
+                    by_cat = self._visible_by_category(obs)
                 pool = [oid for cat, oids in by_cat.items() if cat not in asked and cat not in LOOKALIKES.get(label, ())
                         for oid in oids]
                 if pool:
                     picks.append((int(pool[int(self.rng.integers(len(pool)))]), float(0.3 + 0.3 * self.rng.random())))
+            ids = np.asarray(obs.instance_ids)  # a partial frame's masks equal the whole frame's
             for oid, score in picks:
                 out.append(Segment(label, score, self._boundary(ids == oid)))
-        return out
+        return out, obs
+
+    def _visible_by_category(self, obs) -> dict[str, list[int]]:
+        if obs.instance_ids is None:
+            raise PerceptionError("segmenter 'oracle' needs the observation's instance image (none rendered)")
+        truth = self.truth
+        visible = {oid: n for oid, n in truth.visible_objects(np.asarray(obs.instance_ids)).items()
+                   if n >= self.config.min_pixels}
+        by_cat: dict[str, list[int]] = {}
+        for oid in sorted(visible):
+            by_cat.setdefault(truth.category(oid), []).append(oid)
+        return by_cat
