@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.registry import Registry
@@ -57,11 +58,11 @@ class SimPreset:
     agent_height: float
     max_steps: int = 500
 
-    @property
+    @cached_property  # (frozen fields: made once per preset; read at every frame)
     def rgb_intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics.from_hfov(self.rgb_hfov_deg, self.rgb_width, self.rgb_height)
 
-    @property
+    @cached_property
     def depth_intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics.from_hfov(self.depth_hfov_deg, self.depth_width, self.depth_height)
 
