@@ -60,9 +60,13 @@ def check_pose(T, tolerance: float = 1e-3) -> np.ndarray:
     last = M[3].tolist()
     if not all(abs(v - w) <= 1e-9 + 1e-5 * abs(w) for v, w in zip(last, (0.0, 0.0, 0.0, 1.0), strict=True)):
         raise GeometryError(f"camera pose: last row must be [0, 0, 0, 1], found {last}")
-    R = M[:3, :3]
-    err = float(np.abs(R.T @ R - np.eye(3)).max())
-    if err > tolerance or np.linalg.det(R) <= 0:
+    # max |R^T R - I| and the determinant in Python floats (a 3x3 in numpy costs 40 us a call)
+    (a, b, c), (d, e, f), (g, h, i) = M[:3, :3].tolist()
+    cols = ((a, d, g), (b, e, h), (c, f, i))
+    err = max(abs(sum(p * q for p, q in zip(cols[j], cols[k], strict=True)) - (1.0 if j == k else 0.0))
+              for j in range(3) for k in range(j, 3))
+    if err > tolerance or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) <= 0:
+        R = M[:3, :3]
         raise GeometryError(
             f"camera pose rotation is not a rotation (max |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.3g}); "
             "a non-unit quaternion upstream?"
@@ -286,12 +290,20 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     # the operations is that of transform_points, so every value is the same
     x = U * z
     y = V * z
-    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
-    h = x * R[1, 0]
-    tmp = y * R[1, 1]
-    h += tmp
-    np.multiply(z, R[1, 2], out=tmp)
-    h += tmp
+    R, t = T_world_camera[:3, :3].tolist(), T_world_camera[:3, 3].tolist()
+    # A term whose rotation entry is 0 (a level camera: no roll or pitch) is a signed zero. Adding
+    # one leaves a nonzero sum as it is, and turns a zero sum into a zero of either sign, which the
+    # translation (when nonzero) then replaces by itself: so such terms are left out only where the
+    # translation is nonzero, and every value stays the same.
+    if R[1][0] == 0.0 and R[1][2] == 0.0 and t[1] != 0.0:
+        h = y * R[1][1]
+        tmp = np.empty_like(h)
+    else:
+        h = x * R[1][0]
+        tmp = y * R[1][1]
+        h += tmp
+        np.multiply(z, R[1][2], out=tmp)
+        h += tmp
     h += t[1]
     h -= floor_height
     overhead = h >= z_max
@@ -300,13 +312,16 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     def plane_of(sel: np.ndarray) -> np.ndarray:
         # built as (2, N) and returned as its (N, 2) transpose, so each coordinate column is
         # contiguous for the per-column work downstream (bearings, cells)
-        xs, ys, zs = x[sel], y[sel], z[sel]
+        xs, zs, ys = x[sel], z[sel], None
         out = np.empty((2, xs.size))
+        part = np.empty_like(xs)
         for col, row in ((0, 2), (1, 0)):
-            acc = xs * R[row, 0]
-            part = ys * R[row, 1]
-            acc += part
-            np.multiply(zs, R[row, 2], out=part)
+            acc = xs * R[row][0]
+            if R[row][1] != 0.0 or t[row] == 0.0:  # else a signed zero (see above)
+                ys = y[sel] if ys is None else ys
+                np.multiply(ys, R[row][1], out=part)
+                acc += part
+            np.multiply(zs, R[row][2], out=part)
             acc += part
             acc += t[row]
             np.negative(acc, out=out[col])

@@ -105,6 +105,36 @@ def test_classify_depth_of_a_frame_without_its_top_rows_is_backproject_and_the_h
         assert got.counts == counts and counts.non_positive == top * 64
 
 
+@pytest.mark.parametrize("position", [[0.4, 1.5, -0.2], [0.0, 1.5, 0.0], [0.0, 0.0, 0.0], [3.0, 0.0, -7.5]])
+@pytest.mark.parametrize("heading, pitch", [(0.6, 0.0), (0.0, 0.0), (math.pi / 2, 0.0), (math.pi, 0.0), (0.3, -0.5),
+                                            (None, None)])
+def test_classify_depth_leaves_out_zero_terms_without_changing_a_bit(position, heading, pitch):
+    # a level camera's zero rotation entries give signed-zero terms, left out where the translation is
+    # nonzero; translations with zero components and axis-aligned headings take the other path: both
+    # must be backproject's points, bit for bit (odd width: a column looks straight ahead)
+    from evaltool.data.pose import habitat_to_plane
+    from evaltool.geometry.projection import classify_depth
+
+    intr = CameraIntrinsics.from_hfov(90.0, 65, 47)
+    depth = np.random.default_rng(5).uniform(0.3, 4.0, size=(47, 65)).astype(np.float32)
+    if heading is None:  # negative zeros everywhere: leaving out a zero term would flip signs of zero
+        z = -0.0
+        T = np.array([[-1.0, z, z, z], [z, -1.0, z, position[1]], [z, z, 1.0, z], [0.0, 0.0, 0.0, 1.0]])
+    else:
+        T = camera_pose_habitat(position, heading, pitch)
+    floor = float(position[1]) - 1.25
+    got = classify_depth(depth, intr, T, 0.05, 10.0, floor, 0.15, 1.5)
+    pts, _ = backproject(depth, intr, T, 0.05, 10.0)
+    h = pts[:, 1] - floor
+
+    def bits(a):  # the bit patterns (assert_array_equal takes -0.0 for 0.0)
+        return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+    np.testing.assert_array_equal(bits(got.obstacles), bits(habitat_to_plane(pts[(h > 0.15) & (h < 1.5)]).reshape(-1, 2)))
+    np.testing.assert_array_equal(bits(got.floor), bits(habitat_to_plane(pts[np.abs(h) <= 0.15]).reshape(-1, 2)))
+    assert len(got.obstacles) and len(got.floor)
+
+
 @pytest.mark.parametrize("hfov, width, height, stride", [(90.0, 256, 256, 1), (79.0, 640, 480, 2), (90.0, 64, 48, 3), (90.0, 65, 48, 1)])
 def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfov, width, height, stride):
     # the column path must give every point the bin the per-point arctan2 gives it, whatever the
