@@ -40,6 +40,12 @@ class GroundTruth:
         self._ids = ids
         self._centres = (np.stack([np.asarray(self._objects[i].center, dtype=float) for i in ids])
                          if len(ids) else np.zeros((0, 3)))
+        by_category: dict[str, list[int]] = {}
+        for i in ids.tolist():
+            by_category.setdefault(self._objects[i].category, []).append(i)
+        self._by_category = {c: np.array(v, dtype=np.int64) for c, v in by_category.items()}
+        for v in self._by_category.values():
+            v.setflags(write=False)  # handed out as they are
 
     @classmethod
     def from_env(cls, env) -> GroundTruth | None:
@@ -99,8 +105,13 @@ class GroundTruth:
         return self._centres[idx]
 
     def objects_of(self, category: str) -> np.ndarray:
-        """Object ids of one category (empty when the scene has none)."""
-        return np.array([i for i in self._ids if self._objects[int(i)].category == category], dtype=np.int64)
+        """Object ids of one category, ascending (empty when the scene has none)."""
+        return self._by_category.get(category, np.zeros(0, dtype=np.int64))
+
+    def objects_in(self, categories) -> np.ndarray:
+        """Object ids of any of several categories (each category's ascending, in the given order)."""
+        parts = [self.objects_of(c) for c in categories]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
 
     def visible_objects(self, instance_ids) -> dict[int, int]:
         """Object id -> pixel count in an instance image (-1 and ids the scene lacks are ignored)."""

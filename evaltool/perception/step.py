@@ -84,7 +84,6 @@ class Grounding:
         self.queried: set[str] = set()
         self.no_mask: dict[str, int] = {}
         self._gold = set()
-        self._by_category: dict[str, np.ndarray] = {}
         # the visibility stand-in reads only the asked categories' pixels: its frame may leave out the rest
         self._targeted = truth is not None and bool(getattr(visibility, "reads_asked_objects_only", False))
         if truth is not None:
@@ -96,13 +95,6 @@ class Grounding:
         cat, c = self.truth.category(oid), self.truth.centre(oid)
         r = self.memory.config.match_radius
         return any(e.reliable and e.label == cat and float(np.linalg.norm(e.centre - c)) <= r for e in self.memory.snapshot())
-
-    def _objects_of(self, labels: tuple[str, ...]) -> np.ndarray:
-        """Privileged: the scene's object ids of the labels' categories (from the truth handle)."""
-        for lab in labels:
-            if lab not in self._by_category:
-                self._by_category[lab] = self.truth.objects_of(lab)
-        return np.concatenate([self._by_category[lab] for lab in labels]) if labels else np.zeros(0, dtype=np.int64)
 
     def step(self, index: int, step: int, frame, query: tuple[str, ...], active: tuple[str, ...]) -> DecisionRecord:
         """One decision: judge, decide, ground when fired; returns (and keeps) its record.
@@ -122,7 +114,7 @@ class Grounding:
         record_truth = self.truth is not None and self.visibility is not None
         obs = None
         if judge or record_truth:
-            obs = frames(self._objects_of(labels) if self._targeted else None)
+            obs = frames(self.truth.objects_in(labels) if self._targeted else None)  # privileged ids
         judged: dict[str, bool] = {}
         if judge:
             judged = self.visibility.judge(obs, query)

@@ -118,6 +118,12 @@ def test_ground_truth_from_a_simulator_episode(tiny_bench):
     oid = next(iter(scene.objects))
     assert truth.category(oid) == scene.objects[oid].category
     assert np.allclose(truth.centre(oid), scene.objects[oid].center)
+    cat = scene.objects[oid].category
+    same = sorted(i for i, o in scene.objects.items() if o.category == cat)
+    assert truth.objects_of(cat).tolist() == same and truth.objects_of("no such category").tolist() == []
+    other = next(o.category for o in scene.objects.values() if o.category != cat)
+    assert truth.objects_in([other, "no such category", cat]).tolist() == truth.objects_of(other).tolist() + same
+    assert truth.objects_in([]).tolist() == []
     gold = ep.sub_instructions[-1]
     assert truth.landmark_ids(len(ep.sub_instructions) - 1) == tuple(int(x) for x in gold.landmark_ids)
     assert truth.landmark_ids(99) == ()

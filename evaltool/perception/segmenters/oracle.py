@@ -91,8 +91,7 @@ class OracleSegmenter(Segmenter):
         if truth is None:
             raise PerceptionError("segmenter 'oracle' needs the simulator's ground truth (none given)")
         cats = tuple(dict.fromkeys(cat for lab in labels for cat in (lab, *LOOKALIKES.get(lab, ()))))
-        wanted = [truth.objects_of(cat) for cat in cats]
-        obs = frames(np.concatenate(wanted) if wanted else np.zeros(0, dtype=np.int64), c.boundary_px)
+        obs = frames(truth.objects_in(cats), c.boundary_px)
         by_cat = self._visible_by_category(obs)
         asked = set(labels)
         out: list[Segment] = []
