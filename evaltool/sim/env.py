@@ -255,8 +255,6 @@ class SimEnv:
         only (the visibility stand-in at a decision): a pixel left out cannot show one of them. The
         whole frame (:meth:`full_observation`) when the last observation is not a sparse frame of
         this pose, or when the window holds more than :data:`WHOLE_SHARE` of the image."""
-        import copy
-
         last = self._last
         if last is None or last[0] != self._pose_key() or not last[1].extras.get("sparse") or self.render_rgb:
             return self.full_observation()
@@ -265,14 +263,22 @@ class SimEnv:
         if want.mean() > WHOLE_SHARE:
             return self.full_observation()
         cast, depth, ids = self._cast_window(want, T)
-        if last[2] is not None:
-            depth = self.noise.apply(depth.reshape(intr.height, intr.width), copy.deepcopy(last[2])).ravel()
-        shape = (intr.height, intr.width)
-        return self._observation(depth.reshape(shape), T, None, ids.reshape(shape),
-                                 {"partial": True, "cast_pixels": int(cast.sum())})
+        return self._frame_of(depth.copy(), ids.copy(), T, last[2], {"partial": True, "cast_pixels": int(cast.sum())})
+
+    def _frame_of(self, depth: np.ndarray, ids: np.ndarray, T: np.ndarray, rng, extra: dict) -> Observation:
+        """The observation of flat raw depth and ids of this pose, with the depth noise drawn from a
+        copy of ``rng`` (the generator's state before this pose's draws; ``None``: clean depth)."""
+        import copy
+
+        shape = (self.preset.depth_intrinsics.height, self.preset.depth_intrinsics.width)
+        depth = depth.reshape(shape)
+        if rng is not None:
+            depth = self.noise.apply(depth, copy.deepcopy(rng))
+        return self._observation(depth, T, None, ids.reshape(shape), extra)
 
     def _cast_window(self, want: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Cast the pixels of ``want`` (flat bool) not cast yet at this pose; (cast, raw depth, ids), flat."""
+        """Cast the pixels of ``want`` (flat bool) not cast yet at this pose; (cast, raw depth, ids),
+        flat: this pose's buffers, which later casts fill further."""
         from evaltool.scenes.scene import NO_OBJECT
 
         key, p = self._pose_key(), self.preset
@@ -286,22 +292,17 @@ class SimEnv:
         if len(todo):
             depth[todo], ids[todo] = self.renderer.render_pixels(intr, T, todo, p.min_depth, p.max_depth)
             cast[todo] = True
-        return cast, depth.copy(), ids.copy()
+        return cast, depth, ids
 
     def _whole_from_window(self, rng) -> Observation:
         """The whole frame of a pose whose window :meth:`observation_of` cast: the rest of its pixels,
         then the same noise draws as :meth:`_observe_full` (from ``rng``, the state before them)."""
-        import copy
-
         intr = self.preset.depth_intrinsics
         T = self._last[1].T_world_camera
         _, depth, ids = self._cast_window(np.ones(intr.width * intr.height, dtype=bool), T)
-        depth, ids = depth.reshape(intr.height, intr.width), ids.reshape(intr.height, intr.width)
-        if rng is not None:
-            depth = self.noise.apply(depth, copy.deepcopy(rng))
-        obs = self._observation(depth, T, None, ids, {})
+        self._window = None  # its buffers are the whole frame's now
+        obs = self._frame_of(depth, ids, T, rng, {})
         self._last = (self._pose_key(), obs, None)
-        self._window = None
         return obs
 
     def _pose_key(self) -> tuple[int, int]:

@@ -25,6 +25,8 @@ NEAR = 1e-6
 MARGIN = 2
 #: the 12 edges of a box, as pairs of corner indices (corner k has bit 0: x, bit 1: y, bit 2: z high)
 _EDGES = np.array([(a, a | b) for b in (1, 2, 4) for a in range(8) if not a & b])
+#: (8, 3) which corners take the box's high coordinate on each axis
+_HIGH = np.array([[(k >> axis) & 1 for axis in range(3)] for k in range(8)], dtype=bool)
 
 
 @dataclass(frozen=True)
@@ -78,9 +80,7 @@ def pixel_window(lo: np.ndarray, hi: np.ndarray, intrinsics: CameraIntrinsics, T
     mask = np.zeros((H, W), dtype=bool)
     if not len(lo):
         return mask
-    corner = np.arange(8)
-    bits = np.stack([(corner >> k) & 1 for k in range(3)], axis=1).astype(bool)  # (8, 3)
-    world = np.where(bits[None], hi[:, None, :], lo[:, None, :])  # (M, 8, 3)
+    world = np.where(_HIGH[None], hi[:, None, :], lo[:, None, :])  # (M, 8, 3)
     T = np.asarray(T_world_camera, dtype=np.float64)
     cam = (world - T[:3, 3]) @ T[:3, :3]  # R^T (p - o), row form
     z = cam[..., 2]

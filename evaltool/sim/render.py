@@ -178,14 +178,23 @@ class Renderer:
         """
         rays = self.rays(intrinsics, T_world_camera, stride, row_start)
         ans = self.caster.cast(rays)
-        t_hit = ans["t_hit"].numpy()
-        depth = np.where((t_hit >= min_depth) & (t_hit <= max_depth), t_hit, np.float32(0.0))
+        depth = self._depth(ans, min_depth, max_depth)
         if not (with_ids or with_rgb):
             return depth, None, None
-        face = np.minimum(ans["primitive_ids"].numpy(), len(self._face_ids) - 1)
+        face = self._faces_hit(ans)
         ids = self._face_ids[face] if with_ids else None
         rgb = self._shade(ans, rays, face) if with_rgb else None
         return depth, ids, rgb
+
+    @staticmethod
+    def _depth(ans: dict, min_depth: float, max_depth: float) -> np.ndarray:
+        """Planar depth of a cast, 0 outside ``[min_depth, max_depth]`` and on misses."""
+        t_hit = ans["t_hit"].numpy()
+        return np.where((t_hit >= min_depth) & (t_hit <= max_depth), t_hit, np.float32(0.0))
+
+    def _faces_hit(self, ans: dict) -> np.ndarray:
+        """Each ray's face index, a miss clamped onto the extra slot of ``_face_ids`` (NO_OBJECT)."""
+        return np.minimum(ans["primitive_ids"].numpy(), len(self._face_ids) - 1)
 
     @property
     def object_boxes(self):
@@ -213,10 +222,7 @@ class Renderer:
         buf = self._ray_buffers[(intrinsics, 1)].rays
         rays = buf.reshape(-1, 6)[np.asarray(pixels, dtype=np.intp)]  # a fresh C-contiguous copy
         ans = self.caster.cast(self.caster.tensor(rays))
-        t_hit = ans["t_hit"].numpy()
-        depth = np.where((t_hit >= min_depth) & (t_hit <= max_depth), t_hit, np.float32(0.0))
-        face = np.minimum(ans["primitive_ids"].numpy(), len(self._face_ids) - 1)
-        return depth, self._face_ids[face]
+        return self._depth(ans, min_depth, max_depth), self._face_ids[self._faces_hit(ans)]
 
     def _shade(self, ans: dict, rays, face: np.ndarray) -> np.ndarray:
         hit = face < len(self._face_ids) - 1
