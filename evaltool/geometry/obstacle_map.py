@@ -302,7 +302,7 @@ class ObstacleMap:
             self._explored_box = self._explored_box.union(touched).union(hit_box)
             self._box_version = self.version
         return UpdateStats(
-            pixels=fp.counts, obstacle_points=len(fp.obstacles), floor_points=len(fp.floor),
+            pixels=fp.counts, obstacle_points=fp.obstacle_count, floor_points=len(fp.floor),
             overhead_points=fp.overhead, below_floor_points=fp.below_floor,
             free_carved=poly is not None, grew=grew,
         )

@@ -231,7 +231,12 @@ class FramePoints:
 
     Attributes:
         counts: the depth pixel counts.
-        obstacles: (N_o, 2) plane positions of the obstacle points (``z_min < h < z_max``), in pixel order.
+        obstacles: (M_o, 2) plane positions of the obstacle points (``z_min < h < z_max``), in pixel
+            order. When the camera is level, a point whose pixel has the same depth as the obstacle
+            pixel just above it is left out: a level camera's point lies where its column and depth
+            put it, whatever its row, so the two positions are the same (see :func:`classify_depth`).
+            Without a level camera every obstacle point is here (``M_o == obstacle_count``).
+        obstacle_count: N_o, how many obstacle points there are (left-out repeats included).
         floor: (N_f, 2) plane positions of the floor points (``|h| <= z_min``), in pixel order.
         overhead / below_floor: how many valid points lie at or above ``z_max`` / below ``-z_min``.
         columns: the points' pixel columns when the camera is level (:class:`ColumnBearings`), else ``None``.
@@ -239,6 +244,7 @@ class FramePoints:
 
     counts: DepthCounts
     obstacles: np.ndarray
+    obstacle_count: int
     floor: np.ndarray
     overhead: int
     below_floor: int
@@ -255,6 +261,15 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     are only counted). Each coordinate is the same floating-point expression, in the same order, as
     :func:`backproject` and :func:`transform_points`, so the values are bit-identical to theirs.
     ``stride`` > 1 uses every ``stride``-th pixel along both axes only (the counts are of those).
+
+    A level camera (:class:`ColumnBearings`) puts a point where its column's ``x`` at depth 1 and its
+    depth put it: the row only enters the height, and the position through a term that is a signed
+    zero (``y R[r, 1]`` with ``R[r, 1] == 0``), which can at most flip the sign of a zero coordinate
+    (no cell, distance or bearing downstream tells the two apart). So an obstacle pixel whose depth
+    equals that of the obstacle pixel just above it (the rows of a vertical surface, as a renderer
+    gives them) has that pixel's position, and only the first of each such run is projected:
+    :attr:`FramePoints.obstacles` holds every distinct position of the frame's obstacle points, fewer
+    times (a tenth of them on gen-r2r frames).
     """
     sub = depth[::stride, ::stride] if stride > 1 else depth
     d = sub.ravel()
@@ -278,12 +293,13 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
         start = int(np.argmax(valid.reshape(sub.shape).any(axis=1))) * sub.shape[1]
     level = _level_columns(intrinsics, stride, T_world_camera, min_depth)
     cols = _pixel_columns(intrinsics, stride)[0] if level is not None else None
+    gathered = None  # the valid points' pixels, when they are not every pixel from start on
     if n_valid == d.size - start:  # every pixel (from the first valid row) valid: no gathers
         z = dz[start:].astype(np.float64)
         U, V = U[start:], V[start:]
         cols = None if cols is None else cols[start:]
     else:
-        idx = np.flatnonzero(valid)
+        idx = gathered = np.flatnonzero(valid)
         z, U, V = dz[idx].astype(np.float64), U[idx], V[idx]
         cols = None if cols is None else cols[idx]
     # in place where possible (each temporary of a 256x256 frame is half a megabyte); the order of
@@ -309,17 +325,15 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
     overhead = h >= z_max
     below = h < -z_min
 
-    def plane_of(sel: np.ndarray) -> np.ndarray:
+    def plane_of(xs: np.ndarray, zs: np.ndarray, ys) -> np.ndarray:
         # built as (2, N) and returned as its (N, 2) transpose, so each coordinate column is
-        # contiguous for the per-column work downstream (bearings, cells)
-        xs, zs, ys = x[sel], z[sel], None
+        # contiguous for the per-column work downstream (bearings, cells); ys() gives the points' y
         out = np.empty((2, xs.size))
         part = np.empty_like(xs)
         for col, row in ((0, 2), (1, 0)):
             acc = xs * R[row][0]
             if R[row][1] != 0.0 or t[row] == 0.0:  # else a signed zero (see above)
-                ys = y[sel] if ys is None else ys
-                np.multiply(ys, R[row][1], out=part)
+                np.multiply(ys(), R[row][1], out=part)
                 acc += part
             np.multiply(zs, R[row][2], out=part)
             acc += part
@@ -327,16 +341,48 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
             np.negative(acc, out=out[col])
         return out.T
 
-    sel_obstacles = np.flatnonzero((h > z_min) & ~overhead)
-    obstacles = plane_of(sel_obstacles)
+    is_obstacle = (h > z_min) & ~overhead
+    obstacle_count = int(np.count_nonzero(is_obstacle))
+    if level is None:
+        sel = np.flatnonzero(is_obstacle)
+        obstacles = plane_of(x[sel], z[sel], lambda: y[sel])
+        obstacle_cols = None
+    else:
+        first = _first_of_runs(is_obstacle, None if gathered is None else gathered - start, d[start:], sub.shape[1])
+        pix = first + start  # pixels of the strided image
+        zs = d[pix].astype(np.float64)
+        u_all, v_all = _pixel_uv(intrinsics, stride)
+        obstacles = plane_of(u_all[pix] * zs, zs, lambda: v_all[pix] * zs)
+        obstacle_cols = _pixel_columns(intrinsics, stride)[0][pix]
     np.abs(h, out=tmp)
     sel_floor = np.flatnonzero(tmp <= z_min)
-    floor = plane_of(sel_floor)
+    floor = plane_of(x[sel_floor], z[sel_floor], lambda: y[sel_floor])
     columns = None
     if level is not None:
-        columns = ColumnBearings(level[0], cols[sel_obstacles], cols[sel_floor], level[1])
-    return FramePoints(counts, obstacles, floor, int(np.count_nonzero(overhead)), int(np.count_nonzero(below)),
-                       columns)
+        columns = ColumnBearings(level[0], obstacle_cols, cols[sel_floor], level[1])
+    return FramePoints(counts, obstacles, obstacle_count, floor, int(np.count_nonzero(overhead)),
+                       int(np.count_nonzero(below)), columns)
+
+
+def _first_of_runs(is_obstacle: np.ndarray, block_index: np.ndarray | None, d: np.ndarray, width: int) -> np.ndarray:
+    """Positions in ``d`` (a block of whole rows of the strided image, row-major) of the obstacle
+    points that begin a run: the pixel just above is not an obstacle point or has another depth
+    (see :func:`classify_depth`).
+
+    ``is_obstacle`` is over the valid points, which are every pixel of the block (``block_index``
+    None) or those at ``block_index``.
+    """
+    if block_index is None:
+        obstacle = is_obstacle
+    else:
+        obstacle = np.zeros(d.size, dtype=bool)
+        obstacle[block_index] = is_obstacle
+    repeat = d[width:] == d[:-width]  # the pixel above has the same depth
+    repeat &= obstacle[width:]
+    repeat &= obstacle[:-width]
+    first = obstacle.copy()
+    first[width:] &= ~repeat
+    return np.flatnonzero(first)
 
 
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:

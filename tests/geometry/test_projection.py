@@ -190,3 +190,70 @@ def test_only_a_level_camera_with_a_positive_min_depth_gets_column_bearings():
     assert classify_depth(depth, intr, level, 0.05, 10.0, 0.0, 0.15, 1.5).columns is not None
     assert classify_depth(depth, intr, tilted, 0.05, 10.0, 0.0, 0.15, 1.5).columns is None
     assert classify_depth(depth, intr, level, 0.0, 10.0, 0.0, 0.15, 1.5).columns is None  # points at the camera
+
+
+@pytest.mark.parametrize("stride", [1, 2])
+@pytest.mark.parametrize("frame", ["whole", "top rows left out", "holes"])
+def test_a_level_camera_projects_each_run_of_equal_depth_wall_pixels_once(stride, frame):
+    # the rows of a vertical wall share their column's depth: a level camera puts them at one
+    # position, so classify_depth projects the first of each run only. What it gives must be every
+    # distinct position of backproject's obstacle points, with their count, and the same polygon;
+    # a tilted camera's points are all kept (their positions depend on the row)
+    from evaltool.data.pose import habitat_to_plane
+    from evaltool.geometry.grid import GridFrame
+    from evaltool.geometry.projection import (
+        _pixel_columns,
+        camera_plane_forward,
+        classify_depth,
+        free_space_polygon_split,
+    )
+
+    from .synthetic import box_walls, depth_image
+
+    intr = CameraIntrinsics.from_hfov(90.0, 96, 80)
+    walls = [*box_walls(-2.0, -1.5, 3.0, 2.5), (1.0, -0.4, 1.4, 0.3)]
+    step = math.radians(0.5)
+    rng = np.random.default_rng(11)
+    # zero translation components and axis-aligned headings: positions whose terms are signed zeros
+    for position, heading, pitch in (([0.2, 1.25, -0.3], 0.3, 0.0), ([0.2, 1.25, -0.3], 2.0, 0.0),
+                                     ([0.2, 1.25, -0.3], -2.6, 0.0), ([0.0, 1.25, 0.0], 0.0, 0.0),
+                                     ([0.0, 1.25, 0.0], math.pi / 2, 0.0), ([0.2, 1.25, -0.3], 0.3, -0.4)):
+        T = camera_pose_habitat(position, heading, pitch)
+        depth = depth_image(walls, intr, T)
+        if frame == "top rows left out":
+            depth[: 40 + (stride == 2)] = 0.0
+        elif frame == "holes":
+            depth[rng.random(depth.shape) < 0.05] = np.nan
+        fp = classify_depth(depth, intr, T, 0.05, 10.0, 0.0, 0.15, 1.5, stride)
+        d = depth[::stride, ::stride]
+        only = np.zeros_like(depth)  # backproject of the strided pixels alone: the others invalid
+        only[::stride, ::stride] = d
+        pts, _ = backproject(only, intr, T, 0.05, 10.0)
+        h = pts[:, 1]
+        ref = habitat_to_plane(pts[(h > 0.15) & (h < 1.5)]).reshape(-1, 2)
+        ref_floor = habitat_to_plane(pts[np.abs(h) <= 0.15]).reshape(-1, 2)
+        assert fp.obstacle_count == len(ref) > 0
+        np.testing.assert_array_equal(fp.floor, ref_floor)
+        if pitch:
+            assert fp.columns is None
+            np.testing.assert_array_equal(fp.obstacles, ref)
+            continue
+        # the expected first pixels of runs, from the pixel grid
+        hh = np.full(d.shape, np.nan)
+        valid = np.isfinite(d) & (d >= 0.05) & (d < 10.0)
+        hh[valid] = h
+        obstacle = (hh > 0.15) & (hh < 1.5)
+        repeat = np.zeros_like(obstacle)
+        repeat[1:] = obstacle[1:] & obstacle[:-1] & (d[1:] == d[:-1])
+        assert repeat.sum() > len(ref) // 2  # the walls' rows
+        keep = (obstacle & ~repeat)[valid]
+        np.testing.assert_array_equal(fp.obstacles, ref[keep[(hh[valid] > 0.15) & (hh[valid] < 1.5)]])
+        np.testing.assert_array_equal(np.unique(fp.obstacles, axis=0), np.unique(ref, axis=0))
+        cols = _pixel_columns(intr, stride)[0].reshape(d.shape)[obstacle & ~repeat]
+        np.testing.assert_array_equal(fp.columns.obstacle, cols)
+        cam, fwd = habitat_to_plane(T[:3, 3]), camera_plane_forward(T)
+        np.testing.assert_array_equal(free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step, fp.columns),
+                                      free_space_polygon_split(cam, fwd, ref, ref_floor, step))
+        grid = GridFrame(np.array([-4.0, -4.0]), 0.05, (160, 160))
+        np.testing.assert_array_equal(np.unique(grid.to_flat(fp.obstacles)), np.unique(grid.to_flat(ref)))
+
