@@ -27,7 +27,7 @@ from evaltool.geometry.projection import (
     check_depth,
     check_pose,
     classify_depth,
-    free_space_polygon_split,
+    frame_free_space,
 )
 
 
@@ -241,8 +241,7 @@ class ObstacleMap:
         fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max,
                             cfg.stride_for(intrinsics))
         cam = habitat_to_plane(T[:3, 3])
-        poly = free_space_polygon_split(cam, camera_plane_forward(T), fp.obstacles, fp.floor,
-                                        np.deg2rad(cfg.ray_angle_step_deg), fp.columns)
+        poly = frame_free_space(cam, camera_plane_forward(T), fp, np.deg2rad(cfg.ray_angle_step_deg))
         obst = fp.obstacles
         # the extent of what this frame adds (per-axis minima and maxima of 1-D columns)
         extent = [cam[None]]
@@ -302,7 +301,7 @@ class ObstacleMap:
             self._explored_box = self._explored_box.union(touched).union(hit_box)
             self._box_version = self.version
         return UpdateStats(
-            pixels=fp.counts, obstacle_points=fp.obstacle_count, floor_points=len(fp.floor),
+            pixels=fp.counts, obstacle_points=fp.obstacle_count, floor_points=fp.floor_count,
             overhead_points=fp.overhead, below_floor_points=fp.below_floor,
             free_carved=poly is not None, grew=grew,
         )

@@ -6,8 +6,9 @@ Pixel ``(u, v)`` has its centre at ``(u + 0.5, v + 0.5)`` in the intrinsics' coo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import lru_cache
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -169,18 +170,30 @@ class ColumnBearings:
     column whose bearing lies within ``error`` of a bin border, so the bins are those of the per-point
     computation.
 
+    The points of one column also lie on one plane ray in depth order: the nearer a point's depth,
+    the nearer the camera. So where the rounding of a distance is far below the spacing of float32
+    depths (:func:`_level_columns`), the column's nearest obstacle point and farthest floor point
+    (:attr:`nearest_obstacle`, :attr:`farthest_floor`) have the column's extreme distances as
+    :func:`_bearing_bins` computes them from every point, and :func:`frame_free_space` bins those
+    two points per column instead of every point.
+
     Attributes:
         key: (intrinsics, stride, R[0, 0], R[0, 2], R[2, 0], R[2, 2]): what the columns' directions
             depend on (they are cached per key: a step forward keeps the rotation).
-        obstacle, floor: (N_o,), (N_f,) column of each obstacle / floor point.
+        obstacle, floor: (M_o,), (N_f,) column of each obstacle / floor point.
         error: bound (rad) on how far a point's bearing, as :func:`_bearing_bins` computes it, lies
             from its column's, as computed from :attr:`directions`.
+        nearest_obstacle, farthest_floor: (columns (K,), plane positions (K, 2)) of each column's
+            obstacle point of least depth and floor point of greatest depth, over the columns that
+            have one; ``None`` where depths are not float32 or the bound does not hold.
     """
 
     key: tuple
     obstacle: np.ndarray
     floor: np.ndarray
     error: float
+    nearest_obstacle: tuple[np.ndarray, np.ndarray] | None = None
+    farthest_floor: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def directions(self) -> np.ndarray:
@@ -205,9 +218,10 @@ def _column_directions(intrinsics: CameraIntrinsics, stride: int, r00: float, r0
 
 
 def _level_columns(intrinsics: CameraIntrinsics, stride: int, T: np.ndarray,
-                   min_depth: float) -> tuple[tuple, float] | None:
-    """The :attr:`ColumnBearings.key` of a level camera and the error bound of
-    :class:`ColumnBearings`; ``None`` when the camera is not level or the bound is not small."""
+                   min_depth: float) -> tuple[tuple, float, bool] | None:
+    """The :attr:`ColumnBearings.key` of a level camera, the error bound of :class:`ColumnBearings`
+    and whether a column's extreme depths give its extreme distances (of float32 depths); ``None``
+    when the camera is not level or the bound is not small."""
     R, t = T[:3, :3], T[:3, 3]
     if R[0, 1] != 0.0 or R[2, 1] != 0.0 or not min_depth > 0.0:
         return None
@@ -222,7 +236,16 @@ def _level_columns(intrinsics: CameraIntrinsics, stride: int, T: np.ndarray,
     error = 16.0 * _EPS * scale + 32.0 * _EPS
     if not error < 1e-6:
         return None
-    return (intrinsics, int(stride), float(R[0, 0]), float(R[0, 2]), float(R[2, 0]), float(R[2, 2])), error
+    # Distances: a column's points lie at z n from the camera (n = |u c_x + c_z|, with c_x, c_z the
+    # camera's x and z axes in the plane: n >= 1 up to the rotation tolerance), and each computed
+    # distance is within 40 eps z scale of that (the coordinates' error above, the subtraction,
+    # squares, sum and sqrt). Two float32 depths z1 < z2 differ by at least z1 2**-24, so their
+    # points' computed distances keep their order when the bounds at z1 and at z2 (< 2 z1, else the
+    # gap is larger still), 120 eps z1 scale, stay below z1 2**-24 n: 256 eps scale < 2**-24 holds
+    # it for any n >= 1/2 (and z >= min_depth >= 2**-100 keeps the depths normal).
+    monotone = 256.0 * _EPS * scale < 2.0**-24 and min_depth >= 2.0**-100
+    key = (intrinsics, int(stride), float(R[0, 0]), float(R[0, 2]), float(R[2, 0]), float(R[2, 2]))
+    return key, error, monotone
 
 
 @dataclass(frozen=True)
@@ -237,7 +260,7 @@ class FramePoints:
             put it, whatever its row, so the two positions are the same (see :func:`classify_depth`).
             Without a level camera every obstacle point is here (``M_o == obstacle_count``).
         obstacle_count: N_o, how many obstacle points there are (left-out repeats included).
-        floor: (N_f, 2) plane positions of the floor points (``|h| <= z_min``), in pixel order.
+        floor_count: N_f, how many floor points (``|h| <= z_min``) there are.
         overhead / below_floor: how many valid points lie at or above ``z_max`` / below ``-z_min``.
         columns: the points' pixel columns when the camera is level (:class:`ColumnBearings`), else ``None``.
     """
@@ -245,10 +268,17 @@ class FramePoints:
     counts: DepthCounts
     obstacles: np.ndarray
     obstacle_count: int
-    floor: np.ndarray
+    floor_count: int
     overhead: int
     below_floor: int
     columns: ColumnBearings | None = None
+    #: computes :attr:`floor` (on first use: the map's free space needs only each column's farthest)
+    floor_of: Callable[[], np.ndarray] = field(default=lambda: np.zeros((0, 2)), repr=False, compare=False)
+
+    @cached_property
+    def floor(self) -> np.ndarray:
+        """(N_f, 2) plane positions of the floor points, in pixel order."""
+        return self.floor_of()
 
 
 def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray,
@@ -356,12 +386,30 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
         obstacle_cols = _pixel_columns(intrinsics, stride)[0][pix]
     np.abs(h, out=tmp)
     sel_floor = np.flatnonzero(tmp <= z_min)
-    floor = plane_of(x[sel_floor], z[sel_floor], lambda: y[sel_floor])
+
+    def floor_of() -> np.ndarray:
+        return plane_of(x[sel_floor], z[sel_floor], lambda: y[sel_floor])
+
     columns = None
     if level is not None:
-        columns = ColumnBearings(level[0], obstacle_cols, cols[sel_floor], level[1])
-    return FramePoints(counts, obstacles, obstacle_count, floor, int(np.count_nonzero(overhead)),
-                       int(np.count_nonzero(below)), columns)
+        nearest = farthest = None
+        floor_cols = cols[sel_floor]
+        if level[2] and d.dtype == np.float32:
+            u_col = _pixel_columns(intrinsics, stride)[1]
+
+            def extreme(c: np.ndarray, depths: np.ndarray, reduce, none: float):
+                # each column's extreme depth, and its point (a zero y term: see classify_depth)
+                best = np.full(u_col.size, none)
+                reduce.at(best, c, depths)
+                has = np.flatnonzero(best != none)
+                zc = best[has]
+                return has, plane_of(u_col[has] * zc, zc, lambda: np.zeros_like(zc))
+
+            nearest = extreme(obstacle_cols, zs, np.minimum, np.inf)
+            farthest = extreme(floor_cols, z[sel_floor], np.maximum, 0.0)
+        columns = ColumnBearings(level[0], obstacle_cols, floor_cols, level[1], nearest, farthest)
+    return FramePoints(counts, obstacles, obstacle_count, int(sel_floor.size), int(np.count_nonzero(overhead)),
+                       int(np.count_nonzero(below)), columns, floor_of)
 
 
 def _first_of_runs(is_obstacle: np.ndarray, block_index: np.ndarray | None, d: np.ndarray, width: int) -> np.ndarray:
@@ -499,6 +547,45 @@ def free_space_polygon_split(origin, forward, obstacles: np.ndarray, floor: np.n
     if len(floor):
         b, dist = _bearing_bins(o, fwd, floor, angle_step, n_bins, None if columns is None else columns.floor, col_bins)
         np.maximum.at(floor_rng, b, dist)
+    return _polygon_of_ranges(o, fwd, obst, floor_rng, angle_step, n_bins)
+
+
+def frame_free_space(origin, forward, points: FramePoints, angle_step: float) -> np.ndarray | None:
+    """:func:`free_space_polygon_split` of a classified frame's points (``origin`` the camera's plane
+    position): the same polygon, bit for bit.
+
+    With a level camera's column extremes (:class:`ColumnBearings`), a column whose points all share
+    its bin adds only its nearest obstacle point and its farthest floor point; the points of the
+    columns near a bin border are binned one by one (the floor points are computed only then).
+    """
+    cols = points.columns
+    if cols is None or cols.nearest_obstacle is None or cols.farthest_floor is None:
+        return free_space_polygon_split(origin, forward, points.obstacles, points.floor, angle_step, cols)
+    o = np.asarray(origin, dtype=float)
+    fwd = np.asarray(forward, dtype=float)
+    n_bins = int(np.ceil(2 * np.pi / angle_step))
+    col_bin, col_safe = _column_bins(fwd, cols, angle_step, n_bins)
+    obst = np.full(n_bins, np.inf)
+    floor_rng = np.zeros(n_bins)
+    for (c, pts), rng, reduce in ((cols.nearest_obstacle, obst, np.minimum), (cols.farthest_floor, floor_rng, np.maximum)):
+        sure = np.flatnonzero(col_safe[c])
+        if sure.size:
+            b, dist = _bearing_bins(o, fwd, pts[sure], angle_step, n_bins, c[sure], (col_bin, col_safe))
+            reduce.at(rng, b, dist)
+    if not col_safe.all():  # the columns near a border: every point
+        for of, c, rng, reduce in ((lambda: points.obstacles, cols.obstacle, obst, np.minimum),
+                                   (lambda: points.floor, cols.floor, floor_rng, np.maximum)):
+            near = np.flatnonzero(~col_safe[c])
+            if near.size:
+                b, dist = _bearing_bins(o, fwd, of()[near], angle_step, n_bins)
+                reduce.at(rng, b, dist)
+    return _polygon_of_ranges(o, fwd, obst, floor_rng, angle_step, n_bins)
+
+
+def _polygon_of_ranges(o: np.ndarray, fwd: np.ndarray, obst: np.ndarray, floor_rng: np.ndarray, angle_step: float,
+                       n_bins: int) -> np.ndarray | None:
+    """The polygon of :func:`free_space_polygon` from each bin's nearest obstacle distance (inf: none)
+    and farthest floor distance (0: none)."""
     rng = np.where(np.isfinite(obst), obst, floor_rng)
     used = np.nonzero(rng > 0)[0]
     if used.size == 0:

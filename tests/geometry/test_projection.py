@@ -148,6 +148,7 @@ def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfo
         _column_bins,
         camera_plane_forward,
         classify_depth,
+        frame_free_space,
         free_space_polygon_split,
     )
 
@@ -156,9 +157,16 @@ def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfo
     step = math.radians(0.5)
     n_bins = int(np.ceil(2 * np.pi / step))
     headings = [*rng.uniform(-math.pi, math.pi, 6), 0.0, math.pi / 2, 37 * step, -101 * step + 1e-12]
-    unsafe_seen = 0
+    unsafe_seen = floor_only = 0
     for k, heading in enumerate(headings):
         depth = rng.uniform(0.05, 6.0, size=(height, width)).astype(np.float32)
+        if k % 3 != 2:  # a band of columns sees floor only (depths that vary down each column): bins
+            # without an obstacle, where the farthest floor point is the range
+            v = (np.arange(height) + 0.5 - intr.cy) / intr.fy
+            band = depth[:, width // 4: width // 2]
+            band[:] = 0.0
+            below = v > 0.05
+            band[below] = ((1.25 + rng.uniform(-0.1, 0.1, size=(below.sum(), band.shape[1]))) / v[below, None]).astype(np.float32)
         depth[rng.random(depth.shape) < 0.1] = 0.0  # invalid pixels: the gather path
         if k % 2:
             depth[: height // 2] = 0.0  # a sparse frame's top rows: the block path
@@ -175,9 +183,42 @@ def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfo
                 b_col, d_col = _bearing_bins(cam, fwd, pts, step, n_bins, which, col_bins)
                 np.testing.assert_array_equal(b_col, b_pt)
                 np.testing.assert_array_equal(d_col, d_pt)
-            np.testing.assert_array_equal(free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step, cols),
-                                          free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step))
+            per_point = free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step)
+            np.testing.assert_array_equal(free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step, cols), per_point)
+            # each column's nearest obstacle and farthest floor point (random depths down each column)
+            assert cols.nearest_obstacle is not None and cols.farthest_floor is not None
+            np.testing.assert_array_equal(frame_free_space(cam, fwd, replace(fp, columns=cols), step), per_point)
+        if k % 3 != 2:  # the band's bins have floor points only
+            obstacle_bins = np.unique(_bearing_bins(cam, fwd, fp.obstacles, step, n_bins)[0])
+            floor_bins = np.unique(_bearing_bins(cam, fwd, fp.floor, step, n_bins)[0])
+            floor_only += len(np.setdiff1d(floor_bins, obstacle_bins))
     assert unsafe_seen > 0  # the forced bound left columns to the per-point path
+    assert floor_only > 20
+
+
+def test_column_extremes_need_float32_depths_and_a_small_bound_and_the_floor_is_computed_when_asked():
+    from evaltool.data.pose import habitat_to_plane
+    from evaltool.geometry.projection import (
+        camera_plane_forward,
+        classify_depth,
+        frame_free_space,
+        free_space_polygon_split,
+    )
+
+    intr = CameraIntrinsics.from_hfov(90.0, 40, 30)
+    depth = np.random.default_rng(2).uniform(0.3, 5.0, size=(30, 40)).astype(np.float32)
+    step = math.radians(0.5)
+    near = camera_pose_habitat([1.0, 1.25, -2.0], 0.4)
+    far = camera_pose_habitat([3e5, 1.25, -2.0], 0.4)  # 300 km out: distances round too coarsely for float32 depths
+    for d, T, extremes in ((depth, near, True), (depth.astype(np.float64), near, False), (depth, far, False)):
+        fp = classify_depth(d, intr, T, 0.05, 10.0, 0.0, 0.15, 1.5)
+        assert fp.columns is not None and (fp.columns.farthest_floor is not None) is extremes
+        assert (fp.columns.nearest_obstacle is not None) is extremes
+        cam, fwd = habitat_to_plane(T[:3, 3]), camera_plane_forward(T)
+        poly = frame_free_space(cam, fwd, fp, step)
+        assert "floor" not in fp.__dict__ or not extremes  # not computed on the column path
+        np.testing.assert_array_equal(poly, free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step))
+        assert fp.floor_count == len(fp.floor) > 0
 
 
 def test_only_a_level_camera_with_a_positive_min_depth_gets_column_bearings():
@@ -205,6 +246,7 @@ def test_a_level_camera_projects_each_run_of_equal_depth_wall_pixels_once(stride
         _pixel_columns,
         camera_plane_forward,
         classify_depth,
+        frame_free_space,
         free_space_polygon_split,
     )
 
@@ -254,6 +296,7 @@ def test_a_level_camera_projects_each_run_of_equal_depth_wall_pixels_once(stride
         cam, fwd = habitat_to_plane(T[:3, 3]), camera_plane_forward(T)
         np.testing.assert_array_equal(free_space_polygon_split(cam, fwd, fp.obstacles, fp.floor, step, fp.columns),
                                       free_space_polygon_split(cam, fwd, ref, ref_floor, step))
+        np.testing.assert_array_equal(frame_free_space(cam, fwd, fp, step), free_space_polygon_split(cam, fwd, ref, ref_floor, step))
         grid = GridFrame(np.array([-4.0, -4.0]), 0.05, (160, 160))
         np.testing.assert_array_equal(np.unique(grid.to_flat(fp.obstacles)), np.unique(grid.to_flat(ref)))
 
