@@ -39,6 +39,7 @@ setup: system-libs $(STAMP)
 #   QUICK=1          3 episodes per split into reports/out/quick (what `make test` gates)
 #   JOBS=N           worker processes (default: the core count)
 #   SCALING=N        also measure --jobs 2 vs --jobs 1 on N episodes of the oracle waypoint table
+#                    (SCALING_ROUNDS=K rounds, alternated; default 2)
 EVALTOOL := $(VENV)/bin/evaltool
 TABLES := main semantic waypoints grounding instruction_memory trigger bev waypoints_oracle
 TABLE_FILES := $(addprefix ablations/,$(addsuffix .yaml,$(TABLES)))
@@ -59,16 +60,21 @@ ablations: setup
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with
 # the defaults (--jobs 1 casts rays on every core, so it already uses both cores while it renders; each
 # of the pool's workers casts on its share, one core here), and with one ray-casting thread in every
-# process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling).
+# process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling). SCALING_ROUNDS rounds, the four
+# runs alternated in each; printed: each round's ratio and the ratio of each side's best round.
+SCALING_ROUNDS ?= 2
 SCALING_RUN = $(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --quiet --no-examples
 ablations-scaling: setup
+	@case "$(SCALING_ROUNDS)" in ''|*[!0-9]*|0) echo "SCALING_ROUNDS=$(SCALING_ROUNDS): expected a positive integer" >&2; exit 2;; esac
 	rm -rf reports/out/scaling
-	$(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1 > /dev/null
-	$(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2 > /dev/null
-	EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1-t1 > /dev/null
-	EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2-t1 > /dev/null
-	@$(PY) -c 'from evaltool.ablate.summary import scaling_line as s; d = "reports/out/scaling/"; \
-	print(s(d + "jobs1", d + "jobs2"), "[defaults: --jobs 1 casts on every core, a worker on its share]"); print(s(d + "jobs1-t1", d + "jobs2-t1"), "[one ray-casting thread in every process]")'
+	@for r in $$(seq 1 $(SCALING_ROUNDS)); do \
+	  echo "scaling round $$r of $(SCALING_ROUNDS)"; \
+	  $(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1-$$r > /dev/null && \
+	  $(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2-$$r > /dev/null && \
+	  EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 1 --out reports/out/scaling/jobs1-t1-$$r > /dev/null && \
+	  EVALTOOL_CAST_THREADS=1 $(SCALING_RUN) --jobs 2 --out reports/out/scaling/jobs2-t1-$$r > /dev/null || exit 1; \
+	done
+	@$(PY) -m evaltool.ablate.summary reports/out/scaling $(SCALING_ROUNDS)
 
 # The CI regression gate: a fresh quick suite against the committed baseline (exit 1 on a regression).
 gate: setup

@@ -30,12 +30,64 @@ def format_session(result) -> str:
     return "\n".join(lines)
 
 
-def scaling_line(jobs1_out: str, jobs2_out: str) -> str:
-    """``--jobs 2`` vs ``--jobs 1`` episodes/s from two sessions' ``ablate.json`` (same work, fresh folders)."""
+#: the settings :func:`scaling_report` compares, as ``make ablations-scaling`` names their folders
+SCALING_SETTINGS = (("", "defaults: --jobs 1 casts on every core, a worker on its share"),
+                    ("-t1", "one ray-casting thread in every process"))
+
+
+def scaling_report(root: str, rounds: int) -> str:
+    """``--jobs 2`` vs ``--jobs 1`` episodes/s from ``make ablations-scaling``'s sessions under ``root``
+    (``jobs{1,2}{setting}-{round}/ablate.json``, the same fresh work each, run alternately).
+
+    Per setting: each round's ratio and the ratio of the best rates. A shared machine only slows a
+    run down, so each side's best round is the nearest to what it can do (as ``timeit`` takes the
+    minimum); the rounds show the spread.
+    """
     import json
     from pathlib import Path
 
-    t1, t2 = (json.loads((Path(d) / "ablate.json").read_text())["timing"] for d in (jobs1_out, jobs2_out))
-    r1, r2 = t1["episodes_per_second"], t2["episodes_per_second"]
-    return (f"scaling: --jobs 1 {r1:.3f} episodes/s, --jobs {t2['jobs']} {r2:.3f} episodes/s, ratio "
-            f"{r2 / r1 if r1 else float('nan'):.2f}x ({t1['episodes_run']} episodes each, worker start-up included)")
+    from evaltool.errors import ConfigError
+
+    def timing(name: str) -> dict:
+        path = Path(root) / name / "ablate.json"
+        try:
+            return json.loads(path.read_text())["timing"]
+        except (OSError, ValueError, KeyError) as e:
+            raise ConfigError(f"{path}: no session timing ({e.__class__.__name__}); run make ablations-scaling") from None
+
+    if not isinstance(rounds, int) or rounds < 1:
+        raise ConfigError(f"scaling rounds = {rounds!r}: expected a positive integer")
+    lines = []
+    for suffix, label in SCALING_SETTINGS:
+        t1 = [timing(f"jobs1{suffix}-{r}") for r in range(1, rounds + 1)]
+        t2 = [timing(f"jobs2{suffix}-{r}") for r in range(1, rounds + 1)]
+        r1 = [t["episodes_per_second"] for t in t1]
+        r2 = [t["episodes_per_second"] for t in t2]
+        per_round = ", ".join(f"{b / a:.2f}x" if a else "nan" for a, b in zip(r1, r2, strict=True))
+        best = max(r2) / max(r1) if max(r1) else float("nan")
+        lines.append(f"scaling [{label}]: --jobs 1 best {max(r1):.3f} episodes/s, --jobs {t2[0]['jobs']} best "
+                     f"{max(r2):.3f} episodes/s, ratio {best:.2f}x; per round {per_round} ({len(r1)} rounds alternated, "
+                     f"{t1[0]['episodes_run']} episodes each, worker start-up included)")
+    return "\n".join(lines)
+
+
+def _main(argv: list[str]) -> int:
+    """``python -m evaltool.ablate.summary ROOT ROUNDS``: :func:`scaling_report` (for the Makefile)."""
+    import sys
+
+    from evaltool.errors import ConfigError
+
+    try:
+        if len(argv) != 2 or not argv[1].strip().isdigit():
+            raise ConfigError(f"usage: python -m evaltool.ablate.summary ROOT ROUNDS (a positive integer), got {argv}")
+        print(scaling_report(argv[0], int(argv[1])))
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(_main(sys.argv[1:]))
