@@ -318,8 +318,17 @@ class ObstacleMap:
         # one box corner each (2,): the per-frame check is in scalars (numpy calls cost more here)
         lo = np.asarray(lo, dtype=float).reshape(2)
         hi = np.asarray(hi, dtype=float).reshape(2)
-        if not all(math.isfinite(v) for v in (*lo.tolist(), *hi.tolist())):
+        corners = (*lo.tolist(), *hi.tolist())
+        if not all(math.isfinite(v) for v in corners):
             raise GeometryError("points to add to the map are not finite")
+        # beyond 2**32 cells from the plane origin float64 places a cell to worse than a millionth of
+        # its side, and at 1e17 m not at all (the grid would silently collapse to one cell)
+        reach = cfg.resolution * 2.0**32
+        if not all(abs(v) <= reach for v in corners):
+            raise GeometryError(
+                f"points to add to the map reach {max(abs(v) for v in corners):.3g} m from the origin, beyond "
+                f"{reach:.3g} m (2**32 cells of {cfg.resolution} m), where float64 cannot place a cell; a corrupt pose?"
+            )
         if self.frame is None:
             centre = (lo + hi) / 2.0
             half = cfg.initial_size / 2.0

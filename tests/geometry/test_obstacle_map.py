@@ -109,6 +109,20 @@ def test_far_pose_beyond_max_size_is_refused():
         m.integrate(d, K, far, 0.0)
 
 
+@pytest.mark.parametrize("x", [3e8, 1e17, 1e300])
+def test_a_pose_too_far_out_for_float64_cells_is_refused_and_leaves_the_map_unchanged(x):
+    # at 1e17 m the float64 spacing is 16 m: the grid used to collapse to one cell without a word
+    depth = np.full((32, 32), 2.0, dtype=np.float32)
+    K32 = CameraIntrinsics.from_hfov(90.0, 32, 32)
+    m = ObstacleMap()
+    with pytest.raises(GeometryError, match=r"from the origin, beyond 2.15e\+08 m \(2\*\*32 cells of 0.05 m\)"):
+        m.integrate(depth, K32, camera_pose_habitat([x, 1.25, 0.0], 0.0), 0.0)
+    assert m.frame is None and m.version == 0
+    near = ObstacleMap()
+    near.integrate(depth, K32, camera_pose_habitat([2e8, 1.25, 0.0], 0.0), 0.0)  # within reach: a real grid
+    assert min(near.frame.shape) > 100 and near.obstacles.any()
+
+
 def test_update_from_observation_uses_agent_floor_and_position():
     T = camera_pose_habitat(plane_to_habitat(np.array([0.5, 0.0]), 3.0 + CAMERA_HEIGHT), 0.0)
     walls = box_walls(-2, -2, 2, 2)
