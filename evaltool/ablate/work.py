@@ -103,7 +103,14 @@ def run_unit_list(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Ep
 
 def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
     """(run key, episode) pairs grouped by scene; the largest groups are halved until there are at
-    least 3 units per job (so the last units are short), then ordered largest first."""
+    least 3 units per job, then ordered largest first, and with more than one job the last ``jobs``
+    groups are handed out one episode a unit.
+
+    Episodes differ in length (a row that runs to the step limit takes several times another's), so
+    whichever group comes last can keep one worker busy while the others have nothing left. Single
+    episodes at the end let every worker take the next one until the work runs out. A worker keeps
+    each scene it has loaded, so this costs at most ``jobs`` extra scene loads per worker.
+    """
     by_scene: dict[str, list[tuple[str, Any]]] = {}
     for key, ep in pending:
         by_scene.setdefault(str(ep.scene_id), []).append((key, ep))
@@ -116,4 +123,6 @@ def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
         half = len(items) // 2
         groups[0:1] = [(scene, items[:half]), (scene, items[half:])]
     groups.sort(key=lambda g: (-len(g[1]), g[0]))
+    if jobs > 1 and len(groups) > jobs:
+        groups[-jobs:] = [(scene, [item]) for scene, items in groups[-jobs:] for item in items]
     return [Unit(i, scene, tuple(items)) for i, (scene, items) in enumerate(groups)]
