@@ -271,9 +271,9 @@ class FramePoints:
     floor_count: int
     overhead: int
     below_floor: int
-    columns: ColumnBearings | None = None
     #: computes :attr:`floor` (on first use: the map's free space needs only each column's farthest)
-    floor_of: Callable[[], np.ndarray] = field(default=lambda: np.zeros((0, 2)), repr=False, compare=False)
+    floor_of: Callable[[], np.ndarray] = field(repr=False, compare=False)
+    columns: ColumnBearings | None = None
 
     @cached_property
     def floor(self) -> np.ndarray:
@@ -409,7 +409,7 @@ def classify_depth(depth: np.ndarray, intrinsics: CameraIntrinsics, T_world_came
             farthest = extreme(floor_cols, z[sel_floor], np.maximum, 0.0)
         columns = ColumnBearings(level[0], obstacle_cols, floor_cols, level[1], nearest, farthest)
     return FramePoints(counts, obstacles, obstacle_count, int(sel_floor.size), int(np.count_nonzero(overhead)),
-                       int(np.count_nonzero(below)), columns, floor_of)
+                       int(np.count_nonzero(below)), floor_of, columns)
 
 
 def _first_of_runs(is_obstacle: np.ndarray, block_index: np.ndarray | None, d: np.ndarray, width: int) -> np.ndarray:
