@@ -1,8 +1,10 @@
-"""Executors: where the work units run. Each yields :class:`~evaltool.ablate.work.EpisodeDone` results
-in the parent as they arrive; only the parent writes run folders.
+"""Executors: where the work units run. An executor is made with ``(jobs=, address=)`` before the
+session is planned, ``run(session, runs, units)`` yields :class:`~evaltool.ablate.work.EpisodeDone`
+results in the parent as they arrive (only the parent writes run folders), ``close()`` ends it.
 
-- ``local``: ``jobs`` worker processes (``spawn``), a unit queue and a result queue; each episode's
-  result comes back as soon as it ends. ``jobs=1`` runs in the calling process.
+- ``local``: ``jobs`` worker processes (``spawn``), started as the executor is made so that their
+  imports overlap the parent's planning; a unit queue and a result queue; each episode's result comes
+  back as soon as it ends. ``jobs=1`` runs in the calling process.
 - ``ray``: the same units as Ray tasks (``ray.init()`` starts a local instance, ``address`` joins a
   cluster); a unit's results come back when the unit ends. Install with ``pip install evaltool[ray]``.
 """
@@ -21,17 +23,36 @@ from evaltool.registry import Registry
 EXECUTORS: Registry = Registry("executor")
 
 
-def _process_main(session: str, runs: dict[str, RunWork], tasks, results, workers: int = 1) -> None:
-    """A local worker process: run units from ``tasks`` until ``None``, results to ``results``; ray
-    casting on its share of the cores (one of ``workers``) unless $EVALTOOL_CAST_THREADS is set."""
+def _warm_up() -> None:
+    """What every unit needs imported (the loop, the scoring, open3d): done while the parent plans."""
+    import evaltool.runs.runner  # noqa: F401
+    import evaltool.scoring  # noqa: F401
+    from evaltool.sim.raycast import import_open3d
+
+    import_open3d()
+
+
+def _process_main(start, tasks, results) -> None:
+    """A local worker process: import what units need, then wait on ``start`` for the work's
+    ``(runs, workers)`` (EOF or ``None``: no work, exit); run units from ``tasks`` until ``None``,
+    results to ``results``; ray casting on its share of the cores (one of ``workers``) unless
+    $EVALTOOL_CAST_THREADS is set."""
     import os
 
     from evaltool.runs.allocator import keep_freed_memory
     from evaltool.sim.raycast import default_threads
 
-    default_threads(os.environ, workers)
     keep_freed_memory()
     try:
+        _warm_up()
+        try:
+            message = start.recv()
+        except EOFError:
+            return
+        if message is None:
+            return
+        runs, workers = message
+        default_threads(os.environ, workers)
         worker = Worker(runs)
         while True:
             unit = tasks.get()
@@ -47,32 +68,48 @@ def _process_main(session: str, runs: dict[str, RunWork], tasks, results, worker
 
 
 @EXECUTORS.register("local")
-def run_local(session: str, runs: dict[str, RunWork], units: list[Unit], *, jobs: int, address: str | None = None
-              ) -> Iterator[EpisodeDone]:
-    if address:
-        raise ConfigError("--address is for --executor ray")
-    if jobs <= 1 or len(units) <= 1:
-        worker = Worker(runs)
-        for unit in units:
-            yield from worker.run_unit(unit)
-        return
-    import multiprocessing as mp
+class LocalExecutor:
+    """``jobs`` worker processes (``spawn``), started when the executor is made: they import the loop
+    and open3d (about a second each) while the parent plans the session. ``jobs=1`` runs the units in
+    the calling process, as does a session of one unit. Use as a context manager (or :meth:`close`)."""
 
-    ctx = mp.get_context("spawn")
-    tasks, results = ctx.Queue(), ctx.Queue()
-    for unit in units:
-        tasks.put(unit)
-    n = min(jobs, len(units))
-    for _ in range(n):
-        tasks.put(None)
-    procs = [ctx.Process(target=_process_main, args=(session, runs, tasks, results, n), daemon=True) for _ in range(n)]
-    for p in procs:
-        p.start()
-    left = len(units)
-    try:
+    def __init__(self, *, jobs: int, address: str | None = None):
+        if address:
+            raise ConfigError("--address is for --executor ray")
+        self.jobs = jobs
+        self._procs: list = []
+        self._starts: list = []
+        if jobs > 1:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")
+            self._tasks, self._results = ctx.Queue(), ctx.Queue()
+            for _ in range(jobs):
+                receive, send = ctx.Pipe(duplex=False)
+                p = ctx.Process(target=_process_main, args=(receive, self._tasks, self._results), daemon=True)
+                p.start()
+                receive.close()
+                self._procs.append(p)
+                self._starts.append(send)
+
+    def run(self, session: str, runs: dict[str, RunWork], units: list[Unit]) -> Iterator[EpisodeDone]:
+        """Each episode's result as it ends (in the parent)."""
+        if not self._procs or len(units) <= 1:
+            worker = Worker(runs)
+            for unit in units:
+                yield from worker.run_unit(unit)
+            return
+        n = min(len(self._procs), len(units))
+        for i, start in enumerate(self._starts):
+            start.send((runs, n) if i < n else None)
+        for unit in units:
+            self._tasks.put(unit)
+        for _ in range(n):
+            self._tasks.put(None)
+        procs, left = self._procs[:n], len(units)
         while left:
             try:
-                kind, payload = results.get(timeout=2.0)
+                kind, payload = self._results.get(timeout=2.0)
             except queue.Empty:
                 dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
                 if dead:
@@ -85,14 +122,26 @@ def run_local(session: str, runs: dict[str, RunWork], units: list[Unit], *, jobs
                 left -= 1
             else:
                 raise SimulationError(f"a worker failed outside any episode:\n{payload}")
-    finally:
-        for p in procs:
+
+    def close(self) -> None:
+        """Stop the workers (those never given work exit on the closed pipe; the others are ended)."""
+        for start in self._starts:
+            start.close()
+        for p in self._procs:
             if p.is_alive():
                 p.terminate()
-        for p in procs:
+        for p in self._procs:
             p.join(timeout=5)
-        tasks.close()
-        results.close()
+        if self._procs:
+            self._tasks.close()
+            self._results.close()
+        self._procs, self._starts = [], []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def _check_address(address: str) -> None:
@@ -124,28 +173,44 @@ def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Episod
 
 
 @EXECUTORS.register("ray")
-def run_ray(session: str, runs: dict[str, RunWork], units: list[Unit], *, jobs: int, address: str | None = None
-            ) -> Iterator[EpisodeDone]:
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("--executor ray needs Ray: pip install 'evaltool[ray]'") from None
-    if address:
-        _check_address(address)
-    started_here = not ray.is_initialized()
-    if started_here:
-        kwargs = {"address": address} if address else {"num_cpus": max(1, jobs)}
+class RayExecutor:
+    """The units as Ray tasks: ``ray.init()`` (a local instance of ``jobs`` CPUs, or ``address``) when
+    :meth:`run` is first given work, not before: a resumed session with nothing to run starts no Ray."""
+
+    def __init__(self, *, jobs: int, address: str | None = None):
+        self.jobs, self.address = jobs, address
+
+    def run(self, session: str, runs: dict[str, RunWork], units: list[Unit]) -> Iterator[EpisodeDone]:
         try:
-            ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **kwargs)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise ConfigError(f"Ray did not start{' at ' + address if address else ''}: {str(exc).splitlines()[0]}") from None
-    try:
-        task = ray.remote(num_cpus=1)(_ray_unit)
-        runs_ref = ray.put(runs)
-        pending = [task.remote(session, runs_ref, u) for u in units]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            yield from ray.get(ready[0])
-    finally:
+            import ray
+        except ImportError:
+            raise ConfigError("--executor ray needs Ray: pip install 'evaltool[ray]'") from None
+        if self.address:
+            _check_address(self.address)
+        started_here = not ray.is_initialized()
         if started_here:
-            ray.shutdown()
+            kwargs = {"address": self.address} if self.address else {"num_cpus": max(1, self.jobs)}
+            try:
+                ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                where = " at " + self.address if self.address else ""
+                raise ConfigError(f"Ray did not start{where}: {str(exc).splitlines()[0]}") from None
+        try:
+            task = ray.remote(num_cpus=1)(_ray_unit)
+            runs_ref = ray.put(runs)
+            pending = [task.remote(session, runs_ref, u) for u in units]
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                yield from ray.get(ready[0])
+        finally:
+            if started_here:
+                ray.shutdown()
+
+    def close(self) -> None:
+        """Nothing held between sessions (:meth:`run` shuts down the Ray it started)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -231,49 +231,51 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     if out.exists() and not out.is_dir():
         raise ConfigError("--out exists and is not a folder: give a folder for run folders and reports", path=out)
     t0 = time.perf_counter()
-    tables = load_tables(list(table_paths))
-    cells, runs, cell_run = plan(tables, options)
-    for st in runs.values():
-        _open(st, options)
-    resumed = sum(len(st.results) for st in runs.values())
-    pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
-    units = make_units(pending, jobs)
-    works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
-    bar = None
-    if options.progress and pending:
-        from tqdm import tqdm
+    # the local executor's workers start now: they import the loop and open3d while the parent plans
+    with run_exec(jobs=jobs, address=options.address) as executor:
+        tables = load_tables(list(table_paths))
+        cells, runs, cell_run = plan(tables, options)
+        for st in runs.values():
+            _open(st, options)
+        resumed = sum(len(st.results) for st in runs.values())
+        pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
+        units = make_units(pending, jobs)
+        works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
+        bar = None
+        if options.progress and pending:
+            from tqdm import tqdm
 
-        bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
-    done = 0
-    try:
-        for res in run_exec(f"{os.getpid()}-{t0}", works, units, jobs=jobs, address=options.address):
-            st = runs[res.run]
-            if res.trajectory is not None:
-                st.folder.add_prediction(res.episode_id, res.trajectory)
-            st.folder.add_row(res.row)
-            st.results[res.episode_id] = res.row
-            _count(st)
-            st.folder.write_manifest(st.manifest)
-            done += 1
-            if bar is not None:
-                bar.set_postfix_str(f"{done / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
-                bar.update(1)
-        for st in runs.values():
-            _finalize(st)
-    except BaseException as exc:
-        for st in runs.values():
-            if st.manifest.get("status") == "running":
-                st.manifest["status"] = "interrupted"
-                st.manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-        for st in runs.values():
-            if st.folder is not None:
-                st.manifest["end_time"] = _now()
+            bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
+        done = 0
+        try:
+            for res in executor.run(f"{os.getpid()}-{t0}", works, units):
+                st = runs[res.run]
+                if res.trajectory is not None:
+                    st.folder.add_prediction(res.episode_id, res.trajectory)
+                st.folder.add_row(res.row)
+                st.results[res.episode_id] = res.row
+                _count(st)
                 st.folder.write_manifest(st.manifest)
-                st.folder.close()
+                done += 1
+                if bar is not None:
+                    bar.set_postfix_str(f"{done / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
+                    bar.update(1)
+            for st in runs.values():
+                _finalize(st)
+        except BaseException as exc:
+            for st in runs.values():
+                if st.manifest.get("status") == "running":
+                    st.manifest["status"] = "interrupted"
+                    st.manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+            for st in runs.values():
+                if st.folder is not None:
+                    st.manifest["end_time"] = _now()
+                    st.folder.write_manifest(st.manifest)
+                    st.folder.close()
     seconds = time.perf_counter() - t0
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
     result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs, options.executor)
