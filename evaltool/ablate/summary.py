@@ -35,13 +35,34 @@ SCALING_SETTINGS = (("", "defaults: --jobs 1 casts on every core, a worker on it
                     ("-t1", "one ray-casting thread in every process"))
 
 
+def _episode_seconds(session) -> float:
+    """The summed ``seconds`` of a session's per-episode rows (every run folder under ``runs/``)."""
+    import json
+
+    from evaltool.errors import ConfigError
+
+    total, files = 0.0, sorted(session.glob("runs/*/*/per_episode.jsonl"))
+    if not files:
+        raise ConfigError(f"{session}: no per_episode.jsonl under runs/; run make ablations-scaling")
+    for path in files:
+        for n, line in enumerate(path.read_text().splitlines(), start=1):
+            try:
+                total += float(json.loads(line)["seconds"])
+            except (ValueError, KeyError, TypeError) as e:
+                raise ConfigError(f"{path}: row {n} has no episode seconds ({e.__class__.__name__})") from None
+    return total
+
+
 def scaling_report(root: str, rounds: int) -> str:
     """``--jobs 2`` vs ``--jobs 1`` episodes/s from ``make ablations-scaling``'s sessions under ``root``
     (``jobs{1,2}{setting}-{round}/ablate.json``, the same fresh work each, run alternately).
 
     Per setting: each round's ratio and the ratio of the best rates. A shared machine only slows a
     run down, so each side's best round is the nearest to what it can do (as ``timeit`` takes the
-    minimum); the rounds show the spread.
+    minimum); the rounds show the spread. Then the same rounds by the episodes' own seconds (summed
+    over the rows; a pool's workers summed): ``jobs`` times the one-job sum over the pool's is what
+    the pool would reach with no start-up and no tail, and the measured ratio's share of it is the
+    pool's efficiency. Under the defaults that bound is below 2x: one job casts rays on every core.
     """
     import json
     from pathlib import Path
@@ -59,16 +80,29 @@ def scaling_report(root: str, rounds: int) -> str:
         raise ConfigError(f"scaling rounds = {rounds!r}: expected a positive integer")
     lines = []
     for suffix, label in SCALING_SETTINGS:
-        t1 = [timing(f"jobs1{suffix}-{r}") for r in range(1, rounds + 1)]
-        t2 = [timing(f"jobs2{suffix}-{r}") for r in range(1, rounds + 1)]
+        names = [(f"jobs1{suffix}-{r}", f"jobs2{suffix}-{r}") for r in range(1, rounds + 1)]
+        t1 = [timing(a) for a, _ in names]
+        t2 = [timing(b) for _, b in names]
         r1 = [t["episodes_per_second"] for t in t1]
         r2 = [t["episodes_per_second"] for t in t2]
-        per_round = ", ".join(f"{b / a:.2f}x" if a else "nan" for a, b in zip(r1, r2, strict=True))
+        ratios = [b / a if a else float("nan") for a, b in zip(r1, r2, strict=True)]
         best = max(r2) / max(r1) if max(r1) else float("nan")
-        lines.append(f"scaling [{label}]: --jobs 1 best {max(r1):.3f} episodes/s, --jobs {t2[0]['jobs']} best "
-                     f"{max(r2):.3f} episodes/s, ratio {best:.2f}x; per round {per_round} ({len(r1)} rounds alternated, "
-                     f"{t1[0]['episodes_run']} episodes each, worker start-up included)")
+        jobs = t2[0]["jobs"]
+        lines.append(f"scaling [{label}]: --jobs 1 best {max(r1):.3f} episodes/s, --jobs {jobs} best "
+                     f"{max(r2):.3f} episodes/s, ratio {best:.2f}x; per round {_join(ratios, '{:.2f}x')} "
+                     f"({len(r1)} rounds alternated, {t1[0]['episodes_run']} episodes each, worker start-up included)")
+        s1 = [_episode_seconds(Path(root) / a) for a, _ in names]
+        s2 = [_episode_seconds(Path(root) / b) for _, b in names]
+        bound = [jobs * a / b if b else float("nan") for a, b in zip(s1, s2, strict=True)]
+        share = [r / c if c else float("nan") for r, c in zip(ratios, bound, strict=True)]
+        lines.append(f"  episode seconds: --jobs 1 {_join(s1, '{:.1f}')} s, --jobs {jobs} {_join(s2, '{:.1f}')} s "
+                     f"(its workers summed): with no start-up and no tail at most {_join(bound, '{:.2f}x')}; "
+                     f"the pool reached {_join([100 * x for x in share], '{:.0f} %')} of that")
     return "\n".join(lines)
+
+
+def _join(values, fmt: str) -> str:
+    return ", ".join(fmt.format(v) for v in values)
 
 
 def _main(argv: list[str]) -> int:

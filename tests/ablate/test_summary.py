@@ -6,11 +6,20 @@ from evaltool.ablate.summary import _main, scaling_report
 from evaltool.errors import ConfigError
 
 
-def _session(root, name, rate, jobs, episodes=40):
+def _session(root, name, rate, jobs, episodes=40, work=None):
+    """A session folder: its timing and, in two run folders, rows of ``work`` episode seconds in all
+    (default: the wall time times the jobs)."""
     d = root / name
     d.mkdir(parents=True)
-    timing = {"seconds": episodes / rate, "episodes_run": episodes, "episodes_per_second": rate, "jobs": jobs}
+    seconds = episodes / rate
+    timing = {"seconds": seconds, "episodes_run": episodes, "episodes_per_second": rate, "jobs": jobs}
     (d / "ablate.json").write_text(json.dumps({"timing": timing}))
+    work = seconds * jobs if work is None else work
+    for run, n in (("aaa", episodes // 2), ("bbb", episodes - episodes // 2)):
+        folder = d / "runs" / "gen-r2r.val_unseen" / run
+        folder.mkdir(parents=True)
+        rows = [json.dumps({"episode_id": str(i), "seconds": work / episodes}) for i in range(n)]
+        (folder / "per_episode.jsonl").write_text("\n".join(rows) + "\n")
 
 
 def test_scaling_report_gives_each_rounds_ratio_and_the_ratio_of_the_best_rounds(tmp_path):
@@ -18,7 +27,7 @@ def test_scaling_report_gives_each_rounds_ratio_and_the_ratio_of_the_best_rounds
         for r, (one, two) in enumerate(rates, start=1):
             _session(tmp_path, f"jobs1{suffix}-{r}", one, 1)
             _session(tmp_path, f"jobs2{suffix}-{r}", two, 2)
-    defaults, one_thread = scaling_report(str(tmp_path), 2).splitlines()
+    defaults, _, one_thread, _ = scaling_report(str(tmp_path), 2).splitlines()
     assert "[defaults" in defaults and "best 2.000 episodes/s" in defaults and "best 3.400 episodes/s" in defaults
     assert "ratio 1.70x; per round 1.50x, 2.12x (2 rounds alternated, 40 episodes each" in defaults
     assert "[one ray-casting thread" in one_thread and "ratio 1.80x; per round 1.89x, 1.75x" in one_thread
@@ -34,3 +43,28 @@ def test_scaling_report_names_a_missing_session_and_refuses_bad_rounds(tmp_path,
     assert _main([str(tmp_path), "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error: ") for line in err) and "jobs2-1" in err[1]
+
+
+def test_scaling_report_bounds_the_ratio_by_the_episodes_own_seconds(tmp_path):
+    """One job spends 30 s on its episodes, the pool's two workers 37.5 s together (each casts on
+    one thread): 2 x 30 / 37.5 = 1.60x at most; a measured 1.50x is 94 % of that."""
+    for suffix in ("", "-t1"):
+        _session(tmp_path, f"jobs1{suffix}-1", 1.0, 1, work=30.0)
+        _session(tmp_path, f"jobs2{suffix}-1", 1.5, 2, work=37.5)
+    lines = scaling_report(str(tmp_path), 1).splitlines()
+    assert len(lines) == 4
+    assert lines[1] == ("  episode seconds: --jobs 1 30.0 s, --jobs 2 37.5 s (its workers summed): with no start-up "
+                        "and no tail at most 1.60x; the pool reached 94 % of that")
+
+
+def test_scaling_report_names_a_session_without_rows_or_with_a_bad_row(tmp_path):
+    _session(tmp_path, "jobs1-1", 2.0, 1)
+    _session(tmp_path, "jobs2-1", 3.0, 2)
+    bad = next((tmp_path / "jobs2-1").glob("runs/*/bbb/per_episode.jsonl"))
+    bad.write_text(bad.read_text() + '{"episode_id": "x"}\n')
+    with pytest.raises(ConfigError, match=r"bbb/per_episode.jsonl: row 21 has no episode seconds"):
+        scaling_report(str(tmp_path), 1)
+    for f in (tmp_path / "jobs2-1").glob("runs/*/*/per_episode.jsonl"):
+        f.unlink()
+    with pytest.raises(ConfigError, match=r"jobs2-1: no per_episode.jsonl under runs/"):
+        scaling_report(str(tmp_path), 1)
