@@ -61,7 +61,8 @@ ablations: setup
 # the defaults (--jobs 1 casts rays on every core, so it already uses both cores while it renders; each
 # of the pool's workers casts on its share, one core here), and with one ray-casting thread in every
 # process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling). SCALING_ROUNDS rounds, the four
-# runs alternated in each; printed: each round's ratio and the ratio of each side's best round.
+# runs alternated in each; printed: each round's ratio and the ratio of each side's best round, and per
+# round the bound from the episodes' own seconds (no start-up, no tail) with the pool's share of it.
 SCALING_ROUNDS ?= 2
 SCALING_RUN = $(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --quiet --no-examples
 ablations-scaling: setup
