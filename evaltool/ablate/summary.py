@@ -37,17 +37,16 @@ SCALING_SETTINGS = (("", "defaults: --jobs 1 casts on every core, a worker on it
 
 def _episode_seconds(session) -> float:
     """The summed ``seconds`` of a session's per-episode rows (every run folder under ``runs/``)."""
-    import json
-
     from evaltool.errors import ConfigError
+    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
 
-    total, files = 0.0, sorted(session.glob("runs/*/*/per_episode.jsonl"))
+    total, files = 0.0, sorted(session.glob(f"runs/*/*/{PER_EPISODE}"))
     if not files:
-        raise ConfigError(f"{session}: no per_episode.jsonl under runs/; run make ablations-scaling")
+        raise ConfigError(f"{session}: no {PER_EPISODE} under runs/; run make ablations-scaling")
     for path in files:
-        for n, line in enumerate(path.read_text().splitlines(), start=1):
+        for n, row in enumerate(_read_jsonl(path), start=1):
             try:
-                total += float(json.loads(line)["seconds"])
+                total += float(row["seconds"])
             except (ValueError, KeyError, TypeError) as e:
                 raise ConfigError(f"{path}: row {n} has no episode seconds ({e.__class__.__name__})") from None
     return total
@@ -109,13 +108,13 @@ def _main(argv: list[str]) -> int:
     """``python -m evaltool.ablate.summary ROOT ROUNDS``: :func:`scaling_report` (for the Makefile)."""
     import sys
 
-    from evaltool.errors import ConfigError
+    from evaltool.errors import ConfigError, EvaltoolError
 
     try:
         if len(argv) != 2 or not argv[1].strip().isdigit():
             raise ConfigError(f"usage: python -m evaltool.ablate.summary ROOT ROUNDS (a positive integer), got {argv}")
         print(scaling_report(argv[0], int(argv[1])))
-    except ConfigError as e:
+    except EvaltoolError as e:  # a bad session file (DataError) too: one line
         print(f"error: {e}", file=sys.stderr)
         return 2
     return 0

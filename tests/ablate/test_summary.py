@@ -57,13 +57,17 @@ def test_scaling_report_bounds_the_ratio_by_the_episodes_own_seconds(tmp_path):
                         "and no tail at most 1.60x; the pool reached 94 % of that")
 
 
-def test_scaling_report_names_a_session_without_rows_or_with_a_bad_row(tmp_path):
+def test_scaling_report_names_a_session_without_rows_or_with_a_bad_row(tmp_path, capsys):
     _session(tmp_path, "jobs1-1", 2.0, 1)
     _session(tmp_path, "jobs2-1", 3.0, 2)
     bad = next((tmp_path / "jobs2-1").glob("runs/*/bbb/per_episode.jsonl"))
     bad.write_text(bad.read_text() + '{"episode_id": "x"}\n')
     with pytest.raises(ConfigError, match=r"bbb/per_episode.jsonl: row 21 has no episode seconds"):
         scaling_report(str(tmp_path), 1)
+    bad.write_text('{"episode_id": "0", "seconds": 1.0}\nnot json\n' + bad.read_text())
+    assert _main([str(tmp_path), "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "line 2: invalid JSON" in err[0] and "bbb" in err[0]
     for f in (tmp_path / "jobs2-1").glob("runs/*/*/per_episode.jsonl"):
         f.unlink()
     with pytest.raises(ConfigError, match=r"jobs2-1: no per_episode.jsonl under runs/"):
