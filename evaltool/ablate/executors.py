@@ -67,8 +67,21 @@ def _process_main(start, tasks, results) -> None:
         results.put(("fatal", traceback.format_exc()))
 
 
+class _Executor:
+    """What the runner uses of an executor: ``run(session, runs, units)``, ``close()``, and ``with``."""
+
+    def close(self) -> None:
+        """End what the executor holds (nothing, unless a subclass says so)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 @EXECUTORS.register("local")
-class LocalExecutor:
+class LocalExecutor(_Executor):
     """``jobs`` worker processes (``spawn``), started when the executor is made: they import the loop
     and open3d (about a second each) while the parent plans the session. ``jobs=1`` runs the units in
     the calling process, as does a session of one unit. Use as a context manager (or :meth:`close`)."""
@@ -76,7 +89,6 @@ class LocalExecutor:
     def __init__(self, *, jobs: int, address: str | None = None):
         if address:
             raise ConfigError("--address is for --executor ray")
-        self.jobs = jobs
         self._procs: list = []
         self._starts: list = []
         if jobs > 1:
@@ -137,12 +149,6 @@ class LocalExecutor:
             self._results.close()
         self._procs, self._starts = [], []
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
 
 def _check_address(address: str) -> None:
     """One clear line when a Ray address does not answer (instead of Ray's long retries)."""
@@ -173,9 +179,10 @@ def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Episod
 
 
 @EXECUTORS.register("ray")
-class RayExecutor:
+class RayExecutor(_Executor):
     """The units as Ray tasks: ``ray.init()`` (a local instance of ``jobs`` CPUs, or ``address``) when
-    :meth:`run` is first given work, not before: a resumed session with nothing to run starts no Ray."""
+    :meth:`run` is first given work, not before: a resumed session with nothing to run starts no Ray.
+    Nothing is held between sessions (:meth:`run` shuts down the Ray it started)."""
 
     def __init__(self, *, jobs: int, address: str | None = None):
         self.jobs, self.address = jobs, address
@@ -205,12 +212,3 @@ class RayExecutor:
         finally:
             if started_here:
                 ray.shutdown()
-
-    def close(self) -> None:
-        """Nothing held between sessions (:meth:`run` shuts down the Ray it started)."""
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
