@@ -214,10 +214,12 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     from evaltool.ablate.executors import EXECUTORS
     from evaltool.runs.allocator import keep_freed_memory
     from evaltool.runs.runner import _now
+    from evaltool.sim.frame_cache import cache_bytes
     from evaltool.sim.raycast import cast_threads
 
     options = options or AblateOptions()
     cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
+    cache_bytes()  # likewise a bad $EVALTOOL_FRAME_CACHE_MB
     keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING; the spawned workers apply it themselves
     run_exec = EXECUTORS.get(options.executor)
     if options.address:

@@ -102,27 +102,45 @@ def run_unit_list(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Ep
 
 
 def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
-    """(run key, episode) pairs grouped by scene; the largest groups are halved until there are at
-    least 3 units per job, then ordered largest first, and with more than one job the last ``jobs``
-    groups are handed out one episode a unit.
+    """(run key, episode) pairs grouped by scene, each episode's runs together (in their order); the
+    largest groups are halved (between two episodes where they can be) until there are at least 3
+    units per job, then ordered largest first, and with more than one job the last ``jobs`` groups
+    are handed out one episode a unit.
+
+    An episode's runs start from the same pose and share their poses until their decisions part, so
+    run one after the other in one worker their frames come from that worker's frame cache
+    (:mod:`evaltool.sim.frame_cache`); each episode is seeded on its own, so the order changes no
+    result.
 
     Episodes differ in length (a row that runs to the step limit takes several times another's), so
     whichever group comes last can keep one worker busy while the others have nothing left. Single
     episodes at the end let every worker take the next one until the work runs out. A worker keeps
     each scene it has loaded, so this costs at most ``jobs`` extra scene loads per worker.
     """
+    first: dict[str, int] = {}
     by_scene: dict[str, list[tuple[str, Any]]] = {}
     for key, ep in pending:
+        first.setdefault(str(ep.episode_id), len(first))
         by_scene.setdefault(str(ep.scene_id), []).append((key, ep))
-    groups = [(scene, items) for scene, items in by_scene.items()]
+    groups = [(scene, sorted(items, key=lambda it: first[str(it[1].episode_id)])) for scene, items in by_scene.items()]
     while groups and len(groups) < 3 * jobs:
         groups.sort(key=lambda g: len(g[1]), reverse=True)
         scene, items = groups[0]
         if len(items) < 2:
             break
-        half = len(items) // 2
+        half = _middle_boundary(items)
         groups[0:1] = [(scene, items[:half]), (scene, items[half:])]
     groups.sort(key=lambda g: (-len(g[1]), g[0]))
     if jobs > 1 and len(groups) > jobs:
         groups[-jobs:] = [(scene, [item]) for scene, items in groups[-jobs:] for item in items]
     return [Unit(i, scene, tuple(items)) for i, (scene, items) in enumerate(groups)]
+
+
+def _middle_boundary(items: list[tuple[str, Any]]) -> int:
+    """Where to halve ``items`` (two or more): the boundary between two episodes nearest the middle,
+    or the middle when they are all one episode's."""
+    ids = [str(ep.episode_id) for _, ep in items]
+    cuts = [i for i in range(1, len(ids)) if ids[i] != ids[i - 1]]
+    if not cuts:
+        return len(ids) // 2
+    return min(cuts, key=lambda i: (abs(2 * i - len(ids)), i))

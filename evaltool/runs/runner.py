@@ -262,12 +262,14 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     from evaltool.reports.score_format import format_json
     from evaltool.runs.allocator import keep_freed_memory
     from evaltool.scoring import ScoreOptions, score
+    from evaltool.sim.frame_cache import cache_bytes
     from evaltool.sim.presets import get_preset
     from evaltool.sim.raycast import cast_threads
 
     t_start = time.perf_counter()
     cfg = config
     cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
+    cache_bytes()  # likewise a bad $EVALTOOL_FRAME_CACHE_MB
     keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING
     policy = make_policy(cfg.policy, cfg.policy_mapping())
     build, all_eps, episodes, root = load_split(cfg)

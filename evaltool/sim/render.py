@@ -17,6 +17,7 @@ import numpy as np
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.errors import ConfigError
 from evaltool.scenes.scene import NO_OBJECT, Scene
+from evaltool.sim.frame_cache import frame_cache, new_owner
 from evaltool.sim.raycast import RayCaster
 
 #: RGB of faces that belong to no object (walls, floor, unlabelled meshes)
@@ -104,6 +105,7 @@ class Renderer:
             colors[np.append(ids == oid, False)] = color
         self._face_colors = colors
         self._ray_buffers: dict = {}
+        self._owner = new_owner()
         self._boxes = None
         self._vertex_colors = None
         if scene.vertex_colors is not None:
@@ -175,12 +177,22 @@ class Renderer:
         ``[::stride, ::stride]`` of the full frame's, value for value; ``row_start`` > 0 casts only
         the strided rows from that one down: ``[row_start * stride::stride, ::stride]``. Without
         ``with_ids`` the instance ids are ``None`` (a sparse frame's depth is all its reader uses).
+
+        Depth alone (neither ids nor RGB) comes from the process's frame cache
+        (:mod:`evaltool.sim.frame_cache`) when this renderer cast the same frame before: the same
+        values, in a read-only array.
         """
+        if not (with_ids or with_rgb):
+            T = np.asarray(T_world_camera, dtype=np.float64)
+            key = (self._owner, intrinsics, int(stride), int(row_start), float(min_depth), float(max_depth), T.tobytes())
+
+            def cast() -> np.ndarray:
+                return self._depth(self.caster.cast(self.rays(intrinsics, T, stride, row_start)), min_depth, max_depth)
+
+            return frame_cache().get(key, cast), None, None
         rays = self.rays(intrinsics, T_world_camera, stride, row_start)
         ans = self.caster.cast(rays)
         depth = self._depth(ans, min_depth, max_depth)
-        if not (with_ids or with_rgb):
-            return depth, None, None
         face = self._faces_hit(ans)
         ids = self._face_ids[face] if with_ids else None
         rgb = self._shade(ans, rays, face) if with_rgb else None

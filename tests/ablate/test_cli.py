@@ -95,6 +95,7 @@ def test_out_that_is_a_file(capsys, tmp_path, two_bench):
 @pytest.mark.parametrize("var, value, expect", [
     ("EVALTOOL_CAST_THREADS", "many", "$EVALTOOL_CAST_THREADS = 'many': expected a thread count >= 0"),
     ("EVALTOOL_MALLOC_TUNING", "yes", "$EVALTOOL_MALLOC_TUNING = 'yes': expected 1"),
+    ("EVALTOOL_FRAME_CACHE_MB", "-5", "$EVALTOOL_FRAME_CACHE_MB = '-5': expected a size in MiB >= 0"),
 ])
 def test_a_bad_setting_in_the_environment(capsys, tmp_path, two_bench, monkeypatch, var, value, expect):
     monkeypatch.setenv(var, value)

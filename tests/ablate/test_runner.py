@@ -239,3 +239,37 @@ def test_a_depth_stride_other_than_the_cameras_own_is_said_under_the_table(two_b
     plain = load_table(write_table(tmp_path / "plain.yaml", BEV_TABLE.format(maker="oracle", extra="")))
     _, runs, cell_run = plan([plain], _options(two_bench, tmp_path / "p"))
     assert depth_stride_notes(SimpleNamespace(runs=runs, cell_runs=cell_run), plain) == []
+
+
+SHARED_POSES = """\
+table: shared
+title: Two rows that share their first poses
+base: {policy: sparsenav, policy_config: {decision_maker: oracle}, max_steps: 40}
+splits: [{benchmark: test-two, split: val_unseen, metrics: [sr, spl, ne]}]
+default: frontier
+rows:
+  - {name: frontier, set: {candidate_set: frontier}}
+  - {name: local, set: {candidate_set: local}}
+"""
+
+
+def test_rows_are_the_same_with_and_without_the_frame_cache(two_bench, tmp_path, monkeypatch):
+    """An episode's rows run one after the other in one worker, so the second casts from the first's
+    frames wherever their poses agree; the rows equal those of a session without the cache."""
+    from evaltool.sim import frame_cache as fc
+
+    table = write_table(tmp_path / "shared.yaml", SHARED_POSES)
+    monkeypatch.setenv(fc.SIZE_ENV, "0")
+    fc.reset_frame_cache()
+    off = run_ablations([table], _options(two_bench, tmp_path / "off"))
+    monkeypatch.delenv(fc.SIZE_ENV)
+    fc.reset_frame_cache()
+    on = run_ablations([table], _options(two_bench, tmp_path / "on"))  # jobs 1: in this process
+    cache = fc.frame_cache()
+    fc.reset_frame_cache()
+    assert on.episodes_run == off.episodes_run == 12
+    assert cache.hits > 0 and cache.misses > 0
+    assert _all_rows(on) == _all_rows(off)
+    for st in on.runs.values():
+        for name in ("predictions.json", "trajectories.jsonl"):
+            assert (st.out / name).read_bytes() == (off.runs[st.key].out / name).read_bytes()

@@ -1,0 +1,110 @@
+"""A process-wide cache of sparse depth frames: the same pose of the same scene is cast once.
+
+The rows of an ablation table run the same episodes from the same start, and until their decisions
+part they take the same actions, so they pass through the same poses: on the embedded suite 47 % of
+gen-r2r's and 39 % of gen-rxr's poses repeat another row's pose of the same episode exactly
+(docs/performance.md, "Ninth round"). A sparse frame (:meth:`~evaltool.sim.render.Renderer.render`
+without ids and RGB) is a function of the scene, the camera, the stride, the first row, the depth
+range and the camera pose alone: its rays are made from the pose's float bits, and open3d casts each
+ray on its own. So a frame cast before at the same key is the frame casting again would give, bit for
+bit, and the cache hands back that one (read-only). Depth noise is drawn by the simulator after the
+cast, from the episode's own generator, so it is not part of what is cached.
+
+The cache is one least-recently-used store per process, bounded in bytes (:data:`SIZE_ENV`, default
+:data:`DEFAULT_MB`); ``0`` turns it off. It is per process, so a pool's workers share nothing and a
+result never depends on which worker ran what (the ablation runner keeps an episode's rows together
+in a unit so that one worker sees them, :func:`evaltool.ablate.work.make_units`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+
+import numpy as np
+
+from evaltool.errors import ConfigError
+
+#: environment variable: the frame cache's size per process in MiB (0: no cache)
+SIZE_ENV = "EVALTOOL_FRAME_CACHE_MB"
+#: its default: more than one episode's distinct sparse frames on RxR-CE's camera (about 110 MiB)
+DEFAULT_MB = 256
+
+
+def cache_bytes() -> int:
+    """The cache's bound in bytes, from :data:`SIZE_ENV` (unset or empty: :data:`DEFAULT_MB` MiB)."""
+    raw = os.environ.get(SIZE_ENV, "").strip()
+    if not raw:
+        return DEFAULT_MB << 20
+    try:
+        mb = float(raw)
+    except ValueError:
+        mb = -1.0
+    if not (mb >= 0 and np.isfinite(mb)):
+        raise ConfigError(f"${SIZE_ENV} = {raw!r}: expected a size in MiB >= 0 (0: no frame cache)")
+    return int(mb * (1 << 20))
+
+
+class FrameCache:
+    """A least-recently-used store of read-only arrays, at most ``max_bytes`` of them in all."""
+
+    def __init__(self, max_bytes: int):
+        self.max_bytes = int(max_bytes)
+        self._items: OrderedDict[Hashable, np.ndarray] = OrderedDict()
+        self.bytes = 0
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get(self, key: Hashable, make: Callable[[], np.ndarray]) -> np.ndarray:
+        """The array stored at ``key``, else ``make()``'s, stored (read-only) when it fits."""
+        if self.max_bytes <= 0:
+            return make()
+        found = self._items.get(key)
+        if found is not None:
+            self._items.move_to_end(key)
+            self.hits += 1
+            return found
+        self.misses += 1
+        value = make()
+        if value.nbytes > self.max_bytes:
+            return value
+        value.setflags(write=False)
+        self._items[key] = value
+        self.bytes += value.nbytes
+        while self.bytes > self.max_bytes:
+            _, old = self._items.popitem(last=False)
+            self.bytes -= old.nbytes
+        return value
+
+    def clear(self) -> None:
+        self._items.clear()
+        self.bytes = 0
+
+
+_CACHE: FrameCache | None = None
+#: one number per renderer made in this process: part of each key, never reused (unlike ``id()``)
+_OWNERS = itertools.count()
+
+
+def frame_cache() -> FrameCache:
+    """This process's cache, made on first use with the bound :data:`SIZE_ENV` gives."""
+    global _CACHE
+    if _CACHE is None:
+        _CACHE = FrameCache(cache_bytes())
+    return _CACHE
+
+
+def reset_frame_cache() -> None:
+    """Forget the cache (its next use reads :data:`SIZE_ENV` again): for tests and benchmarks."""
+    global _CACHE
+    _CACHE = None
+
+
+def new_owner() -> int:
+    """A key prefix for one renderer's frames (its scene and mesh)."""
+    return next(_OWNERS)

@@ -1,0 +1,134 @@
+import numpy as np
+import pytest
+
+from evaltool.data.observation import CameraIntrinsics
+from evaltool.data.pose import camera_pose_habitat
+from evaltool.errors import ConfigError
+from evaltool.sim import frame_cache as fc
+from evaltool.sim.render import Renderer
+from tests.sim.factories import box, room_parts, scene_from_parts
+
+INTR = CameraIntrinsics.from_hfov(96, 72, 90.0)
+
+
+@pytest.fixture
+def fresh_cache(monkeypatch):
+    """The process's cache made anew from the environment, and forgotten after the test."""
+    monkeypatch.delenv(fc.SIZE_ENV, raising=False)
+    fc.reset_frame_cache()
+    yield
+    fc.reset_frame_cache()
+
+
+def _scene():
+    return scene_from_parts(room_parts(6.0, 6.0) + [(box((1.0, 0.4, -1.5), (0.6, 0.8, 0.6)), 3, "chair")])
+
+
+def _counting(renderer: Renderer) -> list:
+    """Count the renderer's ``cast_rays`` calls."""
+    calls = []
+    cast = renderer.caster.cast
+
+    def counted(rays):
+        calls.append(1)
+        return cast(rays)
+
+    renderer.caster.cast = counted
+    return calls
+
+
+def test_the_size_comes_from_the_environment(monkeypatch):
+    monkeypatch.delenv(fc.SIZE_ENV, raising=False)
+    assert fc.cache_bytes() == fc.DEFAULT_MB << 20
+    for raw, expect in (("0", 0), ("64", 64 << 20), ("0.5", 1 << 19), (" ", fc.DEFAULT_MB << 20)):
+        monkeypatch.setenv(fc.SIZE_ENV, raw)
+        assert fc.cache_bytes() == expect
+    for bad in ("-1", "lots", "nan", "inf"):
+        monkeypatch.setenv(fc.SIZE_ENV, bad)
+        with pytest.raises(ConfigError, match=f"EVALTOOL_FRAME_CACHE_MB = '{bad}': expected a size in MiB >= 0"):
+            fc.cache_bytes()
+
+
+def test_least_recently_used_frames_go_first_within_the_bound():
+    cache = fc.FrameCache(3 * 400)  # three arrays of 100 float32
+    made = []
+
+    def make(v):
+        def f():
+            made.append(v)
+            return np.full(100, v, dtype=np.float32)
+        return f
+
+    for k, v in zip("abc", (1, 2, 3), strict=True):
+        cache.get(k, make(v))
+    a = cache.get("a", make(10))  # a hit: "a" becomes the most recent
+    assert made == [1, 2, 3] and a[0] == 1 and not a.flags.writeable
+    cache.get("d", make(4))  # over the bound: evicts "b", the least recently used
+    assert len(cache) == 3 and cache.bytes == 1200
+    assert cache.get("a", make(11))[0] == 1 and cache.get("c", make(12))[0] == 3  # kept
+    assert cache.get("b", make(5))[0] == 5  # made again (and evicts "d")
+    assert cache.get("d", make(6))[0] == 6
+    assert made == [1, 2, 3, 4, 5, 6]
+    assert (cache.hits, cache.misses) == (3, 6)
+    cache.clear()
+    assert len(cache) == 0 and cache.bytes == 0
+
+
+def test_an_array_over_the_bound_or_a_zero_bound_stores_nothing():
+    big = fc.FrameCache(100)
+    out = big.get("k", lambda: np.zeros(200, dtype=np.float32))
+    assert out.flags.writeable and len(big) == 0 and big.bytes == 0
+    off = fc.FrameCache(0)
+    made = []
+    for _ in range(3):
+        off.get("k", lambda: made.append(1) or np.zeros(4, dtype=np.float32))
+    assert len(made) == 3 and len(off) == 0 and (off.hits, off.misses) == (0, 0)
+
+
+def test_a_sparse_frame_cast_again_comes_from_the_cache_bit_for_bit(fresh_cache, monkeypatch):
+    scene = _scene()
+    r = Renderer(scene)
+    calls = _counting(r)
+    T = camera_pose_habitat([0.2, 1.2, 0.4], 0.6, pitch=0.1)
+    first, ids, rgb = r.render(INTR, T, 0.0, 10.0, with_rgb=False, stride=2, row_start=3, with_ids=False)
+    assert ids is None and rgb is None and not first.flags.writeable
+    again, _, _ = r.render(INTR, T.copy(), 0.0, 10.0, with_rgb=False, stride=2, row_start=3, with_ids=False)
+    assert again is first and len(calls) == 1
+    # without the cache: the same bits
+    monkeypatch.setenv(fc.SIZE_ENV, "0")
+    fc.reset_frame_cache()
+    plain = Renderer(scene)
+    fresh, _, _ = plain.render(INTR, T, 0.0, 10.0, with_rgb=False, stride=2, row_start=3, with_ids=False)
+    assert fresh.flags.writeable
+    np.testing.assert_array_equal(fresh.view(np.uint32), first.view(np.uint32))
+
+
+def test_any_other_pose_stride_row_range_or_renderer_is_cast_anew(fresh_cache):
+    scene = _scene()
+    r = Renderer(scene)
+    calls = _counting(r)
+    T = camera_pose_habitat([0.2, 1.2, 0.4], 0.6)
+    base = dict(with_rgb=False, with_ids=False)
+    r.render(INTR, T, 0.0, 10.0, stride=2, **base)
+    turned = camera_pose_habitat([0.2, 1.2, 0.4], np.nextafter(0.6, 1.0))  # one ulp of heading
+    variants = [
+        (INTR, turned, 0.0, 10.0, 2, 0),
+        (INTR, T, 0.0, 10.0, 3, 0),
+        (INTR, T, 0.0, 10.0, 2, 1),
+        (INTR, T, 0.5, 10.0, 2, 0),
+        (INTR, T, 0.0, 5.0, 2, 0),
+        (CameraIntrinsics.from_hfov(96, 72, 80.0), T, 0.0, 10.0, 2, 0),
+    ]
+    for intr, pose, lo, hi, k, r0 in variants:
+        got, _, _ = r.render(intr, pose, lo, hi, stride=k, row_start=r0, **base)
+        want, _, _ = r.render(intr, pose, lo, hi, stride=k, row_start=r0, with_rgb=False)  # ids: never cached
+        np.testing.assert_array_equal(got, want)
+    assert len(calls) == 1 + 2 * len(variants)
+    other = Renderer(scene)  # another renderer (another mesh, as far as the cache knows): its own frames
+    other_calls = _counting(other)
+    other.render(INTR, T, 0.0, 10.0, stride=2, **base)
+    assert len(other_calls) == 1
+    # a full frame (ids or RGB) is always cast
+    r.render(INTR, T, 0.0, 10.0, stride=2, with_rgb=False)
+    r.render(INTR, T, 0.0, 10.0, stride=1)
+    assert len(calls) == 3 + 2 * len(variants)
