@@ -200,7 +200,8 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
         "runs": {k: {"dir": str(st.out), "rows": st.labels, "episodes": len(st.episodes)} for k, st in result.runs.items()},
         "timing": {"seconds": round(result.seconds, 2), "episodes_run": result.episodes_run,
                    "episodes_resumed": result.episodes_resumed, "episodes_per_second": round(result.episodes_per_second, 4),
-                   "jobs": result.jobs, "executor": result.executor},
+                   "jobs": result.jobs, "executor": result.executor,
+                   "sparse_frames": {"cast": result.frames_cast, "from_cache": result.frames_cached}},
     }
     write_atomic(out / "ablate.json", json.dumps(session, indent=1) + "\n")
     write_atomic(out / "run_dirs.txt", "".join(f"{st.out}\n" for st in result.runs.values()))

@@ -100,6 +100,9 @@ class AblateResult:
     jobs: int
     executor: str
     reports: list[Path] = field(default_factory=list)
+    #: the sparse frames of the episodes run: cast, and taken from a worker's frame cache
+    frames_cast: int = 0
+    frames_cached: int = 0
 
     @property
     def episodes_per_second(self) -> float:
@@ -212,9 +215,9 @@ def _finalize(st: RunState) -> None:
 def run_ablations(table_paths: list[str | Path], options: AblateOptions | None = None) -> AblateResult:
     """Run every runnable row of the tables (resuming), write the run folders and the reports."""
     from evaltool.ablate.executors import EXECUTORS
+    from evaltool.frame_cache import cache_bytes
     from evaltool.runs.allocator import keep_freed_memory
     from evaltool.runs.runner import _now
-    from evaltool.sim.frame_cache import cache_bytes
     from evaltool.sim.raycast import cast_threads
 
     options = options or AblateOptions()
@@ -249,9 +252,12 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
 
             bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
         done = 0
+        frames = [0, 0]
         try:
             for res in executor.run(f"{os.getpid()}-{t0}", works, units):
                 st = runs[res.run]
+                frames[0] += res.frames[0]
+                frames[1] += res.frames[1]
                 if res.trajectory is not None:
                     st.folder.add_prediction(res.episode_id, res.trajectory)
                 st.folder.add_row(res.row)
@@ -280,7 +286,8 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
                     st.folder.close()
     seconds = time.perf_counter() - t0
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
-    result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs, options.executor)
+    result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs,
+                          options.executor, frames_cast=frames[0], frames_cached=frames[1])
     if options.reports:
         from evaltool.ablate.outputs import write_reports
 

@@ -18,6 +18,10 @@ def format_session(result) -> str:
     lines.append(f"runs: {len(result.runs)} unique configs; episodes run {result.episodes_run}, resumed {result.episodes_resumed}")
     lines.append(f"wall time {result.seconds:.1f} s, {result.episodes_per_second:.3f} episodes/s "
                  f"({result.jobs} jobs, {result.executor} executor)")
+    frames = result.frames_cast + result.frames_cached
+    if frames:
+        lines.append(f"sparse frames: {frames}, {result.frames_cached} ({100 * result.frames_cached / frames:.1f} %) "
+                     "from the frame cache (another row's frame of the same pose)")
     if n_split:
         n = n_split[0]
         lines.append(f"episodes per split: {', '.join(map(str, n_split))}; SR 95% CI half-width at SR 50%: "
@@ -97,7 +101,23 @@ def scaling_report(root: str, rounds: int) -> str:
         lines.append(f"  episode seconds: --jobs 1 {_join(s1, '{:.1f}')} s, --jobs {jobs} {_join(s2, '{:.1f}')} s "
                      f"(its workers summed): with no start-up and no tail at most {_join(bound, '{:.2f}x')}; "
                      f"the pool reached {_join([100 * x for x in share], '{:.0f} %')} of that")
+        c1, c2 = [_cached_share(t) for t in t1], [_cached_share(t) for t in t2]
+        if None not in c1 + c2:
+            lines.append(f"  sparse frames from the frame cache: --jobs 1 {_join(c1, '{:.1f} %')}, --jobs {jobs} "
+                         f"{_join(c2, '{:.1f} %')}")
     return "\n".join(lines)
+
+
+def _cached_share(timing: dict) -> float | None:
+    """The percentage of a session's sparse frames its workers' frame caches gave (``None``: not recorded)."""
+    frames = timing.get("sparse_frames")
+    if not isinstance(frames, dict):
+        return None
+    try:
+        cast, cached = int(frames["cast"]), int(frames["from_cache"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return 100.0 * cached / (cast + cached) if cast + cached else 0.0
 
 
 def _join(values, fmt: str) -> str:

@@ -34,12 +34,15 @@ class Unit:
 
 @dataclass(frozen=True)
 class EpisodeDone:
-    """One finished episode: its run, trajectory (``None`` when it failed before starting) and row."""
+    """One finished episode: its run, trajectory (``None`` when it failed before starting) and row;
+    ``frames``: its sparse frames (cast, from the worker's frame cache), which the row leaves out
+    (they depend on what the worker ran before, the row does not)."""
 
     run: str
     episode_id: str
     trajectory: Any
     row: dict[str, Any]
+    frames: tuple[int, int] = (0, 0)
 
 
 class Worker:
@@ -69,6 +72,7 @@ class Worker:
 
     def run_unit(self, unit: Unit):
         """Yield an :class:`EpisodeDone` per item of ``unit``, as each finishes."""
+        from evaltool.frame_cache import frame_cache
         from evaltool.runs.runner import _row, _run_one, seed_episode
         from evaltool.scoring import ScoreOptions, score
 
@@ -77,10 +81,13 @@ class Worker:
             cfg = work.config
             policy = self._policy(key)
             seed_episode(cfg, episode.episode_id)
+            count = frame_cache().counts.setdefault("frame", [0, 0])  # [cast, from the cache], updated in place
+            before = tuple(count)
             traj, outcome, error, secs = _run_one(policy, episode, self._scene_cache(work), cfg, None, {})
+            frames = (count[0] - before[0], count[1] - before[1])
             options = ScoreOptions(distance=f"geodesic:{work.root}", success_distance=cfg.success_distance, n_boot=0)
             row = _row(episode, traj, outcome, error, secs, lambda e, t, o=options: score(e, t, o))
-            yield EpisodeDone(key, str(episode.episode_id), traj, row)
+            yield EpisodeDone(key, str(episode.episode_id), traj, row, frames)
 
 
 # --- process-global worker state (process pool and Ray workers) -----------------------------------
@@ -109,7 +116,7 @@ def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
 
     An episode's runs start from the same pose and share their poses until their decisions part, so
     run one after the other in one worker their frames come from that worker's frame cache
-    (:mod:`evaltool.sim.frame_cache`); each episode is seeded on its own, so the order changes no
+    (:mod:`evaltool.frame_cache`); each episode is seeded on its own, so the order changes no
     result.
 
     Episodes differ in length (a row that runs to the step limit takes several times another's), so

@@ -31,6 +31,38 @@ from evaltool.geometry.projection import (
 )
 
 
+@dataclass(frozen=True)
+class FrameProduct:
+    """What a frame gives the map before the map's own state enters: its obstacle points, the
+    free-space polygon of its rays (``None``: none) and the counts of :class:`UpdateStats` (read-only
+    arrays; ``nbytes`` for :mod:`evaltool.frame_cache`)."""
+
+    obstacles: np.ndarray
+    polygon: np.ndarray | None
+    pixels: DepthCounts
+    obstacle_points: int
+    floor_points: int
+    overhead_points: int
+    below_floor_points: int
+
+    def __post_init__(self):
+        for a in (self.obstacles, self.polygon):
+            if a is not None:
+                a.setflags(write=False)
+
+    @property
+    def nbytes(self) -> int:
+        """The memory the product keeps: its arrays' (the whole array a view is of) and a little more."""
+        return _held_bytes(self.obstacles) + (0 if self.polygon is None else _held_bytes(self.polygon)) + 256
+
+
+def _held_bytes(a: np.ndarray) -> int:
+    """The bytes an array keeps alive: its own, or those of the array it is a view of."""
+    while isinstance(a.base, np.ndarray):
+        a = a.base
+    return int(a.nbytes)
+
+
 def ellipse(size: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
 
@@ -225,24 +257,43 @@ class ObstacleMap:
                 raise GeometryError("observation has no agent_position: pass floor_height")
             floor_height = float(np.asarray(obs.agent_position, dtype=float)[1])
         agent = None if obs.agent_position is None else habitat_to_plane(np.asarray(obs.agent_position, dtype=float))
-        return self.integrate(obs.depth, obs.intrinsics, obs.T_world_camera, floor_height, agent)
+        return self.integrate(obs.depth, obs.intrinsics, obs.T_world_camera, floor_height, agent,
+                              frame_key=obs.extras.get("frame_key"))
 
     def integrate(self, depth, intrinsics: CameraIntrinsics, T_world_camera, floor_height: float,
-                  agent_plane=None) -> UpdateStats:
+                  agent_plane=None, *, frame_key=None) -> UpdateStats:
         """Integrate one depth frame taken by a camera at ``T_world_camera`` (Habitat frame).
 
         ``agent_plane`` (2,), when given, is appended to the trajectory and its footprint marked free.
+        ``frame_key``: what the depth is a function of (the simulator's key of a noiseless sparse frame,
+        whose ``T_world_camera`` is in it): the frame's points and polygon then come from the process's
+        frame cache when a map with these settings took this frame at this floor height before
+        (:mod:`evaltool.frame_cache`; the same values).
         """
         cfg = self.config
         d = check_depth(depth, intrinsics)
         T = check_pose(T_world_camera, cfg.rotation_tolerance)
         if not np.isfinite(floor_height):
             raise GeometryError(f"floor height {floor_height} is not finite")
-        fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max,
-                            cfg.stride_for(intrinsics))
         cam = habitat_to_plane(T[:3, 3])
-        poly = frame_free_space(cam, camera_plane_forward(T), fp, np.deg2rad(cfg.ray_angle_step_deg))
-        obst = fp.obstacles
+
+        def product() -> FrameProduct:
+            fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max,
+                                cfg.stride_for(intrinsics))
+            poly = frame_free_space(cam, camera_plane_forward(T), fp, np.deg2rad(cfg.ray_angle_step_deg))
+            return FrameProduct(fp.obstacles, poly, fp.counts, fp.obstacle_count, fp.floor_count, fp.overhead,
+                                fp.below_floor)
+
+        if frame_key is None:
+            fp = product()
+        else:
+            from evaltool.frame_cache import frame_cache
+
+            key = ("map frame", frame_key, float(floor_height), float(cfg.min_depth), float(cfg.max_depth),
+                   float(cfg.z_min), float(cfg.z_max), cfg.stride_for(intrinsics), float(cfg.ray_angle_step_deg),
+                   float(cfg.rotation_tolerance))
+            fp = frame_cache().get(key, product, kind="map frame")
+        poly, obst = fp.polygon, fp.obstacles
         # the extent of what this frame adds (per-axis minima and maxima of 1-D columns)
         extent = [cam[None]]
         if len(obst):
@@ -301,8 +352,8 @@ class ObstacleMap:
             self._explored_box = self._explored_box.union(touched).union(hit_box)
             self._box_version = self.version
         return UpdateStats(
-            pixels=fp.counts, obstacle_points=fp.obstacle_count, floor_points=fp.floor_count,
-            overhead_points=fp.overhead, below_floor_points=fp.below_floor,
+            pixels=fp.pixels, obstacle_points=fp.obstacle_points, floor_points=fp.floor_points,
+            overhead_points=fp.overhead_points, below_floor_points=fp.below_floor_points,
             free_carved=poly is not None, grew=grew,
         )
 

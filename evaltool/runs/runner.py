@@ -259,10 +259,10 @@ def summarize(cfg: RunConfig, root: Path, episodes: list, trajectories: dict, ma
 
 def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
     """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
+    from evaltool.frame_cache import cache_bytes
     from evaltool.reports.score_format import format_json
     from evaltool.runs.allocator import keep_freed_memory
     from evaltool.scoring import ScoreOptions, score
-    from evaltool.sim.frame_cache import cache_bytes
     from evaltool.sim.presets import get_preset
     from evaltool.sim.raycast import cast_threads
 

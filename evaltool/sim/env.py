@@ -321,10 +321,13 @@ class SimEnv:
         depth = np.zeros((d_intr.height, d_intr.width), dtype=np.float32)
         depth[r0 * k :: k, ::k] = sub
         before = None
+        extra = {"sparse": True, "frame_stride": k, "rows_from": r0 * k}
         if self._rng is not None:  # the full frame's draws (per pixel of the whole image), kept for it
             before = copy.deepcopy(self._rng)
             depth = self.noise.apply(depth, self._rng)
-        obs = self._observation(depth, T, None, None, {"sparse": True, "frame_stride": k, "rows_from": r0 * k})
+        else:  # noiseless: the depth is a function of the render's key (the map's frame cache reads it)
+            extra["frame_key"] = self.renderer.frame_key(d_intr, T, k, r0, p.min_depth, p.max_depth)
+        obs = self._observation(depth, T, None, None, extra)
         self._last = (self._pose_key(), obs, before)
         return obs
 

@@ -16,8 +16,8 @@ import numpy as np
 
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.errors import ConfigError
+from evaltool.frame_cache import frame_cache, new_owner
 from evaltool.scenes.scene import NO_OBJECT, Scene
-from evaltool.sim.frame_cache import frame_cache, new_owner
 from evaltool.sim.raycast import RayCaster
 
 #: RGB of faces that belong to no object (walls, floor, unlabelled meshes)
@@ -179,16 +179,16 @@ class Renderer:
         ``with_ids`` the instance ids are ``None`` (a sparse frame's depth is all its reader uses).
 
         Depth alone (neither ids nor RGB) comes from the process's frame cache
-        (:mod:`evaltool.sim.frame_cache`) when this renderer cast the same frame before: the same
+        (:mod:`evaltool.frame_cache`) when this renderer cast the same frame before: the same
         values, in a read-only array.
         """
         if not (with_ids or with_rgb):
             T = np.asarray(T_world_camera, dtype=np.float64)
-            key = (self._owner, intrinsics, int(stride), int(row_start), float(min_depth), float(max_depth), T.tobytes())
 
             def cast() -> np.ndarray:
                 return self._depth(self.caster.cast(self.rays(intrinsics, T, stride, row_start)), min_depth, max_depth)
 
+            key = self.frame_key(intrinsics, T, stride, row_start, min_depth, max_depth)
             return frame_cache().get(key, cast), None, None
         rays = self.rays(intrinsics, T_world_camera, stride, row_start)
         ans = self.caster.cast(rays)
@@ -197,6 +197,14 @@ class Renderer:
         ids = self._face_ids[face] if with_ids else None
         rgb = self._shade(ans, rays, face) if with_rgb else None
         return depth, ids, rgb
+
+    def frame_key(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, stride: int = 1, row_start: int = 0,
+                  min_depth: float = 0.0, max_depth: float = 10.0) -> tuple:
+        """What a depth-only :meth:`render` with these arguments is a function of: this renderer (its
+        mesh), the camera, stride, first row, depth range and the pose's float64 bits. Two renders
+        with the same key give the same depth, bit for bit (:mod:`evaltool.frame_cache`)."""
+        T = np.asarray(T_world_camera, dtype=np.float64)
+        return (self._owner, intrinsics, int(stride), int(row_start), float(min_depth), float(max_depth), T.tobytes())
 
     @staticmethod
     def _depth(ans: dict, min_depth: float, max_depth: float) -> np.ndarray:

@@ -256,7 +256,7 @@ rows:
 def test_rows_are_the_same_with_and_without_the_frame_cache(two_bench, tmp_path, monkeypatch):
     """An episode's rows run one after the other in one worker, so the second casts from the first's
     frames wherever their poses agree; the rows equal those of a session without the cache."""
-    from evaltool.sim import frame_cache as fc
+    from evaltool import frame_cache as fc
 
     table = write_table(tmp_path / "shared.yaml", SHARED_POSES)
     monkeypatch.setenv(fc.SIZE_ENV, "0")
@@ -265,10 +265,13 @@ def test_rows_are_the_same_with_and_without_the_frame_cache(two_bench, tmp_path,
     monkeypatch.delenv(fc.SIZE_ENV)
     fc.reset_frame_cache()
     on = run_ablations([table], _options(two_bench, tmp_path / "on"))  # jobs 1: in this process
-    cache = fc.frame_cache()
     fc.reset_frame_cache()
     assert on.episodes_run == off.episodes_run == 12
-    assert cache.hits > 0 and cache.misses > 0
+    # the same frames, some of them from the cache; the session says how many
+    assert off.frames_cached == 0 and on.frames_cached > 0 and on.frames_cast > 0
+    assert on.frames_cast + on.frames_cached == off.frames_cast
+    timing = json.loads((tmp_path / "on" / "ablate.json").read_text())["timing"]
+    assert timing["sparse_frames"] == {"cast": on.frames_cast, "from_cache": on.frames_cached}
     assert _all_rows(on) == _all_rows(off)
     for st in on.runs.values():
         for name in ("predictions.json", "trajectories.jsonl"):

@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 
@@ -6,13 +7,15 @@ from evaltool.ablate.summary import _main, scaling_report
 from evaltool.errors import ConfigError
 
 
-def _session(root, name, rate, jobs, episodes=40, work=None):
+def _session(root, name, rate, jobs, episodes=40, work=None, frames=None):
     """A session folder: its timing and, in two run folders, rows of ``work`` episode seconds in all
-    (default: the wall time times the jobs)."""
+    (default: the wall time times the jobs); ``frames``: its ``sparse_frames`` record."""
     d = root / name
     d.mkdir(parents=True)
     seconds = episodes / rate
     timing = {"seconds": seconds, "episodes_run": episodes, "episodes_per_second": rate, "jobs": jobs}
+    if frames is not None:
+        timing["sparse_frames"] = frames
     (d / "ablate.json").write_text(json.dumps({"timing": timing}))
     work = seconds * jobs if work is None else work
     for run, n in (("aaa", episodes // 2), ("bbb", episodes - episodes // 2)):
@@ -72,3 +75,28 @@ def test_scaling_report_names_a_session_without_rows_or_with_a_bad_row(tmp_path,
         f.unlink()
     with pytest.raises(ConfigError, match=r"jobs2-1: no per_episode.jsonl under runs/"):
         scaling_report(str(tmp_path), 1)
+
+
+def test_scaling_report_gives_each_sessions_share_of_frames_from_the_cache_where_recorded(tmp_path):
+    for suffix, one, two in (("", {"cast": 600, "from_cache": 400}, {"cast": 700, "from_cache": 300}),
+                             ("-t1", {"cast": 5}, {"cast": 0, "from_cache": 0})):
+        _session(tmp_path, f"jobs1{suffix}-1", 1.0, 1, frames=one)
+        _session(tmp_path, f"jobs2{suffix}-1", 1.5, 2, frames=two)
+    lines = scaling_report(str(tmp_path), 1).splitlines()
+    assert lines[2] == "  sparse frames from the frame cache: --jobs 1 40.0 %, --jobs 2 30.0 %"
+    assert len(lines) == 5  # the one-thread sessions' record lacks a count: no such line for them
+    assert not any("frame cache" in line for line in lines[3:])
+
+
+def test_the_session_summary_gives_the_share_of_frames_from_the_cache():
+    from types import SimpleNamespace
+
+    from evaltool.ablate.summary import format_session
+
+    result = SimpleNamespace(tables=[], cells={}, runs={}, out=Path("out"), episodes_run=4, episodes_resumed=0,
+                             seconds=2.0, episodes_per_second=2.0, jobs=2, executor="local", frames_cast=300,
+                             frames_cached=100)
+    text = format_session(result)
+    assert "sparse frames: 400, 100 (25.0 %) from the frame cache" in text
+    result.frames_cast = result.frames_cached = 0  # a fully resumed session: no line
+    assert "sparse frames" not in format_session(result)

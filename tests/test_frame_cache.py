@@ -1,10 +1,12 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
+from evaltool import frame_cache as fc
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.data.pose import camera_pose_habitat
 from evaltool.errors import ConfigError
-from evaltool.sim import frame_cache as fc
 from evaltool.sim.render import Renderer
 from tests.sim.factories import box, room_parts, scene_from_parts
 
@@ -69,7 +71,9 @@ def test_least_recently_used_frames_go_first_within_the_bound():
     assert cache.get("b", make(5))[0] == 5  # made again (and evicts "d")
     assert cache.get("d", make(6))[0] == 6
     assert made == [1, 2, 3, 4, 5, 6]
-    assert (cache.hits, cache.misses) == (3, 6)
+    assert (cache.hits, cache.misses) == (3, 6) and cache.counts == {"frame": [6, 3]}
+    cache.get("e", make(7), kind="map frame")  # counted apart
+    assert cache.counts == {"frame": [6, 3], "map frame": [1, 0]}
     cache.clear()
     assert len(cache) == 0 and cache.bytes == 0
 
@@ -82,7 +86,7 @@ def test_an_array_over_the_bound_or_a_zero_bound_stores_nothing():
     made = []
     for _ in range(3):
         off.get("k", lambda: made.append(1) or np.zeros(4, dtype=np.float32))
-    assert len(made) == 3 and len(off) == 0 and (off.hits, off.misses) == (0, 0)
+    assert len(made) == 3 and len(off) == 0 and (off.hits, off.misses) == (0, 3) and off.counts == {"frame": [3, 0]}
 
 
 def test_a_sparse_frame_cast_again_comes_from_the_cache_bit_for_bit(fresh_cache, monkeypatch):
@@ -132,3 +136,62 @@ def test_any_other_pose_stride_row_range_or_renderer_is_cast_anew(fresh_cache):
     r.render(INTR, T, 0.0, 10.0, stride=2, with_rgb=False)
     r.render(INTR, T, 0.0, 10.0, stride=1)
     assert len(calls) == 3 + 2 * len(variants)
+
+
+def _walk(env, actions):
+    """The observations of a reset and then of each action."""
+    frames = [env.reset()]
+    for a in actions:
+        frames.append(env.step(a))
+    return frames
+
+
+def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_from_the_cache(fresh_cache):
+    """Maps fed the same sparse frames with their keys (the second from the cache) and without (always
+    computed) hold the same cells and give the same counts; a noisy frame has no key."""
+    from evaltool.data.actions import Action
+    from evaltool.geometry.config import MapConfig
+    from evaltool.geometry.obstacle_map import ObstacleMap
+    from evaltool.sim.env import SimEnv
+    from evaltool.sim.navigable import compute_navigable_map
+    from evaltool.sim.render import DepthNoise
+    from tests.sim.factories import episode
+
+    scene = _scene()
+    navmap = compute_navigable_map(scene, agent_radius=0.1, agent_height=1.5)
+    ep = episode([-1.5, 0.0, 1.5], [1.5, 0.0, -1.5], heading=0.3)
+    env = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frame_stride=2, frame_ceiling=(1.5, 0.1))
+    actions = [Action.LEFT, Action.FORWARD, Action.FORWARD, Action.RIGHT, Action.RIGHT, Action.FORWARD, Action.LEFT]
+    frames = _walk(env, actions)
+    keys = [f.extras["frame_key"] for f in frames]
+    assert len(set(keys)) == len(keys)  # every action changed the pose
+    cache = fc.frame_cache()
+    hits = cache.hits
+    again = _walk(env, actions)  # the same poses: the same keys, the frames from the cache
+    assert cache.hits - hits == len(frames)
+    assert [f.extras["frame_key"] for f in again] == keys
+    assert all(a.depth.tobytes() == b.depth.tobytes() for a, b in zip(frames, again, strict=True))
+
+    cfg = MapConfig(depth_stride=2)
+    plain, first, second = ObstacleMap(cfg), ObstacleMap(cfg), ObstacleMap(cfg)
+    stats = {"plain": [], "first": [], "second": []}
+    for f in frames:
+        keyless = dataclasses.replace(f, extras={k: v for k, v in f.extras.items() if k != "frame_key"})
+        stats["plain"].append(plain.update(keyless))
+        stats["first"].append(first.update(f))
+    hits = cache.hits
+    for f in again:
+        stats["second"].append(second.update(f))
+    assert cache.hits - hits == len(frames)  # each frame's map product ("first" computed and kept them)
+    assert stats["plain"] == stats["first"] == stats["second"]
+    for m in (first, second):
+        assert m.frame == plain.frame
+        np.testing.assert_array_equal(m.hits, plain.hits)
+        np.testing.assert_array_equal(m.explored_raw, plain.explored_raw)
+    # another floor height is another product
+    before = cache.misses
+    ObstacleMap(cfg).update(frames[0], floor_height=0.05)
+    assert cache.misses == before + 1
+
+    noisy = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frame_stride=2, noise=DepthNoise(seed=3))
+    assert "frame_key" not in noisy.reset().extras

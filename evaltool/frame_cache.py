@@ -1,0 +1,130 @@
+"""A process-wide cache of what one sparse depth frame gives: the same pose of a scene is cast, and
+its points classified, once.
+
+The rows of an ablation table run the same episodes from the same start, and until their decisions
+part they take the same actions, so they pass through the same poses: on the embedded suite 47 % of
+gen-r2r's and 39 % of gen-rxr's poses repeat another row's pose of the same episode exactly
+(docs/performance.md, "Ninth round"). Two kinds of entry:
+
+- a sparse frame (:meth:`~evaltool.sim.render.Renderer.render` without ids and RGB), a function of
+  the scene, the camera, the stride, the first row, the depth range and the camera pose alone: its
+  rays are made from the pose's float bits and open3d casts each ray on its own, so the frame cast
+  before at the same key (:meth:`~evaltool.sim.render.Renderer.frame_key`) is the frame casting again
+  would give, bit for bit. Depth noise is drawn by the simulator after the cast, from the episode's
+  own generator, so it is not part of what is cached;
+- what the obstacle map takes from such a frame before it touches the grid (its obstacle points, its
+  free-space polygon and its counts: :meth:`~evaltool.geometry.obstacle_map.ObstacleMap.integrate`),
+  a function of the frame, the floor height and the map's settings. The simulator marks a noiseless
+  sparse frame's observation with its key (``extras["frame_key"]``); a frame without one (noise, a
+  log, a whole frame) is computed as always.
+
+Both are held read-only, and both are what computing them again gives, so no result depends on the
+cache. It is one least-recently-used store per process, bounded in bytes (:data:`SIZE_ENV`, default
+:data:`DEFAULT_MB`); ``0`` turns it off. It is per process, so a pool's workers share nothing (the
+ablation runner keeps an episode's rows together in a unit so that one worker sees them,
+:func:`evaltool.ablate.work.make_units`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import Any
+
+import numpy as np
+
+from evaltool.errors import ConfigError
+
+#: environment variable: the frame cache's size per process in MiB (0: no cache)
+SIZE_ENV = "EVALTOOL_FRAME_CACHE_MB"
+#: its default: more than one episode's distinct sparse frames and their map products on RxR-CE's
+#: camera (about 110 MiB of frames)
+DEFAULT_MB = 256
+
+
+def cache_bytes() -> int:
+    """The cache's bound in bytes, from :data:`SIZE_ENV` (unset or empty: :data:`DEFAULT_MB` MiB)."""
+    raw = os.environ.get(SIZE_ENV, "").strip()
+    if not raw:
+        return DEFAULT_MB << 20
+    try:
+        mb = float(raw)
+    except ValueError:
+        mb = -1.0
+    if not (mb >= 0 and np.isfinite(mb)):
+        raise ConfigError(f"${SIZE_ENV} = {raw!r}: expected a size in MiB >= 0 (0: no frame cache)")
+    return int(mb * (1 << 20))
+
+
+class FrameCache:
+    """A least-recently-used store of read-only values, at most ``max_bytes`` of them in all: arrays
+    (made read-only as they are stored) or objects with an ``nbytes`` of their own that keep
+    themselves read-only."""
+
+    def __init__(self, max_bytes: int):
+        self.max_bytes = int(max_bytes)
+        self._items: OrderedDict[Hashable, Any] = OrderedDict()
+        self.bytes = 0
+        self.hits = 0
+        self.misses = 0
+        #: per kind of entry (``get``'s ``kind``): [misses, hits]
+        self.counts: dict[str, list[int]] = {}
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get(self, key: Hashable, make: Callable[[], Any], kind: str = "frame") -> Any:
+        """The value stored at ``key``, else ``make()``'s, stored (read-only) when it fits; counted as a
+        hit or a miss of ``kind``."""
+        count = self.counts.setdefault(kind, [0, 0])
+        found = self._items.get(key) if self.max_bytes > 0 else None
+        if found is not None:
+            self._items.move_to_end(key)
+            self.hits += 1
+            count[1] += 1
+            return found
+        self.misses += 1
+        count[0] += 1
+        value = make()
+        if self.max_bytes <= 0:
+            return value
+        if value.nbytes > self.max_bytes:
+            return value
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+        self._items[key] = value
+        self.bytes += value.nbytes
+        while self.bytes > self.max_bytes:
+            _, old = self._items.popitem(last=False)
+            self.bytes -= old.nbytes
+        return value
+
+    def clear(self) -> None:
+        self._items.clear()
+        self.bytes = 0
+
+
+_CACHE: FrameCache | None = None
+#: one number per renderer made in this process: part of each key, never reused (unlike ``id()``)
+_OWNERS = itertools.count()
+
+
+def frame_cache() -> FrameCache:
+    """This process's cache, made on first use with the bound :data:`SIZE_ENV` gives."""
+    global _CACHE
+    if _CACHE is None:
+        _CACHE = FrameCache(cache_bytes())
+    return _CACHE
+
+
+def reset_frame_cache() -> None:
+    """Forget the cache (its next use reads :data:`SIZE_ENV` again): for tests and benchmarks."""
+    global _CACHE
+    _CACHE = None
+
+
+def new_owner() -> int:
+    """A key part for one renderer's frames (its scene and mesh), never given twice in a process."""
+    return next(_OWNERS)
