@@ -180,11 +180,14 @@ def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[Episod
 
 @EXECUTORS.register("ray")
 class RayExecutor(_Executor):
-    """The units as Ray tasks: ``ray.init()`` (a local instance of ``jobs`` CPUs, or ``address``) when
+    """The units as Ray tasks: ``address``, when given, must answer as the executor is made; ``ray.init()``
+    (a local instance of ``jobs`` CPUs, or ``address``) when
     :meth:`run` is first given work, not before: a resumed session with nothing to run starts no Ray.
     Nothing is held between sessions (:meth:`run` shuts down the Ray it started)."""
 
     def __init__(self, *, jobs: int, address: str | None = None):
+        if address:
+            _check_address(address)  # before any work: a cluster that does not answer is one line
         self.jobs, self.address = jobs, address
 
     def run(self, session: str, runs: dict[str, RunWork], units: list[Unit]) -> Iterator[EpisodeDone]:
@@ -192,8 +195,6 @@ class RayExecutor(_Executor):
             import ray
         except ImportError:
             raise ConfigError("--executor ray needs Ray: pip install 'evaltool[ray]'") from None
-        if self.address:
-            _check_address(self.address)
         started_here = not ray.is_initialized()
         if started_here:
             kwargs = {"address": self.address} if self.address else {"num_cpus": max(1, self.jobs)}

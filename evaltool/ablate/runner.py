@@ -225,17 +225,12 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     cache_bytes()  # likewise a bad $EVALTOOL_FRAME_CACHE_MB
     keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING; the spawned workers apply it themselves
     run_exec = EXECUTORS.get(options.executor)
-    if options.address:
-        if options.executor != "ray":
-            raise ConfigError("--address is for --executor ray")
-        from evaltool.ablate.executors import _check_address
-
-        _check_address(options.address)  # before any work: a cluster that does not answer is one line
     jobs = options.jobs or os.cpu_count() or 1
     out = Path(options.out)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out exists and is not a folder: give a folder for run folders and reports", path=out)
     t0 = time.perf_counter()
+    # the executor checks --address now, before any work (the local one refuses it, Ray's must answer);
     # the local executor's workers start now: they import the loop and open3d while the parent plans
     with run_exec(jobs=jobs, address=options.address) as executor:
         tables = load_tables(list(table_paths))
