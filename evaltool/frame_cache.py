@@ -67,13 +67,19 @@ class FrameCache:
         self.max_bytes = int(max_bytes)
         self._items: OrderedDict[Hashable, Any] = OrderedDict()
         self.bytes = 0
-        self.hits = 0
-        self.misses = 0
         #: per kind of entry (``get``'s ``kind``): [misses, hits]
         self.counts: dict[str, list[int]] = {}
 
     def __len__(self) -> int:
         return len(self._items)
+
+    @property
+    def misses(self) -> int:
+        return sum(c[0] for c in self.counts.values())
+
+    @property
+    def hits(self) -> int:
+        return sum(c[1] for c in self.counts.values())
 
     def get(self, key: Hashable, make: Callable[[], Any], kind: str = "frame") -> Any:
         """The value stored at ``key``, else ``make()``'s, stored (read-only) when it fits; counted as a
@@ -82,15 +88,11 @@ class FrameCache:
         found = self._items.get(key) if self.max_bytes > 0 else None
         if found is not None:
             self._items.move_to_end(key)
-            self.hits += 1
             count[1] += 1
             return found
-        self.misses += 1
         count[0] += 1
         value = make()
-        if self.max_bytes <= 0:
-            return value
-        if value.nbytes > self.max_bytes:
+        if self.max_bytes <= 0 or value.nbytes > self.max_bytes:
             return value
         if isinstance(value, np.ndarray):
             value.setflags(write=False)
