@@ -10,7 +10,7 @@ export EVALTOOL_SHARED_DATA ?= $(SHARED_DATA)
 export EVALTOOL_DATASETS ?= $(CURDIR)/datasets/build
 SYSTEM_LIBS := libgl1 libegl1 libusb-1.0-0 libgomp1 libx11-6
 
-.PHONY: all setup system-libs ablations ablations-scaling gate baseline test test-fast bench lint clean
+.PHONY: all setup system-libs ablations ablations-scaling scaling-check gate baseline test test-fast bench lint clean
 
 all: test
 
@@ -39,7 +39,8 @@ setup: system-libs $(STAMP)
 #   QUICK=1          3 episodes per split into reports/out/quick (what `make test` gates)
 #   JOBS=N           worker processes (default: the core count)
 #   SCALING=N        also measure --jobs 2 vs --jobs 1 on N episodes of the oracle waypoint table
-#                    (SCALING_ROUNDS=K rounds, alternated; default 2)
+#                    (SCALING_ROUNDS=K rounds, alternated; default 2; SCALING_TABLES=all: every
+#                    table above instead, the suite's own mix of splits and rows)
 EVALTOOL := $(VENV)/bin/evaltool
 TABLES := main semantic waypoints grounding instruction_memory trigger bev waypoints_oracle
 TABLE_FILES := $(addprefix ablations/,$(addsuffix .yaml,$(TABLES)))
@@ -52,7 +53,7 @@ ABL_EPISODES := $(if $(QUICK),$(QUICK_EPISODES),$(EPISODES))
 ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out)
 BASELINE := reports/baseline.json
 
-ablations: setup
+ablations: $(if $(SCALING),scaling-check) setup
 	$(EVALTOOL) datasets build
 	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT)
 	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
@@ -60,13 +61,21 @@ ablations: setup
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with
 # the defaults (--jobs 1 casts rays on every core, so it already uses both cores while it renders; each
 # of the pool's workers casts on its share, one core here), and with one ray-casting thread in every
-# process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling). SCALING_ROUNDS rounds, the four
+# process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling). SCALING_TABLES: which tables
+# (names in ablations/, default the oracle waypoint table; all: the suite's). SCALING_ROUNDS rounds, the four
 # runs alternated in each; printed: each round's ratio and the ratio of each side's best round, and per
 # round the bound from the episodes' own seconds (no start-up, no tail) with the pool's share of it.
 SCALING_ROUNDS ?= 2
-SCALING_RUN = $(EVALTOOL) ablate ablations/waypoints_oracle.yaml --episodes $(or $(SCALING),6) --quiet --no-examples
-ablations-scaling: setup
+SCALING_TABLES ?= waypoints_oracle
+SCALING_FILES = $(if $(filter all,$(SCALING_TABLES)),$(TABLE_FILES),$(addprefix ablations/,$(addsuffix .yaml,$(SCALING_TABLES))))
+SCALING_RUN = $(EVALTOOL) ablate $(SCALING_FILES) --episodes $(or $(SCALING),6) --quiet --no-examples
+# the scaling settings, checked before any work (also before the suite, when `make ablations SCALING=N`)
+scaling-check:
 	@case "$(SCALING_ROUNDS)" in ''|*[!0-9]*|0) echo "SCALING_ROUNDS=$(SCALING_ROUNDS): expected a positive integer" >&2; exit 2;; esac
+	@if [ -z "$(strip $(SCALING_TABLES))" ]; then echo "SCALING_TABLES is empty: expected table names from ablations/ (e.g. waypoints_oracle) or all" >&2; exit 2; fi
+	@for f in $(SCALING_FILES); do test -f "$$f" || { echo "SCALING_TABLES=$(SCALING_TABLES): no table $$f; expected names from ablations/ (without .yaml) or all" >&2; exit 2; }; done
+
+ablations-scaling: scaling-check setup
 	rm -rf reports/out/scaling
 	@for r in $$(seq 1 $(SCALING_ROUNDS)); do \
 	  echo "scaling round $$r of $(SCALING_ROUNDS)"; \

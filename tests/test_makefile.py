@@ -1,0 +1,60 @@
+"""The Makefile's own settings: a bad scaling setting is one line and a failed make, before any work."""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+
+
+def make(*args: str) -> subprocess.CompletedProcess:
+    # a check that does not fire would start the work: the timeout makes that a failure, not a hang;
+    # under `make test` the outer make's flags and variables stay out of it
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
+    env = {k: v for k, v in env.items() if not k.startswith("SCALING")}
+    return subprocess.run(["make", "-s", "--no-print-directory", *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize(
+    ("setting", "says"),
+    [
+        ("SCALING_TABLES=nope", "SCALING_TABLES=nope: no table ablations/nope.yaml"),
+        ("SCALING_TABLES=main nope", "no table ablations/nope.yaml"),
+        ("SCALING_TABLES=", "SCALING_TABLES is empty"),
+        ("SCALING_ROUNDS=0", "SCALING_ROUNDS=0: expected a positive integer"),
+        ("SCALING_ROUNDS=two", "SCALING_ROUNDS=two: expected a positive integer"),
+    ],
+)
+def test_a_bad_scaling_setting_is_one_line_before_any_work(setting, says):
+    done = make("scaling-check", setting)
+    assert done.returncode != 0
+    mine = [line for line in done.stderr.splitlines() if not line.startswith("make")]
+    assert len(mine) == 1 and says in mine[0], done.stderr
+
+
+def test_the_suite_checks_its_scaling_settings_before_it_starts():
+    done = make("ablations", "SCALING=1", "SCALING_TABLES=nope")
+    assert done.returncode != 0
+    assert "no table ablations/nope.yaml" in done.stderr
+    assert "ablate" not in done.stdout  # the suite never started
+
+
+@pytest.mark.parametrize("setting", ["SCALING_TABLES=all", "SCALING_TABLES=waypoints_oracle main", "SCALING_ROUNDS=3"])
+def test_good_scaling_settings_pass_the_check(setting):
+    done = make("scaling-check", setting)
+    assert done.returncode == 0, done.stderr
+
+
+def test_all_scaling_tables_are_the_suites_tables():
+    done = make("-n", "ablations-scaling", "SCALING_TABLES=all", "SCALING=2")
+    suite = make("-n", "ablations", "EPISODES=2")
+    scaling_cmd = next(line for line in done.stdout.splitlines() if "ablate " in line)
+    suite_cmd = next(line for line in suite.stdout.splitlines() if "ablate " in line)
+    tables = [w for w in suite_cmd.split() if w.endswith(".yaml")]
+    assert len(tables) >= 8 and [w for w in scaling_cmd.split() if w.endswith(".yaml")] == tables
