@@ -42,6 +42,8 @@ SIZE_ENV = "EVALTOOL_FRAME_CACHE_MB"
 #: its default: more than one episode's distinct sparse frames and their map products on RxR-CE's
 #: camera (about 110 MiB of frames)
 DEFAULT_MB = 256
+#: the kind of entry a rendered depth frame is counted under (``FrameCache.get``'s default)
+FRAME = "frame"
 
 
 def cache_bytes() -> int:
@@ -81,7 +83,12 @@ class FrameCache:
     def hits(self) -> int:
         return sum(c[1] for c in self.counts.values())
 
-    def get(self, key: Hashable, make: Callable[[], Any], kind: str = "frame") -> Any:
+    def kind_counts(self, kind: str = FRAME) -> tuple[int, int]:
+        """``(misses, hits)`` of one kind of entry so far (``(0, 0)`` before its first ``get``)."""
+        misses, hits = self.counts.get(kind, (0, 0))
+        return misses, hits
+
+    def get(self, key: Hashable, make: Callable[[], Any], kind: str = FRAME) -> Any:
         """The value stored at ``key``, else ``make()``'s, stored (read-only) when it fits; counted as a
         hit or a miss of ``kind``."""
         count = self.counts.setdefault(kind, [0, 0])

@@ -74,6 +74,8 @@ def test_least_recently_used_frames_go_first_within_the_bound():
     assert (cache.hits, cache.misses) == (3, 6) and cache.counts == {"frame": [6, 3]}
     cache.get("e", make(7), kind="map frame")  # counted apart
     assert cache.counts == {"frame": [6, 3], "map frame": [1, 0]}
+    assert cache.kind_counts() == (6, 3) and cache.kind_counts("map frame") == (1, 0)
+    assert cache.kind_counts("never") == (0, 0) and "never" not in cache.counts  # reading adds no kind
     cache.clear()
     assert len(cache) == 0 and cache.bytes == 0
 

@@ -81,10 +81,10 @@ class Worker:
             cfg = work.config
             policy = self._policy(key)
             seed_episode(cfg, episode.episode_id)
-            count = frame_cache().counts.setdefault("frame", [0, 0])  # [cast, from the cache], updated in place
-            before = tuple(count)
+            cast0, cached0 = frame_cache().kind_counts()
             traj, outcome, error, secs = _run_one(policy, episode, self._scene_cache(work), cfg, None, {})
-            frames = (count[0] - before[0], count[1] - before[1])
+            cast1, cached1 = frame_cache().kind_counts()
+            frames = (cast1 - cast0, cached1 - cached0)
             options = ScoreOptions(distance=f"geodesic:{work.root}", success_distance=cfg.success_distance, n_boot=0)
             row = _row(episode, traj, outcome, error, secs, lambda e, t, o=options: score(e, t, o))
             yield EpisodeDone(key, str(episode.episode_id), traj, row, frames)
@@ -112,7 +112,7 @@ def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
     """(run key, episode) pairs grouped by scene, each episode's runs together (in their order); the
     largest groups are halved (between two episodes where they can be) until there are at least 3
     units per job, then ordered largest first, and with more than one job the last ``jobs`` groups
-    are handed out one episode a unit.
+    are handed out one (run, episode) a unit.
 
     An episode's runs start from the same pose and share their poses until their decisions part, so
     run one after the other in one worker their frames come from that worker's frame cache
@@ -121,8 +121,8 @@ def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:
 
     Episodes differ in length (a row that runs to the step limit takes several times another's), so
     whichever group comes last can keep one worker busy while the others have nothing left. Single
-    episodes at the end let every worker take the next one until the work runs out. A worker keeps
-    each scene it has loaded, so this costs at most ``jobs`` extra scene loads per worker.
+    (run, episode) units at the end let every worker take the next one until the work runs out. A
+    worker keeps each scene it has loaded, so this costs at most ``jobs`` extra scene loads per worker.
     """
     first: dict[str, int] = {}
     by_scene: dict[str, list[tuple[str, Any]]] = {}
