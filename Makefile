@@ -43,7 +43,9 @@ setup: system-libs $(STAMP)
 #                    table above instead, the suite's own mix of splits and rows)
 EVALTOOL := $(VENV)/bin/evaltool
 TABLES := main semantic waypoints grounding instruction_memory trigger bev waypoints_oracle
-TABLE_FILES := $(addprefix ablations/,$(addsuffix .yaml,$(TABLES)))
+# the table files of table names: $(call table_files,NAMES)
+table_files = $(addprefix ablations/,$(addsuffix .yaml,$(1)))
+TABLE_FILES := $(call table_files,$(TABLES))
 EPISODES ?= 100
 QUICK ?=
 QUICK_EPISODES := 3
@@ -67,7 +69,7 @@ ablations: $(if $(SCALING),scaling-check) setup
 # round the bound from the episodes' own seconds (no start-up, no tail) with the pool's share of it.
 SCALING_ROUNDS ?= 2
 SCALING_TABLES ?= waypoints_oracle
-SCALING_FILES = $(if $(filter all,$(SCALING_TABLES)),$(TABLE_FILES),$(addprefix ablations/,$(addsuffix .yaml,$(SCALING_TABLES))))
+SCALING_FILES = $(if $(filter all,$(SCALING_TABLES)),$(TABLE_FILES),$(call table_files,$(SCALING_TABLES)))
 SCALING_RUN = $(EVALTOOL) ablate $(SCALING_FILES) --episodes $(or $(SCALING),6) --quiet --no-examples
 # the scaling settings, checked before any work (also before the suite, when `make ablations SCALING=N`)
 scaling-check:
