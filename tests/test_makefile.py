@@ -15,8 +15,8 @@ pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="needs make
 def make(*args: str) -> subprocess.CompletedProcess:
     # a check that does not fire would start the work: the timeout makes that a failure, not a hang;
     # under `make test` the outer make's flags and variables stay out of it
-    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
-    env = {k: v for k, v in env.items() if not k.startswith("SCALING")}
+    outer = ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")
+    env = {k: v for k, v in os.environ.items() if k not in outer and not k.startswith("SCALING")}
     return subprocess.run(["make", "-s", "--no-print-directory", *args], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=120)
 
