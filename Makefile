@@ -32,7 +32,7 @@ $(STAMP): pyproject.toml | system-libs
 
 setup: system-libs $(STAMP)
 
-# The main job: every table of the paper (ablations/*.yaml, see docs/ablations.md) through the
+# The main job: every table of the paper (evaltool/ablate/tables/*.yaml, see docs/ablations.md) through the
 # resumable ablation runner; identical configs run once; rows whose component does not exist yet are
 # listed as MISSING in the reports (never dropped). Reports under reports/out/ (README.md indexes them).
 #   EPISODES=N|all   episodes per split (default 100; all = the full splits)
@@ -43,8 +43,9 @@ setup: system-libs $(STAMP)
 #                    table above instead, the suite's own mix of splits and rows)
 EVALTOOL := $(VENV)/bin/evaltool
 TABLES := main semantic waypoints grounding instruction_memory trigger bev waypoints_oracle
-# the table files of table names: $(call table_files,NAMES)
-table_files = $(addprefix ablations/,$(addsuffix .yaml,$(1)))
+# the table files of table names (the tables ship with the package): $(call table_files,NAMES)
+TABLES_DIR := evaltool/ablate/tables
+table_files = $(addprefix $(TABLES_DIR)/,$(addsuffix .yaml,$(1)))
 TABLE_FILES := $(call table_files,$(TABLES))
 EPISODES ?= 100
 QUICK ?=
@@ -64,7 +65,7 @@ ablations: $(if $(SCALING),scaling-check) setup
 # the defaults (--jobs 1 casts rays on every core, so it already uses both cores while it renders; each
 # of the pool's workers casts on its share, one core here), and with one ray-casting thread in every
 # process (EVALTOOL_CAST_THREADS=1: the process pool's own scaling). SCALING_TABLES: which tables
-# (names in ablations/, default the oracle waypoint table; all: the suite's). SCALING_ROUNDS rounds, the four
+# (names in $(TABLES_DIR), default the oracle waypoint table; all: the suite's). SCALING_ROUNDS rounds, the four
 # runs alternated in each; printed: each round's ratio and the ratio of each side's best round, and per
 # round the bound from the episodes' own seconds (no start-up, no tail) with the pool's share of it.
 SCALING_ROUNDS ?= 2
@@ -74,8 +75,8 @@ SCALING_RUN = $(EVALTOOL) ablate $(SCALING_FILES) --episodes $(or $(SCALING),6) 
 # the scaling settings, checked before any work (also before the suite, when `make ablations SCALING=N`)
 scaling-check:
 	@case "$(SCALING_ROUNDS)" in ''|*[!0-9]*|0) echo "SCALING_ROUNDS=$(SCALING_ROUNDS): expected a positive integer" >&2; exit 2;; esac
-	@if [ -z "$(strip $(SCALING_TABLES))" ]; then echo "SCALING_TABLES is empty: expected table names from ablations/ (e.g. waypoints_oracle) or all" >&2; exit 2; fi
-	@for f in $(SCALING_FILES); do test -f "$$f" || { echo "SCALING_TABLES=$(SCALING_TABLES): no table $$f; expected names from ablations/ (without .yaml) or all" >&2; exit 2; }; done
+	@if [ -z "$(strip $(SCALING_TABLES))" ]; then echo "SCALING_TABLES is empty: expected table names from $(TABLES_DIR) (e.g. waypoints_oracle) or all" >&2; exit 2; fi
+	@for f in $(SCALING_FILES); do test -f "$$f" || { echo "SCALING_TABLES=$(SCALING_TABLES): no table $$f; expected names from $(TABLES_DIR) (without .yaml) or all" >&2; exit 2; }; done
 
 ablations-scaling: scaling-check setup
 	rm -rf reports/out/scaling

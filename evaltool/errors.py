@@ -59,7 +59,7 @@ class LogError(EvaltoolError):
 
 
 class MissingExtraError(EvaltoolError):
-    """A feature whose optional dependencies (an install extra such as ``evaltool[sim]``) are not installed."""
+    """A feature whose optional dependencies (an install extra such as ``vln-evaltool[sim]``) are not installed."""
 
 
 class PerceptionError(EvaltoolError):

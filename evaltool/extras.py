@@ -37,7 +37,7 @@ def _installed(module: str) -> bool:
 
 def hint(extra: str, feature: str, missing: list[str] | tuple[str, ...] = ()) -> str:
     what = f" (missing: {', '.join(missing)})" if missing else ""
-    return f"{feature} needs the [{extra}] extra{what}: pip install 'evaltool[{extra}]'"
+    return f"{feature} needs the [{extra}] extra{what}: pip install 'vln-evaltool[{extra}]'"
 
 
 def require(extra: str, feature: str) -> None:

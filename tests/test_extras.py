@@ -18,7 +18,7 @@ def test_require_names_the_extra_and_the_missing_modules(monkeypatch):
     with pytest.raises(MissingExtraError) as err:
         extras.require("sim", "evaltool run")
     assert isinstance(err.value, EvaltoolError)
-    assert str(err.value) == "evaltool run needs the [sim] extra (missing: open3d, cv2): pip install 'evaltool[sim]'"
+    assert str(err.value) == "evaltool run needs the [sim] extra (missing: open3d, cv2): pip install 'vln-evaltool[sim]'"
     with pytest.raises(KeyError):
         extras.require("nope", "x")
 
@@ -39,7 +39,7 @@ def test_commands_print_one_install_line_and_exit_2(monkeypatch, capsys, argv, e
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
-    assert err.startswith(f"evaltool {argv[0]}: error: ") and err.endswith(f"pip install 'evaltool[{extra}]'")
+    assert err.startswith(f"evaltool {argv[0]}: error: ") and err.endswith(f"pip install 'vln-evaltool[{extra}]'")
 
 
 def test_a_deep_missing_optional_import_becomes_the_same_line(monkeypatch, capsys):
@@ -51,7 +51,7 @@ def test_a_deep_missing_optional_import_becomes_the_same_line(monkeypatch, capsy
     monkeypatch.setattr(report_cmd, "run", boom)
     assert main(["report", "r"]) == 2
     assert capsys.readouterr().err.strip() == (
-        "evaltool report: error: evaltool report needs the [logs] extra (missing: rosbags): pip install 'evaltool[logs]'"
+        "evaltool report: error: evaltool report needs the [logs] extra (missing: rosbags): pip install 'vln-evaltool[logs]'"
     )
 
 
@@ -64,4 +64,4 @@ def test_other_missing_modules_are_not_disguised(monkeypatch):
     monkeypatch.setattr(report_cmd, "run", boom)
     with pytest.raises(ModuleNotFoundError):
         main(["report", "r"])
-    assert extras.missing_extra(ModuleNotFoundError(name="google.protobuf"), "f").message.endswith("'evaltool[logs]'")
+    assert extras.missing_extra(ModuleNotFoundError(name="google.protobuf"), "f").message.endswith("'vln-evaltool[logs]'")

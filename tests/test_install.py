@@ -26,7 +26,7 @@ def test_base_install_scores_real_data_outside_the_checkout(tmp_path, shared_dat
     assert pip.returncode == 0, pip.stderr[-3000:]
     listed = subprocess.run([str(py), "-m", "pip", "list", "--format", "json"], capture_output=True, text=True, check=True)
     installed = {p["name"].lower() for p in json.loads(listed.stdout)}
-    assert {"evaltool", "numpy", "pyyaml", "tqdm"} <= installed
+    assert {"vln-evaltool", "numpy", "pyyaml", "tqdm"} <= installed and "evaltool" not in installed
     assert not installed & {"open3d-cpu", "trimesh", "opencv-python-headless", "mcap", "torch", "ray", "networkx", "protobuf"}
 
     work = tmp_path / "elsewhere"
@@ -66,7 +66,7 @@ def test_base_install_scores_real_data_outside_the_checkout(tmp_path, shared_dat
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.strip().splitlines() == [r.stderr.strip()]
     assert r.stderr.strip().startswith("evaltool run: error: evaltool run needs the [sim] extra")
-    assert r.stderr.strip().endswith("pip install 'evaltool[sim]'")
+    assert r.stderr.strip().endswith("pip install 'vln-evaltool[sim]'")
     r = cli("inspect", str(shared_data / "logs" / "nav2_turtlebot.mcap"))
-    assert r.returncode == 2 and r.stderr.strip().endswith("pip install 'evaltool[logs]'")
+    assert r.returncode == 2 and r.stderr.strip().endswith("pip install 'vln-evaltool[logs]'")
     assert not (work / "runs").exists() and not (tmp_path / "cache").exists()

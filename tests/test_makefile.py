@@ -24,8 +24,8 @@ def make(*args: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize(
     ("setting", "says"),
     [
-        ("SCALING_TABLES=nope", "SCALING_TABLES=nope: no table ablations/nope.yaml"),
-        ("SCALING_TABLES=main nope", "no table ablations/nope.yaml"),
+        ("SCALING_TABLES=nope", "SCALING_TABLES=nope: no table evaltool/ablate/tables/nope.yaml"),
+        ("SCALING_TABLES=main nope", "no table evaltool/ablate/tables/nope.yaml"),
         ("SCALING_TABLES=", "SCALING_TABLES is empty"),
         ("SCALING_ROUNDS=0", "SCALING_ROUNDS=0: expected a positive integer"),
         ("SCALING_ROUNDS=two", "SCALING_ROUNDS=two: expected a positive integer"),
@@ -41,7 +41,7 @@ def test_a_bad_scaling_setting_is_one_line_before_any_work(setting, says):
 def test_the_suite_checks_its_scaling_settings_before_it_starts():
     done = make("ablations", "SCALING=1", "SCALING_TABLES=nope")
     assert done.returncode != 0
-    assert "no table ablations/nope.yaml" in done.stderr
+    assert "no table evaltool/ablate/tables/nope.yaml" in done.stderr
     assert "ablate" not in done.stdout  # the suite never started
 
 

@@ -1,1 +1,1 @@
-"""The ablation suite: tables from ``ablations/*.yaml``, a resumable parallel runner, its executors."""
+"""The ablation suite: the paper's tables (``evaltool/ablate/tables/*.yaml``, package data), a resumable parallel runner, its executors."""

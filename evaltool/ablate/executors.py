@@ -6,7 +6,7 @@ results in the parent as they arrive (only the parent writes run folders), ``clo
   imports overlap the parent's planning; a unit queue and a result queue; each episode's result comes
   back as soon as it ends. ``jobs=1`` runs in the calling process.
 - ``ray``: the same units as Ray tasks (``ray.init()`` starts a local instance, ``address`` joins a
-  cluster); a unit's results come back when the unit ends. Install with ``pip install evaltool[ray]``.
+  cluster); a unit's results come back when the unit ends. Install with ``pip install 'vln-evaltool[ray]'``.
 """
 
 from __future__ import annotations
@@ -194,7 +194,7 @@ class RayExecutor(_Executor):
         try:
             import ray
         except ImportError:
-            raise ConfigError("--executor ray needs Ray: pip install 'evaltool[ray]'") from None
+            raise ConfigError("--executor ray needs Ray: pip install 'vln-evaltool[ray]'") from None
         started_here = not ray.is_initialized()
         if started_here:
             kwargs = {"address": self.address} if self.address else {"num_cpus": max(1, self.jobs)}

@@ -1,4 +1,7 @@
-"""Ablation tables from YAML (``ablations/<table>.yaml``) and their rows resolved to run configs.
+"""Ablation tables from YAML and their rows resolved to run configs.
+
+The paper's tables ship with the package (``evaltool/ablate/tables/<table>.yaml``): ``evaltool ablate
+semantic`` runs one by name, ``evaltool ablate --list`` lists them; any other table is given as a file.
 
 A table file:
 
@@ -34,6 +37,9 @@ from typing import Any
 
 from evaltool.ablate import vocabulary
 from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
+
+#: the paper's tables, shipped with the package
+PACKAGED_TABLES = Path(__file__).resolve().parent / "tables"
 
 _TABLE_KEYS = {"table", "title", "base", "base_set", "splits", "metrics", "default", "paper_source", "rows", "notes"}
 _ROW_KEYS = {"name", "set", "run", "paper", "note"}
@@ -308,8 +314,34 @@ def resolve_table(table: Table, **options) -> Resolved:
     return out
 
 
+def packaged_tables() -> dict[str, tuple[Path, str]]:
+    """Name -> (file, title) of every table shipped with the package (a YAML file with a ``table:`` key)."""
+    from evaltool.io.yamlfiles import load_yaml
+
+    out = {}
+    for path in sorted(PACKAGED_TABLES.glob("*.yaml")):
+        doc = load_yaml(path, "the ablation table")
+        if isinstance(doc, dict) and "table" in doc:
+            out[path.stem] = (path, str(doc.get("title", "")))
+    return out
+
+
+def table_file(spec: str | Path) -> Path:
+    """A table given as a file (anything with a folder or a ``.yaml``/``.yml`` ending, or an existing
+    path) or as the name of a packaged table."""
+    path = Path(spec)
+    if path.exists() or path.suffix in (".yaml", ".yml") or len(path.parts) != 1:
+        return path
+    tables = packaged_tables()
+    if str(spec) not in tables:
+        raise ConfigError(f"no packaged table named {str(spec)!r} and no such file; packaged tables: "
+                          f"{', '.join(tables)} (evaltool ablate --list), or give a table file (.yaml)")
+    return tables[str(spec)][0]
+
+
 def load_tables(paths: list[str | Path]) -> list[Table]:
-    tables = [load_table(p) for p in paths]
+    """The tables of ``paths`` (files or packaged table names), refusing two that define one table id."""
+    tables = [load_table(table_file(p)) for p in paths]
     ids = [t.id for t in tables]
     dup = sorted({i for i in ids if ids.count(i) > 1})
     if dup:

@@ -20,11 +20,12 @@ def _episodes(text: str) -> int | None:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "ablate",
-        help="run ablation tables (ablations/*.yaml) as resumable parallel runs and write their reports",
+        help="run ablation tables (the paper's by name, or table files) as resumable parallel runs and write their reports",
         description="Resolve every row of the tables, run each unique config once (resuming finished episodes), "
                     "then write Markdown/CSV/LaTeX/PNG reports under OUT/tables/. See docs/ablations.md.",
     )
-    p.add_argument("tables", nargs="+", metavar="TABLE.yaml", help="ablation table files")
+    p.add_argument("tables", nargs="*", metavar="TABLE", help="packaged table names (see --list) or table files (.yaml)")
+    p.add_argument("--list", action="store_true", help="list the packaged tables (name, title, file) and exit")
     p.add_argument("--episodes", type=_episodes, default=100, metavar="N|all", help="episodes per split (default 100; all = every episode)")
     p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: the core count)")
     p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
@@ -42,8 +43,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from evaltool.ablate.runner import AblateOptions, run_ablations
+    from evaltool.ablate.suite import packaged_tables
     from evaltool.ablate.summary import format_session
+    from evaltool.errors import ConfigError
 
+    if args.list:
+        if args.tables:
+            raise ConfigError("--list takes no tables")
+        tables = packaged_tables()
+        width = max(map(len, tables))
+        for name, (path, title) in tables.items():
+            print(f"{name:<{width}}  {title}  ({path})")
+        return 0
+    if not args.tables:
+        raise ConfigError("give at least one table (a packaged name from --list, or a table file)")
     options = AblateOptions(out=args.out, episodes=args.episodes, jobs=args.jobs, executor=args.executor, address=args.address,
                             force=args.force, build=not args.no_build,
                             datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap,

@@ -106,3 +106,41 @@ def test_a_bad_setting_in_the_environment(capsys, tmp_path, two_bench, monkeypat
     assert expect in _err(capsys, ["run", "--benchmark", "test-two", "--manifests", str(mdir), "--datasets-root",
                                    str(root), "--out", str(tmp_path / "run"), "--quiet"])
     assert not (tmp_path / "run").exists()
+
+
+# --- the packaged tables: by name, and listed ------------------------------------------------------
+
+def test_list_names_every_packaged_table_with_its_title(capsys):
+    from evaltool.ablate.suite import PACKAGED_TABLES
+
+    capsys.readouterr()
+    assert main(["ablate", "--list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    names = [line.split()[0] for line in lines]
+    assert names == ["bev", "grounding", "instruction_memory", "main", "semantic", "trigger", "waypoints", "waypoints_oracle"]
+    semantic = lines[names.index("semantic")]
+    assert "Semantic strategy" in semantic and str(PACKAGED_TABLES / "semantic.yaml") in semantic
+    assert "paper_waypoints" not in " ".join(names)  # a report reference, not a table
+
+
+def test_a_packaged_name_resolves_to_its_file_and_a_path_stays_a_path(tmp_path):
+    from evaltool.ablate.suite import PACKAGED_TABLES, load_tables, table_file
+
+    assert table_file("semantic") == PACKAGED_TABLES / "semantic.yaml"
+    assert [t.id for t in load_tables(["semantic", "main"])] == ["semantic", "main"]
+    assert table_file("semantic.yaml") == type(PACKAGED_TABLES)("semantic.yaml")  # a file name is a file
+    assert table_file(str(tmp_path / "x")) == tmp_path / "x"
+
+
+@pytest.mark.bad_input("names", "ablate")
+@pytest.mark.parametrize("argv, says", [
+    (["ablate", "semantc"], "no packaged table named 'semantc' and no such file; packaged tables: bev, grounding,"),
+    (["ablate", "paper_waypoints"], "no packaged table named 'paper_waypoints'"),
+    (["ablate"], "give at least one table"),
+    (["ablate", "--list", "main"], "--list takes no tables"),
+    (["ablate", "semantic.yaml"], "no such table file"),
+])
+def test_table_names_that_are_not_tables(capsys, tmp_path, monkeypatch, argv, says):
+    monkeypatch.chdir(tmp_path)
+    assert says in _err(capsys, argv)
+    assert not any(tmp_path.iterdir())

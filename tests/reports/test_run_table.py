@@ -2,6 +2,7 @@ import json
 
 import pytest
 
+from evaltool.ablate.suite import PACKAGED_TABLES
 from evaltool.errors import ConfigError, DataError
 from evaltool.reports.run_table import format_run_table, load_run
 from evaltool.reports.score_format import format_json
@@ -63,9 +64,7 @@ def test_reference_values_get_their_own_labelled_column(tmp_path):
 
 
 def test_the_shipped_paper_reference_file_loads():
-    from pathlib import Path
-
     from evaltool.reports.run_table import load_reference
 
-    source, rows = load_reference(Path(__file__).resolve().parents[2] / "ablations" / "paper_waypoints.yaml")
+    source, rows = load_reference(PACKAGED_TABLES / "paper_waypoints.yaml")
     assert rows["frontier+front+sides"]["sr"] == 0.428 and "paper" in source
