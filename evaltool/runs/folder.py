@@ -138,6 +138,11 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
     return out
 
 
+def read_per_episode(root: str | Path) -> list[dict[str, Any]]:
+    """A run folder's per-episode records (``per_episode.jsonl``; a torn last line is dropped)."""
+    return _read_jsonl(Path(root) / PER_EPISODE)
+
+
 def read_manifest(root: Path) -> dict[str, Any] | None:
     """The run folder's manifest, ``None`` when it has none; a malformed one is a ``DataError``."""
     path = Path(root) / MANIFEST
