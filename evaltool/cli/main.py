@@ -13,6 +13,7 @@ from evaltool.errors import EvaltoolError
 COMMANDS: tuple[str, ...] = (
     "evaltool.cli.score_cmd",
     "evaltool.cli.report_cmd",
+    "evaltool.cli.plot_cmd",
     "evaltool.cli.inspect_cmd",
     "evaltool.cli.import_cmd",
     "evaltool.cli.datasets_cmd",

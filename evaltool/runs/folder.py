@@ -143,6 +143,11 @@ def read_per_episode(root: str | Path) -> list[dict[str, Any]]:
     return _read_jsonl(Path(root) / PER_EPISODE)
 
 
+def read_trajectories(root: str | Path) -> list:
+    """A run folder's trajectories (``trajectories.jsonl``), as :class:`~evaltool.data.trajectory.Trajectory`."""
+    return [trajectory_from_record(rec) for rec in _read_jsonl(Path(root) / TRAJECTORIES)]
+
+
 def read_manifest(root: Path) -> dict[str, Any] | None:
     """The run folder's manifest, ``None`` when it has none; a malformed one is a ``DataError``."""
     path = Path(root) / MANIFEST
