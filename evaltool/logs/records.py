@@ -23,6 +23,9 @@ def episode_record(episode: Episode) -> dict[str, Any]:
 
     rec = episode_to_dict(episode)
     rec["schema_version"] = LOG_SCHEMA_VERSION
+    # the log's schema types ids as text (VLN-CE files write digits as integers)
+    rec["episode_id"] = episode.episode_id
+    rec["trajectory_id"] = episode.trajectory_id
     rec["split"] = episode.split
     rec["goals"] = [{"position": [float(v) for v in g.position], "radius": g.radius} for g in episode.goals]
     rec["gt_locations"] = None if episode.gt_locations is None else np.asarray(episode.gt_locations, float).tolist()

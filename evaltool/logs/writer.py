@@ -97,6 +97,10 @@ def calibration_message(t_ns: int, intr: CameraIntrinsics, frame_id: str) -> dic
     }
 
 
+#: the most poses an ``/agent/path`` message keeps besides the current one (the path is thinned beyond)
+PATH_POSES = 256
+
+
 class EpisodeLogWriter:
     """Writes one episode to an MCAP file; use as a context manager or call :meth:`close`.
 
@@ -120,7 +124,9 @@ class EpisodeLogWriter:
         self._small: list[tuple[int, int, bytes]] = []
         self._small_bytes = 0
         self._last_calibration: dict[str, CameraIntrinsics] = {}
-        self._path_poses: list[str] = []  # JSON of each step's pose, for /agent/path
+        self._path_poses: list[str] = []  # JSON of every _path_stride-th step's pose, for /agent/path
+        self._path_stride = 1
+        self._path_steps = 0
         self._closed = False
         self.counts: dict[str, int] = {}
         meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), "depth_encoding": cfg.depth_encoding, **cfg.metadata}
@@ -229,13 +235,23 @@ class EpisodeLogWriter:
         self._write_path(t_ns, pos, heading)
 
     def _write_path(self, t_ns: int, pos: list[float], heading: float | None) -> None:
-        """``/agent/path``: a ``foxglove.PosesInFrame`` of every step so far (``world`` frame), in the large
-        chunks (it grows with the episode); each pose's JSON is made once."""
+        """``/agent/path``: a ``foxglove.PosesInFrame`` of the path so far (``world`` frame), in the large
+        chunks, of at most ``PATH_POSES + 1`` poses: every ``stride``-th step's pose and the current one,
+        the stride doubling whenever the kept poses would pass ``PATH_POSES`` (so the log grows linearly
+        with the episode, and consecutive messages share all but their last pose). Every step's exact
+        pose is in ``/agent/step``. Each pose's JSON is made once."""
         q = (0.0, 0.0, 0.0, 1.0) if heading is None else heading_to_quaternion(float(heading))
-        pose = {"position": _vec(pos), "orientation": _quat(q)}
-        self._path_poses.append(json.dumps(pose, separators=(",", ":"), allow_nan=False))
+        pose = json.dumps({"position": _vec(pos), "orientation": _quat(q)}, separators=(",", ":"), allow_nan=False)
+        step = self._path_steps
+        self._path_steps += 1
+        if step % self._path_stride == 0:
+            self._path_poses.append(pose)
+            if len(self._path_poses) > PATH_POSES:  # keep every other one: steps 0, 2s, 4s, ...
+                self._path_poses = self._path_poses[::2]
+                self._path_stride *= 2
+        kept = self._path_poses if step % self._path_stride == 0 else [*self._path_poses, pose]
         head = json.dumps({"timestamp": S.foxglove_time(t_ns), "frame_id": S.WORLD_FRAME}, separators=(",", ":"))
-        data = f'{head[:-1]},"poses":[{",".join(self._path_poses)}]}}'.encode()
+        data = f'{head[:-1]},"poses":[{",".join(kept)}]}}'.encode()
         self._write_image(S.PATH, t_ns, data)
 
     def write_calibration(self, t_ns: int, intr: CameraIntrinsics, *, rgb: bool = False) -> None:
