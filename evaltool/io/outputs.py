@@ -4,9 +4,13 @@
    or a path inside an input folder).
 2. A file output that is an existing folder, or a folder output that is an existing file, is refused.
 3. An existing output that is not ours (``ours(path)`` is false: not a file this toolkit wrote) is
-   refused unless the command's overwrite flag is given.
+   refused unless the command's overwrite flag is given (:func:`check_output_file`, and
+   :func:`check_folder_outputs` for the files a command writes into a folder).
+4. A name that becomes a file or folder name (a table id, a benchmark or split name, a row name, an
+   episode id in a log's file name) is a plain name (:func:`check_plain_name`): never a path.
 
-Every refusal is one :class:`ConfigError` naming the path and the flag that would allow it.
+Every refusal is one :class:`ConfigError` naming the path (or the file and key of the name) and the
+flag that would allow it.
 """
 
 from __future__ import annotations
@@ -81,6 +85,68 @@ def check_output_dir(path: str | Path, *, inputs: Iterable[str | Path | None] = 
     if parent is not None and not parent.is_dir():
         raise ConfigError(f"{what}: {parent} is a file, not a folder", path=p)
     return p
+
+
+def check_folder_outputs(
+    folder: str | Path,
+    names: Iterable[str],
+    *,
+    ours: Callable[[str], bool],
+    overwrite: bool = False,
+    flag: str = "--overwrite",
+    what: str = "output folder",
+) -> None:
+    """Rule 3 for the files a command writes into ``folder`` (``names`` relative to it): an existing one
+    that ``ours(name)`` does not recognise is refused unless ``overwrite``; one that is a folder always."""
+    root = Path(folder)
+    if not root.is_dir():
+        return
+    foreign = []
+    for name in names:
+        p = root / name
+        if p.is_dir():
+            raise ConfigError(f"{what}: {name} is an existing folder where a file is written; move it away", path=root)
+        if p.exists() and not ours(name):
+            foreign.append(name)
+    if foreign and not overwrite:
+        more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+        raise ConfigError(f"{what} holds {', '.join(foreign[:3])}{more}, not written by evaltool; pass {flag} to "
+                          "replace it, or choose another folder", path=root)
+
+
+#: the longest plain name, in UTF-8 bytes (file systems allow 255 per path component, suffixes included)
+MAX_NAME_BYTES = 128
+
+
+def plain_name_problem(value: object) -> str | None:
+    """Why ``value`` cannot be a file or folder name of its own, ``None`` when it can."""
+    if not isinstance(value, str):
+        return f"is {type(value).__name__}, not text (quote it)"
+    if not value:
+        return "is empty"
+    if "\x00" in value:
+        return "holds a NUL character"
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        return "holds a control character"
+    if "/" in value or "\\" in value:
+        return "holds a path separator (/ or \\)"
+    if value.startswith("."):
+        return "starts with a dot (a parent folder, the folder itself or a hidden file)"
+    if value != value.strip():
+        return "starts or ends with white space"
+    if len(value.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
+        return f"is longer than {MAX_NAME_BYTES} bytes"
+    return None
+
+
+def check_plain_name(value: object, *, key: str, path: str | Path | None = None, record: object | None = None) -> str:
+    """``value`` when it is a plain name (it becomes a file or folder name); else a ``ConfigError`` naming
+    the file and ``key``."""
+    why = plain_name_problem(value)
+    if why is not None:
+        raise ConfigError(f"{key} = {value!r} {why}: it becomes a file or folder name, so it must be a plain name "
+                          "(no /, \\, leading dot, NUL or control characters)", path=path, record=record)
+    return value  # type: ignore[return-value]
 
 
 def is_episode_log(path: Path) -> bool:
