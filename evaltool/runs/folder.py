@@ -18,6 +18,12 @@ write) is dropped; a prediction or trajectory without a row is dropped and its e
 A folder of another config is refused unless ``overwrite``. A folder without ``manifest.json`` that
 holds run files is never treated as empty: it is refused unless ``overwrite``, and then only the files
 a run writes are removed.
+
+What a run removes or replaces is only what an earlier run wrote: the files its manifest lists (or,
+without a manifest or a list, the standard names above and episode logs with evaltool's MCAP
+profile). Any other file is kept; one in the way of a file the run writes (a raw robot recording at
+``episodes/<id>.mcap``, a ``per_episode.jsonl`` the manifest does not list) is refused, ``overwrite``
+or not. Episode ids that name log files are plain names (:func:`check_log_names`).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import ConfigError, DataError
+from evaltool.io.outputs import check_plain_name, is_episode_log
 
 #: bump when the run folder's files change meaning
 RUN_SCHEMA_VERSION = 1
@@ -153,13 +160,38 @@ def read_manifest(root: Path) -> dict[str, Any] | None:
 
 
 def run_files_present(root: Path) -> list[str]:
-    """Files of a run (by name) that exist in ``root``: what a folder without a manifest must not lose."""
+    """Files of a run (by name) that exist in ``root``: what a folder without a manifest must not lose
+    (the standard names, and episode logs evaltool wrote: an MCAP of another kind is not a run file)."""
     root = Path(root)
     found = [n for n in _RUN_FILES if (root / n).exists()]
     logs = root / EPISODES_DIR
     if logs.is_dir():
-        found += sorted(f"{EPISODES_DIR}/{p.name}" for p in logs.glob("*.mcap"))
+        found += sorted(f"{EPISODES_DIR}/{p.name}" for p in logs.glob("*.mcap") if is_episode_log(p))
     return found
+
+
+def log_name(episode_id: str) -> str:
+    """The run folder's relative path of an episode's log."""
+    return f"{EPISODES_DIR}/{episode_id}.mcap"
+
+
+def check_log_names(episode_ids: Iterable[str], *, path: str | Path | None = None) -> list[str]:
+    """The episode ids whose logs a run writes (``episodes/<id>.mcap``), each checked as a plain name
+    (``path``: the episode file they come from)."""
+    return [check_plain_name(str(e), key="episode_id", path=path, record=f"episode {e!r}") for e in episode_ids]
+
+
+def _listed(manifest: dict[str, Any] | None) -> set[str]:
+    """The files (relative) a manifest lists."""
+    listed = (manifest or {}).get("files")
+    return {str(f) for f in listed if isinstance(f, str)} if isinstance(listed, list) else set()
+
+
+def _owned(root: Path, manifest: dict[str, Any] | None) -> set[str]:
+    """The files (relative) an earlier run may have written in ``root``: its manifest's list, the
+    standard names and episode logs with evaltool's profile (what a run from before the list, or one
+    killed between creating a file and listing it, leaves)."""
+    return _listed(manifest) | {*run_files_present(root), MANIFEST}
 
 
 class RunFolder:
@@ -169,13 +201,15 @@ class RunFolder:
     """
 
     def __init__(self, root: str | Path, *, overwrite: bool = False, config_hash: str | None = None,
-                 resume: bool = False):
+                 resume: bool = False, logs: Iterable[str] = ()):
         self.root = Path(root)
+        logs = check_log_names(logs)
         self.config_hash = config_hash
         self.resumed: dict[str, dict[str, Any]] = {}
         self._predictions: dict[str, str] = {}
         self._trajectories: dict[str, dict[str, Any]] = {}
         self.files: set[str] = {MANIFEST}
+        self._manifest: dict[str, Any] | None = None  # the last manifest written, rewritten as files are added
         if self.root.exists() and not self.root.is_dir():
             raise ConfigError("exists and is not a folder: choose another output folder", path=self.root)
         manifest = read_manifest(self.root)
@@ -197,8 +231,10 @@ class RunFolder:
             if present and not overwrite:
                 raise ConfigError(f"holds run files ({', '.join(present[:4])}{', ...' if len(present) > 4 else ''}) but no "
                                   "manifest.json: not treated as empty; move them away or --overwrite", path=self.root)
+        self._check_in_the_way(manifest, logs)
         self.root.mkdir(parents=True, exist_ok=True)
         if keep:
+            self._manifest = manifest  # the earlier run's, until the runner writes this one's
             self._load(manifest)
         else:
             self._wipe(manifest)
@@ -211,12 +247,31 @@ class RunFolder:
         """A run folder keyed by ``config_hash``: resumed when it holds the same config."""
         return cls(root, overwrite=overwrite, config_hash=config_hash, resume=resume)
 
+    def _check_in_the_way(self, manifest: dict[str, Any] | None, logs: list[str]) -> None:
+        """Refuse, before anything changes, a file this run would write that no earlier run wrote."""
+        if not self.root.is_dir():
+            return
+        owned = _owned(self.root, manifest)
+        for name in (*_RUN_FILES, *(log_name(e) for e in logs)):
+            p = self.root / name
+            if p.is_symlink() or p.is_dir():
+                kind = "a link" if p.is_symlink() else "a folder"
+                raise ConfigError(f"{name} is {kind} where the run writes a file; move it away", path=self.root)
+            if p.exists() and name not in owned:
+                raise ConfigError(f"{name} is in the way of a log the run writes and was not written by a run here "
+                                  "(not an evaltool episode log, not in the manifest's files); move it away or choose "
+                                  "another --out (--overwrite removes only a run's own files)", path=self.root)
+
     def _wipe(self, manifest: dict[str, Any] | None) -> None:
-        """Remove the files a run writes (the manifest's list and the standard names), nothing else."""
-        listed = [str(f) for f in (manifest or {}).get("files", []) if isinstance(f, str)]
-        for name in {*listed, *run_files_present(self.root)}:
-            p = (self.root / name).resolve()
-            if p.is_file() and self.root.resolve() in p.parents and p.name != MANIFEST:
+        """Remove the files the manifest lists and the standard names (never an episode log a manifest
+        does not list; without a list, only logs with evaltool's profile), nothing else."""
+        root = self.root.resolve()
+        has_list = isinstance((manifest or {}).get("files"), list)
+        for name in (_listed(manifest) if has_list else set(run_files_present(self.root))) | set(_RUN_FILES):
+            p = self.root / name
+            if p.is_symlink() or not p.is_file() or p.name == MANIFEST:
+                continue  # a link is never followed out of the folder, nor removed
+            if root in p.resolve().parents:
                 p.unlink()
 
     def _load(self, manifest: dict[str, Any]) -> None:
@@ -252,22 +307,36 @@ class RunFolder:
 
     def add_log(self, episode_id: str) -> Path:
         """The path of an episode's log, listed as one of this run's files."""
-        self.files.add(f"{EPISODES_DIR}/{episode_id}.mcap")
-        return self.episodes_dir / f"{episode_id}.mcap"
+        (name,) = check_log_names([episode_id])
+        path = self.episodes_dir / f"{name}.mcap"
+        if path.is_symlink() or (path.exists() and log_name(name) not in self.files and not is_episode_log(path)):
+            raise ConfigError(f"{log_name(name)} exists and was not written by this run; move it away", path=self.root)
+        self._list(log_name(name))
+        return path
 
     def trajectories(self) -> dict[str, Any]:
         """The trajectories of the finished episodes, by id (resumed ones included)."""
         return {eid: trajectory_from_record(rec) for eid, rec in self._trajectories.items()}
 
     def write_manifest(self, manifest: dict[str, Any]) -> None:
+        self._manifest = manifest
         manifest["files"] = sorted(self.files)
         if self.config_hash is not None:
             manifest["config_hash"] = self.config_hash
         write_atomic(self.root / MANIFEST, json.dumps(manifest, indent=1) + "\n")
 
+    def _list(self, name: str) -> None:
+        """Add ``name`` to the run's files before it is created, the manifest on disk rewritten with it:
+        a run killed at any moment leaves no file of its own that its manifest does not list."""
+        if name in self.files:
+            return
+        self.files.add(name)
+        if self._manifest is not None:
+            self.write_manifest(self._manifest)
+
     def _write_predictions(self) -> None:
+        self._list(PREDICTIONS)
         write_atomic(self.root / PREDICTIONS, "{\n" + ",\n".join(self._predictions.values()) + "\n}\n")
-        self.files.add(PREDICTIONS)
 
     def add_prediction(self, episode_id: str, traj) -> None:
         """Append one episode to predictions.json (the file is always complete JSON) and its
@@ -304,8 +373,8 @@ class RunFolder:
         self._traj_file = open(self.root / TRAJECTORIES, "a")
 
     def write_summary(self, text: str) -> None:
+        self._list(SUMMARY)
         write_atomic(self.root / SUMMARY, text + "\n")
-        self.files.add(SUMMARY)
 
     def close(self) -> None:
         self._rows.close()

@@ -27,7 +27,7 @@ from evaltool.data.results import ScoreResult
 from evaltool.errors import ConfigError
 from evaltool.paths import datasets_root, source_checkout
 from evaltool.runs.config import RunConfig
-from evaltool.runs.folder import PER_EPISODE, RUN_SCHEMA_VERSION, RunFolder, git_state
+from evaltool.runs.folder import PER_EPISODE, RUN_SCHEMA_VERSION, RunFolder, check_log_names, git_state
 
 #: the source checkout evaltool runs from (for the manifest's git state), None for an installed wheel
 CHECKOUT = source_checkout()
@@ -276,7 +276,9 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     preset = get_preset(cfg.preset or build.report["preset"])
     out = Path(cfg.out) if cfg.out else _default_out(cfg)
     _, chash = run_identity(cfg, policy, build)
-    folder = RunFolder(out, overwrite=cfg.overwrite, config_hash=chash)
+    # episode ids name the logs (episodes/<id>.mcap): plain names, and no foreign file in their way
+    logs = check_log_names([e.episode_id for e in episodes], path=getattr(build, "episodes_path", None)) if cfg.record.enabled else ()
+    folder = RunFolder(out, overwrite=cfg.overwrite, config_hash=chash, logs=logs)
     manifest = build_manifest(cfg, policy, build, root, all_eps, episodes, preset)
     folder.write_manifest(manifest)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
