@@ -99,8 +99,8 @@ def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: Re
         raise ConfigError("no strategy given (--strategy FILE.yaml)")
     check_labels(strategies)
     out_dir = Path(out) if out is not None else None
-    if out_dir is not None and (out_dir / RESULT_FILE).exists() and not overwrite:
-        raise ConfigError(f"already holds a replay ({RESULT_FILE}); pass --overwrite to replace it", path=out_dir)
+    if out_dir is not None:
+        check_out(out_dir, paths, strategies, options, overwrite=overwrite)
     sources = find_sources(list(paths))
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
@@ -119,6 +119,43 @@ def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: Re
     if out_dir is not None:
         _write(result, out_dir)
     return result
+
+
+def _is_replay(path: Path) -> bool:
+    """Whether ``path`` is a ``replay.json`` this toolkit wrote."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and doc.get("kind") == "evaltool.replay"
+
+
+def _inputs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions) -> list[Path]:
+    """What a replay reads: the logs and folders given, the run folder of a log given inside one
+    (``RUN/episodes/<id>.mcap``), the strategy files and the scenes root."""
+    from evaltool.runs.folder import MANIFEST
+
+    out = [Path(p) for p in paths]
+    out += [p.parent.parent for p in out if p.parent.name == "episodes" and (p.parent.parent / MANIFEST).is_file()]
+    out += [Path(s.path) for s in strategies if s.path]
+    return out + ([Path(options.scenes_root)] if options.scenes_root else [])
+
+
+def check_out(out_dir: Path, paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions, *,
+              overwrite: bool = False) -> None:
+    """Before any work: ``--out`` is no input, holds no run, and its files are replaced only with
+    ``overwrite`` (a user's ``per_episode.jsonl``, an earlier replay)."""
+    from evaltool.io.outputs import check_folder_outputs, check_output_dir
+    from evaltool.runs.folder import MANIFEST
+
+    check_output_dir(out_dir, inputs=_inputs(paths, strategies, options), what="--out")
+    if (out_dir / MANIFEST).is_file():
+        raise ConfigError(f"holds a run ({MANIFEST}): a replay never replaces a run's files; choose another --out",
+                          path=out_dir)
+    ours = _is_replay(out_dir / RESULT_FILE)
+    check_folder_outputs(out_dir, (RESULT_FILE, ROWS_FILE), ours=lambda _: ours, overwrite=overwrite, what="--out")
+    if ours and not overwrite:
+        raise ConfigError(f"already holds a replay ({RESULT_FILE}); pass --overwrite to replace it", path=out_dir)
 
 
 def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
