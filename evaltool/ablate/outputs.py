@@ -6,9 +6,13 @@ tables/<table>.failures.csv        the failure breakdown per row
 tables/<table>.png                 values with CI bars, the paper's values marked
 tables/<table>.example.png         the default row's first episode: the BEV at up to 4 of its decisions
 README.md                          index of tables and figures, what each stand-in means
-ablate.json                        the session: cells -> run folders, MISSING reasons, timing
+ablate.json                        the session: cells -> run folders, MISSING reasons, timing, and
+                                   ``files``: every report file a session wrote under ``<out>/``
 run_dirs.txt                       every run folder of the session, one per line (for ``evaltool regress``)
 ```
+
+A report file that exists and that no session wrote (not in ``ablate.json``'s lists) is never
+replaced without ``overwrite`` (:func:`check_reports`, before any run starts).
 """
 
 from __future__ import annotations
@@ -43,6 +47,41 @@ STAND_IN_MEANING = {
     "oracle": "the oracle decision maker knows the geodesic distance to the goal: an upper bound of the geometry "
               "with a perfect chooser, not an agent result",
 }
+
+
+SESSION_FILE = "ablate.json"
+_SESSION_NAMES = ("README.md", SESSION_FILE, "run_dirs.txt")
+_TABLE_EXTS = ("md", "csv", "tex", "failures.csv", "png", "example.png")
+
+
+def report_names(tables) -> list[str]:
+    """The files (relative to ``<out>``) a session over ``tables`` may write."""
+    return [*_SESSION_NAMES, *(f"tables/{t.id}.{ext}" for t in tables for ext in _TABLE_EXTS)]
+
+
+def written_before(out: str | Path) -> set[str]:
+    """The report files (relative) earlier sessions wrote under ``out``: nothing without a session file
+    (``ablate.json`` with its ``tables`` and ``runs``), else its ``files``, each table's reports and the
+    session's own three files."""
+    try:
+        doc = json.loads((Path(out) / SESSION_FILE).read_text())
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(doc, dict) or not isinstance(doc.get("tables"), list) or not isinstance(doc.get("runs"), dict):
+        return set()
+    names = set(_SESSION_NAMES) | {f for f in doc.get("files") or [] if isinstance(f, str)}
+    for t in doc["tables"]:
+        reports = t.get("reports") if isinstance(t, dict) else None
+        names |= {v for v in (reports or {}).values() if isinstance(v, str)} if isinstance(reports, dict) else set()
+    return names
+
+
+def check_reports(out: str | Path, tables, *, overwrite: bool = False) -> None:
+    """Refuse, before any work, a report file in ``out`` that no session wrote (unless ``overwrite``)."""
+    from evaltool.io.outputs import check_folder_outputs
+
+    before = written_before(out)
+    check_folder_outputs(out, report_names(tables), ours=before.__contains__, overwrite=overwrite, what="--out")
 
 
 def _table_cells(result, table) -> tuple[dict[tuple[str, str], Cell], list[tuple[str, tuple[str, ...]]]]:
@@ -203,9 +242,11 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
                    "jobs": result.jobs, "executor": result.executor,
                    "sparse_frames": {"cast": result.frames_cast, "from_cache": result.frames_cached}},
     }
-    write_atomic(out / "ablate.json", json.dumps(session, indent=1) + "\n")
+    written += [out / SESSION_FILE, out / "run_dirs.txt"]
+    kept = {n for n in written_before(out) if (out / n).is_file()}
+    session["files"] = sorted(kept | {p.relative_to(out).as_posix() for p in written})
+    write_atomic(out / SESSION_FILE, json.dumps(session, indent=1) + "\n")
     write_atomic(out / "run_dirs.txt", "".join(f"{st.out}\n" for st in result.runs.values()))
-    written += [out / "ablate.json", out / "run_dirs.txt"]
     return written
 
 

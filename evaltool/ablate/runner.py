@@ -33,6 +33,7 @@ class AblateOptions:
     executor: ``local`` or ``ray``.
     address: a Ray cluster address (``HOST:PORT``), ``None``: a local Ray instance.
     force: start over in a run folder that holds another config's run.
+    overwrite: replace report files under ``out`` that no ablation session wrote.
     datasets_root, manifest_dir: where benchmarks are built / defined (``None``: the checkout's).
     build: build a missing split (else a missing split is an error saying how to build it).
     progress: show a progress bar on stderr.
@@ -47,6 +48,7 @@ class AblateOptions:
     executor: str = "local"
     address: str | None = None
     force: bool = False
+    overwrite: bool = False
     datasets_root: str | None = None
     manifest_dir: str | None = None
     build: bool = True
@@ -212,6 +214,19 @@ def _finalize(st: RunState) -> None:
     st.manifest["dataset"]["episodes_selected"] = len(selected)
 
 
+def _check_out(out: Path, tables, options: AblateOptions) -> None:
+    """Before any work: ``out`` is no input (a table file, the datasets root) and its report files that
+    no session wrote are not replaced without ``overwrite``."""
+    from evaltool.ablate.outputs import check_reports
+    from evaltool.io.outputs import check_output_dir
+    from evaltool.paths import datasets_root
+
+    inputs = [*(t.path for t in tables), datasets_root(options.datasets_root, manifests=options.manifest_dir)]
+    check_output_dir(out, inputs=inputs, what="--out")
+    if options.reports:
+        check_reports(out, tables, overwrite=options.overwrite)
+
+
 def run_ablations(table_paths: list[str | Path], options: AblateOptions | None = None) -> AblateResult:
     """Run every runnable row of the tables (resuming), write the run folders and the reports."""
     from evaltool.ablate.executors import EXECUTORS
@@ -229,11 +244,12 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     out = Path(options.out)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out exists and is not a folder: give a folder for run folders and reports", path=out)
+    tables = load_tables(list(table_paths))
+    _check_out(out, tables, options)  # before any worker starts or any file is written
     t0 = time.perf_counter()
     # the executor checks --address now, before any work (the local one refuses it, Ray's must answer);
     # the local executor's workers start now: they import the loop and open3d while the parent plans
     with run_exec(jobs=jobs, address=options.address) as executor:
-        tables = load_tables(list(table_paths))
         cells, runs, cell_run = plan(tables, options)
         for st in runs.values():
             _open(st, options)

@@ -34,6 +34,7 @@ from typing import Any
 
 from evaltool.ablate import vocabulary
 from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
+from evaltool.io.outputs import check_plain_name
 
 _TABLE_KEYS = {"table", "title", "base", "base_set", "splits", "metrics", "default", "paper_source", "rows", "notes"}
 _ROW_KEYS = {"name", "set", "run", "paper", "note"}
@@ -159,13 +160,16 @@ def load_table(path: str | Path) -> Table:
             raise ConfigError(f"missing key {key!r}", path=p)
     if not isinstance(doc["splits"], list) or not doc["splits"]:
         raise ConfigError("splits: expected a non-empty list of {benchmark, split, metrics}", path=p)
+    check_plain_name(doc["table"], key="table", path=p)  # the reports' file names (tables/<table>.md, ...)
     default_metrics = doc.get("metrics")
     splits = []
     for i, s in enumerate(doc["splits"]):
         if not isinstance(s, dict) or set(s) - _SPLIT_KEYS or "benchmark" not in s:
             raise ConfigError(f"splits[{i}]: expected {{benchmark, split, metrics}}", path=p)
         ms = s.get("metrics", default_metrics)
-        splits.append(SplitSpec(str(s["benchmark"]), str(s.get("split", "val_unseen")), _metrics(ms, p, f"splits[{i}].metrics")))
+        bench = check_plain_name(s["benchmark"], key=f"splits[{i}].benchmark", path=p)  # runs/<benchmark>.<split>/
+        split = check_plain_name(s.get("split", "val_unseen"), key=f"splits[{i}].split", path=p)
+        splits.append(SplitSpec(bench, split, _metrics(ms, p, f"splits[{i}].metrics")))
     splits_t = tuple(splits)
     base = doc.get("base") or {}
     if isinstance(base, str):
@@ -192,7 +196,7 @@ def load_table(path: str | Path) -> Table:
         bad = sorted(set(r) - _ROW_KEYS)
         if bad:
             raise ConfigError(f"unknown key {bad[0]!r}; valid keys: {', '.join(sorted(_ROW_KEYS))}", path=p, record=r["name"])
-        name = str(r["name"])
+        name = check_plain_name(r["name"], key=f"rows[{i}].name", path=p)
         if name in seen:
             raise ConfigError("duplicate row name", path=p, record=name)
         seen.add(name)

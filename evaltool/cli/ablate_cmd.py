@@ -31,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--address", metavar="HOST:PORT", help="Ray cluster address (default: start a local Ray instance)")
     p.add_argument("--out", default="reports/out", metavar="DIR", help="output root (default reports/out)")
     p.add_argument("--force", action="store_true", help="start over in run folders that hold another config's run")
+    p.add_argument("--overwrite", action="store_true", help="replace report files in --out that evaltool did not write")
     p.add_argument("--datasets-root", metavar="DIR", help="where benchmarks are built (default datasets/build)")
     p.add_argument("--manifest-dir", metavar="DIR", help="where benchmark manifests live (default datasets/)")
     p.add_argument("--no-build", action="store_true", help="do not build missing benchmark splits (error instead)")
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from evaltool.ablate.summary import format_session
 
     options = AblateOptions(out=args.out, episodes=args.episodes, jobs=args.jobs, executor=args.executor, address=args.address,
-                            force=args.force, build=not args.no_build,
+                            force=args.force, overwrite=args.overwrite, build=not args.no_build,
                             datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap,
                             examples=not args.no_examples)
     result = run_ablations(args.tables, options)
