@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
 
     require("logs", "evaltool import")
     from evaltool.errors import ConfigError
-    from evaltool.io.outputs import check_output_file, is_episode_log
+    from evaltool.io.outputs import check_output_file, check_plain_name, is_episode_log
     from evaltool.logs.importer import import_log
     from evaltool.logs.writer import LogConfig
 
@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     for flag, value in (("--sync-tolerance", args.sync_tolerance), ("--pose-tolerance", args.pose_tolerance)):
         if value is not None and not (math.isfinite(value) and value >= 0):
             raise ConfigError(f"{flag} = {value}: expected a finite number of seconds >= 0")
+    if args.episode_id is not None:  # a run replaying logs reads <log_dir>/<episode id>.mcap
+        check_plain_name(args.episode_id, key="--episode-id")
     profile_file = args.profile if args.profile and Path(args.profile).is_file() else None
     check_output_file(args.output, inputs=[args.src, profile_file], overwrite=args.overwrite, what="--output",
                       ours=is_episode_log)

@@ -41,7 +41,9 @@ def run(args: argparse.Namespace) -> int:
     from evaltool.scoring import ScoreOptions, score, score_files
 
     if args.per_episode:  # checked before any work: never an input, never someone else's file
-        check_output_file(args.per_episode, inputs=[args.run_dir, args.episodes, args.gt, *args.predictions],
+        kind, _, folder = args.distance.partition(":")  # graph:DIR, geodesic:SCENES_DIR read a folder
+        data = folder if kind in ("graph", "geodesic") and folder else None
+        check_output_file(args.per_episode, inputs=[args.run_dir, args.episodes, args.gt, *args.predictions, data],
                           overwrite=args.overwrite, what="--per-episode", ours=is_per_episode_jsonl)
     opts = ScoreOptions(
         distance=args.distance,

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError
+from evaltool.io.outputs import check_plain_name
 
 STYLES = ("r2r", "rxr")
 
@@ -133,6 +134,7 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         if key in doc and not isinstance(doc[key], str) and not (key == "generator_version" and isinstance(doc[key], (int, float))
                                                                  and not isinstance(doc[key], bool)):
             raise ConfigError(f"{key} must be text, got {doc[key]!r}", path=path)
+    check_plain_name(doc["name"], key="name", path=path)  # the benchmark's folder under the datasets root
     if doc["style"] not in STYLES:
         raise ConfigError(f"style must be one of {STYLES}, got {doc['style']!r}", path=path)
     if not isinstance(doc["splits"], dict) or not doc["splits"]:
@@ -140,6 +142,7 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
     splits: dict[str, SplitSpec] = {}
     for name, raw in doc["splits"].items():
         rec = f"split {name}"
+        check_plain_name(name, key="split name", path=path, record=rec)  # the split's folder
         if not isinstance(raw, dict):
             raise ConfigError("split must be a mapping", path=path, record=rec)
         bad = set(raw) - _SPLIT_KEYS

@@ -171,12 +171,18 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
     given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
     cfg = build_dataclass(RunConfig, given, base=cfg)
     _check_policy_config(cfg, path, given)
-    if cfg.out is not None:  # a run folder: never an existing file, never the config file
-        from evaltool.io.outputs import check_output_dir
+    from evaltool.io.outputs import check_output_dir, check_plain_name
+
+    for key in ("benchmark", "split"):  # folder names of the datasets root and of the default run folder
+        from_file = key not in given and path is not None
+        check_plain_name(getattr(cfg, key), key=key if from_file else f"--{key}", path=path if from_file else None)
+    if cfg.out is not None:  # a run folder: never an existing file, never an input (the config, the data)
+        from evaltool.paths import datasets_root
 
         where = "--out" if "out" in given else "out"
+        inputs = [path, cfg.scenes_dir, cfg.episodes_dir, datasets_root(cfg.datasets_root, manifests=cfg.manifest_dir)]
         try:
-            check_output_dir(cfg.out, inputs=[path], what=where)
+            check_output_dir(cfg.out, inputs=inputs, what=where)
         except ConfigError as exc:
             if "out" in given or path is None:
                 raise

@@ -87,8 +87,11 @@ def test_cli_bad_input_is_one_line(layout, tmp_path, capsys):
     assert "scenes dir is not a directory" in capsys.readouterr().err
     assert main([*base, "--benchmark", "gen-r2r", "--scenes-dir", str(scenes)]) == 2
     assert "scenes_dir / episodes_dir are for the real benchmarks" in capsys.readouterr().err
-    assert main([*base, "--benchmark", "r2r-ce", "--scenes-dir", str(scenes), "--episodes-dir", str(tmp_path)]) == 2
+    (tmp_path / "no-episodes").mkdir()
+    assert main([*base, "--benchmark", "r2r-ce", "--scenes-dir", str(scenes), "--episodes-dir", str(tmp_path / "no-episodes")]) == 2
     assert "episode file not found" in capsys.readouterr().err
+    assert main([*base, "--benchmark", "r2r-ce", "--scenes-dir", str(scenes), "--episodes-dir", str(tmp_path)]) == 2
+    assert "--out is also an input" in capsys.readouterr().err  # the run folder would lie inside the episodes folder
 
 
 def test_config_fields_are_validated(tmp_path):
