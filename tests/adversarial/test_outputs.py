@@ -51,7 +51,7 @@ def test_run_overwrite_keeps_a_raw_robot_recording(tiny, robot_mcap, tmp_path, c
     raw = _copy(robot_mcap, out / "episodes" / "robot.mcap")
     notes = out / "notes.txt"
     notes.write_text("mine")
-    guard = Unchanged(raw, notes, tiny[1])
+    guard = Unchanged(raw, notes, tiny[1] / "test-tiny")  # (the scene cache beside it may grow)
     code, _, err = run_cli(capsys, *_run_argv(tiny, out, "--record", "--overwrite"))
     assert code == 0, err
     guard.check()  # the recording and the notes are byte-identical, the datasets untouched
@@ -84,26 +84,17 @@ def test_run_out_inside_the_datasets_root_is_refused(tiny, tmp_path, capsys):
 
 
 @pytest.mark.bad_input("outputs", "run")
-def test_run_out_inside_the_scenes_dir_is_refused(tmp_path, capsys):
-    scans = tmp_path / "scans"
-    (scans / "mp3d").mkdir(parents=True)
-    (scans / "mp3d" / "README").write_text("my scans")
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, "run", "--benchmark", "r2r-ce", "--scenes-dir", scans, "--quiet",
-                           "--out", scans / "mp3d" / "run")
-    assert_error(code, err, "--out", "also an input", str(scans))
-    guard.check()
-
-
-@pytest.mark.bad_input("outputs", "run")
-def test_run_out_in_the_config_file_inside_the_episodes_dir_is_refused(tmp_path, capsys):
-    eps = tmp_path / "episodes"
-    (eps / "val_unseen").mkdir(parents=True)
+@pytest.mark.parametrize("where", ["scenes-dir-flag", "episodes-dir-in-the-config"])
+def test_run_out_inside_the_real_data_is_refused(where, tmp_path, capsys):
+    data = tmp_path / "data"
+    (data / "val_unseen").mkdir(parents=True)
+    (data / "val_unseen" / "README").write_text("my data")
+    key = "scenes_dir" if where.startswith("scenes") else "episodes_dir"
     cfg = tmp_path / "run.yaml"
-    cfg.write_text(f"benchmark: r2r-ce\nepisodes_dir: {eps}\nout: {eps / 'val_unseen' / 'run'}\n")
+    cfg.write_text(f"benchmark: r2r-ce\n{key}: {data}\nout: {data / 'val_unseen' / 'run'}\n")
     guard = Unchanged(tmp_path)
     code, _, err = run_cli(capsys, "run", "--config", cfg, "--quiet")
-    assert_error(code, err, cfg, "out = ", "also an input", str(eps))
+    assert_error(code, err, cfg, "out = ", "also an input", str(data))
     guard.check()
 
 
@@ -314,6 +305,13 @@ rows:
 """
 
 
+@pytest.fixture
+def table(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TABLE)
+    return path
+
+
 def _ablate(table, out, tiny, *extra):
     mdir, root, _ = tiny
     return ["ablate", table, "--out", out, "--manifest-dir", mdir, "--datasets-root", root, "--quiet", "--jobs", "1",
@@ -332,10 +330,8 @@ ABLATE_USER_FILES = {
 
 @pytest.mark.bad_input("outputs", "ablate")
 @pytest.mark.parametrize("case", sorted(ABLATE_USER_FILES))
-def test_ablate_keeps_a_users_file_in_out(case, tiny, tmp_path, capsys):
+def test_ablate_keeps_a_users_file_in_out(case, table, tiny, tmp_path, capsys):
     name = ABLATE_USER_FILES[case]
-    table = tmp_path / "tiny.yaml"
-    table.write_text(TABLE)
     out = tmp_path / "out"
     (out / name).parent.mkdir(parents=True, exist_ok=True)
     (out / name).write_text('{"mine": true}\n')
@@ -347,9 +343,7 @@ def test_ablate_keeps_a_users_file_in_out(case, tiny, tmp_path, capsys):
 
 
 @pytest.mark.bad_input("outputs", "ablate")
-def test_ablate_out_inside_the_datasets_root_is_refused(tiny, tmp_path, capsys):
-    table = tmp_path / "tiny.yaml"
-    table.write_text(TABLE)
+def test_ablate_out_inside_the_datasets_root_is_refused(table, tiny, tmp_path, capsys):
     guard = Unchanged(tmp_path, tiny[1])
     code, _, err = run_cli(capsys, *_ablate(table, tiny[1] / "reports", tiny))
     assert_error(code, err, "--out", "also an input", str(tiny[1]))
@@ -357,9 +351,7 @@ def test_ablate_out_inside_the_datasets_root_is_refused(tiny, tmp_path, capsys):
 
 
 @pytest.mark.bad_input("outputs", "ablate")
-def test_ablate_report_name_that_is_a_folder(tiny, tmp_path, capsys):
-    table = tmp_path / "tiny.yaml"
-    table.write_text(TABLE)
+def test_ablate_report_name_that_is_a_folder(table, tiny, tmp_path, capsys):
     out = tmp_path / "out"
     (out / "tables" / "tiny.tex").mkdir(parents=True)
     guard = Unchanged(tmp_path, tiny[1])
@@ -369,14 +361,12 @@ def test_ablate_report_name_that_is_a_folder(tiny, tmp_path, capsys):
 
 
 @pytest.mark.bad_input("outputs", "ablate")
-def test_ablate_replaces_only_with_overwrite_and_lists_what_it_wrote(tiny, tmp_path, capsys):
-    table = tmp_path / "tiny.yaml"
-    table.write_text(TABLE)
+def test_ablate_replaces_only_with_overwrite_and_lists_what_it_wrote(table, tiny, tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
     (out / "README.md").write_text("my readme\n")
     (out / "keep.txt").write_text("mine\n")
-    guard = Unchanged(table, out / "keep.txt", tiny[1])
+    guard = Unchanged(table, out / "keep.txt", tiny[1] / "test-tiny")
     code, _, err = run_cli(capsys, *_ablate(table, out, tiny, "--overwrite"))
     assert code == 0, err
     guard.check()
@@ -384,7 +374,7 @@ def test_ablate_replaces_only_with_overwrite_and_lists_what_it_wrote(tiny, tmp_p
     assert {"README.md", "ablate.json", "run_dirs.txt", "tables/tiny.md", "tables/tiny.csv"} <= set(session["files"])
     assert "keep.txt" not in session["files"]
     # a second session over the same folder recognises every file the first one wrote
-    guard = Unchanged(out / "keep.txt", tiny[1])
+    guard = Unchanged(out / "keep.txt", tiny[1] / "test-tiny")
     code, _, err = run_cli(capsys, *_ablate(table, out, tiny))
     assert code == 0, err
     guard.check()
