@@ -230,6 +230,8 @@ def build_datasets(
             if benchmark is not None:
                 raise ConfigError(f"benchmark {name!r} has no split {split!r}; splits: {', '.join(manifest.splits)}", path=manifest.source)
             continue
+        # the benchmark's folder (its name, a plain name) is no manifest: e.g. name `x.yaml` with --out = the manifests
+        check_output_dir(out / name, inputs=[m.source for m in manifests.values()], what=f"benchmark {name!r} folder")
         for spec in manifest.splits.values():
             if (split is None and spec.default) or spec.name == split:
                 results.append(build_split(manifest, spec, out, force=force))

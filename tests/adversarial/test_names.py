@@ -147,3 +147,12 @@ def test_plain_names_pass():
     for name in ("val_unseen", "gen-r2r", "+ progress tracking", "sparsenav, oracle decisions", "VLM-only (coarse)",
                  "frontier+front+sides", "12345", "n" * 128, "a..b"):
         assert plain_name_problem(name) is None, name
+
+
+@pytest.mark.bad_input("outputs", "datasets")
+def test_a_benchmark_folder_that_would_be_its_own_manifest(tmp_path, capsys):
+    mdir, path = _manifest(tmp_path, lambda d: d.__setitem__("name", "test-tiny.yaml"))
+    guard = Unchanged(tmp_path)
+    code, _, err = run_cli(capsys, "datasets", "--manifests", mdir, "build", "--out", mdir)
+    assert_error(code, err, path, "benchmark 'test-tiny.yaml' folder is also an input")
+    guard.check()
