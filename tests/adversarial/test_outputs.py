@@ -140,6 +140,24 @@ def test_a_manifest_listing_a_raw_recording_does_not_make_it_a_log_in_the_way(ro
 
 
 @pytest.mark.bad_input("outputs", "library")
+def test_overwrite_never_follows_a_manifest_out_of_its_folder(robot_mcap, tmp_path):
+    """A manifest listing ``../important.md``, a link to a file outside, or a log under a linked folder:
+    nothing outside the run folder is removed."""
+    from evaltool.runs.folder import RunFolder
+
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "important.md").write_text("mine")
+    (outside / "x.mcap").write_text("mine")
+    root = _folder_with(tmp_path, robot_mcap, ["manifest.json", "../outside/important.md", "link.md", "logs/x.mcap"])
+    (root / "link.md").symlink_to(outside / "important.md")
+    (root / "logs").symlink_to(outside)
+    guard = Unchanged(outside, root / "episodes", root / "notes.txt")
+    RunFolder(root, config_hash="h2", overwrite=True).close()
+    guard.check()
+
+
+@pytest.mark.bad_input("outputs", "library")
 def test_a_link_in_place_of_a_run_file_is_refused(tmp_path):
     from evaltool.errors import ConfigError
     from evaltool.runs.folder import RunFolder
