@@ -8,7 +8,6 @@ says it has no map). Drawing: :mod:`evaltool.reports.trajectory_plot`.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 
 from evaltool.data.pose import quaternion_to_heading
 from evaltool.errors import ConfigError, DataError, EvaltoolError
-from evaltool.io.outputs import check_output_dir
+from evaltool.io.outputs import check_output_dir, check_plain_name
 from evaltool.reports.trajectory_plot import (
     EpisodePicture,
     TopDownMap,
@@ -24,9 +23,6 @@ from evaltool.reports.trajectory_plot import (
     is_episode_picture,
 )
 from evaltool.runs.folder import TRAJECTORIES, read_manifest, read_per_episode, read_trajectories
-
-#: an episode id that becomes a file name: letters, digits, ``._-``, not starting with a dot
-_PLAIN = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,127}")
 
 
 def _run_config(root: Path, manifest: dict):
@@ -90,8 +86,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None, *, episodes: Se
     if limit is not None:
         chosen = chosen[:limit]
     for eid in chosen:
-        if not _PLAIN.fullmatch(eid):
-            raise DataError(f"episode id {eid!r} cannot be a file name (letters, digits, '._-' only)", path=root / TRAJECTORIES)
+        check_plain_name(eid, key="episode_id", path=root / TRAJECTORIES)
     target = root / "plots" if out is None else Path(out)
     check_output_dir(target, inputs=[root / n for n in (TRAJECTORIES, "per_episode.jsonl", "manifest.json")], what="--out")
     foreign = [target / f"{e}.png" for e in chosen if (target / f"{e}.png").exists() and not is_episode_picture(target / f"{e}.png")]
