@@ -6,7 +6,7 @@ Coordinates follow Habitat: y is up, heading 0 faces -Z, and heading grows turni
 
 from evaltool.data.episode import Episode, Goal, Instruction, LandmarkAnnotation, SubInstruction
 from evaltool.data.results import EpisodeResult, ScoreResult
-from evaltool.data.trajectory import Step, Trajectory
+from evaltool.data.trajectory import Trajectory
 
 __all__ = [
     "Episode",
@@ -15,7 +15,6 @@ __all__ = [
     "Instruction",
     "LandmarkAnnotation",
     "ScoreResult",
-    "Step",
     "SubInstruction",
     "Trajectory",
 ]

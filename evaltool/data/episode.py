@@ -97,8 +97,3 @@ class Episode:
     def goal_positions(self) -> np.ndarray:
         """(G, 3) array of goal positions."""
         return np.stack([np.asarray(g.position, dtype=float) for g in self.goals])
-
-    @property
-    def success_radius(self) -> float:
-        radius = self.goals[0].radius if self.goals else None
-        return 3.0 if radius is None else float(radius)

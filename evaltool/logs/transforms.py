@@ -87,11 +87,6 @@ T_HABITAT_FROM_ROS = make_T(R_HABITAT_FROM_ROS, np.zeros(3))
 R_BODY_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
-def ros_pose_to_habitat(T_ros_world_x) -> np.ndarray:
-    """(..., 4, 4) poses in a ROS z-up world -> the same poses in the Habitat world (frames unchanged)."""
-    return T_HABITAT_FROM_ROS @ np.asarray(T_ros_world_x, dtype=float)
-
-
 def yaw_of_ros_pose(T) -> np.ndarray:
     """Heading (rad) of ROS body poses: yaw about z-up; equals the Habitat heading (see evaltool.data.pose)."""
     T = np.asarray(T, dtype=float)
