@@ -95,10 +95,6 @@ class RealSource:
     missing: dict[str, list[str]] = field(default_factory=dict)
     report: dict[str, Any] = field(default_factory=dict)
 
-    @property
-    def skipped_ids(self) -> list[str]:
-        return [e for ids in self.missing.values() for e in ids]
-
     def select(self, episode_ids: tuple[str, ...] = (), limit: int | None = None) -> list[Episode]:
         """The episodes to run: the given ids (in split order) or all, those with a scan, then ``limit``.
 

@@ -108,14 +108,6 @@ class _Box(NamedTuple):
         return cls(0, 0, 0, 0)
 
     @classmethod
-    def around_cells(cls, cells: np.ndarray) -> _Box:
-        """The smallest window holding the (N, 2) ``(row, col)`` cells."""
-        if len(cells) == 0:
-            return cls.empty()
-        lo, hi = cells.min(axis=0), cells.max(axis=0)
-        return cls(int(lo[0]), int(hi[0]) + 1, int(lo[1]), int(hi[1]) + 1)
-
-    @classmethod
     def around_pixels(cls, pts: np.ndarray, scale: int, shape) -> _Box:
         """The window (clipped to ``shape``) holding (N, 2) fixed-point ``(x, y)`` pixel coordinates
         (``scale`` units per pixel), with a margin of two cells."""
