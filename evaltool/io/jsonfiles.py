@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import re
 import zlib
 from pathlib import Path
 from typing import Any
@@ -44,55 +43,99 @@ def _decode(data: bytes, path: Path) -> str:
         raise DataError(f"not UTF-8 text (byte {exc.start}); is this a JSON file?", path=path) from None
 
 
+class DuplicateKeyError(json.JSONDecodeError):
+    """A key given twice in one JSON object (``json`` would keep the last silently); ``pos`` is the
+    start of that object."""
+
+    def __init__(self, key: str, doc: str = "", pos: int = 0):
+        super().__init__(f"duplicate key {key!r} in this object (JSON keeps only the last)", doc, pos)
+        self.key = key
+
+
 def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     out = dict(pairs)
     if len(out) != len(pairs):
         seen: set[str] = set()
         for key, _ in pairs:
             if key in seen:
-                raise _DuplicateKey(key)
+                raise DuplicateKeyError(key)
             seen.add(key)
     return out
 
 
-class _DuplicateKey(ValueError):
-    def __init__(self, key: str):
-        super().__init__(key)
-        self.key = key
+def _duplicate_position(text: str) -> tuple[str, int]:
+    """The first duplicated key and the start of its object, from a second (pure-Python, slower)
+    parse that knows where each object starts; only run once the fast parse found a duplicate."""
+    import json.decoder
+    import json.scanner
+
+    decoder = json.JSONDecoder(object_pairs_hook=_reject_duplicates)
+
+    def parse_object(s_and_end, *args, **kwargs):
+        try:
+            return json.decoder.JSONObject(s_and_end, *args, **kwargs)
+        except DuplicateKeyError as exc:
+            if not exc.doc:
+                raise DuplicateKeyError(exc.key, s_and_end[0], s_and_end[1] - 1) from None
+            raise
+
+    decoder.parse_object = parse_object
+    decoder.scan_once = json.scanner.py_make_scanner(decoder)
+    try:
+        decoder.decode(text)
+    except DuplicateKeyError as exc:
+        return exc.key, exc.pos
+    return "", 0
 
 
-# a key followed by a list of objects: the top-level entries of prediction files ``{"id": [{...}, ...]}``
-_ENTRY_KEY = re.compile(r'"[^"\\]*"\s*:\s*\[\s*\{')
+def loads(text: str) -> Any:
+    """``json.loads`` that refuses what it would otherwise read silently or crash on: a duplicate key
+    (``DuplicateKeyError``, with the position of its object), a document nested too deeply, a number
+    beyond Python's digit limit; each is a ``json.JSONDecodeError``, so one handler covers them all.
+    A leading byte-order mark is skipped."""
+    if text[:1] == "\ufeff":
+        text = text[1:]
+    try:
+        return json.loads(text, object_pairs_hook=_reject_duplicates)
+    except DuplicateKeyError:
+        key, pos = _duplicate_position(text)
+        raise DuplicateKeyError(key, text, pos) from None
+    except RecursionError:
+        raise json.JSONDecodeError("nested too deeply to read", text, 0) from None
+    except json.JSONDecodeError:
+        raise
+    except ValueError as exc:  # an integer literal beyond sys.get_int_max_str_digits()
+        if "digits" not in str(exc):
+            raise
+        raise json.JSONDecodeError("a number too long to read (over 4300 digits)", text, 0) from None
 
 
-def _entry_count(text: str, expected: int) -> int:
-    """How many ``"key": [{`` entries the text holds: ``[{`` counted directly (compact or default
-    ``json.dumps`` output), the regex where that undercounts (pretty-printed files)."""
-    quick = text.count("[{")
-    return quick if quick >= expected else len(_ENTRY_KEY.findall(text))
+def _problem(exc: json.JSONDecodeError, text: str) -> str:
+    if isinstance(exc, DuplicateKeyError):
+        return f"duplicate key {exc.key!r} in the object at line {exc.lineno} column {exc.colno} (JSON keeps only the last)"
+    if exc.pos == 0 and exc.msg.startswith(("nested", "a number")):
+        return exc.msg
+    where = "unexpected end of data (truncated file?)" if exc.pos >= len(text.rstrip()) else exc.msg
+    return f"invalid JSON at line {exc.lineno} column {exc.colno}: {where}"
 
 
-def load_json(path: str | Path, *, reject_duplicate_keys: bool = False, entry_marker: str | None = None) -> Any:
+def parse_json(text: str, path: str | Path, *, record: object | None = None) -> Any:
+    """``text`` (read from ``path``) parsed by :func:`loads`; any problem is one DataError naming the
+    file (and ``record``, e.g. a line of a JSON-lines file)."""
+    try:
+        return loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataError(_problem(exc, text), path=path, record=record) from None
+
+
+def load_json(path: str | Path, *, reject_duplicate_keys: bool = True, entry_marker: str | None = None) -> Any:
     """Parse a JSON (or gzipped JSON) file; errors name the file, line and column.
 
-    ``reject_duplicate_keys``: a top-level key given twice is an error (``json`` would keep the last
-    silently). The check counts ``"key": [{`` entries in the text (fast) and re-parses with a
-    duplicate-refusing hook only when there are more than the parsed object holds. ``entry_marker``:
-    count this text (e.g. ``'"locations"'``, once per gt entry) instead of ``"key": [{``.
+    A key given twice in any object is always an error (``json`` would keep the last silently); the
+    two keyword arguments are accepted for older callers and change nothing.
     """
     p = Path(path)
-    text = _decode(read_bytes(p), p)
-    try:
-        data = json.loads(text)
-        count = (lambda: text.count(entry_marker)) if entry_marker else (lambda: _entry_count(text, len(data)))
-        if reject_duplicate_keys and isinstance(data, dict) and count() > len(data):
-            json.loads(text, object_pairs_hook=_reject_duplicates)
-        return data
-    except _DuplicateKey as exc:
-        raise DataError(f"duplicate key {exc.key!r}", path=p) from None
-    except json.JSONDecodeError as exc:
-        where = "unexpected end of data (truncated file?)" if exc.pos >= len(text.rstrip()) else exc.msg
-        raise DataError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {where}", path=p) from None
+    return parse_json(_decode(read_bytes(p), p), p)
 
 
 def load_json_lines(path: str | Path) -> list[tuple[int, Any]]:
@@ -104,20 +147,27 @@ def load_json_lines(path: str | Path) -> list[tuple[int, Any]]:
         if not line.strip():
             continue
         try:
-            out.append((lineno, json.loads(line)))
+            out.append((lineno, loads(line)))
+        except DuplicateKeyError as exc:
+            raise DataError(f"line {lineno}: duplicate key {exc.key!r} (JSON keeps only the last)", path=p) from None
         except json.JSONDecodeError as exc:
             raise DataError(f"invalid JSON at line {lineno} column {exc.colno}: {exc.msg}", path=p) from None
     return out
 
 
 def write_json(path: str | Path, obj: Any, *, indent: int | None = None) -> Path:
-    """Write JSON, gzipped when the name ends in ``.gz`` (deterministic: mtime 0)."""
+    """Write JSON atomically (nothing half-written on a failure), gzipped when the name ends in
+    ``.gz`` (deterministic: mtime 0)."""
+    import io
+
+    from evaltool.io.files import write_atomic
+
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     data = json.dumps(obj, indent=indent, allow_nan=False).encode("utf-8")
     if p.suffix == ".gz":
-        with open(p, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as fh:
+        buf = io.BytesIO()
+        with gzip.GzipFile(filename="", mode="wb", fileobj=buf, mtime=0) as fh:
             fh.write(data)
-    else:
-        p.write_bytes(data)
-    return p
+        data = buf.getvalue()
+    return write_atomic(p, data)
