@@ -68,3 +68,48 @@ class PerceptionError(EvaltoolError):
 
 class VLMError(EvaltoolError):
     """A VLM request that failed (transport, HTTP status, retries exhausted) or a replay-only cache miss."""
+
+
+class FileSystemError(EvaltoolError):
+    """A file-system operation that failed (permission, disk full, a path too long, a symlink loop, a
+    file where a folder is needed, ...): the path and what happened, in one line."""
+
+    #: errno -> what to say (and, where there is one, what to do)
+    HINTS = {
+        "ENOSPC": "no space left on the device; free some space and rerun",
+        "EDQUOT": "disk quota exceeded; free some space and rerun",
+        "EACCES": "permission denied",
+        "EPERM": "operation not permitted",
+        "EROFS": "read-only file system; choose a writable path",
+        "ENAMETOOLONG": "file name or path too long",
+        "ELOOP": "too many levels of symbolic links (a symlink loop?)",
+        "ENOTDIR": "a part of the path is a file, not a folder",
+        "EISDIR": "is a folder, expected a file",
+        "ENOENT": "no such file or folder",
+        "EEXIST": "already exists",
+        "ENOTEMPTY": "folder not empty",
+        "EMFILE": "too many open files",
+        "EIO": "input/output error (a failing disk or network file system?)",
+    }
+
+    @classmethod
+    def from_os_error(cls, exc: OSError) -> FileSystemError:
+        """The error of ``exc``, naming its path(s) and what happened."""
+        import errno as _errno
+
+        name = _errno.errorcode.get(exc.errno or 0, "")
+        what = cls.HINTS.get(name) or (exc.strerror or str(exc) or type(exc).__name__).lower()
+        path = exc.filename
+        if path is not None and exc.filename2 is not None:
+            path = f"{exc.filename} -> {exc.filename2}"
+        return cls(what, path=path)
+
+    @classmethod
+    def from_symlink_loop(cls, exc: RuntimeError) -> FileSystemError | None:
+        """pathlib's ``RuntimeError('Symlink loop from ...')`` (Python < 3.13) as this error; ``None``
+        for any other RuntimeError."""
+        text = str(exc)
+        prefix = "Symlink loop from "
+        if not text.startswith(prefix):
+            return None
+        return cls(cls.HINTS["ELOOP"], path=text[len(prefix):].strip("'\""))

@@ -7,7 +7,7 @@ import importlib
 import sys
 
 from evaltool import __version__
-from evaltool.errors import EvaltoolError
+from evaltool.errors import EvaltoolError, FileSystemError
 
 #: command modules, in the order ``evaltool --help`` lists them
 COMMANDS: tuple[str, ...] = (
@@ -47,9 +47,18 @@ def main(argv: list[str] | None = None) -> int:
     except EvaltoolError as exc:
         if args.debug:
             raise
-        message = " ".join(exc.format().split())  # always one line, whatever a library's text holds
-        print(f"evaltool {args.command}: error: {message}", file=sys.stderr)
-        return 2
+        return _error_line(args.command, exc)
+    except BrokenPipeError:
+        return 0
+    except OSError as exc:  # the one place a file-system failure becomes the user's line
+        if args.debug:
+            raise
+        return _error_line(args.command, FileSystemError.from_os_error(exc))
+    except RuntimeError as exc:  # pathlib's symlink loop (Python < 3.13); any other RuntimeError is a bug
+        err = FileSystemError.from_symlink_loop(exc)
+        if err is None or args.debug:
+            raise
+        return _error_line(args.command, err)
     except ModuleNotFoundError as exc:  # an optional package imported deeper than the command's own check
         from evaltool.extras import missing_extra
 
@@ -61,8 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"evaltool {args.command}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
+
+
+def _error_line(command: str, exc: EvaltoolError) -> int:
+    message = " ".join(exc.format().split())  # always one line, whatever a library's text holds
+    print(f"evaltool {command}: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -71,8 +71,10 @@ def run(args: argparse.Namespace) -> int:
         result = score_files(args.episodes, args.gt, args.predictions, opts, prediction_format=args.prediction_format)
     if args.per_episode:
         out = Path(args.per_episode)
+        from evaltool.io.files import write_atomic
+
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(per_episode_jsonl(result.per_episode))
+        write_atomic(out, per_episode_jsonl(result.per_episode))
     text = format_result(result, args.format)
     if args.run_dir:
         from evaltool.logs.scoring import perception_summary

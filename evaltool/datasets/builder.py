@@ -88,7 +88,9 @@ def read_build_report(path: Path) -> dict[str, Any]:
 
 def _read_sidecar_stamp(side: Path) -> Any:
     try:
-        doc = json.loads(side.read_text())
+        from evaltool.io.jsonfiles import loads
+
+        doc = loads(side.read_text())
     except (OSError, ValueError):
         return None  # unreadable: regenerate the scene (the builder wrote it)
     return doc.get("generator") if isinstance(doc, dict) else None
@@ -193,7 +195,9 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
         "seconds": round(time.perf_counter() - t0, 2),
         "files": {"episodes": ep_path.name, "gt": gt_path.name, "scenes_root": str(bench_dir / "scenes")},
     }
-    report_path.write_text(json.dumps(report, indent=1) + "\n")
+    from evaltool.io.files import write_atomic
+
+    write_atomic(report_path, json.dumps(report, indent=1) + "\n")
     return SplitBuild(manifest.name, spec.name, ep_path, gt_path, True, report)
 
 

@@ -156,12 +156,10 @@ def _write(result: ReplayResult, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     doc = result.to_json()
     doc["end_time"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    tmp = out_dir / (RESULT_FILE + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
-    tmp.replace(out_dir / RESULT_FILE)
-    with open(out_dir / ROWS_FILE, "w") as f:
-        for r in result.rows:
-            f.write(json.dumps(r, allow_nan=False, default=_plain) + "\n")
+    from evaltool.io.files import write_atomic
+
+    write_atomic(out_dir / ROWS_FILE, "".join(json.dumps(r, allow_nan=False, default=_plain) + "\n" for r in result.rows))
+    write_atomic(out_dir / RESULT_FILE, json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
     result.out_dir = out_dir
 
 

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import ConfigError, DataError
+from evaltool.io.files import write_atomic  # noqa: F401 - the run folder's writer (re-exported)
+from evaltool.io.jsonfiles import load_json, loads
 
 #: bump when the run folder's files change meaning
 RUN_SCHEMA_VERSION = 1
@@ -46,16 +48,6 @@ PER_EPISODE = "per_episode.jsonl"
 SUMMARY = "summary.json"
 EPISODES_DIR = "episodes"
 _RUN_FILES = (PREDICTIONS, TRAJECTORIES, PER_EPISODE, SUMMARY)
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename it over ``path``."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def canonical_hash(obj: Any) -> str:
@@ -125,7 +117,7 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
             continue
         last = i == len(lines) - 1  # no newline after it: the write was cut short
         try:
-            rec = json.loads(line)
+            rec = loads(line)
         except json.JSONDecodeError as exc:
             if last:
                 break
@@ -143,10 +135,7 @@ def read_manifest(root: Path) -> dict[str, Any] | None:
     path = Path(root) / MANIFEST
     if not path.is_file():
         return None
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=path) from None
+    doc = load_json(path)
     if not isinstance(doc, dict):
         raise DataError("expected a JSON object", path=path)
     return doc
@@ -226,7 +215,7 @@ class RunFolder:
         preds: dict[str, Any] = {}
         if (self.root / PREDICTIONS).is_file():
             try:
-                preds = json.loads((self.root / PREDICTIONS).read_text())
+                preds = loads((self.root / PREDICTIONS).read_text())
             except json.JSONDecodeError:
                 preds = {}  # rebuilt below from the trajectories
         for row in rows:

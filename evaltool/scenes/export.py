@@ -50,7 +50,9 @@ def export_scene(scene: Scene, path: str | Path, *, extra: dict[str, Any] | None
     """Write ``path`` (GLB) and its sidecar; return both paths. ``extra`` goes into the sidecar."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(scene_to_glb_bytes(scene))
+    from evaltool.io.files import write_atomic
+
+    write_atomic(path, scene_to_glb_bytes(scene))
     side = sidecar_path(path)
-    side.write_text(json.dumps(sidecar_dict(scene, extra=extra), indent=1, sort_keys=False) + "\n")
+    write_atomic(side, json.dumps(sidecar_dict(scene, extra=extra), indent=1, sort_keys=False) + "\n")
     return path, side

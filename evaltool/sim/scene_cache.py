@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import os
 import pickle
 import re
 import zipfile
@@ -97,10 +96,10 @@ class _SceneUnpickler(pickle.Unpickler):
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
+    from evaltool.io.files import write_atomic
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    write_atomic(path, data)
 
 
 def _npz_bytes(**arrays) -> bytes:

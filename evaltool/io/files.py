@@ -1,0 +1,54 @@
+"""Writing a file so that a failure leaves nothing half-written: the one atomic writer.
+
+The data goes to a temporary file beside the target, is flushed to disk, and is renamed over the
+target; on any failure (disk full, permission, a path too long, ...) the temporary file is removed,
+the target is as it was, and the error is one :class:`FileSystemError` naming the target.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from evaltool.errors import FileSystemError
+
+
+@contextlib.contextmanager
+def naming(path: str | Path) -> Iterator[None]:
+    """Any ``OSError`` inside the block becomes a FileSystemError naming ``path`` where the error
+    names no file itself (a ``write`` that hits a full disk names none)."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None:
+            exc.filename = str(path)
+        raise FileSystemError.from_os_error(exc) from None
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """Write ``data`` (text is UTF-8) to ``path`` atomically; returns the path. A target that exists
+    and is not a regular file (``/dev/stdout``, a pipe) is written in place, never replaced."""
+    p = Path(path)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    if p.exists() and not p.is_file():
+        with naming(p), open(p, "wb") as fh:
+            fh.write(raw)
+        return p
+    tmp = p.with_name(f".{p.name[:200]}.{os.getpid()}.tmp")  # short enough wherever the target's name fits
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(raw)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if isinstance(exc, OSError):
+            if exc.filename in (None, str(tmp)):  # the temporary file is ours: name the target
+                exc.filename, exc.filename2 = str(p), None
+            raise FileSystemError.from_os_error(exc) from None
+        raise
+    return p
