@@ -67,15 +67,15 @@ def scaling_report(root: str, rounds: int) -> str:
     the pool would reach with no start-up and no tail, and the measured ratio's share of it is the
     pool's efficiency. Under the defaults that bound is below 2x: one job casts rays on every core.
     """
-    import json
     from pathlib import Path
 
     from evaltool.errors import ConfigError
+    from evaltool.io.jsonfiles import loads
 
     def timing(name: str) -> dict:
         path = Path(root) / name / "ablate.json"
         try:
-            return json.loads(path.read_text())["timing"]
+            return loads(path.read_text())["timing"]
         except (OSError, ValueError, KeyError) as e:
             raise ConfigError(f"{path}: no session timing ({e.__class__.__name__}); run make ablations-scaling") from None
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import DataError, LogError
+from evaltool.io.jsonfiles import loads
 from evaltool.logs import schemas as S
 
 #: how the active sub-instruction of the truth is defined (logged in the log's records)
@@ -244,7 +245,7 @@ def load_sidecar(path: str | Path, steps: Mapping[int, int] | None = None) -> Tr
     """
     p = Path(path)
     try:
-        doc = json.loads(p.read_text())
+        doc = loads(p.read_text())
     except OSError as exc:
         raise DataError(f"cannot read the truth sidecar ({exc.strerror})", path=p) from None
     except json.JSONDecodeError as exc:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections import Counter
 from collections.abc import Sequence
@@ -156,10 +155,9 @@ def load_run_data(run_dir: str | Path, episodes: Sequence[str] | None = None) ->
         rows = {e: rows[e] for e in episodes}
     summary = {}
     if (d / SUMMARY).is_file():
-        try:
-            summary = json.loads((d / SUMMARY).read_text())
-        except json.JSONDecodeError as exc:
-            raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=d / SUMMARY) from None
+        from evaltool.io.jsonfiles import load_json
+
+        summary = load_json(d / SUMMARY)
     cfg = manifest.get("config") or {}
     ds = manifest.get("dataset") or {}
     definition = {

@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -57,10 +56,9 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
     summary = read_summary(path)
     manifest: dict[str, Any] = {}
     if (d / MANIFEST_FILE).is_file():
-        try:
-            manifest = json.loads((d / MANIFEST_FILE).read_text())
-        except json.JSONDecodeError as exc:
-            raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=d / MANIFEST_FILE) from None
+        from evaltool.io.jsonfiles import load_json
+
+        manifest = load_json(d / MANIFEST_FILE)
         if not isinstance(manifest, dict):
             raise DataError("not a run manifest: expected a JSON object", path=d / MANIFEST_FILE)
     name = d.name

@@ -125,12 +125,13 @@ def with_perception(summary_json: str, rows_path: Path, n_boot: int = 1000) -> s
     ``stats.perception`` block (rows of earlier, resumed sessions included); unchanged without any."""
     import json
 
+    from evaltool.io.jsonfiles import loads
     from evaltool.metrics.perception import from_block, summarize
 
     eps = []
     if Path(rows_path).is_file():
         for line in Path(rows_path).read_text().splitlines():
-            row = json.loads(line) if line.strip() else {}
+            row = loads(line) if line.strip() else {}
             block = (row.get("stats") or {}).get("perception")
             if block is not None:
                 eps.append(from_block(row["episode_id"], block))

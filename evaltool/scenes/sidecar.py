@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import SceneError
+from evaltool.io.jsonfiles import loads
 from evaltool.scenes.scene import Scene, SceneObject
 
 SIDECAR_FORMAT = "evaltool-scene-objects"
@@ -60,7 +61,7 @@ def read_sidecar(path: str | Path) -> dict[str, Any]:
     """
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
+        doc = loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise SceneError(f"cannot read objects sidecar: {exc}", path=path) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("objects"), list):
