@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -133,12 +134,31 @@ def _paper(value: Any, splits: tuple[SplitSpec, ...], path: Path, row: str) -> d
     for key, values in groups.items():
         if not isinstance(values, dict):
             raise ConfigError(f"paper[{key}]: expected {{metric: value}}", path=path, record=row)
-        for m, v in values.items():
-            if not isinstance(v, (int, float)) or isinstance(v, bool):
-                raise ConfigError(f"paper.{m} = {v!r}: expected a number (rates as fractions, metres)", path=path, record=row)
         _metrics(list(values), path, f"row {row!r} paper")
+        for m, v in values.items():
+            _paper_value(m, v, path, row)
         out[key] = {m: float(v) for m, v in values.items()}
     return out
+
+
+#: the row metrics (beside the registry's) that are rates, fractions in [0, 1]
+_ROW_RATES = ("trigger_precision", "trigger_recall")
+
+
+def _paper_value(metric: str, value: Any, path: Path, row: str) -> None:
+    """A paper value: a finite number, a rate as a fraction in [0, 1], a distance or count >= 0."""
+    from evaltool.metrics.registry import METRICS
+
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise ConfigError(f"paper.{metric} = {value!r}: expected a number (rates as fractions, metres)", path=path, record=row)
+    if not math.isfinite(value):
+        raise ConfigError(f"paper.{metric} = {value!r}: expected a finite number", path=path, record=row)
+    rate = metric in _ROW_RATES or (metric in METRICS and METRICS.get(metric).is_rate)
+    if rate and not 0.0 <= value <= 1.0:
+        hint = f" ({value:g} % is {value / 100:g})" if 1.0 < value <= 100.0 else ""
+        raise ConfigError(f"paper.{metric} = {value!r}: a rate must be a fraction in [0, 1]{hint}", path=path, record=row)
+    if not rate and value < 0:
+        raise ConfigError(f"paper.{metric} = {value!r}: expected a value >= 0", path=path, record=row)
 
 
 def load_table(path: str | Path) -> Table:
@@ -147,7 +167,9 @@ def load_table(path: str | Path) -> Table:
 
     p = Path(path)
     if not p.is_file():
-        raise ConfigError("no such table file", path=p)
+        from evaltool.io.files import why_missing
+
+        raise ConfigError(why_missing(p, "no such table file"), path=p)
     doc = load_yaml(p, "the ablation table")
     if not isinstance(doc, dict):
         raise ConfigError("expected a mapping (table, splits, rows, ...)", path=p)
@@ -157,6 +179,7 @@ def load_table(path: str | Path) -> Table:
     for key in ("table", "splits", "rows", "default"):
         if key not in doc:
             raise ConfigError(f"missing key {key!r}", path=p)
+    _check_texts(doc, p)
     if not isinstance(doc["splits"], list) or not doc["splits"]:
         raise ConfigError("splits: expected a non-empty list of {benchmark, split, metrics}", path=p)
     default_metrics = doc.get("metrics")
@@ -206,6 +229,27 @@ def load_table(path: str | Path) -> Table:
     notes = doc.get("notes") or []
     return Table(p, str(doc["table"]), str(doc.get("title") or doc["table"]), base, splits_t, str(doc["default"]),
                  tuple(rows), str(doc.get("paper_source") or ""), tuple(str(n) for n in notes))
+
+
+def _check_texts(doc: dict[str, Any], path: Path) -> None:
+    """The table's text fields are text: a null or a boolean (``default: no`` in YAML 1.1, an empty
+    ``name:``) is refused with the fix instead of becoming the name ``'None'`` or ``'True'``."""
+    from evaltool.agent.configs import text_value
+
+    for key in ("table", "default", "title", "paper_source"):
+        if key in doc and (key in ("table", "default") or doc[key] is not None):
+            text_value(doc[key], key, path)
+    notes = doc.get("notes")
+    if notes is not None and not isinstance(notes, list):
+        raise ConfigError(f"notes: expected a list of text, found {type(notes).__name__}", path=path)
+    for i, note in enumerate(notes or []):
+        text_value(note, f"notes[{i}]", path)
+    for group, keys in (("splits", ("benchmark", "split")), ("rows", ("name", "note"))):
+        entries = doc.get(group)
+        for i, entry in enumerate(entries if isinstance(entries, list) else []):
+            for key in keys:
+                if isinstance(entry, dict) and key in entry and (key != "note" or entry[key] is not None):
+                    text_value(entry[key], f"{group}[{i}].{key}", path)
 
 
 def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
@@ -288,7 +332,7 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
     missing = _check_vocabulary(policy_cls, mapping, table, row)
     if missing:
         return Missing(table.id, row.name, split, "; ".join(missing))
-    cfg = build_dataclass(RunConfig, _episode_ids(mapping), path=table.path, where=f"rows[{row.name}]")
+    cfg = build_dataclass(RunConfig, _episode_ids(mapping, path=table.path), path=table.path, where=f"rows[{row.name}]")
     try:
         make_policy(cfg.policy, cfg.policy_mapping())
     except ConfigError as exc:  # a bad value (a nested config's range, settings refused together): a typo

@@ -20,6 +20,29 @@ from evaltool.errors import ConfigError
 _SCALARS = (bool, int, float, str)
 
 
+#: words YAML 1.1 read as booleans; the YAML 1.2 reader keeps them as text
+YAML11_BOOLEANS = frozenset({"yes", "no", "on", "off", "y", "n"})
+
+
+def not_text_hint(value: Any) -> str:
+    """What to write instead when text is expected and YAML gave a null or a boolean."""
+    if value is None:
+        return "expected text, found null (YAML reads an empty value, ~ and null as null): write the text, quoted"
+    return f"expected text, found the boolean {str(value).lower()}: quote it ('{str(value).lower()}') if you mean the word"
+
+
+def text_value(value: Any, where: str, path=None, record: object | None = None) -> str:
+    """``value`` as text: a string, or a number as YAML read it (``2024``); a null or a boolean is
+    refused with the fix (what a plain ``str()`` would silently turn into ``'None'`` or ``'True'``)."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return str(value)
+    if value is None or isinstance(value, bool):
+        raise ConfigError(f"{where}: {not_text_hint(value)}", path=path, record=record)
+    raise ConfigError(f"{where} = {value!r}: expected text", path=path, record=record)
+
+
 def _check_scalar(tp: type, value: Any, where: str, path) -> Any:
     if tp is float and isinstance(value, (int, float)) and not isinstance(value, bool):
         if not math.isfinite(value):
@@ -29,6 +52,10 @@ def _check_scalar(tp: type, value: Any, where: str, path) -> Any:
         return value
     if tp in (bool, str) and isinstance(value, tp):
         return value
+    if tp is str and (value is None or isinstance(value, bool)):
+        raise ConfigError(f"{where} = {value!r}: {not_text_hint(value)}", path=path)
+    if tp is bool and isinstance(value, str) and value.lower() in YAML11_BOOLEANS:
+        raise ConfigError(f"{where} = {value!r}: expected true or false (yes/no/on/off are text in YAML 1.2)", path=path)
     raise ConfigError(f"{where} = {value!r}: expected {tp.__name__}", path=path)
 
 

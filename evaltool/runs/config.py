@@ -167,8 +167,8 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
     are ignored, a ``record`` mapping merges into the file's)."""
     cfg = RunConfig()
     if path is not None:
-        cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path))), path=path)
-    given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
+        cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path)), path=path), path=path)
+    given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None}, where="--episodes")
     cfg = build_dataclass(RunConfig, given, base=cfg)
     _check_policy_config(cfg, path, given)
     if cfg.out is not None:  # a run folder: never an existing file, never the config file
@@ -203,11 +203,14 @@ def _check_policy_config(cfg: RunConfig, path: str | Path | None, given: Mapping
         build_dataclass(cls.Config, mapping, path=path, where="policy_config")
 
 
-def _episode_ids(doc: dict[str, Any]) -> dict[str, Any]:
-    """``episodes`` as a list of id strings: ``"1,2"`` and YAML integers are accepted."""
+def _episode_ids(doc: dict[str, Any], *, path: str | Path | None = None, where: str = "episodes") -> dict[str, Any]:
+    """``episodes`` as a list of id strings: ``"1,2"`` and YAML integers are accepted; a given but
+    empty list selects nothing, and is refused (leaving the key out runs every episode)."""
     ids = doc.get("episodes")
     if isinstance(ids, str):
         ids = [e.strip() for e in ids.split(",") if e.strip()]
+    if "episodes" in doc and isinstance(ids, (list, tuple)) and not ids:
+        raise ConfigError(f"{where}: an empty list selects no episode; leave it out to run every episode", path=path)
     if isinstance(ids, (list, tuple)):
         doc = {**doc, "episodes": [str(e) if isinstance(e, int) and not isinstance(e, bool) else e for e in ids]}
     return doc
