@@ -124,7 +124,6 @@ def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path, *, fo
 def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *, force: bool = False) -> SplitBuild:
     """Build (or reuse) one split."""
     from evaltool.datasets.episodes import scene_episodes
-    from evaltool.io.vlnce import write_episodes, write_gt
     from evaltool.sim.navigable import compute_navigable_map
     from evaltool.sim.presets import get_preset
 
@@ -166,8 +165,6 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
         per_scene.append({"scene_id": scene.scene_id, "seed": int(seed), "episodes": len(got.episodes),
                           "candidates": got.candidates, "navigable_area_m2": round(navmap.area, 2),
                           "objects": len(scene.objects), "seconds": round(time.perf_counter() - ts, 2)})
-    write_episodes(ep_path, episodes)
-    write_gt(gt_path, gt)
     geo = np.array([e.info["geodesic_distance"] for e in episodes]) if episodes else np.zeros(0)
     subs = np.array([len(e.sub_instructions) for e in episodes]) if episodes else np.zeros(0)
     from evaltool.scenes.generator import GENERATOR_VERSION
@@ -195,10 +192,27 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
         "seconds": round(time.perf_counter() - t0, 2),
         "files": {"episodes": ep_path.name, "gt": gt_path.name, "scenes_root": str(bench_dir / "scenes")},
     }
-    from evaltool.io.files import write_atomic
-
-    write_atomic(report_path, json.dumps(report, indent=1) + "\n")
+    _write_split(ep_path, gt_path, report_path, episodes, gt, report)
     return SplitBuild(manifest.name, spec.name, ep_path, gt_path, True, report)
+
+
+def _write_split(ep_path: Path, gt_path: Path, report_path: Path, episodes: list, gt: dict, report: dict) -> None:
+    """The split's three files, the report last; a failure (a full disk) removes all three, so
+    that the rerun builds the split again instead of finding files without a report."""
+    import contextlib
+
+    from evaltool.io.files import write_atomic
+    from evaltool.io.vlnce import write_episodes, write_gt
+
+    try:
+        write_episodes(ep_path, episodes)
+        write_gt(gt_path, gt)
+        write_atomic(report_path, json.dumps(report, indent=1) + "\n")
+    except BaseException:
+        for p in (report_path, ep_path, gt_path):
+            with contextlib.suppress(OSError):
+                p.unlink()
+        raise
 
 
 def _stats(values: np.ndarray) -> dict[str, float]:

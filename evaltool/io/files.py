@@ -52,3 +52,19 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
             raise FileSystemError.from_os_error(exc) from None
         raise
     return p
+
+
+def why_missing(path: str | Path, default: str = "no such file or folder") -> str:
+    """Why ``path`` cannot be opened though it was named: a symlink loop, a symbolic link to a
+    missing target, a part of the path that is a file, or ``default`` (it does not exist)."""
+    import errno
+
+    p = Path(path)
+    try:
+        os.stat(p)
+    except OSError as exc:
+        if exc.errno == errno.ENOENT and p.is_symlink():
+            return f"a symbolic link to a missing target ({os.readlink(p)})"
+        if exc.errno in (errno.ELOOP, errno.ENOTDIR, errno.ENAMETOOLONG, errno.EACCES):
+            return FileSystemError.from_os_error(exc).message
+    return default

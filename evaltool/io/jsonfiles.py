@@ -20,7 +20,9 @@ def read_bytes(path: str | Path) -> bytes:
     """The file's bytes, decompressed when it is gzip (by content, not by name)."""
     p = Path(path)
     if not p.exists():
-        raise DataError("file not found", path=p)
+        from evaltool.io.files import why_missing
+
+        raise DataError(why_missing(p, "file not found"), path=p)
     if p.is_dir():
         raise DataError("is a directory, expected a file", path=p)
     try:

@@ -42,7 +42,9 @@ def inspect_log(path: str | Path, recover: bool = False) -> LogInfo:
     """Summary of a ROS1 .bag, a ROS2 bag folder, a ROS2 .mcap or an episode log."""
     p = Path(path)
     if not p.exists():
-        raise LogError("no such file or folder", path=p)
+        from evaltool.io.files import why_missing
+
+        raise LogError(why_missing(p), path=p)
     kind = bag_kind(p)
     if kind == "mcap":
         return _inspect_mcap(p, recover)

@@ -88,7 +88,9 @@ def load_strategy(path: str | Path) -> Strategy:
 
     p = Path(path)
     if not p.is_file():
-        raise ConfigError("no such strategy file", path=p)
+        from evaltool.io.files import why_missing
+
+        raise ConfigError(why_missing(p, "no such strategy file"), path=p)
     doc = load_yaml(p, "the strategy")
     if doc is None:
         doc = {}

@@ -54,5 +54,9 @@ def export_scene(scene: Scene, path: str | Path, *, extra: dict[str, Any] | None
 
     write_atomic(path, scene_to_glb_bytes(scene))
     side = sidecar_path(path)
-    write_atomic(side, json.dumps(sidecar_dict(scene, extra=extra), indent=1, sort_keys=False) + "\n")
+    try:
+        write_atomic(side, json.dumps(sidecar_dict(scene, extra=extra), indent=1, sort_keys=False) + "\n")
+    except BaseException:  # a GLB without its sidecar would look like a file the builder did not write
+        path.unlink(missing_ok=True)
+        raise
     return path, side
