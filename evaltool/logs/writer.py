@@ -413,5 +413,12 @@ class EpisodeLogWriter:
     def __enter__(self) -> EpisodeLogWriter:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if isinstance(exc, OSError) and exc.filename is None:  # a write that failed (a full disk) names the log
+            exc.filename = str(self.path)
+        try:
+            self.close()
+        except OSError as err:
+            if err.filename is None:
+                err.filename = str(self.path)
+            raise

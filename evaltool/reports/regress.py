@@ -94,8 +94,10 @@ def read_baseline(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise DataError("no baseline file: write one with `evaltool regress --update --baseline FILE RUN...`", path=p)
+    from evaltool.io.jsonfiles import loads
+
     try:
-        doc = json.loads(p.read_text())
+        doc = loads(p.read_text())  # a key given twice is an error here too
     except json.JSONDecodeError as exc:
         raise DataError(f"invalid JSON at line {exc.lineno}: {exc.msg}", path=p) from None
     if not isinstance(doc, dict) or doc.get("kind") != "evaltool.baseline" or not isinstance(doc.get("runs"), dict):

@@ -207,6 +207,14 @@ def test_import_output_in_a_read_only_folder(bag, tmp_path, capsys):
 
 
 @pytest.mark.bad_input("filesystem", "import")
+def test_import_on_a_full_disk_leaves_nothing(bag, tmp_path, capsys):
+    with full_fs(tmp_path / "disk", size="16k") as disk:
+        code, _, err = run_cli(capsys, *_import(bag, disk / "episode.mcap"))
+        assert_error(code, err, disk / "episode.mcap", "no space left on the device")
+        assert list(disk.iterdir()) == []  # neither the log nor its .partial
+
+
+@pytest.mark.bad_input("filesystem", "import")
 def test_import_output_name_too_long(bag, tmp_path, capsys):
     guard = Unchanged(tmp_path)
     code, _, err = run_cli(capsys, *_import(bag, too_long(tmp_path, ".mcap")))

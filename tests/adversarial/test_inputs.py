@@ -264,6 +264,14 @@ def test_report_reference_with_a_duplicate_row(run_folder, tmp_path, capsys):
     assert_error(code, err, ref, "duplicate key 'agent' at line 4")
 
 
+@pytest.mark.bad_input("inputs", "regress")
+def test_regress_baseline_with_a_duplicate_key(run_folder, tmp_path, capsys):
+    baseline = tmp_path / "baseline.json"
+    baseline.write_text('{"kind": "evaltool.baseline", "runs": {}, "runs": {}}')
+    code, _, err = run_cli(capsys, "regress", "--baseline", baseline, run_folder)
+    assert_error(code, err, baseline, "duplicate key 'runs'")
+
+
 # --- score: episode, gt and prediction JSON ----------------------------------------------------
 
 def _first_record(preds: dict) -> str:
