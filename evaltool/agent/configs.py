@@ -55,7 +55,7 @@ def _check_scalar(tp: type, value: Any, where: str, path) -> Any:
     if tp is str and (value is None or isinstance(value, bool)):
         raise ConfigError(f"{where} = {value!r}: {not_text_hint(value)}", path=path)
     if tp is bool and isinstance(value, str) and value.lower() in YAML11_BOOLEANS:
-        raise ConfigError(f"{where} = {value!r}: expected true or false (yes/no/on/off are text in YAML 1.2)", path=path)
+        raise ConfigError(f"{where} = {value!r}: expected bool: write true or false (yes/no/on/off are text in YAML 1.2)", path=path)
     raise ConfigError(f"{where} = {value!r}: expected {tp.__name__}", path=path)
 
 

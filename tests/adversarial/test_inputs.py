@@ -127,7 +127,7 @@ RUN_CASES = {
     "alias-bomb": (BOMB, ALIAS_REFUSED),
     "policy-null": ("policy: ~\n", "policy = None: expected text, found null"),
     "policy-config-yes": ("policy: sparsenav\npolicy_config: {progress_tracking: yes}\n",
-                          "policy_config.progress_tracking = 'yes': expected true or false"),
+                          "policy_config.progress_tracking = 'yes': expected bool: write true or false"),
     "episodes-empty-list": ("episodes: []\n", "episodes: an empty list selects no episode"),
     "split-off-is-a-split-name": ("split: off\n", "no split 'off'"),
     "nested-too-deeply": ("policy_config: " + "[" * 2000 + "]" * 2000 + "\n", "nesting depth"),
