@@ -22,7 +22,8 @@ from typing import Any
 
 import yaml
 
-from evaltool.errors import ConfigError
+from evaltool.errors import ConfigError, FileSystemError
+from evaltool.io.files import why_missing
 
 #: the most nodes aliases may add to a document (a node is a scalar, a list or a mapping); a real
 #: config repeats a few blocks, a "billion laughs" document adds hundreds of millions
@@ -179,7 +180,7 @@ def load_yaml(path: str | Path, what: str = "YAML file") -> Any:
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"cannot read {what} ({exc.strerror or exc})", path=p) from None
+        raise ConfigError(f"cannot read {what}: {why_missing(p, FileSystemError.from_os_error(exc).message)}", path=p) from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{what} is not UTF-8 text (byte {exc.start})", path=p) from None
     return parse_yaml(text, p, what)

@@ -50,7 +50,9 @@ def open_bag(path: str | Path) -> Iterator[Any]:
 
     p = Path(path)
     if not p.exists():
-        raise LogError("no such bag or log", path=p)
+        from evaltool.io.files import why_missing
+
+        raise LogError(why_missing(p, "no such bag or log"), path=p)
     kind = bag_kind(p)
     store = get_typestore(Stores.ROS1_NOETIC if kind == "ros1 bag" else Stores.ROS2_HUMBLE)
     try:

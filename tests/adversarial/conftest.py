@@ -118,3 +118,15 @@ class Unchanged:
         allowed = {Path(a) for a in allow}
         changed = {p for p in set(self.before) | set(after) if self.before.get(p) != after.get(p)} - allowed
         assert not changed, f"files changed, appeared or vanished: {sorted(map(str, changed))}"
+
+
+@pytest.fixture
+def run_folder(files, tmp_path, capsys):
+    """A run folder holding the real score summary of the six episodes (summary.json = score --format json)."""
+    code, out, err = run_cli(capsys, *files.score_args("--format", "json"))
+    assert code == 0, err
+    d = tmp_path / "runs" / "agent"
+    d.mkdir(parents=True)
+    (d / "summary.json").write_text(out)
+    (d / "manifest.json").write_text(json.dumps({"kind": "evaltool.run", "stand_ins": ["gt replay"]}))
+    return d

@@ -64,44 +64,6 @@ def test_score_per_episode_on_a_full_disk_keeps_the_old_file(files, tmp_path, ca
         assert sorted(p.name for p in disk.iterdir()) == sorted([target.name, pad.name])  # no temporary file left
 
 
-@pytest.mark.bad_input("filesystem", "score")
-def test_score_per_episode_name_too_long(files, tmp_path, capsys):
-    target = too_long(tmp_path, ".jsonl")
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, *files.score_args("--per-episode", target))
-    assert_error(code, err, target.name[:40], LONG)
-    guard.check()
-
-
-@pytest.mark.bad_input("filesystem", "score")
-def test_score_per_episode_through_a_symlink_loop(files, tmp_path, capsys):
-    loop = symlink_loop(tmp_path)
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, *files.score_args("--per-episode", loop / "pe.jsonl"))
-    assert_error(code, err, loop, LOOP)
-    guard.check()
-
-
-@pytest.mark.bad_input("filesystem", "score")
-def test_score_episodes_file_is_a_symlink_loop(files, tmp_path, capsys):
-    loop = symlink_loop(tmp_path)
-    code, _, err = run_cli(capsys, "score", "--episodes", loop, "--gt", files.gt, "--predictions", files.predictions)
-    assert_error(code, err, loop, LOOP)
-
-
-@pytest.mark.bad_input("filesystem", "score")
-def test_score_gt_is_a_dangling_link(files, tmp_path, capsys):
-    link = dangling(tmp_path)
-    code, _, err = run_cli(capsys, "score", "--episodes", files.episodes, "--gt", link, "--predictions", files.predictions)
-    assert_error(code, err, link, "a symbolic link to a missing target")
-
-
-@pytest.mark.bad_input("filesystem", "score")
-def test_score_predictions_name_too_long(files, tmp_path, capsys):
-    code, _, err = run_cli(capsys, "score", "--episodes", files.episodes, "--gt", files.gt,
-                           "--predictions", too_long(tmp_path, ".json"))
-    assert_error(code, err, LONG)
-
 
 # --- run --------------------------------------------------------------------------------------
 
@@ -131,23 +93,6 @@ def test_run_on_a_full_disk_then_overwrite_gives_the_undisturbed_result(tiny, tm
         assert (disk / "run" / "predictions.json").read_text() == (tmp_path / "reference" / "predictions.json").read_text()
         assert not [p.name for p in (disk / "run").iterdir() if p.name.endswith(".tmp")]
 
-
-@pytest.mark.bad_input("filesystem", "run")
-def test_run_out_name_too_long(tiny, tmp_path, capsys):
-    cfg = _run_config(tmp_path, tiny)
-    guard = Unchanged(tmp_path, tiny[1])
-    code, _, err = run_cli(capsys, "run", "--config", cfg, "--quiet", "--out", too_long(tmp_path))
-    assert_error(code, err, LONG)
-    guard.check()
-
-
-@pytest.mark.bad_input("filesystem", "run")
-def test_run_config_is_a_symlink_loop(tmp_path, capsys):
-    loop = symlink_loop(tmp_path, "run.yaml")
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, "run", "--config", loop, "--quiet", "--out", tmp_path / "r")
-    assert_error(code, err, loop, "symbolic links")
-    guard.check()
 
 
 # --- datasets ---------------------------------------------------------------------------------
@@ -180,12 +125,6 @@ def test_datasets_build_on_a_full_disk_then_a_plain_rebuild(stage, tiny, tmp_pat
         assert (split / "val_unseen.json.gz").read_bytes() == (tiny[1] / "test-tiny" / "val_unseen" / "val_unseen.json.gz").read_bytes()
 
 
-@pytest.mark.bad_input("filesystem", "datasets")
-def test_datasets_manifests_folder_is_a_symlink_loop(tmp_path, capsys):
-    loop = symlink_loop(tmp_path)
-    code, _, err = run_cli(capsys, "datasets", "--manifests", loop, "list")
-    assert_error(code, err, loop)
-
 
 # --- import -----------------------------------------------------------------------------------
 
@@ -214,83 +153,79 @@ def test_import_on_a_full_disk_leaves_nothing(bag, tmp_path, capsys):
         assert list(disk.iterdir()) == []  # neither the log nor its .partial
 
 
-@pytest.mark.bad_input("filesystem", "import")
-def test_import_output_name_too_long(bag, tmp_path, capsys):
+# --- a path that cannot be opened, in every command --------------------------------------------
+
+class Inputs:
+    """The inputs each command needs, made on demand (a case asks only for its own)."""
+
+    def __init__(self, request, tmp_path: Path):
+        self.request, self.tmp = request, tmp_path
+
+    def __getattr__(self, name: str):
+        return self.request.getfixturevalue(name)
+
+    def log(self) -> Path:
+        p = self.tmp / "episode.mcap"
+        p.write_bytes(b"")
+        return p
+
+
+#: command -> (argv with the path as the input the case breaks, argv with it as the output)
+PATHS = {
+    "score": (lambda c, p: ["score", "--episodes", p, "--gt", c.files.gt, "--predictions", c.files.predictions],
+              lambda c, p: c.files.score_args("--per-episode", p)),
+    "score-gt": (lambda c, p: ["score", "--episodes", c.files.episodes, "--gt", p, "--predictions", c.files.predictions], None),
+    "run": (lambda c, p: ["run", "--config", p, "--quiet", "--out", c.tmp / "r"],
+            lambda c, p: ["run", "--config", _run_config(c.tmp, c.tiny), "--quiet", "--out", p]),
+    "import": (lambda c, p: _import(p, c.tmp / "episode.mcap"), lambda c, p: _import(c.bag, p)),
+    "inspect": (lambda c, p: ["inspect", p], None),
+    "report": (lambda c, p: ["report", c.run_folder, "--reference", p], None),
+    "report-folder": (lambda c, p: ["report", p], None),
+    "regress": (lambda c, p: ["regress", "--baseline", p, c.run_folder], None),
+    "ablate": (lambda c, p: ["ablate", p, "--out", c.tmp / "out", "--no-build"], None),
+    "replay": (lambda c, p: ["replay", "--strategy", p, c.log()], None),
+    "datasets": (lambda c, p: ["datasets", "--manifests", p, "list"], None),
+}
+
+BROKEN = {
+    "symlink-loop": (lambda d: symlink_loop(d, "input.yaml"), LOOP),
+    "dangling-link": (lambda d: dangling(d, "input.yaml"), "a symbolic link to a missing target"),
+    "name-too-long": (lambda d: too_long(d, ".yaml"), LONG),
+}
+#: what a command says that checks the path before opening it: the path and that it is not there
+NOT_THERE = {"report-folder": "no summary.json", "regress": "no baseline file", "datasets": "does not exist"}
+
+
+def _cases(side: int):
+    for command, argvs in sorted(PATHS.items()):
+        if argvs[side] is None:
+            continue
+        for broken in sorted(BROKEN):
+            if side == 1 and broken == "dangling-link":
+                continue  # an output through a dangling link is written at its target: not a failure
+            yield pytest.param(command, broken, id=f"{command}-{broken}",
+                               marks=pytest.mark.bad_input("filesystem", command.split("-")[0]))
+
+
+@pytest.mark.parametrize("command, broken", list(_cases(0)))
+def test_an_input_path_that_cannot_be_opened(command, broken, request, tmp_path, capsys):
+    make, needle = BROKEN[broken]
+    path = make(tmp_path)
+    argv = PATHS[command][0](Inputs(request, tmp_path), path)
     guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, *_import(bag, too_long(tmp_path, ".mcap")))
-    assert_error(code, err, LONG)
-    guard.check()
-
-
-@pytest.mark.bad_input("filesystem", "import")
-def test_import_source_is_a_symlink_loop(tmp_path, capsys):
-    loop = symlink_loop(tmp_path, "robot.mcap")
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, *_import(loop, tmp_path / "episode.mcap"))
-    assert_error(code, err, loop, LOOP)
-    guard.check()
-
-
-# --- inspect ----------------------------------------------------------------------------------
-
-@pytest.mark.bad_input("filesystem", "inspect")
-@pytest.mark.parametrize("make, needle", [(symlink_loop, LOOP), (dangling, "a symbolic link to a missing target"),
-                                          (lambda d: too_long(d, ".mcap"), LONG)], ids=["loop", "dangling", "too-long"])
-def test_inspect_a_path_that_cannot_be_opened(make, needle, tmp_path, capsys):
-    code, out, err = run_cli(capsys, "inspect", make(tmp_path))
-    assert_error(code, err, needle)
+    code, out, err = run_cli(capsys, *argv)
+    line = assert_error(code, err, path.name[:60])
+    assert needle in line or NOT_THERE.get(command, needle) in line, line
     assert out == ""
-
-
-# --- report, regress --------------------------------------------------------------------------
-
-@pytest.fixture
-def run_folder(files, tmp_path, capsys):
-    code, out, err = run_cli(capsys, *files.score_args("--format", "json"))
-    assert code == 0, err
-    d = tmp_path / "runs" / "agent"
-    d.mkdir(parents=True)
-    (d / "summary.json").write_text(out)
-    return d
-
-
-@pytest.mark.bad_input("filesystem", "report")
-def test_report_run_folder_name_too_long(tmp_path, capsys):
-    code, _, err = run_cli(capsys, "report", too_long(tmp_path))
-    assert_error(code, err, LONG)
-
-
-@pytest.mark.bad_input("filesystem", "report")
-def test_report_reference_is_a_symlink_loop(run_folder, tmp_path, capsys):
-    loop = symlink_loop(tmp_path, "paper.yaml")
-    code, _, err = run_cli(capsys, "report", run_folder, "--reference", loop)
-    assert_error(code, err, loop, "symbolic links")
-
-
-@pytest.mark.bad_input("filesystem", "regress")
-def test_regress_baseline_is_a_symlink_loop(run_folder, tmp_path, capsys):
-    loop = symlink_loop(tmp_path, "baseline.json")
-    code, _, err = run_cli(capsys, "regress", "--baseline", loop, run_folder)
-    assert_error(code, err, loop)
-
-
-# --- ablate, replay ---------------------------------------------------------------------------
-
-@pytest.mark.bad_input("filesystem", "ablate")
-def test_ablate_table_is_a_symlink_loop(tmp_path, capsys):
-    loop = symlink_loop(tmp_path, "table.yaml")
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, "ablate", loop, "--out", tmp_path / "out", "--no-build")
-    assert_error(code, err, loop, LOOP)
     guard.check()
 
 
-@pytest.mark.bad_input("filesystem", "replay")
-def test_replay_strategy_is_a_symlink_loop(tmp_path, capsys):
-    loop = symlink_loop(tmp_path, "strategy.yaml")
-    log = tmp_path / "episode.mcap"
-    log.write_bytes(b"")
-    guard = Unchanged(tmp_path)
-    code, _, err = run_cli(capsys, "replay", "--strategy", loop, log)
-    assert_error(code, err, loop, LOOP)
+@pytest.mark.parametrize("command, broken", list(_cases(1)))
+def test_an_output_path_that_cannot_be_written(command, broken, request, tmp_path, capsys):
+    make, needle = BROKEN[broken]
+    path = make(tmp_path) / "out" if broken == "symlink-loop" else make(tmp_path)
+    argv = PATHS[command][1](Inputs(request, tmp_path), path)
+    guard = Unchanged(tmp_path, *([request.getfixturevalue("tiny")[1]] if command == "run" else []))
+    code, _, err = run_cli(capsys, *argv)
+    assert_error(code, err, needle)
     guard.check()

@@ -226,17 +226,6 @@ def test_dataset_manifest_is_refused(case, tmp_path, capsys):
     guard.check()
 
 
-@pytest.fixture
-def run_folder(files, tmp_path, capsys):
-    code, out, err = run_cli(capsys, *files.score_args("--format", "json"))
-    assert code == 0, err
-    d = tmp_path / "runs" / "agent"
-    d.mkdir(parents=True)
-    (d / "summary.json").write_text(out)
-    (d / "manifest.json").write_text(json.dumps({"kind": "evaltool.run"}))
-    return d
-
-
 REPORT_CASES = {
     "summary-duplicate-metric": ("summary.json", lambda t: t.replace('"metrics": {', '"metrics": {"sr": 1.0, ', 1), "duplicate key 'sr'"),
     "manifest-duplicate-key": ("manifest.json", lambda t: t[:-1] + ', "kind": "other"}', "duplicate key 'kind'"),
