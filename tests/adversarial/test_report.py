@@ -9,18 +9,6 @@ import pytest
 from tests.adversarial.conftest import Unchanged, assert_error, run_cli
 
 
-@pytest.fixture
-def run_folder(files, tmp_path, capsys):
-    """A run folder holding the real score summary of the six episodes (summary.json = score --format json)."""
-    code, out, err = run_cli(capsys, *files.score_args("--format", "json"))
-    assert code == 0, err
-    d = tmp_path / "runs" / "agent"
-    d.mkdir(parents=True)
-    (d / "summary.json").write_text(out)
-    (d / "manifest.json").write_text(json.dumps({"kind": "evaltool.run", "stand_ins": ["gt replay"]}))
-    return d
-
-
 def _summary(d):
     return json.loads((d / "summary.json").read_text())
 
