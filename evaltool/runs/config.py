@@ -137,7 +137,7 @@ class RunConfig:
         from evaltool.datasets.real import REAL_BENCHMARKS
         from evaltool.scoring import check_score_settings
 
-        check_score_settings(self.success_distance, self.bootstrap, prefix="")
+        check_score_settings(self.success_distance, self.bootstrap, self.seed, prefix="")
         if self.benchmark not in REAL_BENCHMARKS and (self.scenes_dir or self.episodes_dir):
             raise ConfigError(f"scenes_dir / episodes_dir are for the real benchmarks ({', '.join(REAL_BENCHMARKS)}); "
                               f"benchmark {self.benchmark!r} builds its own scenes")

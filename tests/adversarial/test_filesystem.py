@@ -126,6 +126,44 @@ def test_datasets_build_on_a_full_disk_then_a_plain_rebuild(stage, tiny, tmp_pat
 
 
 
+# --- ablate -----------------------------------------------------------------------------------
+
+TINY_TABLE = """table: tiny
+base: {policy: sparsenav, policy_config: {decision_maker: oracle}}
+splits: [{benchmark: test-tiny, split: val_unseen, metrics: [sr, spl, ne]}]
+default: ref
+rows:
+  - {name: ref, run: {policy: reference}}
+  - {name: oracle}
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.bad_input("filesystem", "ablate")
+def test_ablate_on_a_full_disk_resumes_to_the_undisturbed_result(tiny, tmp_path, capsys):
+    """The disk fills in the second row's run: one line; once space is free, the plain rerun resumes
+    and every row's predictions equal an undisturbed session's."""
+    table = tmp_path / "tiny.yaml"
+    table.write_text(TINY_TABLE)
+
+    def ablate(out):
+        return run_cli(capsys, "ablate", table, "--out", out, "--datasets-root", tiny[1], "--manifest-dir", tiny[0], "--no-build",
+                       "--episodes", "3", "--jobs", "1", "--quiet", "--no-examples", "--bootstrap", "10")
+
+    code, _, err = ablate(tmp_path / "reference")
+    assert code == 0, err
+    with full_fs(tmp_path / "disk", size="24k") as disk:
+        code, _, err = ablate(disk / "out")
+        assert_error(code, err, disk / "out", "no space left on the device")
+        grow(disk)
+        code, _, err = ablate(disk / "out")
+        assert code == 0, err
+        resumed = sorted((disk / "out").rglob("predictions.json"))
+        assert len(resumed) == 2
+        for p in resumed:
+            assert p.read_text() == (tmp_path / "reference" / p.relative_to(disk / "out")).read_text()
+
+
 # --- import -----------------------------------------------------------------------------------
 
 @pytest.fixture

@@ -130,6 +130,7 @@ RUN_CASES = {
                           "policy_config.progress_tracking = 'yes': expected bool: write true or false"),
     "episodes-empty-list": ("episodes: []\n", "episodes: an empty list selects no episode"),
     "split-off-is-a-split-name": ("split: off\n", "no split 'off'"),
+    "seed-negative": ("seed: -3\n", "seed = -3: expected an integer >= 0"),
     "nested-too-deeply": ("policy_config: " + "[" * 2000 + "]" * 2000 + "\n", "nesting depth"),
 }
 
