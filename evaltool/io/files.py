@@ -32,7 +32,9 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
     and is not a regular file (``/dev/stdout``, a pipe) is written in place, never replaced."""
     p = Path(path)
     raw = data.encode("utf-8") if isinstance(data, str) else data
-    if p.exists() and not p.is_file():
+    with naming(p):
+        special = p.exists() and not p.is_file()
+    if special:
         with naming(p), open(p, "wb") as fh:
             fh.write(raw)
         return p
