@@ -84,19 +84,14 @@ def strategy_from_mapping(doc: Any, *, path: str | Path | None = None, label: st
 
 def load_strategy(path: str | Path) -> Strategy:
     """Read and validate one strategy YAML file."""
-    from evaltool.io.yamlfiles import load_yaml
+    from evaltool.io.yamlfiles import load_yaml_mapping
 
     p = Path(path)
     if not p.is_file():
         from evaltool.io.files import why_missing
 
         raise ConfigError(why_missing(p, "no such strategy file"), path=p)
-    doc = load_yaml(p, "the strategy")
-    if doc is None:
-        doc = {}
-    if not isinstance(doc, dict):
-        raise ConfigError(f"expected a mapping of strategy settings, found {type(doc).__name__}", path=p)
-    return strategy_from_mapping(doc, path=p)
+    return strategy_from_mapping(load_yaml_mapping(p, "the strategy"), path=p)
 
 
 def check_labels(strategies: list[Strategy]) -> None:

@@ -152,14 +152,9 @@ class RunConfig:
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
-    from evaltool.io.yamlfiles import load_yaml
+    from evaltool.io.yamlfiles import load_yaml_mapping
 
-    doc = load_yaml(path, "the run config")
-    if doc is None:
-        return {}
-    if not isinstance(doc, dict):
-        raise ConfigError(f"expected a mapping of run settings, found {type(doc).__name__}", path=path)
-    return doc
+    return load_yaml_mapping(path, "the run config")
 
 
 def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> RunConfig:
