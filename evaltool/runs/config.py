@@ -137,7 +137,7 @@ class RunConfig:
         from evaltool.datasets.real import REAL_BENCHMARKS
         from evaltool.scoring import check_score_settings
 
-        check_score_settings(self.success_distance, self.bootstrap, prefix="")
+        check_score_settings(self.success_distance, self.bootstrap, self.seed, prefix="")
         if self.benchmark not in REAL_BENCHMARKS and (self.scenes_dir or self.episodes_dir):
             raise ConfigError(f"scenes_dir / episodes_dir are for the real benchmarks ({', '.join(REAL_BENCHMARKS)}); "
                               f"benchmark {self.benchmark!r} builds its own scenes")
@@ -152,14 +152,9 @@ class RunConfig:
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
-    from evaltool.io.yamlfiles import load_yaml
+    from evaltool.io.yamlfiles import load_yaml_mapping
 
-    doc = load_yaml(path, "the run config")
-    if doc is None:
-        return {}
-    if not isinstance(doc, dict):
-        raise ConfigError(f"expected a mapping of run settings, found {type(doc).__name__}", path=path)
-    return doc
+    return load_yaml_mapping(path, "the run config")
 
 
 def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> RunConfig:
@@ -167,8 +162,8 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
     are ignored, a ``record`` mapping merges into the file's)."""
     cfg = RunConfig()
     if path is not None:
-        cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path))), path=path)
-    given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None})
+        cfg = build_dataclass(RunConfig, _episode_ids(_read_yaml(Path(path)), path=path), path=path)
+    given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None}, where="--episodes")
     cfg = build_dataclass(RunConfig, given, base=cfg)
     _check_policy_config(cfg, path, given)
     from evaltool.io.outputs import check_output_dir, check_plain_name
@@ -209,11 +204,14 @@ def _check_policy_config(cfg: RunConfig, path: str | Path | None, given: Mapping
         build_dataclass(cls.Config, mapping, path=path, where="policy_config")
 
 
-def _episode_ids(doc: dict[str, Any]) -> dict[str, Any]:
-    """``episodes`` as a list of id strings: ``"1,2"`` and YAML integers are accepted."""
+def _episode_ids(doc: dict[str, Any], *, path: str | Path | None = None, where: str = "episodes") -> dict[str, Any]:
+    """``episodes`` as a list of id strings: ``"1,2"`` and YAML integers are accepted; a given but
+    empty list selects nothing, and is refused (leaving the key out runs every episode)."""
     ids = doc.get("episodes")
     if isinstance(ids, str):
         ids = [e.strip() for e in ids.split(",") if e.strip()]
+    if "episodes" in doc and isinstance(ids, (list, tuple)) and not ids:
+        raise ConfigError(f"{where}: an empty list selects no episode; leave it out to run every episode", path=path)
     if isinstance(ids, (list, tuple)):
         doc = {**doc, "episodes": [str(e) if isinstance(e, int) and not isinstance(e, bool) else e for e in ids]}
     return doc

@@ -31,7 +31,7 @@ def _run_config(root: Path, manifest: dict):
     config = manifest.get("config")
     if not isinstance(config, dict):
         raise DataError("the manifest has no run config: not a run folder of evaltool run / ablate", path=root / "manifest.json")
-    keep = {k: v for k, v in config.items() if k in RunConfig.__dataclass_fields__ and k not in ("out", "overwrite", "record")}
+    keep = {k: v for k, v in config.items() if k in RunConfig.__dataclass_fields__ and k not in ("out", "overwrite", "record", "episodes", "limit")}
     return load_run_config(None, keep)
 
 
