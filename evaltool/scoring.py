@@ -16,8 +16,9 @@ from evaltool.data.trajectory import Trajectory
 from evaltool.errors import ConfigError, DataError
 from evaltool.metrics.aggregate import aggregate_many
 from evaltool.metrics.context import MetricContext
-from evaltool.metrics.distance import DistanceProvider, make_distance
-from evaltool.metrics.dtw import DTW_MODES
+from evaltool.metrics.distance import DistanceProvider, check_distance_name, make_distance
+from evaltool.metrics.dtw import DEFAULT_DTW, DTW_MODES
+from evaltool.metrics.provenance import d0_note, euclidean_note
 from evaltool.metrics.registry import METRICS
 
 #: the metrics ``evaltool score`` reports, in its output order
@@ -36,7 +37,7 @@ class ScoreOptions:
 
     Attributes:
         distance: distance provider spec (``euclidean``, ``graph:DIR``, ``geodesic:DIR``) or instance.
-        dtw: ``exact`` (Ilharco et al.) or ``fastdtw`` (VLN-CE's default numbers).
+        dtw: ``fastdtw`` (the default: what VLN-CE's evaluation calls) or ``exact`` (Ilharco et al.).
         subset: score only the episodes that have predictions (else a missing one is an error).
         metrics: metric names, in output order.
         success_distance: success threshold in metres (strict ``<``).
@@ -45,7 +46,7 @@ class ScoreOptions:
     """
 
     distance: str | DistanceProvider = "euclidean"
-    dtw: str = "exact"
+    dtw: str = DEFAULT_DTW
     subset: bool = False
     metrics: tuple[str, ...] = DEFAULT_METRICS
     success_distance: float = 3.0
@@ -54,8 +55,10 @@ class ScoreOptions:
 
     def __post_init__(self):
         check_score_settings(self.success_distance, self.n_boot, self.seed)
+        if isinstance(self.distance, str):
+            check_distance_name(self.distance)
         if self.dtw not in DTW_MODES:
-            raise ConfigError(f"unknown DTW mode {self.dtw!r}; valid: {', '.join(DTW_MODES)}")
+            raise ConfigError(f"--dtw {self.dtw!r}: unknown DTW; valid: {', '.join(DTW_MODES)} (default {DEFAULT_DTW}, as VLN-CE)")
 
 
 def check_score_settings(success_distance: object, n_boot: object, seed: object = 0, *, prefix: str = "--",
@@ -132,7 +135,8 @@ def score(
     eps, trajs = match_predictions(episodes, predictions, key=key, subset=opts.subset)
     ctx = MetricContext(eps, trajs, provider, dtw=opts.dtw, success_distance=opts.success_distance)
     names = [n for n in opts.metrics if not (METRICS.get(n).requires_gt and not ctx.has_gt.any())]
-    notes = []
+    distance_note = euclidean_note(ctx)
+    notes = [n for n in (distance_note, d0_note(ctx)) if n]
     skipped = [n for n in opts.metrics if n not in names]
     if skipped:
         notes.append(f"no gt locations: {', '.join(skipped)} not computed")
@@ -143,8 +147,10 @@ def score(
     for n, agg in aggregate_many(values, n_boot=opts.n_boot, seed=opts.seed).items():
         metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
     columns = {n: np.asarray(values[n], dtype=float).tolist() for n in names}  # Python floats, one call per metric
+    sources = zip(ctx.distance_sources, ctx.d0_sources, strict=True)
     per_episode = [
-        EpisodeResult(ep.episode_id, {n: columns[n][i] for n in names}) for i, ep in enumerate(eps)
+        EpisodeResult(ep.episode_id, {n: columns[n][i] for n in names}, {"distance": dist, "d0_source": d0, "dtw": opts.dtw})
+        for i, (ep, (dist, d0)) in enumerate(zip(eps, sources, strict=True))
     ]
     n_logged = int(ctx.logged_distance_mask.sum())
     if n_logged:
@@ -156,6 +162,8 @@ def score(
         episodes=len(eps),
         distance=ctx.distance_label(),
         dtw=opts.dtw,
+        d0=ctx.d0_label(),
+        distance_note=distance_note,
         metrics=metrics,
         ci95=ci95,
         excluded=excluded,

@@ -12,16 +12,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "score",
         help="score navigation runs offline (SR, SPL, NE, OSR, nDTW, SDTW, CLS)",
-        description="Score predictions against VLN-CE episodes and gt files with VLN-CE's metric definitions.",
+        description="Score predictions against VLN-CE episodes and gt files with VLN-CE's metric definitions "
+                    "(SPL's d0 from the episode's info.geodesic_distance, nDTW with fastdtw); the default Euclidean "
+                    "distance to the goal makes NE/SR/OSR lower/upper bounds of VLN-CE's geodesic ones.",
     )
     p.add_argument("run_dir", nargs="?", help="a run folder of episode logs (*.mcap) to score instead of files")
     p.add_argument("--episodes", metavar="FILE", help="VLN-CE episode file (.json or .json.gz)")
     p.add_argument("--gt", metavar="FILE", help="VLN-CE gt file ({episode_id: {locations, actions, forward_steps}})")
     p.add_argument("--predictions", metavar="FILE", action="append", default=[], help="prediction file; repeat to merge several")
     p.add_argument("--prediction-format", choices=_PRED_FORMATS, default="auto", help="prediction file format (default: detect)")
-    p.add_argument("--distance", default="euclidean", metavar="SPEC", help="euclidean | graph:DIR | geodesic:SCENES_DIR (default euclidean)")
-    p.add_argument("--dtw", choices=("exact", "fastdtw"), default="exact", help="DTW for nDTW/SDTW: exact (default) or fastdtw (VLN-CE's numbers)")
-    p.add_argument("--format", choices=_FORMATS, default="table", help="output format (default table; json has fractions in [0, 1])")
+    p.add_argument("--distance", default="euclidean", metavar="SPEC", help="distance to the goal for NE/SR/OSR: euclidean (default; a lower bound of the geodesic "
+                   "one) | graph:DIR | geodesic:SCENES_DIR")
+    p.add_argument("--dtw", default="fastdtw", metavar="NAME",
+                   help="DTW for nDTW/SDTW: fastdtw (default; what VLN-CE's evaluation calls) or exact (Ilharco et al.)")
+    p.add_argument("--format", choices=_FORMATS, default="table",
+                   help="output format (default table; json and csv have fractions in [0, 1], the others percent)")
     p.add_argument("--per-episode", metavar="OUT.jsonl", help="also write one JSON row of metrics per episode")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --per-episode file that evaltool did not write")
     p.add_argument("--subset", action="store_true", help="score only the episodes that have predictions")
@@ -36,13 +41,13 @@ def run(args: argparse.Namespace) -> int:
 
     from evaltool.errors import ConfigError
     from evaltool.extras import require
-    from evaltool.io.outputs import check_output_file, is_per_episode_jsonl
-    from evaltool.reports.score_format import format_result, per_episode_jsonl
+    from evaltool.io.outputs import check_output_file
+    from evaltool.reports.score_format import format_result, is_per_episode_rows, per_episode_jsonl
     from evaltool.scoring import ScoreOptions, score, score_files
 
     if args.per_episode:  # checked before any work: never an input, never someone else's file
         check_output_file(args.per_episode, inputs=[args.run_dir, args.episodes, args.gt, *args.predictions],
-                          overwrite=args.overwrite, what="--per-episode", ours=is_per_episode_jsonl)
+                          overwrite=args.overwrite, what="--per-episode", ours=is_per_episode_rows)
     opts = ScoreOptions(
         distance=args.distance,
         dtw=args.dtw,

@@ -16,13 +16,18 @@ def finite_or_none(value: Any) -> Any:
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """Metric values of one episode (``float('nan')`` where a value could not be computed)."""
+    """Metric values of one episode (``float('nan')`` where a value could not be computed).
+
+    ``sources`` says what the values stand on: ``distance`` (``logged`` or the provider), ``d0_source``
+    (SPL's d0: ``info.geodesic_distance`` or the distance source) and ``dtw``.
+    """
 
     episode_id: str
     metrics: dict[str, float]
+    sources: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"episode_id": self.episode_id, **self.metrics}
+        return {"episode_id": self.episode_id, **self.metrics, **self.sources}
 
 
 @dataclass(frozen=True)
@@ -31,7 +36,9 @@ class ScoreResult:
 
     ``metrics`` holds means over the episodes with a finite value; ``ci95`` the seeded bootstrap
     95% interval of each mean; ``excluded`` how many episodes had a non-finite value per metric.
-    Rates are fractions in [0, 1]; distances are metres.
+    Rates are fractions in [0, 1]; distances are metres. ``d0`` says where SPL's d0 came from
+    (``info.geodesic_distance``, the distance source, or both joined by ``+``); ``distance_note`` is the
+    lower-bound note when distances to the goal are Euclidean (also in ``notes``).
     """
 
     episodes: int
@@ -44,6 +51,8 @@ class ScoreResult:
     subset: bool = False
     notes: list[str] = field(default_factory=list)
     bootstrap: dict[str, Any] = field(default_factory=dict)
+    d0: str = "info.geodesic_distance"
+    distance_note: str | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
         return {
@@ -51,6 +60,7 @@ class ScoreResult:
             "episodes": self.episodes,
             "distance": self.distance,
             "dtw": self.dtw,
+            "d0": self.d0,
             "subset": self.subset,
             "metrics": self.metrics,
             "ci95": {k: [lo, hi] for k, (lo, hi) in self.ci95.items()},

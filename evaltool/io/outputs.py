@@ -93,9 +93,10 @@ def is_episode_log(path: Path) -> bool:
     return head.startswith(b"\x89MCAP") and EPISODE_LOG_PROFILE in head
 
 
-def is_per_episode_jsonl(path: Path) -> bool:
+def is_per_episode_jsonl(path: Path, text_keys: tuple[str, ...] = ()) -> bool:
     """Whether ``path`` looks like ``score --per-episode`` output: JSON objects with an ``episode_id``
-    and numeric (or null) metric values, line after line (the first 20 lines are checked)."""
+    and numeric (or null) metric values, line after line (the first 20 lines are checked); the keys in
+    ``text_keys`` may hold text instead."""
     try:
         with open(path, encoding="utf-8") as fh:
             lines = [fh.readline() for _ in range(20)]
@@ -111,6 +112,7 @@ def is_per_episode_jsonl(path: Path) -> bool:
             return False
         if not isinstance(row, dict) or "episode_id" not in row:
             return False
-        if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for k, v in row.items() if k != "episode_id"):
+        if not all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) or (k in text_keys and isinstance(v, str))
+                   for k, v in row.items() if k != "episode_id"):
             return False
     return True

@@ -91,7 +91,8 @@ def _landmarks(raw: Any, path: Path, record: str) -> tuple[LandmarkAnnotation, .
     return tuple(out)
 
 
-def _radius(value: Any, *, path: Path, record: str, what: str) -> float | None:
+def _metres(value: Any, *, path: Path, record: str, what: str) -> float | None:
+    """A distance field (m): None, or a finite number >= 0; anything else is a DataError naming it."""
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
@@ -127,11 +128,15 @@ def parse_episode(
     goals = tuple(
         Goal(
             position=as_point(require(g, "position", path=path, record=rec), path=path, record=rec, what=f"goals[{i}].position"),
-            radius=_radius(g.get("radius"), path=path, record=rec, what=f"goals[{i}].radius"),
+            radius=_metres(g.get("radius"), path=path, record=rec, what=f"goals[{i}].radius"),
         )
         for i, g in enumerate(goals_raw)
     )
-    info = dict(raw.get("info") or {})
+    info_raw = raw.get("info")
+    if info_raw is not None and not isinstance(info_raw, dict):
+        raise DataError(f"field 'info': expected an object, found {type(info_raw).__name__}", path=path, record=rec)
+    info = dict(info_raw or {})
+    _metres(info.get("geodesic_distance"), path=path, record=rec, what="info.geodesic_distance")  # SPL's d0
     info.update({k: v for k, v in raw.items() if k not in _KNOWN_FIELDS})
     if reference_path is None:
         ref = raw.get("reference_path")

@@ -1,4 +1,4 @@
-"""What metrics read: aligned episodes and trajectories, distances to goal, the DTW mode."""
+"""What metrics read: aligned episodes and trajectories, distances to goal, SPL's d0, the DTW mode."""
 
 from __future__ import annotations
 
@@ -8,9 +8,33 @@ import numpy as np
 
 from evaltool.data.episode import Episode
 from evaltool.data.trajectory import Trajectory
-from evaltool.errors import MetricError
+from evaltool.errors import DataError, MetricError
 from evaltool.metrics.distance import DistanceProvider
+from evaltool.metrics.dtw import DEFAULT_DTW
 from evaltool.metrics.registry import METRICS
+
+#: the d0 source of an episode whose file gives its geodesic start-to-goal distance (R2R-CE, RxR-CE and
+#: our generated benchmarks carry ``info.geodesic_distance``; habitat-lab's SPL takes d0 from it)
+D0_FROM_EPISODE = "info.geodesic_distance"
+
+
+def episode_geodesic_distance(episode: Episode) -> float:
+    """The episode's ``info.geodesic_distance`` (m), NaN where the episode has none."""
+    value = episode.info.get("geodesic_distance")
+    if value is None:
+        return float("nan")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value >= 0):
+        raise DataError(f"info.geodesic_distance: expected a finite number >= 0 (m), found {value!r}",
+                        record=f"episode {episode.episode_id}")
+    return float(value)
+
+
+def mixed_label(sources: list[str], default: str) -> str:
+    """One label for per-episode sources: the source when all agree, else the sources joined by ``+``
+    (the episode file's and logged distances first); ``default`` when there are none."""
+    if not sources:
+        return default
+    return "+".join(sorted(set(sources), key=lambda s: (s not in (D0_FROM_EPISODE, "logged"), s)))
 
 
 class MetricContext:
@@ -20,7 +44,7 @@ class MetricContext:
         episodes: the episodes scored.
         trajectories: one per episode, same order.
         distance: the provider of distance to goal (simulator-logged distances take precedence).
-        dtw: ``"exact"`` or ``"fastdtw"``.
+        dtw: ``"fastdtw"`` (VLN-CE's, the default) or ``"exact"``.
         success_distance: the success threshold (m); VLN-CE uses 3.0, strict ``<``.
     """
 
@@ -29,7 +53,7 @@ class MetricContext:
         episodes: list[Episode],
         trajectories: list[Trajectory],
         distance: DistanceProvider,
-        dtw: str = "exact",
+        dtw: str = DEFAULT_DTW,
         success_distance: float = 3.0,
     ):
         if len(episodes) != len(trajectories):
@@ -106,11 +130,35 @@ class MetricContext:
     def has_gt(self) -> np.ndarray:
         return np.array([e.gt_locations is not None and len(e.gt_locations) > 0 for e in self.episodes], dtype=bool)
 
+    @cached_property
+    def distance_sources(self) -> list[str]:
+        """Per episode, where its distances to goal come from: ``logged`` or the provider's spec."""
+        return ["logged" if m else self.distance.spec for m in self.logged_distance_mask]
+
     def distance_label(self) -> str:
-        """What distances were used: the provider, ``logged``, or both."""
-        mask = self.logged_distance_mask
-        if mask.all() and len(mask):
-            return "logged"
-        if mask.any():
-            return f"logged+{self.distance.spec}"
-        return self.distance.spec
+        """What distances were used: the provider, ``logged``, or both (``logged+<provider>``)."""
+        return mixed_label(self.distance_sources, self.distance.spec)
+
+    @cached_property
+    def episode_d0(self) -> np.ndarray:
+        """Per episode, the episode file's geodesic start-to-goal distance (NaN where it has none)."""
+        return np.array([episode_geodesic_distance(e) for e in self.episodes], dtype=float)
+
+    @cached_property
+    def d0_sources(self) -> list[str]:
+        """Per episode, where SPL's d0 comes from: :data:`D0_FROM_EPISODE` or the distance source."""
+        return [D0_FROM_EPISODE if np.isfinite(g) else src for g, src in zip(self.episode_d0, self.distance_sources, strict=True)]
+
+    def d0_label(self) -> str:
+        """Where SPL's d0 came from, over all episodes (``info.geodesic_distance+euclidean`` when mixed)."""
+        return mixed_label(self.d0_sources, D0_FROM_EPISODE)
+
+    @cached_property
+    def start_distances(self) -> np.ndarray:
+        """SPL's d0 per episode: the episode file's ``info.geodesic_distance`` where it has one (as
+        habitat-lab / VLN-CE), else the distance source's d(p_0, g)."""
+        d0 = self.episode_d0.copy()
+        missing = np.flatnonzero(np.isnan(d0))
+        if len(missing):
+            d0[missing] = [self.distances_to_goal[i][0] for i in missing]
+        return d0

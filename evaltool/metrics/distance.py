@@ -69,15 +69,22 @@ LAZY_PROVIDERS: dict[str, str] = {
 }
 
 
+def check_distance_name(spec: str) -> None:
+    """Refuse a spec whose provider name does not exist, listing the valid ones (no provider is built,
+    nothing heavy is imported: a cheap check before any file is read)."""
+    name = spec.partition(":")[0]
+    if name not in DISTANCES and name not in LAZY_PROVIDERS:
+        valid = ", ".join(["euclidean", "graph:DIR", "geodesic:SCENES_DIR"] + [n for n in DISTANCES.names() if n not in ("euclidean", *LAZY_PROVIDERS)])
+        raise ConfigError(f"unknown distance {spec!r}; valid: {valid}")
+
+
 def make_distance(spec: str) -> DistanceProvider:
     """Build the provider a spec string names, e.g. ``"euclidean"`` or ``"graph:/data/graphs"``."""
+    check_distance_name(spec)
     name, _, argument = spec.partition(":")
-    if name not in DISTANCES and name in LAZY_PROVIDERS:
+    if name not in DISTANCES:
         import importlib
 
         importlib.import_module(LAZY_PROVIDERS[name])
-    if name not in DISTANCES:
-        valid = ", ".join(["euclidean", "graph:DIR", "geodesic:SCENES_DIR"] + [n for n in DISTANCES.names() if n not in ("euclidean", *LAZY_PROVIDERS)])
-        raise ConfigError(f"unknown distance {spec!r}; valid: {valid}")
     factory = DISTANCES.get(name)
     return factory(argument or None)

@@ -1,5 +1,8 @@
 """Dynamic time warping for path fidelity (nDTW, SDTW).
 
+``fastdtw`` (the default) is what VLN-CE's evaluation calls, so nDTW / SDTW compare with published
+VLN-CE numbers; ``exact`` is an explicit choice.
+
 ``exact``: the DTW of Ilharco et al. (2019), D[i, j] = c[i, j] + min(D[i-1, j], D[i, j-1], D[i-1, j-1]),
 computed without a per-cell Python loop: the cells of one anti-diagonal (i + j = k) depend only on the
 two diagonals before it, so each diagonal is a few vector operations over all its cells, and many
@@ -18,7 +21,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-DTW_MODES = ("exact", "fastdtw")
+#: the DTW variants, the default first
+DTW_MODES = ("fastdtw", "exact")
+#: VLN-CE's NDTW measure calls ``fastdtw.fastdtw(locations, gt_locations, dist=euclidean)``
+DEFAULT_DTW = "fastdtw"
 _BATCH = 256
 _N_BIN = 16
 
@@ -229,7 +235,7 @@ def fastdtw(x: np.ndarray, y: np.ndarray, radius: int = 1) -> float:
     return float(_fastdtw(np.asarray(x, dtype=float), np.asarray(y, dtype=float), radius)[0])
 
 
-def dtw_many(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray], mode: str = "exact") -> np.ndarray:
+def dtw_many(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray], mode: str = DEFAULT_DTW) -> np.ndarray:
     """DTW of each (path, reference) pair, ``mode`` in :data:`DTW_MODES`."""
     if mode == "exact":
         return dtw_exact_many(paths, refs)

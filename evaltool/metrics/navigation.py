@@ -1,6 +1,7 @@
 """Navigation metrics with VLN-CE semantics (habitat-lab / VLN-CE measures).
 
-p_0 is the start, p_t the position after action t, d the distance provider's distance to goal.
+p_0 is the start, p_t the position after action t, d the distance provider's distance to goal; SPL's
+d0 is the episode file's geodesic start-to-goal distance (``info.geodesic_distance``) where it has one.
 """
 
 from __future__ import annotations
@@ -70,9 +71,10 @@ def steps_taken(ctx: MetricContext) -> np.ndarray:
     return np.array([t.steps for t in ctx.trajectories], dtype=float)
 
 
-@metric("d0", unit="m", higher_is_better=False, description="start-to-goal distance d(p_0, g)")
+@metric("d0", unit="m", higher_is_better=False,
+        description="start-to-goal distance: the episode's info.geodesic_distance, else d(p_0, g)")
 def start_distance(ctx: MetricContext) -> np.ndarray:
-    return np.array([d[0] for d in ctx.distances_to_goal])
+    return ctx.start_distances
 
 
 @metric("spl", unit="fraction", higher_is_better=True, needs=("sr", "d0", "pl"), description="success weighted by path length")

@@ -1,6 +1,9 @@
 """Formatting a :class:`~evaltool.data.results.ScoreResult` for ``evaltool score --format``.
 
-``json`` carries fractions in [0, 1] and metres; the human formats show rates in percent.
+``json`` and ``csv`` carry fractions in [0, 1] and metres; ``table``, ``md`` and ``tex`` show rates in
+percent. Every format names the distance, the DTW and SPL's d0 source, and carries the notes (the
+Euclidean lower-bound note among them): ``csv`` on the rows of the metrics it concerns, the per-episode
+rows on every row it concerns.
 """
 
 from __future__ import annotations
@@ -10,9 +13,14 @@ import io
 import json
 
 from evaltool.data.results import EpisodeResult, ScoreResult, finite_or_none
+from evaltool.metrics.provenance import DISTANCE_METRICS, EUCLIDEAN_NOTE
 from evaltool.metrics.registry import METRICS
 
 FORMATS = ("table", "json", "csv", "md", "tex")
+#: how each format writes a rate (docs/scoring.md says the same)
+RATE_SCALE = {"table": "percent", "md": "percent", "tex": "percent", "json": "fraction", "csv": "fraction"}
+#: the text fields of a per-episode row (every other field but episode_id is a number or null)
+ROW_TEXT_KEYS = ("distance", "d0_source", "dtw", "note")
 
 _LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "oracle_ne": "oracle NE", "ndtw": "nDTW",
            "sdtw": "SDTW", "cls": "CLS", "pl": "PL", "steps": "steps", "dtw": "DTW", "d0": "d0"}
@@ -53,7 +61,8 @@ def _rows(result: ScoreResult) -> list[tuple[str, str, str, str, str]]:
 
 
 def _header(result: ScoreResult) -> str:
-    return f"{result.episodes} episodes · distance {result.distance} · dtw {result.dtw}" + (" · subset" if result.subset else "")
+    return (f"{result.episodes} episodes · distance {result.distance} · dtw {result.dtw} · SPL d0 {result.d0}"
+            + (" · subset" if result.subset else ""))
 
 
 def format_table(result: ScoreResult) -> str:
@@ -79,28 +88,34 @@ def format_json(result: ScoreResult) -> str:
 def format_csv(result: ScoreResult) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["metric", "value", "ci95_lo", "ci95_hi", "unit", "higher_is_better", "excluded", "episodes", "distance", "dtw"])
+    w.writerow(["metric", "value", "ci95_lo", "ci95_hi", "unit", "higher_is_better", "excluded", "episodes", "distance", "dtw",
+                "d0", "note"])
     for name, value in result.metrics.items():
         lo, hi = result.ci95[name]
         spec = METRICS.get(name)
-        w.writerow([name, value, lo, hi, spec.unit, spec.higher_is_better, result.excluded.get(name, 0), result.episodes, result.distance, result.dtw])
+        note = result.distance_note if name in DISTANCE_METRICS and result.distance_note else ""
+        w.writerow([name, value, lo, hi, spec.unit, spec.higher_is_better, result.excluded.get(name, 0), result.episodes, result.distance, result.dtw,
+                    result.d0 if name == "spl" else "", note])
     return buf.getvalue().rstrip("\n")
 
 
 def format_md(result: ScoreResult) -> str:
     lines = [f"*{_header(result)}*", "", "| metric | value | 95% CI | unit | excluded |", "|---|---:|---:|---|---:|"]
     lines += [f"| {' | '.join(r)} |" for r in _rows(result)]
+    if result.notes:
+        lines += ["", *(f"- note: {n}" for n in result.notes)]
     return "\n".join(lines)
 
 
-_TEX = {"%": r"\%", "_": r"\_", "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"}
+_TEX = str.maketrans({"%": r"\%", "_": r"\_", "&": r"\&", "#": r"\#", "$": r"\$", "{": r"\{", "}": r"\}",
+                      "\\": r"\textbackslash{}", "^": r"\^{}", "~": r"\~{}",
+                      "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"})
 
 
 def tex_escape(s: str) -> str:
-    """Text for a LaTeX table cell: %, _ escaped; the direction arrows and the missing-value dash as LaTeX."""
-    for a, b in _TEX.items():
-        s = s.replace(a, b)
-    return s
+    """Text for a LaTeX table cell: LaTeX's special characters escaped (one character at a time, so no
+    replacement is escaped again); the direction arrows and the missing-value dash as LaTeX."""
+    return s.translate(_TEX)
 
 
 def format_tex(result: ScoreResult) -> str:
@@ -112,7 +127,11 @@ def format_tex(result: ScoreResult) -> str:
     ]
     for name, value, ci, unit, _ in _rows(result):
         lines.append(f"{tex_escape(name)} & {value} & {ci} & {tex_escape(unit)} \\\\")
-    lines += [r"\bottomrule", r"\end{tabular}", f"% {tex_escape(_header(result))}"]
+    lines.append(r"\bottomrule")
+    # the header and the notes as rows under the table: visible where the table is typeset
+    for text in (_header(result), *result.notes):
+        lines.append(rf"\multicolumn{{4}}{{p{{0.9\linewidth}}}}{{\footnotesize {tex_escape(text)}}} \\")
+    lines += [r"\end{tabular}", f"% {tex_escape(_header(result))}"]
     return "\n".join(lines)
 
 
@@ -121,7 +140,20 @@ def format_result(result: ScoreResult, fmt: str) -> str:
 
 
 def per_episode_jsonl(rows: list[EpisodeResult]) -> str:
-    """One JSON object per episode; non-finite values are ``null``."""
-    return "".join(
-        json.dumps({"episode_id": r.episode_id, **{k: finite_or_none(v) for k, v in r.metrics.items()}}) + "\n" for r in rows
-    )
+    """One JSON object per episode: its metrics (non-finite values are ``null``), what they stand on
+    (``distance``, ``d0_source``, ``dtw``) and, where its distances are Euclidean, the lower-bound ``note``."""
+    return "".join(json.dumps(_row(r)) + "\n" for r in rows)
+
+
+def _row(r: EpisodeResult) -> dict:
+    row = {"episode_id": r.episode_id, **{k: finite_or_none(v) for k, v in r.metrics.items()}, **r.sources}
+    if r.sources.get("distance") == "euclidean":
+        row["note"] = EUCLIDEAN_NOTE
+    return row
+
+
+def is_per_episode_rows(path) -> bool:
+    """Whether ``path`` looks like :func:`per_episode_jsonl` output (a file evaltool may replace)."""
+    from evaltool.io.outputs import is_per_episode_jsonl
+
+    return is_per_episode_jsonl(path, text_keys=ROW_TEXT_KEYS)

@@ -2,6 +2,7 @@
 
 import gzip
 import json
+import math
 import subprocess
 import sys
 
@@ -42,7 +43,8 @@ def test_perfect_agent_scores_sr_1_and_ndtw_1_on_every_real_episode(val_unseen, 
                              "--predictions", str(perfect_predictions), "--format", "json", "--per-episode", str(rows))
     assert code == 0, err
     result = json.loads(out)
-    assert result["episodes"] == 1839 and result["distance"] == "euclidean" and result["dtw"] == "exact"
+    assert result["episodes"] == 1839 and result["distance"] == "euclidean" and result["dtw"] == "fastdtw"
+    assert result["d0"] == "info.geodesic_distance"
     assert set(result["metrics"]) == {"sr", "spl", "ne", "osr", "oracle_ne", "ndtw", "sdtw", "cls", "pl", "steps"}
     assert set(result["ci95"]) == set(result["metrics"]) and set(result["excluded"]) == set(result["metrics"])
     per = [json.loads(line) for line in rows.read_text().splitlines()]
@@ -55,6 +57,41 @@ def test_perfect_agent_scores_sr_1_and_ndtw_1_on_every_real_episode(val_unseen, 
     lengths = [np.linalg.norm(np.diff(np.array(v["locations"]), axis=0), axis=1).sum() for v in gt.values()]
     assert result["metrics"]["pl"] == pytest.approx(float(np.mean(lengths)), rel=1e-9)
     assert result["metrics"]["pl"] > 0.25 * result["metrics"]["steps"]
+
+
+def _vlnce_spl(episodes_file, gt_file):
+    """SPL of the gt replay as habitat-lab's SPL measure computes it, written here from the raw files with
+    the standard library only: success = d(p_T, g) < 3 m, d0 = info.geodesic_distance, PL = the summed
+    step lengths, SPL = success * d0 / max(d0, PL)."""
+    episodes = json.loads(gzip.open(episodes_file).read())["episodes"]
+    gt = json.loads(gzip.open(gt_file).read())
+    out = {}
+    for e in episodes:
+        locs = gt[str(e["episode_id"])]["locations"]
+        length = sum(math.dist(a, b) for a, b in zip(locs, locs[1:]))
+        success = math.dist(locs[-1], e["goals"][0]["position"]) < 3.0
+        d0 = e["info"]["geodesic_distance"]
+        out[str(e["episode_id"])] = success * d0 / max(d0, length)
+    return out
+
+
+def test_gt_replay_spl_uses_the_episodes_geodesic_d0(val_unseen, perfect_predictions, tmp_path):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]),
+                             "--predictions", str(perfect_predictions), "--format", "json", "--per-episode", str(rows),
+                             "--bootstrap", "0")
+    assert code == 0, err
+    expected = _vlnce_spl(*val_unseen)
+    mean = sum(expected.values()) / len(expected)
+    # the discretized gt path is a little longer than the geodesic: 96.3, not 100 (and not the 80.9 of a
+    # straight-line d0)
+    assert 0.963 < mean < 0.964
+    result = json.loads(out)
+    assert result["metrics"]["spl"] == pytest.approx(mean, rel=1e-12)
+    per = {r["episode_id"]: r for r in map(json.loads, rows.read_text().splitlines())}
+    assert all(per[k]["spl"] == pytest.approx(v, rel=1e-12) for k, v in expected.items())
+    assert {r["d0_source"] for r in per.values()} == {"info.geodesic_distance"}
+    assert not any("SPL d0" in n for n in result["notes"])
 
 
 def test_fastdtw_reproduces_vlnce_on_real_episodes(val_unseen):
@@ -70,7 +107,10 @@ def test_fastdtw_reproduces_vlnce_on_real_episodes(val_unseen):
         noisy = locs + rng.normal(scale=0.4, size=locs.shape) * np.array([1, 0, 1])
         noisy[0] = ep.start_position
         preds[ep.episode_id] = Trajectory(ep.episode_id, noisy, stop_called=True)
-    result = score(episodes, preds, ScoreOptions(dtw="fastdtw", n_boot=10))
+    result = score(episodes, preds, ScoreOptions(n_boot=10))  # the default DTW is VLN-CE's
+    assert result.dtw == "fastdtw"
+    exact = score(episodes, preds, ScoreOptions(dtw="exact", n_boot=10))
+    assert exact.metrics["ndtw"] > result.metrics["ndtw"]  # FastDTW is an upper bound of DTW
 
     def euclid(a, b):
         return np.linalg.norm(np.array(a) - np.array(b), ord=2)
@@ -91,7 +131,9 @@ def test_graph_distance_on_real_graphs(val_unseen, perfect_predictions, shared_d
     # the perfect agent's endpoint snaps to another node than the goal in a few episodes: the graph
     # provider then measures a detour through the graph (see docs/scoring.md)
     assert 0.99 < result["metrics"]["sr"] <= 1.0
-    assert result["metrics"]["spl"] > 0.98
+    # d0 is the episode's geodesic distance whatever the provider: SPL 96.3 less the 9 graph failures
+    assert result["d0"] == "info.geodesic_distance"
+    assert 0.955 < result["metrics"]["spl"] < 0.9635
 
 
 def _one_line_error(code, err, *fragments):

@@ -106,7 +106,7 @@ def test_fastdtw_can_exceed_exact_dtw():
 
 
 def test_unknown_dtw_mode():
-    with pytest.raises(ValueError, match="valid: exact, fastdtw"):
+    with pytest.raises(ValueError, match="valid: fastdtw, exact"):
         dtw_many([np.zeros((1, 3))], [np.zeros((1, 3))], "banana")
 
 
