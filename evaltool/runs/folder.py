@@ -37,8 +37,9 @@ from evaltool.errors import ConfigError, DataError
 RUN_SCHEMA_VERSION = 1
 #: part of every config hash: bumped when a change of the loop's algorithms changes the results of an
 #: unchanged config, so a folder run before it is never resumed with rows from after it
-#: (2: the obstacle map's automatic depth stride, 2 on RxR-CE's camera)
-RESULTS_VERSION = 2
+#: (2: the obstacle map's automatic depth stride, 2 on RxR-CE's camera; 3: the scorer's VLN-CE defaults,
+#: nDTW / SDTW with fastdtw and SPL's d0 from the episode's info.geodesic_distance)
+RESULTS_VERSION = 3
 MANIFEST = "manifest.json"
 PREDICTIONS = "predictions.json"
 TRAJECTORIES = "trajectories.jsonl"

@@ -282,3 +282,116 @@ def test_the_same_file_given_for_two_inputs(flag, first, files, capsys):
         argv = [*files.score_args(), "--predictions", str(files.predictions)]
     code, _, err = run_cli(capsys, *argv)
     assert_error(code, err, f"{flag} names the same file as {first}")
+
+
+# --- scoring definitions: SPL's d0, DTW and distance names ---------------------------------------
+
+def _independent_spl(eps, gt, preds, d0_of):
+    """habitat-lab's SPL per episode from the raw records: success * d0 / max(d0, PL)."""
+    import math
+
+    out = {}
+    for e in eps["episodes"]:
+        path = [r["position"] for r in preds[str(e["episode_id"])]]
+        length = sum(math.dist(a, b) for a, b in zip(path, path[1:], strict=False))
+        success = math.dist(path[-1], e["goals"][0]["position"]) < 3.0
+        d0 = d0_of(e)
+        out[str(e["episode_id"])] = success * d0 / max(d0, length)
+    return out
+
+
+@pytest.mark.bad_input("scoring", "score")
+def test_episodes_without_geodesic_distance_fall_back_with_a_note(real, tmp_path, capsys):
+    import math
+
+    eps, gt, preds = real.copy()
+    for e in eps["episodes"]:
+        del e["info"]["geodesic_distance"]
+    f = write_files(tmp_path / "in", eps, gt, preds)
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_cli(capsys, *f.score_args("--format", "json", "--per-episode", str(rows)))
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["d0"] == "euclidean"
+    assert any(n.startswith("SPL d0: no episode has info.geodesic_distance; d0 is the euclidean") for n in result["notes"])
+    expected = _independent_spl(eps, gt, preds, lambda e: math.dist(e["start_position"], e["goals"][0]["position"]))
+    assert result["metrics"]["spl"] == pytest.approx(sum(expected.values()) / len(expected), rel=1e-12)
+    assert {json.loads(r)["d0_source"] for r in rows.read_text().splitlines()} == {"euclidean"}
+    code, out, _ = run_cli(capsys, *f.score_args())
+    assert code == 0 and "note: SPL d0: no episode has info.geodesic_distance" in out and "SPL d0 euclidean" in out
+
+
+@pytest.mark.bad_input("scoring", "score")
+def test_some_episodes_without_geodesic_distance_are_named_and_marked_per_episode(real, tmp_path, capsys):
+    import math
+
+    eps, gt, preds = real.copy()
+    for e in eps["episodes"][1:3]:
+        e["info"].pop("geodesic_distance")
+    f = write_files(tmp_path / "in", eps, gt, preds)
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_cli(capsys, *f.score_args("--format", "json", "--per-episode", str(rows)))
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["d0"] == "info.geodesic_distance+euclidean"
+    assert "SPL d0: 2 of 6 episodes have no info.geodesic_distance (2, 3)" in " ".join(result["notes"])
+    per = {r["episode_id"]: r for r in map(json.loads, rows.read_text().splitlines())}
+    assert [per[k]["d0_source"] for k in "123456"] == ["info.geodesic_distance", "euclidean", "euclidean",
+                                                       "info.geodesic_distance", "info.geodesic_distance",
+                                                       "info.geodesic_distance"]
+    expected = _independent_spl(eps, gt, preds, lambda e: e["info"].get("geodesic_distance")
+                                or math.dist(e["start_position"], e["goals"][0]["position"]))
+    assert all(per[k]["spl"] == pytest.approx(v, rel=1e-12) for k, v in expected.items())
+
+
+GEODESIC_CASES = {
+    "text": "7.9 m",
+    "boolean": True,
+    "negative": -2.5,
+    "nan": float("nan"),
+    "list": [7.9],
+}
+
+
+@pytest.mark.bad_input("scoring", "score")
+@pytest.mark.parametrize("case", sorted(GEODESIC_CASES))
+def test_bad_geodesic_distance_is_one_line(case, real, tmp_path, capsys):
+    eps, gt, preds = real.copy()
+    eps["episodes"][2]["info"]["geodesic_distance"] = GEODESIC_CASES[case]
+    f = write_files(tmp_path / "in", eps, gt, preds)
+    guard = Unchanged(tmp_path)
+    code, out, err = run_cli(capsys, *f.score_args())
+    assert_error(code, err, f.episodes, "episode 3", "info.geodesic_distance: expected a finite number >= 0 (m)")
+    assert out == ""
+    guard.check()
+
+
+@pytest.mark.bad_input("scoring", "score")
+def test_info_that_is_not_an_object_is_one_line(real, tmp_path, capsys):
+    eps, gt, preds = real.copy()
+    eps["episodes"][2]["info"] = [7.9]
+    f = write_files(tmp_path / "in", eps, gt, preds)
+    code, _, err = run_cli(capsys, *f.score_args())
+    assert_error(code, err, f.episodes, "episode 3", "field 'info': expected an object, found list")
+
+
+NAME_CASES = {
+    "dtw-misspelt": (["--dtw", "fastdwt"], "--dtw 'fastdwt': unknown DTW; valid: fastdtw, exact"),
+    "dtw-capitals": (["--dtw", "Exact"], "valid: fastdtw, exact"),
+    "dtw-empty": (["--dtw", ""], "valid: fastdtw, exact"),
+    "distance-misspelt": (["--distance", "euclidian"], "unknown distance 'euclidian'; valid: euclidean, graph:DIR, geodesic:SCENES_DIR"),
+    "distance-plural": (["--distance", "graphs:/data/graphs"], "valid: euclidean, graph:DIR, geodesic:SCENES_DIR"),
+}
+
+
+@pytest.mark.bad_input("scoring", "score")
+@pytest.mark.parametrize("case", sorted(NAME_CASES))
+def test_unknown_dtw_or_distance_name_lists_the_valid_ones_before_any_file_is_read(case, tmp_path, capsys):
+    extra, needle = NAME_CASES[case]
+    guard = Unchanged(tmp_path)
+    missing = tmp_path / "no-such-episodes.json"  # never opened: the name is refused first
+    code, out, err = run_cli(capsys, "score", "--episodes", str(missing), "--gt", str(missing), "--predictions",
+                             str(tmp_path / "no-such-predictions.json"), *extra)
+    line = assert_error(code, err, needle)
+    assert "no-such" not in line and out == ""
+    guard.check()

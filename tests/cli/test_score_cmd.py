@@ -11,6 +11,7 @@ import pytest
 
 from evaltool.cli.main import main
 from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+from tests.adversarial.conftest import run_cli as run_in_process
 
 
 def run_cli(*args):
@@ -68,7 +69,7 @@ def _vlnce_spl(episodes_file, gt_file):
     out = {}
     for e in episodes:
         locs = gt[str(e["episode_id"])]["locations"]
-        length = sum(math.dist(a, b) for a, b in zip(locs, locs[1:]))
+        length = sum(math.dist(a, b) for a, b in zip(locs, locs[1:], strict=False))
         success = math.dist(locs[-1], e["goals"][0]["position"]) < 3.0
         d0 = e["info"]["geodesic_distance"]
         out[str(e["episode_id"])] = success * d0 / max(d0, length)
@@ -203,3 +204,79 @@ def test_help_lists_commands(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "score" in capsys.readouterr().out
+
+
+# --- what every output says: distance, DTW, SPL's d0, the Euclidean lower bound ---------------------
+
+OUTPUT_FORMATS = ("table", "json", "csv", "md", "tex")
+
+
+def _plain(text: str) -> str:
+    """LaTeX's escapes undone, so one needle fits every format."""
+    return text.replace("\\_", "_").replace("\\%", "%")
+
+
+@pytest.mark.parametrize("fmt", OUTPUT_FORMATS)
+def test_every_format_names_dtw_and_d0_and_the_euclidean_lower_bound(fmt, files, capsys):
+    code, out, err = run_in_process(capsys, *files.score_args("--format", fmt))
+    assert code == 0, err
+    text = _plain(out)
+    assert "fastdtw" in text and "info.geodesic_distance" in text
+    assert "Euclidean distance to the goal is a lower bound of the geodesic one" in text
+    assert "--distance graph:DIR" in text.replace("-{}-", "--") and "geodesic:SCENES_DIR" in text
+    if fmt == "tex":  # visible where the table is typeset, not only in a comment
+        assert r"\multicolumn{4}" in out and "lower bound" in out.split(r"\bottomrule")[1].split(r"\end{tabular}")[0]
+    if fmt == "csv":  # on the rows of the metrics the distance decides, not on the others
+        rows = {line.split(",")[0]: line for line in out.splitlines()[1:]}
+        assert all("lower bound" in rows[m] for m in ("ne", "sr", "osr", "spl", "sdtw", "oracle_ne"))
+        assert not any("lower bound" in rows[m] for m in ("ndtw", "cls", "pl", "steps"))
+
+
+def test_every_per_episode_row_says_what_it_stands_on(files, tmp_path, capsys):
+    rows = tmp_path / "rows.jsonl"
+    code, _, err = run_in_process(capsys, *files.score_args("--per-episode", str(rows)))
+    assert code == 0, err
+    per = [json.loads(line) for line in rows.read_text().splitlines()]
+    assert len(per) == 6
+    for r in per:
+        assert r["distance"] == "euclidean" and r["dtw"] == "fastdtw" and r["d0_source"] == "info.geodesic_distance"
+        assert "lower bound of the geodesic one" in r["note"] and "graph:DIR" in r["note"]
+
+
+@pytest.mark.parametrize("fmt", OUTPUT_FORMATS)
+def test_graph_distances_carry_no_lower_bound_note(fmt, files, real, tmp_path, capsys):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_in_process(capsys, *files.score_args("--format", fmt, "--distance", f"graph:{real.graphs}",
+                                                              "--per-episode", str(rows)))
+    assert code == 0, err
+    assert "lower bound" not in out and "fastdtw" in out
+    assert all("note" not in json.loads(line) for line in rows.read_text().splitlines())
+
+
+def test_exact_dtw_is_an_explicit_choice_named_everywhere(files, tmp_path, capsys):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_in_process(capsys, *files.score_args("--dtw", "exact", "--format", "json", "--per-episode", str(rows)))
+    assert code == 0, err
+    assert json.loads(out)["dtw"] == "exact"
+    assert {json.loads(line)["dtw"] for line in rows.read_text().splitlines()} == {"exact"}
+    code, out, _ = run_in_process(capsys, *files.score_args())
+    assert code == 0 and "dtw fastdtw" in out.splitlines()[0]
+
+
+def test_rates_are_written_as_the_docs_say(files, capsys):
+    """json and csv carry fractions, table / md / tex percent, and docs/scoring.md says exactly that."""
+    from pathlib import Path
+
+    from evaltool.reports.score_format import RATE_SCALE
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "scoring.md").read_text()
+    output = docs.split("## Output", 1)[1].split("\n## ", 1)[0]
+    fraction_line = next(line for line in output.split(". ") if "fractions in [0, 1]" in line)
+    percent_line = next(line for line in output.split(". ") if "in percent" in line)
+    for fmt, scale in RATE_SCALE.items():
+        code, out, err = run_in_process(capsys, *files.score_args("--format", fmt, "--bootstrap", "0"))
+        assert code == 0, err
+        osr = next(line for line in out.splitlines() if line.startswith(("OSR", "| OSR", "osr,", '    "osr"')))
+        # the six episodes all pass within 3 m of the goal: OSR 100 % / 1.0
+        assert ("100.00" in osr) == (scale == "percent"), (fmt, osr)
+        assert f"`{fmt}`" in (percent_line if scale == "percent" else fraction_line), fmt
