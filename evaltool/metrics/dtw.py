@@ -11,8 +11,9 @@ episodes are swept at once as a padded batch. Every cell is the textbook recurre
 point costs.
 
 ``fastdtw``: the approximation of Salvador & Chan as implemented by the ``fastdtw`` package (radius 1),
-which VLN-CE uses by default; re-implemented step for step (coarsening by pairwise means, window
-expansion, the same tie-breaking) so its numbers match VLN-CE's, including where it exceeds exact DTW.
+which VLN-CE uses by default; re-implemented step for step in :mod:`evaltool.metrics.fastdtw` (coarsening
+by pairwise means, window expansion, the same tie-breaking), on the same diagonal sweep, so its numbers
+match VLN-CE's, including where it exceeds exact DTW.
 """
 
 from __future__ import annotations
@@ -129,6 +130,20 @@ def _batches(n_all: np.ndarray, m_all: np.ndarray, size: int = _BATCH, n_bin: in
     return groups
 
 
+def padded_batch(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray], idx: np.ndarray, n_all: np.ndarray,
+                 m_all: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs ``idx`` as padded arrays: paths (3, N, B) padded with +_PAD, references (3, M, B) with
+    -_PAD, so that a padding point is far from every real point and from the other side's padding."""
+    n, m = n_all[idx], m_all[idx]
+    N, M, B = int(n.max()), int(m.max()), len(idx)
+    P = np.full((3, N, B), _PAD)
+    R = np.full((3, M, B), -_PAD)
+    for col, j in enumerate(idx):
+        P[:, : n[col], col] = paths[j].T
+        R[:, : m[col], col] = refs[j].T
+    return P, R
+
+
 def path_reference_pass(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
     """One pass over the Euclidean cost matrices of many (path, reference) pairs.
 
@@ -144,12 +159,7 @@ def path_reference_pass(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray])
     m_all = np.array([len(r) for r in refs])
     for idx in _batches(n_all, m_all):
         n, m = n_all[idx], m_all[idx]
-        N, M, B = int(n.max()), int(m.max()), len(idx)
-        P = np.full((3, N, B), _PAD)
-        R = np.full((3, M, B), -_PAD)
-        for col, j in enumerate(idx):
-            P[:, : n[col], col] = paths[j].T
-            R[:, : m[col], col] = refs[j].T
+        P, R = padded_batch(paths, refs, idx, n_all, m_all)
         dtw[idx], nearest = _pass_batch(P, R, n, m)
         for col, j in enumerate(idx):
             coverage[j] = nearest[col, : m[col]]
@@ -161,86 +171,14 @@ def dtw_exact_many(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray]) -> n
     return path_reference_pass(paths, refs)[0]
 
 
-# --- fastdtw (radius r), as the fastdtw package computes it ----------------------------------------
-
-
-def _reduce_by_half(x: np.ndarray) -> np.ndarray:
-    n = len(x) - len(x) % 2
-    return (x[0:n:2] + x[1:n:2]) / 2.0
-
-
-def _expand_window(path: list[tuple[int, int]], len_x: int, len_y: int, radius: int) -> list[tuple[int, int]]:
-    path_ = set(path)
-    for i, j in path:
-        for a in range(-radius, radius + 1):
-            for b in range(-radius, radius + 1):
-                path_.add((i + a, j + b))
-    window_ = set()
-    for i, j in path_:
-        window_.update(((2 * i, 2 * j), (2 * i, 2 * j + 1), (2 * i + 1, 2 * j), (2 * i + 1, 2 * j + 1)))
-    window = []
-    start_j = 0
-    for i in range(len_x):
-        new_start_j = None
-        for j in range(start_j, len_y):
-            if (i, j) in window_:
-                window.append((i, j))
-                if new_start_j is None:
-                    new_start_j = j
-            elif new_start_j is not None:
-                break
-        start_j = new_start_j
-    return window
-
-
-def _windowed_dtw(x: np.ndarray, y: np.ndarray, window) -> tuple[float, list[tuple[int, int]]]:
-    len_x, len_y = len(x), len(y)
-    cost = pairwise_euclidean(x, y).tolist()
-    if window is None:
-        window = [(i, j) for i in range(len_x) for j in range(len_y)]
-    inf = (float("inf"), -1, -1)
-    D: dict[tuple[int, int], tuple[float, int, int]] = {(0, 0): (0.0, 0, 0)}
-    get = D.get
-    for i0, j0 in window:
-        i, j = i0 + 1, j0 + 1
-        dt = cost[i0][j0]
-        up, left, diag = get((i - 1, j), inf), get((i, j - 1), inf), get((i - 1, j - 1), inf)
-        # min() over (up, left, diag) keyed on the cost keeps the first minimum: same tie-breaking
-        best = (up[0] + dt, i - 1, j)
-        if left[0] + dt < best[0]:
-            best = (left[0] + dt, i, j - 1)
-        if diag[0] + dt < best[0]:
-            best = (diag[0] + dt, i - 1, j - 1)
-        D[i, j] = best
-    path = []
-    i, j = len_x, len_y
-    while not (i == j == 0):
-        path.append((i - 1, j - 1))
-        _, i, j = D[i, j]
-    path.reverse()
-    return D[len_x, len_y][0], path
-
-
-def _fastdtw(x: np.ndarray, y: np.ndarray, radius: int) -> tuple[float, list[tuple[int, int]]]:
-    min_size = radius + 2
-    if len(x) < min_size or len(y) < min_size:
-        return _windowed_dtw(x, y, None)
-    _, path = _fastdtw(_reduce_by_half(x), _reduce_by_half(y), radius)
-    window = _expand_window(path, len(x), len(y), radius)
-    return _windowed_dtw(x, y, window)
-
-
-def fastdtw(x: np.ndarray, y: np.ndarray, radius: int = 1) -> float:
-    """FastDTW distance with Euclidean point cost, as ``fastdtw.fastdtw(x, y, radius, dist=euclidean)``."""
-    return float(_fastdtw(np.asarray(x, dtype=float), np.asarray(y, dtype=float), radius)[0])
-
-
 def dtw_many(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray], mode: str = DEFAULT_DTW) -> np.ndarray:
     """DTW of each (path, reference) pair, ``mode`` in :data:`DTW_MODES`."""
     if mode == "exact":
         return dtw_exact_many(paths, refs)
     if mode == "fastdtw":
-        return np.array([fastdtw(p, r) for p, r in zip(paths, refs, strict=True)], dtype=float)
+        from evaltool.metrics.fastdtw import fastdtw_many
+
+        return fastdtw_many(paths, refs)
     raise ValueError(f"unknown DTW mode {mode!r}; valid: {', '.join(DTW_MODES)}")
 
 

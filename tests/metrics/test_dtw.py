@@ -5,8 +5,10 @@ import pytest
 from scipy.sparse import lil_matrix
 from scipy.sparse.csgraph import shortest_path
 
-from evaltool.metrics.dtw import dtw_exact_many, dtw_from_cost, dtw_many, fastdtw, normalized_dtw
+from evaltool.metrics.dtw import dtw_exact_many, dtw_from_cost, dtw_many, normalized_dtw
+from evaltool.metrics.fastdtw import fastdtw, fastdtw_many
 from evaltool.metrics.fidelity import coverage_weighted_length_score
+from tests.metrics.fastdtw_reference import reference_fastdtw
 
 
 def naive_dtw(P, R):
@@ -85,6 +87,36 @@ def test_fastdtw_matches_the_fastdtw_package():
         x = rng.normal(size=(rng.integers(1, 60), 3)).cumsum(axis=0)
         y = rng.normal(size=(rng.integers(1, 60), 3)).cumsum(axis=0)
         assert fastdtw(x, y) == pytest.approx(_package_fastdtw(x, y), rel=1e-12, abs=1e-12)
+
+
+def _pairs(rng, count, max_len, grid=False):
+    """Random 3-D walks; on a 0.25 m grid (``grid``) many costs tie, as on real gt locations."""
+    out = []
+    for _ in range(count):
+        a = rng.normal(size=(rng.integers(1, max_len + 1), 3)).cumsum(axis=0)
+        b = rng.normal(size=(rng.integers(1, max_len + 1), 3)).cumsum(axis=0)
+        if grid:
+            a, b = np.round(a * 4) / 4, np.round(b * 4) / 4
+        out.append((a, b))
+    return out
+
+
+def test_batched_fastdtw_is_the_plain_one_pair_by_pair():
+    rng = np.random.default_rng(5)
+    pairs = _pairs(rng, 300, 70) + _pairs(rng, 300, 70, grid=True) + _pairs(rng, 60, 4)
+    got = fastdtw_many([a for a, _ in pairs], [b for _, b in pairs])
+    expected = np.array([reference_fastdtw(a, b) for a, b in pairs])
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    # one pair alone or among others: the same value (no pair's padding reaches another)
+    assert fastdtw(*pairs[7]) == pytest.approx(got[7], rel=1e-15)
+
+
+def test_batched_fastdtw_matches_the_package_with_ties():
+    rng = np.random.default_rng(8)
+    pairs = _pairs(rng, 80, 50, grid=True) + [(np.zeros((5, 3)), np.zeros((9, 3))), (np.ones((1, 3)), np.ones((3, 3)))]
+    got = fastdtw_many([a for a, _ in pairs], [b for _, b in pairs])
+    for (a, b), g in zip(pairs, got, strict=True):
+        assert g == pytest.approx(_package_fastdtw(a, b), rel=1e-12, abs=1e-12)
 
 
 def test_fastdtw_can_exceed_exact_dtw():
