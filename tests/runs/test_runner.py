@@ -61,6 +61,8 @@ def test_run_folder_round_trip(oracle_run, tiny_bench, capsys):
     assert [r["episode_id"] for r in rows] == ["1", "2", "3", "4"] and all(r["status"] == "ok" for r in rows)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 4 and summary["distance"] == "logged"
+    # closed-loop runs score with the scorer's VLN-CE defaults, and the summary names them
+    assert summary["dtw"] == "fastdtw" and summary["d0"] == "info.geodesic_distance"
     assert summary["metrics"]["sr"] == pytest.approx(sum(r["sr"] for r in rows) / 4)
 
     preds = json.loads((out / "predictions.json").read_text())
