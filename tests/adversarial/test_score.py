@@ -300,47 +300,47 @@ def _independent_spl(eps, gt, preds, d0_of):
     return out
 
 
-@pytest.mark.bad_input("scoring", "score")
-def test_episodes_without_geodesic_distance_fall_back_with_a_note(real, tmp_path, capsys):
-    import math
-
+def _scored_without_geodesic(real, tmp_path, capsys, which: slice):
+    """The six episodes with ``info.geodesic_distance`` removed from ``episodes[which]``, scored to json
+    and per-episode rows: (files, raw inputs, result, rows by episode id)."""
     eps, gt, preds = real.copy()
-    for e in eps["episodes"]:
+    for e in eps["episodes"][which]:
         del e["info"]["geodesic_distance"]
     f = write_files(tmp_path / "in", eps, gt, preds)
     rows = tmp_path / "rows.jsonl"
     code, out, err = run_cli(capsys, *f.score_args("--format", "json", "--per-episode", str(rows)))
     assert code == 0, err
-    result = json.loads(out)
+    per = {r["episode_id"]: r for r in map(json.loads, rows.read_text().splitlines())}
+    return f, (eps, gt, preds), json.loads(out), per
+
+
+def _straight_line(e):
+    import math
+
+    return math.dist(e["start_position"], e["goals"][0]["position"])
+
+
+@pytest.mark.bad_input("scoring", "score")
+def test_episodes_without_geodesic_distance_fall_back_with_a_note(real, tmp_path, capsys):
+    f, raw, result, per = _scored_without_geodesic(real, tmp_path, capsys, slice(None))
     assert result["d0"] == "euclidean"
     assert any(n.startswith("SPL d0: no episode has info.geodesic_distance; d0 is the euclidean") for n in result["notes"])
-    expected = _independent_spl(eps, gt, preds, lambda e: math.dist(e["start_position"], e["goals"][0]["position"]))
+    expected = _independent_spl(*raw, _straight_line)
     assert result["metrics"]["spl"] == pytest.approx(sum(expected.values()) / len(expected), rel=1e-12)
-    assert {json.loads(r)["d0_source"] for r in rows.read_text().splitlines()} == {"euclidean"}
+    assert {r["d0_source"] for r in per.values()} == {"euclidean"}
     code, out, _ = run_cli(capsys, *f.score_args())
     assert code == 0 and "note: SPL d0: no episode has info.geodesic_distance" in out and "SPL d0 euclidean" in out
 
 
 @pytest.mark.bad_input("scoring", "score")
 def test_some_episodes_without_geodesic_distance_are_named_and_marked_per_episode(real, tmp_path, capsys):
-    import math
-
-    eps, gt, preds = real.copy()
-    for e in eps["episodes"][1:3]:
-        e["info"].pop("geodesic_distance")
-    f = write_files(tmp_path / "in", eps, gt, preds)
-    rows = tmp_path / "rows.jsonl"
-    code, out, err = run_cli(capsys, *f.score_args("--format", "json", "--per-episode", str(rows)))
-    assert code == 0, err
-    result = json.loads(out)
+    _, raw, result, per = _scored_without_geodesic(real, tmp_path, capsys, slice(1, 3))
     assert result["d0"] == "info.geodesic_distance+euclidean"
     assert "SPL d0: 2 of 6 episodes have no info.geodesic_distance (2, 3)" in " ".join(result["notes"])
-    per = {r["episode_id"]: r for r in map(json.loads, rows.read_text().splitlines())}
     assert [per[k]["d0_source"] for k in "123456"] == ["info.geodesic_distance", "euclidean", "euclidean",
                                                        "info.geodesic_distance", "info.geodesic_distance",
                                                        "info.geodesic_distance"]
-    expected = _independent_spl(eps, gt, preds, lambda e: e["info"].get("geodesic_distance")
-                                or math.dist(e["start_position"], e["goals"][0]["position"]))
+    expected = _independent_spl(*raw, lambda e: e["info"].get("geodesic_distance") or _straight_line(e))
     assert all(per[k]["spl"] == pytest.approx(v, rel=1e-12) for k, v in expected.items())
 
 
