@@ -41,5 +41,6 @@ def d0_note(ctx: MetricContext) -> str | None:
                 "(VLN-CE takes the geodesic one from the episode file)")
     ids = [ctx.episodes[i].episode_id for i in missing]
     shown = ", ".join(ids[:5]) + (", ..." if len(ids) > 5 else "")
-    return (f"SPL d0: {len(missing)} of {len(ctx)} episodes have no {D0_FROM_EPISODE} ({shown}); their d0 is the "
+    has, their = ("has", "its") if len(missing) == 1 else ("have", "their")
+    return (f"SPL d0: {len(missing)} of {len(ctx)} episodes {has} no {D0_FROM_EPISODE} ({shown}); {their} d0 is the "
             f"{label} start-to-goal distance (d0_source in the per-episode rows)")
