@@ -18,7 +18,7 @@ from evaltool.metrics.aggregate import aggregate_many
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.distance import DistanceProvider, check_distance_name, make_distance
 from evaltool.metrics.dtw import DEFAULT_DTW, DTW_MODES
-from evaltool.metrics.provenance import d0_note, euclidean_note
+from evaltool.metrics.provenance import DISTANCE_METRICS, d0_note, euclidean_note
 from evaltool.metrics.registry import METRICS
 
 #: the metrics ``evaltool score`` reports, in its output order
@@ -135,8 +135,9 @@ def score(
     eps, trajs = match_predictions(episodes, predictions, key=key, subset=opts.subset)
     ctx = MetricContext(eps, trajs, provider, dtw=opts.dtw, success_distance=opts.success_distance)
     names = [n for n in opts.metrics if not (METRICS.get(n).requires_gt and not ctx.has_gt.any())]
-    distance_note = euclidean_note(ctx)
-    notes = [n for n in (distance_note, d0_note(ctx)) if n]
+    # the notes of what the reported metrics stand on: only where a metric reads the distance or d0
+    distance_note = euclidean_note(ctx) if any(n in DISTANCE_METRICS for n in names) else None
+    notes = [n for n in (distance_note, d0_note(ctx) if {"spl", "d0"} & set(names) else None) if n]
     skipped = [n for n in opts.metrics if n not in names]
     if skipped:
         notes.append(f"no gt locations: {', '.join(skipped)} not computed")

@@ -56,3 +56,17 @@ def test_json_lines_with_an_unknown_instruction(tmp_path):
     pred.write_text('{"instruction_id": "999", "path": [[0, 0, 0]]}\n')
     with pytest.raises(DataError, match="unknown instruction_ids: 999"):
         score_files(ep, gt, [pred], ScoreOptions(n_boot=20))
+
+
+def test_notes_only_for_the_metrics_reported(tmp_path):
+    """The Euclidean note comes with the metrics the distance decides, the d0 note with SPL."""
+    ep, gt = _rxr_files(tmp_path)
+    pred = tmp_path / "pred.jsonl"
+    pred.write_text("".join(f'{{"instruction_id": "{500 + i}", "path": [[0, 0, 0], [2, 0, 0], [0, 0, -5]]}}\n' for i in range(3)))
+    fidelity = score_files(ep, gt, [pred], ScoreOptions(n_boot=0, metrics=("ndtw", "cls")))
+    assert fidelity.distance_note is None and not any("Euclidean" in n or "SPL d0" in n for n in fidelity.notes)
+    full = score_files(ep, gt, [pred], ScoreOptions(n_boot=0))
+    assert full.distance_note and full.distance_note in full.notes
+    # these episodes carry no info.geodesic_distance: SPL falls back to the straight line, and says so
+    assert full.d0 == "euclidean" and any(n.startswith("SPL d0: no episode has info.geodesic_distance") for n in full.notes)
+    assert full.per_episode[0].metrics["spl"] == pytest.approx(6.0 / (2.0 + 29 ** 0.5))  # d0 6 m, PL 2 + sqrt(29) m
