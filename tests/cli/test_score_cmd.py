@@ -2,6 +2,7 @@
 
 import gzip
 import json
+import math
 import subprocess
 import sys
 
@@ -10,6 +11,7 @@ import pytest
 
 from evaltool.cli.main import main
 from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+from tests.adversarial.conftest import run_cli as run_in_process
 
 
 def run_cli(*args):
@@ -42,7 +44,8 @@ def test_perfect_agent_scores_sr_1_and_ndtw_1_on_every_real_episode(val_unseen, 
                              "--predictions", str(perfect_predictions), "--format", "json", "--per-episode", str(rows))
     assert code == 0, err
     result = json.loads(out)
-    assert result["episodes"] == 1839 and result["distance"] == "euclidean" and result["dtw"] == "exact"
+    assert result["episodes"] == 1839 and result["distance"] == "euclidean" and result["dtw"] == "fastdtw"
+    assert result["d0"] == "info.geodesic_distance"
     assert set(result["metrics"]) == {"sr", "spl", "ne", "osr", "oracle_ne", "ndtw", "sdtw", "cls", "pl", "steps"}
     assert set(result["ci95"]) == set(result["metrics"]) and set(result["excluded"]) == set(result["metrics"])
     per = [json.loads(line) for line in rows.read_text().splitlines()]
@@ -55,6 +58,41 @@ def test_perfect_agent_scores_sr_1_and_ndtw_1_on_every_real_episode(val_unseen, 
     lengths = [np.linalg.norm(np.diff(np.array(v["locations"]), axis=0), axis=1).sum() for v in gt.values()]
     assert result["metrics"]["pl"] == pytest.approx(float(np.mean(lengths)), rel=1e-9)
     assert result["metrics"]["pl"] > 0.25 * result["metrics"]["steps"]
+
+
+def _vlnce_spl(episodes_file, gt_file):
+    """SPL of the gt replay as habitat-lab's SPL measure computes it, written here from the raw files with
+    the standard library only: success = d(p_T, g) < 3 m, d0 = info.geodesic_distance, PL = the summed
+    step lengths, SPL = success * d0 / max(d0, PL)."""
+    episodes = json.loads(gzip.open(episodes_file).read())["episodes"]
+    gt = json.loads(gzip.open(gt_file).read())
+    out = {}
+    for e in episodes:
+        locs = gt[str(e["episode_id"])]["locations"]
+        length = sum(math.dist(a, b) for a, b in zip(locs, locs[1:], strict=False))
+        success = math.dist(locs[-1], e["goals"][0]["position"]) < 3.0
+        d0 = e["info"]["geodesic_distance"]
+        out[str(e["episode_id"])] = success * d0 / max(d0, length)
+    return out
+
+
+def test_gt_replay_spl_uses_the_episodes_geodesic_d0(val_unseen, perfect_predictions, tmp_path):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_cli("score", "--episodes", str(val_unseen[0]), "--gt", str(val_unseen[1]),
+                             "--predictions", str(perfect_predictions), "--format", "json", "--per-episode", str(rows),
+                             "--bootstrap", "0")
+    assert code == 0, err
+    expected = _vlnce_spl(*val_unseen)
+    mean = sum(expected.values()) / len(expected)
+    # the discretized gt path is a little longer than the geodesic: 96.3, not 100 (and not the 80.9 of a
+    # straight-line d0)
+    assert 0.963 < mean < 0.964
+    result = json.loads(out)
+    assert result["metrics"]["spl"] == pytest.approx(mean, rel=1e-12)
+    per = {r["episode_id"]: r for r in map(json.loads, rows.read_text().splitlines())}
+    assert all(per[k]["spl"] == pytest.approx(v, rel=1e-12) for k, v in expected.items())
+    assert {r["d0_source"] for r in per.values()} == {"info.geodesic_distance"}
+    assert not any("SPL d0" in n for n in result["notes"])
 
 
 def test_fastdtw_reproduces_vlnce_on_real_episodes(val_unseen):
@@ -70,7 +108,10 @@ def test_fastdtw_reproduces_vlnce_on_real_episodes(val_unseen):
         noisy = locs + rng.normal(scale=0.4, size=locs.shape) * np.array([1, 0, 1])
         noisy[0] = ep.start_position
         preds[ep.episode_id] = Trajectory(ep.episode_id, noisy, stop_called=True)
-    result = score(episodes, preds, ScoreOptions(dtw="fastdtw", n_boot=10))
+    result = score(episodes, preds, ScoreOptions(n_boot=10))  # the default DTW is VLN-CE's
+    assert result.dtw == "fastdtw"
+    exact = score(episodes, preds, ScoreOptions(dtw="exact", n_boot=10))
+    assert exact.metrics["ndtw"] > result.metrics["ndtw"]  # FastDTW is an upper bound of DTW
 
     def euclid(a, b):
         return np.linalg.norm(np.array(a) - np.array(b), ord=2)
@@ -91,7 +132,9 @@ def test_graph_distance_on_real_graphs(val_unseen, perfect_predictions, shared_d
     # the perfect agent's endpoint snaps to another node than the goal in a few episodes: the graph
     # provider then measures a detour through the graph (see docs/scoring.md)
     assert 0.99 < result["metrics"]["sr"] <= 1.0
-    assert result["metrics"]["spl"] > 0.98
+    # d0 is the episode's geodesic distance whatever the provider: SPL 96.3 less the 9 graph failures
+    assert result["d0"] == "info.geodesic_distance"
+    assert 0.955 < result["metrics"]["spl"] < 0.9635
 
 
 def _one_line_error(code, err, *fragments):
@@ -161,3 +204,79 @@ def test_help_lists_commands(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "score" in capsys.readouterr().out
+
+
+# --- what every output says: distance, DTW, SPL's d0, the Euclidean lower bound ---------------------
+
+OUTPUT_FORMATS = ("table", "json", "csv", "md", "tex")
+
+
+def _plain(text: str) -> str:
+    """LaTeX's escapes undone, so one needle fits every format."""
+    return text.replace("\\_", "_").replace("\\%", "%")
+
+
+@pytest.mark.parametrize("fmt", OUTPUT_FORMATS)
+def test_every_format_names_dtw_and_d0_and_the_euclidean_lower_bound(fmt, files, capsys):
+    code, out, err = run_in_process(capsys, *files.score_args("--format", fmt))
+    assert code == 0, err
+    text = _plain(out)
+    assert "fastdtw" in text and "info.geodesic_distance" in text
+    assert "Euclidean distance to the goal is a lower bound of the geodesic one" in text
+    assert "--distance graph:DIR" in text.replace("-{}-", "--") and "geodesic:SCENES_DIR" in text
+    if fmt == "tex":  # visible where the table is typeset, not only in a comment
+        assert r"\multicolumn{4}" in out and "lower bound" in out.split(r"\bottomrule")[1].split(r"\end{tabular}")[0]
+    if fmt == "csv":  # on the rows of the metrics the distance decides, not on the others
+        rows = {line.split(",")[0]: line for line in out.splitlines()[1:]}
+        assert all("lower bound" in rows[m] for m in ("ne", "sr", "osr", "spl", "sdtw", "oracle_ne"))
+        assert not any("lower bound" in rows[m] for m in ("ndtw", "cls", "pl", "steps"))
+
+
+def test_every_per_episode_row_says_what_it_stands_on(files, tmp_path, capsys):
+    rows = tmp_path / "rows.jsonl"
+    code, _, err = run_in_process(capsys, *files.score_args("--per-episode", str(rows)))
+    assert code == 0, err
+    per = [json.loads(line) for line in rows.read_text().splitlines()]
+    assert len(per) == 6
+    for r in per:
+        assert r["distance"] == "euclidean" and r["dtw"] == "fastdtw" and r["d0_source"] == "info.geodesic_distance"
+        assert "lower bound of the geodesic one" in r["note"] and "graph:DIR" in r["note"]
+
+
+@pytest.mark.parametrize("fmt", OUTPUT_FORMATS)
+def test_graph_distances_carry_no_lower_bound_note(fmt, files, real, tmp_path, capsys):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_in_process(capsys, *files.score_args("--format", fmt, "--distance", f"graph:{real.graphs}",
+                                                              "--per-episode", str(rows)))
+    assert code == 0, err
+    assert "lower bound" not in out and "fastdtw" in out
+    assert all("note" not in json.loads(line) for line in rows.read_text().splitlines())
+
+
+def test_exact_dtw_is_an_explicit_choice_named_everywhere(files, tmp_path, capsys):
+    rows = tmp_path / "rows.jsonl"
+    code, out, err = run_in_process(capsys, *files.score_args("--dtw", "exact", "--format", "json", "--per-episode", str(rows)))
+    assert code == 0, err
+    assert json.loads(out)["dtw"] == "exact"
+    assert {json.loads(line)["dtw"] for line in rows.read_text().splitlines()} == {"exact"}
+    code, out, _ = run_in_process(capsys, *files.score_args())
+    assert code == 0 and "dtw fastdtw" in out.splitlines()[0]
+
+
+def test_rates_are_written_as_the_docs_say(files, capsys):
+    """json and csv carry fractions, table / md / tex percent, and docs/scoring.md says exactly that."""
+    from pathlib import Path
+
+    from evaltool.reports.score_format import RATE_SCALE
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "scoring.md").read_text()
+    output = docs.split("## Output", 1)[1].split("\n## ", 1)[0]
+    fraction_line = next(line for line in output.split(". ") if "fractions in [0, 1]" in line)
+    percent_line = next(line for line in output.split(". ") if "in percent" in line)
+    for fmt, scale in RATE_SCALE.items():
+        code, out, err = run_in_process(capsys, *files.score_args("--format", fmt, "--bootstrap", "0"))
+        assert code == 0, err
+        osr = next(line for line in out.splitlines() if line.startswith(("OSR", "| OSR", "osr,", '    "osr"')))
+        # the six episodes all pass within 3 m of the goal: OSR 100 % / 1.0
+        assert ("100.00" in osr) == (scale == "percent"), (fmt, osr)
+        assert f"`{fmt}`" in (percent_line if scale == "percent" else fraction_line), fmt
