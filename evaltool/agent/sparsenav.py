@@ -350,6 +350,12 @@ class SparseNavPolicy(Policy):
             raw = self.config.visibility_judge_config
             self.judge_config = raw if isinstance(raw, VLMClientConfig) else build_dataclass(
                 VLMClientConfig, raw, where="policy_config.visibility_judge_config")
+            from evaltool.agent.vlm.setup import preflight
+
+            try:  # the key and the cache folder, now, before any request is billed
+                preflight(self.judge_config, sends=True)
+            except ConfigError as exc:
+                raise ConfigError(f"policy_config.visibility_judge_config.{exc.message}") from None
 
     @property
     def stand_ins(self) -> tuple[str, ...]:

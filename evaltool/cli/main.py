@@ -8,6 +8,7 @@ import sys
 
 from evaltool import __version__
 from evaltool.errors import EvaltoolError
+from evaltool.secrets import redact
 
 #: command modules, in the order ``evaltool --help`` lists them
 COMMANDS: tuple[str, ...] = (
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     except EvaltoolError as exc:
         if args.debug:
             raise
-        message = " ".join(exc.format().split())  # always one line, whatever a library's text holds
+        message = " ".join(redact(exc.format()).split())  # one line, whatever a library's text holds; no secret
         print(f"evaltool {args.command}: error: {message}", file=sys.stderr)
         return 2
     except ModuleNotFoundError as exc:  # an optional package imported deeper than the command's own check

@@ -76,4 +76,6 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     print(format_result(result.summary, "table"))
     print(f"run folder: {result.out_dir} ({result.completed} completed, {result.failed} failed, {result.seconds:.1f} s)")
-    return 0
+    for warning in result.warnings:  # the run did not measure what was asked (e.g. every VLM decision a fallback's)
+        print(f"evaltool run: warning: {warning}", file=sys.stderr)
+    return 1 if result.warnings else 0

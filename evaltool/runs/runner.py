@@ -23,11 +23,13 @@ from typing import Any
 
 from evaltool.agent.configs import to_plain
 from evaltool.agent.policy import EpisodeHooks, make_policy
+from evaltool.agent.vlm.setup import fallback_warning
 from evaltool.data.results import ScoreResult
 from evaltool.errors import ConfigError
 from evaltool.paths import datasets_root, source_checkout
 from evaltool.runs.config import RunConfig
 from evaltool.runs.folder import PER_EPISODE, RUN_SCHEMA_VERSION, RunFolder, git_state
+from evaltool.secrets import redact
 
 #: the source checkout evaltool runs from (for the manifest's git state), None for an installed wheel
 CHECKOUT = source_checkout()
@@ -42,6 +44,7 @@ class RunResult:
     completed: int
     failed: int
     seconds: float
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -147,11 +150,13 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
         outcome = policy.run_episode(driven, hooks, truth=GroundTruth.from_env(env))
         return env.trajectory(), outcome, None, time.perf_counter() - t0
     except Exception as exc:  # noqa: BLE001  (a failed episode is recorded and counted, never dropped)
+        if getattr(exc, "stops_run", False):  # a set-up no episode can get past (e.g. a VLM replay-only miss)
+            raise
         traj = None
         if env is not None and getattr(env, "_started", False):
             traj = env.trajectory()
         error = exc.format() if hasattr(exc, "format") and callable(exc.format) else f"{type(exc).__name__}: {exc}"
-        return traj, None, error, time.perf_counter() - t0
+        return traj, None, redact(error), time.perf_counter() - t0
     finally:
         if recorder is not None:
             recorder.close()
@@ -304,16 +309,20 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
 
         folder.write_summary(with_perception(format_json(summary), out / PER_EPISODE, n_boot=cfg.bootstrap))
         manifest["status"] = "complete"
+        warning = fallback_warning(manifest.get("vlm_usage"))
+        if warning:
+            manifest["warnings"] = [warning]
     except BaseException as exc:
         manifest["status"] = "interrupted"
-        manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
+        manifest["interrupted_by"] = redact(f"{type(exc).__name__}: {exc}")
         raise
     finally:
         manifest["end_time"] = _now()
         manifest["seconds"] = round(time.perf_counter() - t_start, 2)
         folder.write_manifest(manifest)
         folder.close()
-    return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"])
+    return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"],
+                     tuple(manifest.get("warnings", ())))
 
 
 def _add_usage(manifest: dict[str, Any], stats: dict[str, Any]) -> None:

@@ -144,7 +144,8 @@ def test_annotated_manager_is_a_named_stand_in():
 @pytest.mark.parametrize("dry_run, words", [(False, "vlm fallback: 'language-rules' decides"),
                                              (True, "vlm dry run: no request is sent; every decision is the fallback 'language-rules'")])
 def test_vlm_maker_names_its_fallback_as_a_stand_in(dry_run, words):
-    cfg = {"decision_maker": "vlm", "decision_maker_config": {"client": {"model": "m", "base_url": "http://127.0.0.1:9/v1"},
+    cfg = {"decision_maker": "vlm", "decision_maker_config": {"client": {"model": "m", "base_url": "http://127.0.0.1:9/v1",
+                                                                        "api_key_env": "", "cache_mode": "off"},
                                                              "dry_run": dry_run}}
     stand_ins = make_policy("sparsenav", cfg).describe()["stand_ins"]
     assert sum(words in s for s in stand_ins) == 1

@@ -1,11 +1,15 @@
 """The record/replay cache of VLM replies: one plain JSON file per request, keyed by content.
 
-The key is the SHA-256 of the canonical JSON of (model, messages, sampling parameters); images travel
-inside the messages as base64 data URLs, so their bytes are part of the key. An entry is written to a
+The key is the SHA-256 of the canonical JSON of (model, messages, sampling parameters, prompt tag);
+images travel inside the messages as base64 data URLs, so their bytes are part of the key, and a
+prompt's new version misses every entry of the old one. An entry is written to a
 temporary file in the same folder and renamed into place (``os.replace``), so several processes can
 share one cache and a reader never sees half an entry. An entry that does not parse, or whose stored
 key is not its file name's, is reported (``corrupt`` count and a warning) and treated as a miss; it is
-overwritten by the next reply recorded under that key. Nothing secret is stored: no headers, no key.
+overwritten by the next reply recorded under that key. Nothing secret is stored: no headers, and
+the API key is masked (``***``) in the whole entry, the server's reply included. An entry reads as
+what the model was asked (the prompt tag, the texts as sent, ``<image_url>`` for each image) and what
+it replied.
 """
 
 from __future__ import annotations
@@ -19,15 +23,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from evaltool.errors import VLMError
+from evaltool.agent.vlm.setup import VLMSetupError
+from evaltool.secrets import redact_obj
 
 log = logging.getLogger(__name__)
-ENTRY_VERSION = 1
+ENTRY_VERSION = 2
 
 
-def request_key(model: str, messages: list[dict[str, Any]], params: dict[str, Any]) -> str:
-    """Content hash (hex SHA-256) of a request; independent of dict key order."""
-    blob = json.dumps({"model": model, "messages": messages, "params": params}, sort_keys=True,
+def request_key(model: str, messages: list[dict[str, Any]], params: dict[str, Any], prompt: str = "") -> str:
+    """Content hash (hex SHA-256) of a request (and the tag of the prompt it was built from);
+    independent of dict key order."""
+    blob = json.dumps({"model": model, "messages": messages, "params": params, "prompt": prompt}, sort_keys=True,
                       separators=(",", ":"), ensure_ascii=False)
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
@@ -83,7 +89,7 @@ class ResponseCache:
             self.stats.misses += 1
             return None
         except OSError as exc:
-            raise VLMError(f"cannot read the cache entry: {exc.strerror}", path=p) from None
+            raise VLMSetupError(f"cannot read the cache entry: {exc.strerror}", path=p) from None
         try:
             entry = json.loads(raw)
             ok = isinstance(entry, dict) and entry.get("key") == key and isinstance(entry.get("response"), dict)
@@ -98,17 +104,17 @@ class ResponseCache:
         return entry["response"]
 
     def put(self, key: str, model: str, messages: list[dict[str, Any]], params: dict[str, Any],
-            response: dict[str, Any]) -> Path:
-        """Store ``response`` under ``key`` atomically."""
+            response: dict[str, Any], prompt: str = "") -> Path:
+        """Store ``response`` under ``key`` atomically (the key masked everywhere in the entry)."""
         p = self.path(key)
-        entry = {"version": ENTRY_VERSION, "key": key, "model": model, "params": params,
-                 "messages": _summary(messages), "response": response}
+        entry = redact_obj({"version": ENTRY_VERSION, "key": key, "prompt": prompt, "model": model, "params": params,
+                            "messages": _summary(messages), "response": response})
         try:
             p.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{key[:8]}.", suffix=".tmp", dir=p.parent)
             try:
                 with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                    json.dump(entry, fh, ensure_ascii=False)
+                    json.dump(entry, fh, ensure_ascii=False, indent=1)
                     fh.flush()
                     os.fsync(fh.fileno())
                 os.replace(tmp, p)
@@ -116,6 +122,7 @@ class ResponseCache:
                 Path(tmp).unlink(missing_ok=True)
                 raise
         except OSError as exc:
-            raise VLMError(f"cannot write the cache entry: {exc.strerror}", path=p) from None
+            raise VLMSetupError(f"cannot write the cache entry ({exc.strerror}): the reply was paid for and cannot be "
+                                "recorded; free or fix the cache folder and resume the run", path=p) from None
         self.stats.writes += 1
         return p

@@ -2,9 +2,13 @@
 concurrency limit, the record/replay cache and token/cost accounting.
 
 ``ChatClient.complete(messages)`` returns the reply text with its cache key; failures after the
-retries raise :class:`~evaltool.errors.VLMError` with the status and a short, key-free reason. The API
-key is read from the environment when a request is sent; any occurrence of it in a server's error
-text is replaced by ``***`` before that text reaches a message.
+retries raise :class:`~evaltool.errors.VLMError` with the status and a short, key-free reason; a
+failure no request can get past (authentication refused, a server never reached, a ``replay-only``
+miss, the key) raises :class:`~evaltool.agent.vlm.setup.VLMSetupError`, which stops the run. The API
+key is read from the environment when a request is sent and registered with
+:mod:`evaltool.secrets`: every occurrence of it in a reply (a 200 that echoes the Authorization
+header included), an error body (masked before it is shortened) or an exception text is replaced by
+``***`` before that text reaches a message, a cache entry or a decision.
 """
 
 from __future__ import annotations
@@ -12,7 +16,6 @@ from __future__ import annotations
 import base64
 import http.client
 import json
-import os
 import threading
 import time
 import urllib.parse
@@ -23,16 +26,25 @@ import numpy as np
 
 from evaltool.agent.vlm.cache import ResponseCache, request_key
 from evaltool.agent.vlm.config import VLMClientConfig, price_of
+from evaltool.agent.vlm.setup import VLMSetupError, read_key
 from evaltool.errors import VLMError
+from evaltool.secrets import redact, redact_obj
 
 RETRY_STATUS = frozenset({408, 409, 429, 500, 502, 503, 504})
+#: statuses no retry or later request gets past: the key, the permission, the URL or model name
+SETUP_STATUS = {401: "the server refused the API key", 403: "the key may not use this model or endpoint",
+                404: "no such endpoint or model: check base_url and model"}
+#: servers that answered at least once in this process (a transport failure of one never reached is a set-up error)
+_REACHED: set[str] = set()
 
 
 @dataclass
 class Usage:
-    """Token and cost accounting (counts; tokens; USD). ``price_known`` is false when a paid request's
-    model had no entry in the price table (its cost is then counted as 0)."""
+    """Token and cost accounting (counts; tokens; USD). ``decisions`` counts the decisions a maker made
+    (``fallbacks`` of them by its fallback); ``price_known`` is false when a paid request's model had no
+    entry in the price table (its cost is then counted as 0)."""
 
+    decisions: int = 0
     requests: int = 0
     cached: int = 0
     retries: int = 0
@@ -116,19 +128,12 @@ class ChatClient:
 
     # --- the key ---------------------------------------------------------------------------------
     def _key(self) -> str | None:
-        name = self.config.api_key_env
-        if not name:
-            return None
-        key = os.environ.get(name)
-        if not key:
-            raise VLMError(f"environment variable {name} (api_key_env) is not set; set it to the API key, "
-                           "or api_key_env: '' for a server without a key")
-        return key
+        """The key (``None``: none), checked as a header value; never part of any message."""
+        return read_key(self.config.api_key_env)
 
-    def _redact(self, text: str) -> str:
-        name = self.config.api_key_env
-        key = os.environ.get(name) if name else None
-        return text.replace(key, "***") if key else text
+    @staticmethod
+    def _redact(text: str) -> str:
+        return redact(text)
 
     # --- one HTTP request ------------------------------------------------------------------------
     def _post(self, body: bytes) -> tuple[int, dict[str, str], bytes]:
@@ -142,6 +147,8 @@ class ChatClient:
             conn.request("POST", self._path, body=body, headers=headers)
             resp = conn.getresponse()
             return resp.status, {k.lower(): v for k, v in resp.getheaders()}, resp.read()
+        except (ValueError, UnicodeError) as exc:  # e.g. http.client refusing a header value: its text holds it
+            raise VLMSetupError(f"the request could not be sent: {type(exc).__name__}: {redact(str(exc))}") from None
         finally:
             conn.close()
 
@@ -175,6 +182,8 @@ class ChatClient:
                     last = f"connection failed: {type(exc).__name__}: {self._redact(str(exc))}"
                     status = None
             if status is not None:
+                _REACHED.add(cfg.base_url)
+                text = redact(data.decode("utf-8", "replace"))  # masked first, then shortened
                 if 200 <= status < 300:
                     try:
                         reply = json.loads(data.decode("utf-8"))
@@ -182,11 +191,12 @@ class ChatClient:
                         reply = None
                     if not isinstance(reply, dict) or not reply.get("choices"):
                         self.usage.failures += 1
-                        raise VLMError(f"{where}: HTTP {status} with a body that is not a chat completion: "
-                                       f"{self._redact(data[:200].decode('utf-8', 'replace'))!r}")
-                    return reply
-                text = self._redact(data[:300].decode("utf-8", "replace")).strip()
-                last = f"HTTP {status}: {text}"
+                        raise VLMError(f"{where}: HTTP {status} with a body that is not a chat completion: {text[:200]!r}")
+                    return redact_obj(reply)
+                last = f"HTTP {status}: {' '.join(text[:300].split())}"
+                if status in SETUP_STATUS:
+                    self.usage.failures += 1
+                    raise VLMSetupError(f"{where}: {last} ({SETUP_STATUS[status]})")
                 if status not in RETRY_STATUS:
                     self.usage.failures += 1
                     raise VLMError(f"{where}: {last}")
@@ -194,39 +204,44 @@ class ChatClient:
             if attempt < cfg.max_retries:
                 self._wait(attempt, retry_after)
         self.usage.failures += 1
-        raise VLMError(f"{where}: failed after {cfg.max_retries + 1} tries; last: {last}")
+        message = f"{where}: failed after {cfg.max_retries + 1} tries; last: {last}"
+        if status is None and cfg.base_url not in _REACHED:  # never answered: not a passing hiccup
+            raise VLMSetupError(f"{message} (the server never answered in this run: is it running, is base_url right?)")
+        raise VLMError(message)
 
     # --- the public call -------------------------------------------------------------------------
-    def request_key(self, messages: list[dict[str, Any]]) -> str:
-        return request_key(self.config.model, messages, self.config.params())
+    def request_key(self, messages: list[dict[str, Any]], prompt: str = "") -> str:
+        return request_key(self.config.model, messages, self.config.params(), prompt)
 
-    def complete(self, messages: list[dict[str, Any]]) -> ChatReply:
-        """The assistant text for ``messages``, from the cache or the server (per ``cache_mode``)."""
+    def complete(self, messages: list[dict[str, Any]], prompt: str = "") -> ChatReply:
+        """The assistant text for ``messages`` (built from the prompt tagged ``prompt``), from the cache
+        or the server (per ``cache_mode``)."""
         cfg = self.config
         params = cfg.params()
-        key = request_key(cfg.model, messages, params)
+        key = request_key(cfg.model, messages, params, prompt)
         reply, cached = None, False
         if self.cache is not None and self.cache.reads:
             reply = self.cache.get(key)
             cached = reply is not None
             if reply is None and self.cache.mode == "replay-only":
                 self.usage.failures += 1
-                raise VLMError(f"cache_mode replay-only: no cached reply for request {key[:16]} "
-                               f"(model {cfg.model})", path=self.cache.path(key))
+                raise VLMSetupError(f"cache_mode replay-only: no cached reply for request {key[:16]} "
+                                    f"(model {cfg.model}, prompt {prompt or '-'}): the cache does not hold this run's "
+                                    "requests (record it, or use cache_mode: replay)", path=self.cache.path(key))
         if reply is None:
             reply = self._send({"model": cfg.model, "messages": messages, **params})
             self.usage.requests += 1
             if self.cache is not None and self.cache.writes:
-                self.cache.put(key, cfg.model, messages, params, reply)
+                self.cache.put(key, cfg.model, messages, params, reply, prompt)
         else:
             self.usage.cached += 1
+            reply = redact_obj(reply)
         try:
             text = reply["choices"][0]["message"]["content"] or ""
         except (KeyError, IndexError, TypeError):
             self.usage.failures += 1
             raise VLMError(f"reply {key[:16]} has no choices[0].message.content") from None
-        usage = reply.get("usage") or {}
-        pt, ct = int(usage.get("prompt_tokens") or 0), int(usage.get("completion_tokens") or 0)
+        pt, ct = _tokens(reply, "prompt_tokens"), _tokens(reply, "completion_tokens")
         if not cached:
             self.usage.prompt_tokens += pt
             self.usage.completion_tokens += ct
@@ -234,4 +249,11 @@ class ChatClient:
                 self.usage.price_known = False
             else:
                 self.usage.cost_usd += (pt * self._price[0] + ct * self._price[1]) / 1e6
-        return ChatReply(str(text), key, cached, pt, ct)
+        return ChatReply(redact(str(text)), key, cached, pt, ct)
+
+
+def _tokens(reply: dict[str, Any], name: str) -> int:
+    """A reply's ``usage.<name>`` as a count (0 when absent or not a count >= 0)."""
+    usage = reply.get("usage")
+    v = usage.get(name) if isinstance(usage, dict) else None
+    return v if isinstance(v, int) and not isinstance(v, bool) and v >= 0 else 0

@@ -5,8 +5,8 @@ as the ``vlm`` decision maker.
 The model gives each step's text and labels; the motion verb, relation and direction of each step
 come from the ``rules`` parser of that step's text. A reply that is not valid gets one repair request;
 a second bad reply or a failed request falls back to the ``rules`` decomposition of the whole
-instruction, counted in :attr:`LLMInstructionManager.fallbacks` (never a crash; a ``replay-only``
-miss is an error).
+instruction, counted in :attr:`LLMInstructionManager.fallbacks` (never a crash; a set-up no request
+can get past, e.g. a ``replay-only`` miss or a refused key, is an error).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from evaltool.agent.vlm.client import ChatClient
 from evaltool.agent.vlm.config import VLMClientConfig
 from evaltool.agent.vlm.prompts import load_prompt
 from evaltool.agent.vlm.reply import ReplyError, parse_steps
+from evaltool.agent.vlm.setup import VLMSetupError, preflight
 from evaltool.errors import ConfigError, VLMError
 from evaltool.perception.instructions import (
     INSTRUCTION_MANAGERS,
@@ -36,6 +37,12 @@ class LLMManagerConfig:
 
     client: VLMClientConfig = field(default_factory=VLMClientConfig)
 
+    def __post_init__(self):
+        try:
+            preflight(self.client, sends=True)
+        except ConfigError as exc:
+            raise ConfigError(f"client.{exc.message}") from None
+
 
 @INSTRUCTION_MANAGERS.register("llm")
 class LLMInstructionManager(InstructionManager):
@@ -52,32 +59,30 @@ class LLMInstructionManager(InstructionManager):
         self.config = config
         self.client = ChatClient(config.client)
         self.prompt = load_prompt("instructions")
-        self.repair = load_prompt("repair")
         self.fallbacks = 0
         self.last_cache_key: str | None = None
 
     def _steps(self, text: str) -> list[tuple[str, tuple[str, ...]]]:
         msgs = [{"role": "system", "content": self.prompt.system},
-                {"role": "user", "content": self.prompt.user.format(instruction=text)}]
-        reply = self.client.complete(msgs)
+                {"role": "user", "content": self.prompt.render_user(instruction=text)}]
+        reply = self.client.complete(msgs, self.prompt.tag)
         self.last_cache_key = reply.cache_key
         try:
             return parse_steps(reply.text)
         except ReplyError as exc:
-            fix = ('Reply again with exactly one JSON object {"steps": [{"text": "...", "landmarks": ["..."]}]} '
-                   f"and no other text. The problem: {exc}")
-            again = self.client.complete([*msgs, {"role": "assistant", "content": reply.text}, {"role": "user", "content": fix}])
+            fix = self.prompt.render_repair(problem=str(exc))
+            again = self.client.complete([*msgs, {"role": "assistant", "content": reply.text}, {"role": "user", "content": fix}],
+                                         self.prompt.tag)
             self.last_cache_key = again.cache_key
             return parse_steps(again.text)
 
     def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
         text = _check_text(text)
-        replay_only = self.client.cache is not None and self.client.cache.mode == "replay-only"
         try:
             steps = self._steps(text)
-        except (ReplyError, VLMError) as exc:
-            if replay_only and isinstance(exc, VLMError):
-                raise
+        except VLMSetupError:
+            raise
+        except (ReplyError, VLMError):
             self.fallbacks += 1
             return RulesInstructionManager().decompose(text)
         out = []

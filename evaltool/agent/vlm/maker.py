@@ -6,11 +6,16 @@ egocentric positions, and the localized landmarks; the reply is JSON ``{"candida
 "subinstruction_done", "stop"}``. A reply that does not parse or names a candidate not offered gets one
 repair request; a second bad reply, or a request that fails after the client's retries, is a recorded
 failure and the decision is the fallback maker's (``language-rules`` by default), never a crash. A
-``replay-only`` cache miss is an error: a cached run must reproduce exactly or say why not.
+set-up no request can get past (:class:`~evaltool.agent.vlm.setup.VLMSetupError`: the key refused, a
+server never reached, a ``replay-only`` cache miss, a cache that cannot be written) is an error that
+stops the run: a cached run must reproduce exactly or say why not, and a broken set-up must not pass
+for a fallback run.
 
 With ``dry_run`` nothing is sent: each request is built, its size estimated (text characters / 4,
-``image_tokens`` per image, ``max_tokens`` for the reply) and priced, and the fallback decides, so a
-run's rows give the bill of a real run along the fallback's trajectory before it is paid for.
+``image_tokens`` per image, ``max_tokens`` for the reply) and priced, and the fallback decides, and
+checks for a stop on the way (``check_stop``), exactly as it does alone: a dry run's predictions are
+the fallback's own run's, so its rows give the bill of a real run along that trajectory before it is
+paid for.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from evaltool.agent.vlm.client import ChatClient, Usage, user_message
 from evaltool.agent.vlm.config import VLMClientConfig, price_of
 from evaltool.agent.vlm.prompts import load_prompt
 from evaltool.agent.vlm.reply import ReplyError, parse_decision
+from evaltool.agent.vlm.setup import VLMSetupError, preflight
 from evaltool.errors import ConfigError, VLMError
 from evaltool.geometry.egocentric import to_egocentric
 
@@ -54,8 +60,12 @@ class VLMMakerConfig:
         cls = DECISION_MAKERS.get(self.fallback)
         if cls.privileged or self.fallback == "vlm":
             raise ConfigError(f"fallback = {self.fallback!r}: expected a non-privileged maker other than vlm")
-        if self.max_frames < 0:
-            raise ConfigError(f"max_frames = {self.max_frames!r}: expected a count >= 0")
+        if not 0 <= self.max_frames <= 64:
+            raise ConfigError(f"max_frames = {self.max_frames!r}: expected a count 0..64")
+        try:
+            preflight(self.client, sends=not self.dry_run)
+        except ConfigError as exc:
+            raise ConfigError(f"client.{exc.message}") from None
 
 
 def _ego(points, agent, heading) -> np.ndarray:
@@ -93,6 +103,15 @@ def describe_candidates(cands, agent, heading) -> str:
                      for c, e in zip(cands, ego, strict=True))
 
 
+def describe_images(bev: bool, frames: int) -> str:
+    """What the images after the text are, in order."""
+    cams = (f"the {frames} most recent camera frames, oldest first" if frames > 1
+            else "the most recent camera frame" if frames else "")
+    if bev:
+        return f"Images: the BEV, then {cams}." if cams else "Image: the BEV (no camera frames)."
+    return f"Images: {cams} (no BEV)." if frames > 1 else f"Image: {cams} (no BEV)." if frames else "No images this turn."
+
+
 def describe_landmarks(memory, agent, heading) -> str:
     if not memory:
         return "(none yet)"
@@ -120,7 +139,6 @@ class VLMDecisionMaker(DecisionMaker):
             fb.Config, cfg.fallback_config, where="decision_maker_config.fallback_config")
         self.fallback = fb(fb_cfg)
         self.prompt = load_prompt("decision")
-        self.repair = load_prompt("repair")
         self.episode_usage = Usage()
         self.last_cache_key: str | None = None
         self._price = price_of(cfg.client, cfg.client.model)
@@ -140,17 +158,11 @@ class VLMDecisionMaker(DecisionMaker):
         frames = frames[-self.config.max_frames:] if self.config.max_frames else []
         images = ([ctx.bev()] if self.config.send_bev and ctx.bev is not None else []) + frames
         progress_text = describe_progress(subs, progress) if subs else f"(one instruction) {getattr(task, 'instruction', '')}"
-        n_frames = len(frames)
-        frames_note = (f"the next {n_frames} are the most recent camera frames, oldest first." if n_frames
-                       else "no camera frames are given.")
-        if not (self.config.send_bev and ctx.bev is not None):
-            frames_note = "no BEV is given; " + frames_note
-        user = self.prompt.user.format(
+        user = self.prompt.render_user(
             progress=progress_text, candidates=describe_candidates(ctx.candidates, agent, heading),
-            landmarks=describe_landmarks(landmarks_of(state), agent, heading), index=ctx.index, step=ctx.step,
-            frames_note=frames_note)
-        system = self.prompt.system
-        return [{"role": "system", "content": system}, user_message(user, images, self.config.client.image_detail)]
+            landmarks=describe_landmarks(landmarks_of(state), agent, heading), decision=ctx.index + 1, step=ctx.step,
+            images=describe_images(len(images) > len(frames), len(frames)))
+        return [{"role": "system", "content": self.prompt.system}, user_message(user, images, self.config.client.image_detail)]
 
     def _estimate(self, messages) -> None:
         text, images = 0, 0
@@ -177,7 +189,7 @@ class VLMDecisionMaker(DecisionMaker):
         before = Usage()
         before.add(self.client.usage)
         try:
-            r = self.client.complete(messages)
+            r = self.client.complete(messages, self.prompt.tag)
         finally:
             delta = Usage()
             delta.add(self.client.usage)
@@ -193,14 +205,19 @@ class VLMDecisionMaker(DecisionMaker):
         return Decision(d.candidate_id, stop=d.stop, subinstruction_complete=d.subinstruction_complete,
                         rationale=f"{why}; fallback {self.fallback.name}: {d.rationale}", cache_key=self.last_cache_key)
 
+    def check_stop(self, ctx: DecisionContext) -> str | None:
+        """In a dry run the fallback's own stop check (its trajectory, exactly); else none (the model
+        is consulted only at decisions)."""
+        return self.fallback.check_stop(ctx) if self.config.dry_run else None
+
     def decide(self, ctx: DecisionContext) -> Decision:
         msgs = self.messages(ctx)
         ids = [int(c.id) for c in ctx.candidates]
         self.last_cache_key = None
+        self.episode_usage.decisions += 1
         if self.config.dry_run:
             self._estimate(msgs)
             return self._fallback(ctx, "dry run (nothing sent)")
-        replay_only = self.client.cache is not None and self.client.cache.mode == "replay-only"
         try:
             text, key, _ = self._ask(msgs)
             self.last_cache_key = key
@@ -208,7 +225,7 @@ class VLMDecisionMaker(DecisionMaker):
                 r = parse_decision(text, ids)
             except ReplyError as first:
                 self.episode_usage.repairs += 1
-                repair = {"role": "user", "content": self.repair.user.format(problem=str(first), ids=ids)}
+                repair = {"role": "user", "content": self.prompt.render_repair(problem=str(first), ids=", ".join(map(str, ids)) or "(none offered)")}
                 text2, key, _ = self._ask([*msgs, {"role": "assistant", "content": text}, repair])
                 self.last_cache_key = key
                 try:
@@ -216,9 +233,9 @@ class VLMDecisionMaker(DecisionMaker):
                 except ReplyError as second:
                     self.episode_usage.failures += 1
                     return self._fallback(ctx, f"VLM reply invalid after one repair ({second})")
+        except VLMSetupError:
+            raise
         except VLMError as exc:
-            if replay_only:
-                raise
             return self._fallback(ctx, f"VLM request failed ({exc.message})")
         return Decision(r.candidate, stop=r.stop, rationale=r.rationale, subinstruction_complete=r.subinstruction_done,
                         cache_key=self.last_cache_key)

@@ -6,7 +6,8 @@ model instead (the ``trigger`` prompt, JSON ``{"labels", "visible", "ground"}``)
 RGB, through the same client and record/replay cache as the ``vlm`` maker. The truth a trigger's
 precision/recall is scored against (``visible``) still comes from the stand-in it wraps, when given.
 A reply that stays invalid after one repair, or a failed request, judges nothing visible and is
-counted in :attr:`VLMVisibilityJudge.failures`; a ``replay-only`` miss is an error.
+counted in :attr:`VLMVisibilityJudge.failures`; a set-up no request can get past (a ``replay-only``
+miss, a refused key, ...) is an error.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from evaltool.agent.vlm.client import ChatClient, user_message
 from evaltool.agent.vlm.config import VLMClientConfig
 from evaltool.agent.vlm.prompts import load_prompt
 from evaltool.agent.vlm.reply import ReplyError, parse_trigger
+from evaltool.agent.vlm.setup import VLMSetupError
 from evaltool.errors import PerceptionError, VLMError
 
 
@@ -53,19 +55,18 @@ class VLMVisibilityJudge:
         if getattr(obs, "rgb", None) is None:
             raise PerceptionError("the VLM visibility judge needs the RGB frame (the simulator must render RGB)")
         msgs = [{"role": "system", "content": self.prompt.system},
-                user_message(self.prompt.user.format(labels=", ".join(labels)), [obs.rgb], self.client.config.image_detail)]
-        replay_only = self.client.cache is not None and self.client.cache.mode == "replay-only"
+                user_message(self.prompt.render_user(labels=", ".join(labels)), [obs.rgb], self.client.config.image_detail)]
+        tag = self.prompt.tag
         try:
-            reply = self.client.complete(msgs)
+            reply = self.client.complete(msgs, tag)
             try:
                 r = parse_trigger(reply.text, labels)
             except ReplyError as exc:
-                fix = {"role": "user", "content": 'Reply again with exactly one JSON object {"labels": [...], '
-                       f'"visible": true/false, "ground": true/false}} and no other text. The problem: {exc}'}
-                r = parse_trigger(self.client.complete([*msgs, {"role": "assistant", "content": reply.text}, fix]).text, labels)
-        except (ReplyError, VLMError) as exc:
-            if replay_only and isinstance(exc, VLMError):
-                raise
+                fix = {"role": "user", "content": self.prompt.render_repair(problem=str(exc))}
+                r = parse_trigger(self.client.complete([*msgs, {"role": "assistant", "content": reply.text}, fix], tag).text, labels)
+        except VLMSetupError:
+            raise
+        except (ReplyError, VLMError):
             self.failures += 1
             return out
         if r.visible:

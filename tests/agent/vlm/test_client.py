@@ -212,8 +212,8 @@ def test_unwritable_cache_is_one_clear_error(tmp_path):
 def test_prompts_are_versioned_and_an_unknown_one_is_refused():
     from evaltool.agent.vlm.prompts import load_prompt
 
-    for name in ("decision", "repair", "trigger", "instructions"):
+    for name in ("decision", "trigger", "instructions"):
         p = load_prompt(name)
-        assert p.version >= 1 and p.user and p.tag == f"{name}@v{p.version}"
+        assert p.version >= 2 and p.user and p.repair and p.tag == f"{name}@v{p.version}"
     with pytest.raises(ConfigError, match="unknown prompt 'nope'; known: decision"):
         load_prompt("nope")

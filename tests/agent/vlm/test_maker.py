@@ -85,9 +85,10 @@ def test_500_then_200(tmp_path):
     assert m.episode_stats()["vlm_retries"] == 1
 
 
-def test_timeout_falls_back_without_a_crash(tmp_path):
-    with ScriptedServer(default=("sleep", 0.6, _reply(0))) as srv:
+def test_timeout_of_a_server_that_answered_before_falls_back_without_a_crash(tmp_path):
+    with ScriptedServer([_reply(0)], default=("sleep", 0.6, _reply(0))) as srv:
         m = _maker(srv, tmp_path, timeout_s=0.15, max_retries=1)
+        assert m.decide(_ctx()).candidate_id == 0
         d = m.decide(_ctx())
     assert d.candidate_id == 1 and "VLM request failed" in d.rationale and "no reply within" in d.rationale
     assert KEY not in d.rationale
