@@ -21,8 +21,9 @@ _SECRETS: set[str] = set()
 
 
 def _forms(secret: str) -> set[str]:
-    return {secret, json.dumps(secret)[1:-1], json.dumps(secret, ensure_ascii=False)[1:-1],
-            secret.replace("/", "\\/"), urllib.parse.quote(secret, safe=""), urllib.parse.quote_plus(secret)}
+    escaped = {json.dumps(secret)[1:-1], json.dumps(secret, ensure_ascii=False)[1:-1]}
+    return {secret, *escaped, *(e.replace("/", "\\/") for e in escaped), secret.replace("/", "\\/"),
+            urllib.parse.quote(secret, safe=""), urllib.parse.quote_plus(secret)}
 
 
 def register_secret(secret: str | None) -> None:

@@ -200,7 +200,14 @@ def _check_policy_config(cfg: RunConfig, path: str | Path | None, given: Mapping
     cls = POLICIES.get(cfg.policy)
     mapping = cfg.policy_mapping()
     if mapping is not None and not isinstance(mapping, cls.Config):
-        build_dataclass(cls.Config, mapping, path=path, where="policy_config")
+        from evaltool.agent.policy import make_policy
+
+        try:  # the policy itself: its components' configs (e.g. a VLM client's key and cache folder) too
+            make_policy(cfg.policy, mapping, path=path)
+        except ConfigError as exc:
+            if exc.path is not None:
+                raise
+            raise ConfigError(exc.message, path=path, record=exc.record) from None
 
 
 def _episode_ids(doc: dict[str, Any]) -> dict[str, Any]:

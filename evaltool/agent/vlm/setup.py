@@ -88,12 +88,11 @@ def cache_dir_problem(root: str, mode: str) -> str | None:
         return _probe(p)
     if mode == "replay-only":
         return "does not exist: replay-only has no cached reply to replay (record first, or use cache_mode: replay)"
-    missing, anc = [], p
+    anc = p
     while True:
         try:
             os.lstat(anc)
         except FileNotFoundError:
-            missing.append(anc.name)
             anc = anc.parent
             continue
         except OSError as exc:
@@ -103,12 +102,6 @@ def cache_dir_problem(root: str, mode: str) -> str | None:
         return f"{anc} is a link that leads nowhere (dangling or a loop)"
     if not anc.is_dir():
         return f"is below {anc}, a file"
-    try:
-        limit = os.pathconf(anc, "PC_NAME_MAX")
-    except (OSError, ValueError):
-        limit = 255
-    if any(len(os.fsencode(m)) > limit for m in missing):
-        return f"a folder name in it is longer than the file system allows ({limit} bytes)"
     return _probe(anc)
 
 

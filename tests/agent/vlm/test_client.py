@@ -217,3 +217,50 @@ def test_prompts_are_versioned_and_an_unknown_one_is_refused():
         assert p.version >= 2 and p.user and p.repair and p.tag == f"{name}@v{p.version}"
     with pytest.raises(ConfigError, match="unknown prompt 'nope'; known: decision"):
         load_prompt("nope")
+
+
+def test_an_error_body_is_masked_before_it_is_shortened(tmp_path):
+    body = "x" * 290 + KEY + " tail"
+    with ScriptedServer([(400, body)]) as srv, pytest.raises(VLMError) as exc:
+        ChatClient(_cfg(srv, tmp_path)).complete(_msgs())
+    assert KEY[:8] not in str(exc.value) and "xxx***" in str(exc.value)
+
+
+def test_a_200_reply_echoing_the_key_is_masked_in_the_text_and_the_cache(tmp_path):
+    reply = {**completion(f"Authorization: Bearer {KEY}"), "echo": {"Authorization": f"Bearer {KEY}"}}
+    with ScriptedServer([(200, reply)]) as srv:
+        r = ChatClient(_cfg(srv, tmp_path, cache_mode="record")).complete(_msgs(), "decision@v2")
+    assert r.text == "Authorization: Bearer ***"
+    (entry,) = [json.loads(p.read_text()) for p in (tmp_path / "cache").rglob("*.json")]
+    assert entry["prompt"] == "decision@v2" and entry["response"]["echo"]["Authorization"] == "Bearer ***"
+    assert KEY not in json.dumps(entry)
+
+
+def test_a_key_broken_after_load_is_a_setup_error_that_never_shows_it(tmp_path, monkeypatch):
+    from evaltool.agent.vlm.setup import VLMSetupError
+
+    with ScriptedServer(default=(200, completion("{}"))) as srv:
+        client = ChatClient(_cfg(srv, tmp_path))
+        monkeypatch.setenv("EVALTOOL_TEST_KEY", KEY + "\r")
+        with pytest.raises(VLMSetupError, match=r"carriage return .* at its end") as exc:
+            client.complete(_msgs())
+        assert not srv.requests
+    assert KEY[:8] not in str(exc.value)
+
+
+def test_a_reply_with_odd_usage_counts_no_tokens(tmp_path):
+    reply = {**completion("{}"), "usage": {"prompt_tokens": "many", "completion_tokens": -3}}
+    with ScriptedServer([(200, reply), (200, {**completion("{}"), "usage": "n/a"})]) as srv:
+        c = ChatClient(_cfg(srv, tmp_path))
+        c.complete(_msgs("a"))
+        c.complete(_msgs("b"))
+    assert (c.usage.prompt_tokens, c.usage.completion_tokens, c.usage.requests) == (0, 0, 2)
+
+
+@pytest.mark.parametrize("status", [401, 403, 404])
+def test_auth_and_url_refusals_are_setup_errors_without_retries(status, tmp_path):
+    from evaltool.agent.vlm.setup import VLMSetupError
+
+    with ScriptedServer(default=(status, {"error": "no"})) as srv, pytest.raises(VLMSetupError, match=f"HTTP {status}"):
+        ChatClient(_cfg(srv, tmp_path, max_retries=3)).complete(_msgs())
+    assert len(srv.requests) == 1

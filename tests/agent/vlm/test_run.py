@@ -108,3 +108,29 @@ def test_bad_manager_and_judge_config(raw, msg):
 
     with pytest.raises(ConfigError, match=msg):
         make_policy("sparsenav", {"decision_maker": "language-rules", **raw})
+
+
+@pytest.mark.slow
+def test_a_dry_run_predicts_exactly_what_its_fallback_predicts_alone(tiny_bench, tmp_path, monkeypatch):
+    """The fallback decides and checks for a stop on the way as it does alone: the same bytes."""
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)  # a dry run needs no key
+    mdir, root, _ = tiny_bench
+    loop = {"semantic_scope": "instruction", "schedule": "on-demand", "trigger": "subinstruction", "frame_memory": 2}
+
+    def run(name, maker, maker_config):
+        cfg = RunConfig(benchmark="test-tiny", split="val_unseen", manifest_dir=str(mdir), datasets_root=str(root),
+                        out=str(tmp_path / name), bootstrap=0, max_steps=200, policy="sparsenav",
+                        policy_config={**loop, "decision_maker": maker, "decision_maker_config": maker_config})
+        run_benchmark(cfg)
+        rows = [json.loads(line) for line in (tmp_path / name / "per_episode.jsonl").read_text().splitlines()]
+        return (tmp_path / name / "predictions.json").read_bytes(), rows
+
+    alone, rows_alone = run("alone", "language-rules", {"patience": 0})
+    dry, rows_dry = run("dry", "vlm", {"dry_run": True, "fallback_config": {"patience": 0},
+                                       "client": {"model": "m", "prices": {"m": {"input": 1.0, "output": 2.0}}}})
+    assert dry == alone
+    assert [r["steps"] for r in rows_dry] == [r["steps"] for r in rows_alone]
+    # every decision priced: the maker's (a stop on the way, by check_stop, is one decision more in the row)
+    assert all(r["decisions"] - 1 <= r["stats"]["vlm_est_decisions"] == r["stats"]["vlm_est_requests"] <= r["decisions"]
+               for r in rows_dry)
+    assert all(r["stats"]["vlm_est_cost_usd"] > 0 for r in rows_dry)
