@@ -166,7 +166,8 @@ def test_unknown_benchmark_and_split(tmp_path, capsys):
 def _config(tmp_path, tiny, extra: str):
     mdir, out = tiny
     cfg = tmp_path / "run.yaml"
-    cfg.write_text(f"benchmark: test-tiny\nmanifest_dir: {mdir}\ndatasets_root: {out}\nbootstrap: 10\n{extra}")
+    bootstrap = "" if extra.startswith("bootstrap:") else "bootstrap: 10\n"  # a key given twice is an error
+    cfg.write_text(f"benchmark: test-tiny\nmanifest_dir: {mdir}\ndatasets_root: {out}\n{bootstrap}{extra}")
     return cfg
 
 
