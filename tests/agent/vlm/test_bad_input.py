@@ -130,7 +130,8 @@ def test_a_server_echoing_the_key_in_200_replies_leaves_it_in_no_file_and_no_out
         assert srv.headers and all(h["Authorization"] == f"Bearer {KEY}" for h in srv.headers)
     assert code == 0, err
     entries = [json.loads(p.read_text()) for p in (tmp_path / "cache").rglob("*.json")]
-    assert entries and all(e["response"]["echo"]["headers"]["Authorization"] == "Bearer ***" for e in entries)
+    echoed = [e["response"]["echo"]["headers"]["Authorization"] for e in entries]
+    assert echoed and all(a.endswith("***") and KEY not in a for a in echoed)  # the whole "Bearer <key>" may be a secret too
     assert list((tmp_path / "out" / "episodes").glob("*.mcap"))
     _no_key_anywhere(tmp_path, out, err)
 

@@ -44,6 +44,7 @@ def test_record_run_then_replay_only_run(tiny_bench, tmp_path, monkeypatch):
         n = len(srv.requests)
         assert n >= 2 and all(h["Authorization"] == f"Bearer {KEY}" for h in srv.headers)
         assert sum(p["type"] == "image_url" for p in srv.requests[-1]["messages"][1]["content"]) == 3  # BEV + 2 RGB
+        monkeypatch.delenv("EVALTOOL_TEST_KEY")  # replay-only sends nothing: it needs no key
         second = run_benchmark(_cfg(tiny_bench, tmp_path / "rep", srv, cache, "replay-only"))
         assert len(srv.requests) == n  # zero requests
     p1 = json.loads((first.out_dir / "predictions.json").read_text())
