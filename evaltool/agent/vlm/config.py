@@ -12,7 +12,7 @@ from evaltool.errors import ConfigError
 
 CACHE_MODES = ("off", "record", "replay", "replay-only")
 
-#: (low, high) of each numeric field; ``None`` = unbounded; open bounds are checked as ``> low``
+#: (what is expected, low, high) of each numeric field, bounds included except the low one of ``_OPEN_LOW``
 _RANGES: dict[str, tuple[str, float, float]] = {
     "timeout_s": ("> 0 and <= 3600 s", 0.0, 3600.0),
     "backoff_s": (">= 0 and <= 600 s", 0.0, 600.0),

@@ -51,14 +51,19 @@ def key_problem(name: str, value: str | None) -> str | None:
             f"and cannot be sent as an HTTP header: {hint.replace('NAME', name)}")
 
 
+def _registered(value: str | None) -> str | None:
+    """``value``, registered as a secret, and so is its stripped form (a server may trim what it echoes)."""
+    register_secret(value)
+    if value:
+        register_secret(value.strip())
+    return value
+
+
 def read_key(name: str) -> str | None:
     """The API key in the variable ``name`` (``""``: no key), registered for redaction and checked."""
     if not name:
         return None
-    value = os.environ.get(name)
-    register_secret(value)
-    if value:  # the stripped form may reach a text too (a server that trims what it echoes)
-        register_secret(value.strip())
+    value = _registered(os.environ.get(name))
     problem = key_problem(name, value)
     if problem:
         raise VLMSetupError(problem)
@@ -98,7 +103,7 @@ def cache_dir_problem(root: str, mode: str) -> str | None:
         except OSError as exc:
             return f"cannot use it as the cache folder: {exc.strerror}"
         break
-    if anc != p and not anc.exists():
+    if not anc.exists():  # it is there (lstat) but does not resolve
         return f"{anc} is a link that leads nowhere (dangling or a loop)"
     if not anc.is_dir():
         return f"is below {anc}, a file"
@@ -120,10 +125,7 @@ def preflight(cfg, *, sends: bool) -> None:
     key when requests may be sent (``sends``; a ``replay-only`` cache sends none), the cache folder
     for its mode, and that the key's value is in no config value (the config reaches the manifest).
     Raises :class:`ConfigError` with one line naming the field."""
-    value = os.environ.get(cfg.api_key_env) if cfg.api_key_env else None
-    register_secret(value)
-    if value:
-        register_secret(value.strip())
+    value = _registered(os.environ.get(cfg.api_key_env) if cfg.api_key_env else None)
     if value and len(value.strip()) >= 4:
         for field in ("base_url", "model", "cache_dir"):
             if value.strip() in str(getattr(cfg, field)):
