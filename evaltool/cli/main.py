@@ -8,6 +8,7 @@ import sys
 
 from evaltool import __version__
 from evaltool.errors import EvaltoolError, FileSystemError
+from evaltool.secrets import redact
 
 #: command modules, in the order ``evaltool --help`` lists them
 COMMANDS: tuple[str, ...] = (
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _error_line(command: str, exc: EvaltoolError) -> int:
-    message = " ".join(exc.format().split())  # always one line, whatever a library's text holds
+    message = " ".join(redact(exc.format()).split())  # one line, whatever a library's text holds; no secret
     print(f"evaltool {command}: error: {message}", file=sys.stderr)
     return 2
 
