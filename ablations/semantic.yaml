@@ -1,9 +1,11 @@
-# Semantic strategy (METHOD.md "Semantic strategies"): grounding scope x schedule.
+# Semantic strategy (METHOD.md "Semantic strategies"): grounding scope x schedule, with the perception
+# cost per episode beside SR: segmentation calls, image-encoder and prompt-decoder passes (the cost model
+# of a promptable segmenter such as SAM 3: one encoder pass per call, one decoder pass per label prompted).
 table: semantic
 title: "Semantic strategy (scope x schedule), gen-r2r Val-Unseen"
 base: bases/sparsenav.yaml
 splits:
-  - {benchmark: gen-r2r, split: val_unseen, metrics: [sr, spl, ne, osr]}
+  - {benchmark: gen-r2r, split: val_unseen, metrics: [sr, spl, ne, osr, segmentation_calls, encoder_passes, decoder_passes]}
 default: instruction + on-demand
 paper_source: "SparseNav paper, semantic strategy table, R2R-CE Val-Unseen, GPT-5 VLM"
 rows:

@@ -1,5 +1,7 @@
-# Trigger quality (METHOD.md "Trigger variants"): precision = correct triggers / triggers, recall =
-# correct triggers / steps where a correct trigger was possible (visibility truth is a stand-in).
+# Trigger quality (METHOD.md "Trigger variants"), as the paper defines it: precision = triggers fired while
+# an object relevant to the active sub-instruction was visible / triggers; recall = appearance events (such
+# an object entering view) followed by a call while it stays in view / appearance events (docs/perception.md;
+# the visibility judgement is a stand-in).
 table: trigger
 title: "Grounding trigger quality, gen-r2r Val-Unseen"
 base: bases/sparsenav.yaml

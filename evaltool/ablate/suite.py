@@ -39,7 +39,8 @@ _TABLE_KEYS = {"table", "title", "base", "base_set", "splits", "metrics", "defau
 _ROW_KEYS = {"name", "set", "run", "paper", "note"}
 _SPLIT_KEYS = {"benchmark", "split", "metrics"}
 #: metrics read from per-episode rows beyond the scorer's (see reports.ablation.ROW_METRICS)
-ROW_METRIC_NAMES = ("loc_error", "trigger_precision", "trigger_recall")
+ROW_METRIC_NAMES = ("loc_error", "trigger_precision", "trigger_recall", "segmentation_calls", "encoder_passes",
+                    "decoder_passes")
 
 
 @dataclass(frozen=True)

@@ -243,13 +243,23 @@ class EpisodeLoop:
             q = self.manager.query(goals, progress, lookahead=True)
         return q
 
-    def perceive(self, index: int, active: tuple[str, ...], hooks: EpisodeHooks) -> None:
-        """Steps 3-4: the trigger and, when it fires, segmentation into M_S; the record goes to the hooks."""
+    def active_labels(self) -> tuple[str, ...]:
+        """The active sub-instruction's landmark labels without any look-ahead (every label without
+        progress tracking): what the record judges trigger relevance against."""
+        goals = self.task.sub_goals
+        if not self.cfg.progress_tracking:
+            return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
+        return self.manager.active_labels(goals, self.state.progress)
+
+    def perceive(self, index: int, instruction: tuple[str, ...], hooks: EpisodeHooks) -> None:
+        """Steps 3-4: the trigger and, when it fires, segmentation into M_S; the record goes to the hooks.
+        ``instruction``: the step-2 query (:meth:`query`, look-ahead labels included)."""
         g = self.grounding
         if g is None:
             return
-        query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else active
-        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active)
+        query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else instruction
+        active = self.active_labels()
+        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active, instruction)
         entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
         hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 

@@ -73,9 +73,9 @@ def perception_from_log(reader):
     import numpy as np
 
     from evaltool.logs import schemas as S
-    from evaltool.metrics.perception import GoldLandmark, PerceptionEpisode
+    from evaltool.metrics.perception import GoldLandmark, PerceptionEpisode, call_passes, key_sets
 
-    reader.load([S.TRIGGER.topic, S.SEGMENTATION.topic])
+    reader.load([S.TRIGGER.topic, S.SEGMENTATION.topic, S.TRUTH_OBJECTS.topic])
     triggers = [m for _, m in reader.messages(S.TRIGGER.topic)]
     if not triggers:
         return None
@@ -84,21 +84,45 @@ def perception_from_log(reader):
         if "fired" not in m or "relevant" not in m:
             raise LogError(f"/perception/trigger message {i} lacks 'fired' or 'relevant' (a log older than "
                            "the perception metrics?)", path=reader.path)
-    rel = [m["relevant"] for m in triggers]
-    possible = None if any(r is None for r in rel) else np.array([bool(r) for r in rel], dtype=bool)
     segs = [m for _, m in reader.messages(S.SEGMENTATION.topic)]
     last: dict[int, tuple[str, np.ndarray]] = {}
     for m in segs:
         for e in m.get("entries") or ():
             last[int(e["id"])] = (str(e["label"]), np.asarray(e["center"], dtype=float))
+    relevant = key_sets([m["relevant"] for m in triggers])
+    unloc = key_sets([m.get("relevant_unlocalized") for m in triggers]) if all(
+        "relevant_unlocalized" in m for m in triggers) else None
+    # real scans have no landmark ids: the gold landmarks are the objects seen while relevant (their
+    # categories and centres are on /truth/objects where the log recorded the truth)
     ids = {str(x) for s in ep.sub_instructions for x in s.landmark_ids}
     gold = tuple(GoldLandmark(str(lm.object_id), lm.category, np.asarray(lm.center, float))
                  for lm in ep.landmarks if str(lm.object_id) in ids)
+    relevance = "landmark ids"
+    if not ids and relevant is not None:
+        relevance = "category"
+        objects = _truth_objects(reader)
+        seen = sorted({k for r in relevant for k in r}, key=int)
+        gold = tuple(GoldLandmark(k, objects[k][0], objects[k][1]) for k in seen if k in objects)
     queried = frozenset(lab for m in triggers for lab in m.get("active") or ())
-    return PerceptionEpisode(ep.episode_id, np.array([bool(m["fired"]) for m in triggers], dtype=bool), possible,
-                             len(segs), int(sum(int(m["pixels"]) for m in segs)),
-                             float(sum(float(m["seconds"]) for m in segs)), tuple(last[k] for k in sorted(last)),
-                             gold, queried)
+    labels = [len(m.get("query") or ()) for m in segs]
+    passes = [call_passes(n) for n in labels]
+    return PerceptionEpisode(ep.episode_id, np.array([bool(m["fired"]) for m in triggers], dtype=bool), relevant,
+                             None, unloc, len(segs), int(sum(int(m["pixels"]) for m in segs)),
+                             float(sum(float(m["seconds"]) for m in segs)), sum(labels), sum(p[0] for p in passes),
+                             sum(p[1] for p in passes), tuple(last[k] for k in sorted(last)), gold, queried, relevance)
+
+
+def _truth_objects(reader) -> dict:
+    """Object key -> (category, centre) from the log's ``/truth/objects`` (empty without one)."""
+    import numpy as np
+
+    from evaltool.logs import schemas as S
+
+    out = {}
+    for _, m in reader.messages(S.TRUTH_OBJECTS.topic):
+        for o in m.get("objects") or ():
+            out[str(o["id"])] = (str(o["category"]), np.asarray(o["center"], dtype=float))
+    return out
 
 
 def load_perception(path: str | Path, recover: bool = False) -> list:

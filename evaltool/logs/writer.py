@@ -362,9 +362,11 @@ class EpisodeLogWriter:
         self._write_small(S.PROGRESS, t_ns, msg)
 
     def write_trigger(self, t_ns: int, step_index: int, trigger: str, fired: bool, query=(), reason: str = "", *,
-                      decision: int | None = None, active=(), judged=(), visible=None, relevant=None) -> None:
-        """One evaluation of the trigger at a decision. ``visible`` / ``relevant`` (object ids, ``None``
-        without ground truth) are what trigger precision / recall are recomputed from."""
+                      decision: int | None = None, active=(), judged=(), visible=None, relevant=None,
+                      relevant_unlocalized=None, lookahead=()) -> None:
+        """One evaluation of the trigger at a decision. ``visible`` / ``relevant`` /
+        ``relevant_unlocalized`` (object ids, ``None`` without ground truth) are what trigger precision /
+        recall (the paper's, and the per-decision variant) are recomputed from."""
         msg = {
             "timestamp": S.foxglove_time(t_ns),
             "step_index": int(step_index),
@@ -376,6 +378,8 @@ class EpisodeLogWriter:
             "judged": [str(q) for q in judged],
             "visible": None if visible is None else [int(v) for v in visible],
             "relevant": None if relevant is None else [int(v) for v in relevant],
+            "relevant_unlocalized": None if relevant_unlocalized is None else [int(v) for v in relevant_unlocalized],
+            "lookahead": [str(q) for q in lookahead],
             "reason": str(reason),
         }
         self._write_small(S.TRIGGER, t_ns, msg)

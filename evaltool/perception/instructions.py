@@ -14,7 +14,8 @@ queries, and the progress q_t over them (METHOD.md, The loop, step 2).
 
 Every manager shares the progress logic: :meth:`InstructionManager.start`, :meth:`query` (the active
 sub-goal's labels; with ``lookahead`` the next landmark-bearing sub-goal's labels join without
-advancing) and :meth:`items` (completed / current / upcoming). ``rules`` always looks one landmark-bearing
+advancing), :meth:`active_labels` (the active sub-goal's labels alone, what trigger relevance is judged
+against) and :meth:`items` (completed / current / upcoming). ``rules`` always looks one landmark-bearing
 sub-goal ahead (:meth:`RulesInstructionManager.query`).
 """
 
@@ -300,6 +301,13 @@ class InstructionManager(ABC):
             if nxt is not None:
                 labels += [lab for lab in nxt.landmarks if lab not in labels]
         return tuple(labels)
+
+    @staticmethod
+    def active_labels(sub_goals: tuple[SubGoal, ...], progress: Progress) -> tuple[str, ...]:
+        """The active sub-instruction's landmark query Q_i, never a look-ahead: its labels (a sub-goal
+        naming none has the next landmark-bearing sub-goal's, as its query does). What trigger
+        relevance is judged against, whatever a manager adds to its own query."""
+        return InstructionManager.query(sub_goals, progress, lookahead=False)
 
     @staticmethod
     def items(sub_goals: tuple[SubGoal, ...], progress: Progress) -> dict[str, tuple[SubGoal, ...]]:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evaltool.metrics.perception import COST_MODEL, call_passes
 from evaltool.perception.memory import LandmarkEntry, LandmarkMemory
 from evaltool.perception.triggers import Trigger, TriggerInput
 
@@ -24,17 +25,23 @@ class DecisionRecord:
 
     Attributes:
         decision, step: decision index and actions taken so far.
-        query: labels asked (the active query; every vocabulary label with dense scope).
-        active: the instruction's active labels (with the look-ahead ones at a transition).
+        query: labels asked (the instruction query; every vocabulary label with dense scope).
+        active: the active sub-instruction's labels (its landmark query, without look-ahead labels).
+        lookahead: labels the instruction query adds beyond ``active`` (the next sub-goal's).
         fired: the trigger fired (z_t = 1).
         reason: the trigger's reason.
         judged: labels judged visible (the visibility stand-in), where the trigger reads it.
         visible: object ids of queried categories truly visible (``None`` without ground truth).
-        relevant: visible gold landmark objects of an active label not yet reliably localized: a
-            trigger now is correct (``None`` without ground truth).
+        relevant: visible objects relevant to the active sub-instruction (a gold landmark of an active
+            label; on real scans any object of an active label's category): a trigger now is correct,
+            and an object entering this set is an appearance event (``None`` without ground truth).
+        relevant_unlocalized: the per-decision variant's set: visible gold landmarks of a queried label
+            (look-ahead included) not yet reliably localized (``None`` without ground truth).
         segments: segments returned; updated: memory entry ids they updated or created.
         skipped: segments that gave no localization (reason -> count).
         pixels, seconds: segmentation cost of this decision (pixels passed in, wall s).
+        labels, encoder_passes, decoder_passes: labels prompted and the cost model's passes
+            (:data:`~evaltool.metrics.perception.COST_MODEL`); 0 when it did not fire.
     """
 
     decision: int
@@ -46,19 +53,28 @@ class DecisionRecord:
     judged: tuple[str, ...]
     visible: tuple[int, ...] | None
     relevant: tuple[int, ...] | None
+    relevant_unlocalized: tuple[int, ...] | None = None
+    lookahead: tuple[str, ...] = ()
     segments: int = 0
     updated: tuple[int, ...] = ()
     skipped: dict | None = None
     pixels: int = 0
     seconds: float = 0.0
+    labels: int = 0
+    encoder_passes: int = 0
+    decoder_passes: int = 0
 
     def as_dict(self) -> dict:
+        def ids(v):
+            return None if v is None else list(v)
+
         return {"decision": self.decision, "step": self.step, "query": list(self.query), "active": list(self.active),
-                "fired": self.fired, "reason": self.reason, "judged": list(self.judged),
-                "visible": None if self.visible is None else list(self.visible),
-                "relevant": None if self.relevant is None else list(self.relevant),
+                "lookahead": list(self.lookahead), "fired": self.fired, "reason": self.reason,
+                "judged": list(self.judged), "visible": ids(self.visible), "relevant": ids(self.relevant),
+                "relevant_unlocalized": ids(self.relevant_unlocalized),
                 "segments": self.segments, "updated": list(self.updated), "skipped": dict(self.skipped or {}),
-                "pixels": self.pixels, "seconds": round(self.seconds, 6)}
+                "pixels": self.pixels, "seconds": round(self.seconds, 6), "labels": self.labels,
+                "encoder_passes": self.encoder_passes, "decoder_passes": self.decoder_passes}
 
 
 class Grounding:
@@ -81,13 +97,21 @@ class Grounding:
         self.calls = 0
         self.pixels = 0
         self.seconds = 0.0
+        self.labels = 0
+        self.encoder_passes = 0
+        self.decoder_passes = 0
         self.queried: set[str] = set()
         self.no_mask: dict[str, int] = {}
-        self._gold = set()
+        self._gold: set[int] = set()
+        self._seen_relevant: set[int] = set()
+        self._relevant_cache: dict[tuple[str, ...], frozenset[int]] = {}
         # the visibility stand-in reads only the asked categories' pixels: its frame may leave out the rest
         self._targeted = truth is not None and bool(getattr(visibility, "reads_asked_objects_only", False))
         if truth is not None:
             self._gold = {i for k in range(len(truth.sub_instructions)) for i in truth.landmark_ids(k) if truth.has(i)}
+        #: how relevance is decided: the benchmark's landmark ids, or (real scans, which have none) any
+        #: object of a category the instruction manager extracted (:mod:`evaltool.scenes.lookup`)
+        self.relevance = "landmark ids" if self._gold or truth is None else "category"
         trigger.reset()
 
     def _localized(self, oid: int) -> bool:
@@ -96,9 +120,29 @@ class Grounding:
         r = self.memory.config.match_radius
         return any(e.reliable and e.label == cat and float(np.linalg.norm(e.centre - c)) <= r for e in self.memory.snapshot())
 
-    def step(self, index: int, step: int, frame, query: tuple[str, ...], active: tuple[str, ...]) -> DecisionRecord:
+    def relevant_to(self, labels: tuple[str, ...]) -> frozenset[int]:
+        """Privileged: the objects relevant to a sub-instruction with these landmark labels: its gold
+        landmark objects of those categories, or on real scans every object of those categories."""
+        key = tuple(labels)
+        out = self._relevant_cache.get(key)
+        if out is None:
+            if self.relevance == "category":
+                from evaltool.scenes.lookup import relevant_ids
+
+                out = relevant_ids(self.truth, key)
+            else:
+                want = set(key)
+                out = frozenset(o for o in self._gold if self.truth.category(o) in want)
+            self._relevant_cache[key] = out
+        return out
+
+    def step(self, index: int, step: int, frame, query: tuple[str, ...], active: tuple[str, ...],
+             instruction: tuple[str, ...] | None = None) -> DecisionRecord:
         """One decision: judge, decide, ground when fired; returns (and keeps) its record.
 
+        ``query``: the labels asked; ``active``: the active sub-instruction's labels (relevance);
+        ``instruction``: the instruction's query with its look-ahead labels (``None``: ``active``), for
+        the per-decision variant of the metrics.
         ``frame``: the decision's observation, or a callable ``frame(object_ids=None, pad=0)``
         giving it: the whole frame, or with object ids one that may be cast only where those objects
         can show and ``pad`` pixels around (``SimEnv.observation_of``). The visibility stand-in
@@ -106,29 +150,42 @@ class Grounding:
         so does the oracle segmenter (``segment_frames``); any other segmenter gets the whole frame.
         """
         frames = frame if callable(frame) else (lambda object_ids=None, pad=0: frame)
+        instruction = tuple(active) if instruction is None else tuple(instruction)
         self.queried.update(active)
         if not self.keep_memory:
             self.memory.retain(query)
-        labels = tuple(dict.fromkeys((*query, *active)))
+        labels = tuple(dict.fromkeys((*query, *instruction, *active)))
         judge = bool(self.trigger.needs_visibility and query)
         record_truth = self.truth is not None and self.visibility is not None
         obs = None
+        rel_active = rel_instr = frozenset()
+        if record_truth:
+            rel_active, rel_instr = self.relevant_to(tuple(active)), self.relevant_to(instruction)
         if judge or record_truth:
-            obs = frames(self.truth.objects_in(labels) if self._targeted else None)  # privileged ids
+            ids = None
+            if self._targeted:  # privileged ids: the asked categories' objects and the relevant ones
+                extra = np.array(sorted(rel_active | rel_instr), dtype=np.int64)
+                ids = np.union1d(self.truth.objects_in(labels), extra)
+            obs = frames(ids)
         judged: dict[str, bool] = {}
         if judge:
             judged = self.visibility.judge(obs, query)
-        visible = relevant = None
+        visible = relevant = unlocalized = None
         if record_truth and obs.instance_ids is not None:
             vis = self.visibility.visible(obs, labels)
             visible = tuple(sorted({o for lab in query for o in vis.get(lab, ())}))
-            act = set(active)
-            relevant = tuple(sorted(o for o in visible if o in self._gold and self.truth.category(o) in act
-                                    and not self._localized(o)))
+            cand = sorted(rel_active | rel_instr)
+            cats = tuple(dict.fromkeys(self.truth.category(o) for o in cand))
+            more = tuple(c for c in cats if c not in vis)  # real scans: a category named unlike its label
+            by_cat = {**vis, **(self.visibility.visible(obs, more) if more else {})}
+            seen = {o for c in cats for o in by_cat.get(c, ())}
+            relevant = tuple(o for o in sorted(rel_active) if o in seen)
+            self._seen_relevant.update(relevant)
+            unlocalized = tuple(o for o in visible if o in rel_instr and not self._localized(o))
         reliable = {lab: self.memory.reliable(lab) for lab in query}
         fired, reason = self.trigger.decide(TriggerInput(index, query, judged, reliable))
-        rec = DecisionRecord(index, step, query, active, fired, reason, tuple(k for k, v in judged.items() if v),
-                             visible, relevant)
+        rec = DecisionRecord(index, step, query, tuple(active), fired, reason, tuple(k for k, v in judged.items() if v),
+                             visible, relevant, unlocalized, tuple(lab for lab in instruction if lab not in active))
         if fired:
             rec = self._ground(rec, frames, index)
         self.records.append(rec)
@@ -162,9 +219,13 @@ class Grounding:
         segments, obs, secs = self._segment(frames, rec.query)
         image = self.segmenter.input_image(obs)
         px = int(image.shape[0] * image.shape[1])
+        enc, dec = call_passes(len(rec.query))
         self.calls += 1
         self.pixels += px
         self.seconds += secs
+        self.labels += len(rec.query)
+        self.encoder_passes += enc
+        self.decoder_passes += dec
         updated: list[LandmarkEntry] = []
         skipped: dict[str, int] = {}
         lo, hi = self.depth_range
@@ -186,19 +247,23 @@ class Grounding:
         spread_bad = any(e.spread > self.memory.config.reliable_spread for e in updated)
         self.trigger.feedback(unreliable=not updated or spread_bad)
         return replace(rec, segments=len(segments), updated=tuple(e.id for e in updated), skipped=skipped,
-                       pixels=px, seconds=secs)
+                       pixels=px, seconds=secs, labels=len(rec.query), encoder_passes=enc, decoder_passes=dec)
 
     def gold_landmarks(self) -> list[dict]:
         """The benchmark's landmark objects of this episode (for localization error), JSON-ready."""
         if self.truth is None:
             return []
+        ids = self._gold if self.relevance == "landmark ids" else self._seen_relevant  # real scans: the ones seen
         return [{"id": str(i), "category": self.truth.category(i),
-                 "center": [round(float(v), 4) for v in self.truth.centre(i)]} for i in sorted(self._gold)]
+                 "center": [round(float(v), 4) for v in self.truth.centre(i)]} for i in sorted(ids)]
 
     def summary(self) -> dict:
         """The per-episode row's ``perception`` block (JSON-ready)."""
-        return {"gold_landmarks": self.gold_landmarks(),"segmentation_calls": self.calls, "segmentation_pixels": self.pixels,
-                "segmentation_seconds": round(self.seconds, 6), "skips": dict(self.memory.skips),
+        return {"gold_landmarks": self.gold_landmarks(), "relevance": self.relevance,
+                "segmentation_calls": self.calls, "segmentation_pixels": self.pixels,
+                "segmentation_seconds": round(self.seconds, 6), "segmentation_labels": self.labels,
+                "encoder_passes": self.encoder_passes, "decoder_passes": self.decoder_passes,
+                "cost_model": COST_MODEL, "skips": dict(self.memory.skips),
                 "labels_without_mask": dict(sorted(self.no_mask.items())),
                 "queried_labels": sorted(self.queried),
                 "decisions": [r.as_dict() for r in self.records],

@@ -307,7 +307,9 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         first_div: dict[str, Any] | None = None
         early_stop: int | None = None
         prev_step: int | None = None
-        triggers = {"evaluated": 0, "fired": 0, "correct": 0, "possible": 0}
+        # per evaluated decision: (fired, relevant keys, relevant keys the query asks for), scored by
+        # evaltool.metrics.perception (the paper's per-appearance-event definition)
+        scored: list[tuple[bool, frozenset, frozenset]] = []
 
         def score_truth(step: int, fired: bool, query: tuple[str, ...]) -> None:
             f = truth.at(step) if truth is not None else None
@@ -315,10 +317,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 return
             visible = f.visible(options.min_pixels)
             relevant = {k for k in f.relevant if k in visible} or {k for k in visible if visible[k] in f.relevant}
-            triggers["evaluated"] += 1
-            triggers["possible"] += bool(relevant)
-            triggers["fired"] += fired
-            triggers["correct"] += fired and any(visible[k] in query for k in relevant)
+            scored.append((bool(fired), frozenset(relevant), frozenset(k for k in relevant if visible[k] in query)))
 
         def perceive(index: int, step: int) -> None:
             """Steps 2-4 as the loop runs them; P/R from the loop's own record where it has truth."""
@@ -332,10 +331,8 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             if rec["relevant"] is None:
                 score_truth(step, rec["fired"], tuple(rec["query"]))
             else:
-                triggers["evaluated"] += 1
-                triggers["fired"] += rec["fired"]
-                triggers["possible"] += bool(rec["relevant"])
-                triggers["correct"] += rec["fired"] and bool(rec["relevant"])
+                keys = frozenset(str(k) for k in rec["relevant"])
+                scored.append((bool(rec["fired"]), keys, keys))
             lt = logged_trig.get(index)
             if lt is not None:
                 trig_cmp["compared"] += 1
@@ -416,7 +413,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 "share_by_candidate": agree_c / decided if decided else None,
                 "share_by_target": agree_t / decided if decided else None,
                 "first_divergence": first_div, "early_stop_step": early_stop},
-            "triggers": {**triggers, **(_pr(triggers) if truth is not None else {"precision": None, "recall": None}),
+            "triggers": {**_trigger_row(scored, truth is not None),
                          "definition": None if truth is None else (
                              "loop record (instance images)" if any(r["relevant"] is not None for r in hooks.records.values())
                              else f"truth track ({truth.source}), >= {options.min_pixels} px")},
@@ -447,16 +444,27 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             row["memory"] = {k: m[k] for k in ("localization_error_mean", "localization_error_median", "matched_entries",
                                                "unmatched_entries", "queried_landmarks", "never_localized_share")}
             row["memory"].update(entries=len(block["landmarks"]), skips=block["skips"])
-            if pe.possible is not None:
-                row["triggers"] = {"evaluated": m["decisions"], "fired": m["triggers"], "correct": m["correct_triggers"],
-                                   "possible": m["possible_triggers"], "precision": m["trigger_precision"],
-                                   "recall": m["trigger_recall"], "definition": "loop record (instance images)"}
+            if pe.relevant is not None:
+                row["triggers"] = {**_trigger_row(m, True), "definition": "loop record (instance images)"}
     row["seconds"] = time.perf_counter() - t0
     row["frames_per_s"] = row["frames"] / row["seconds"] if row["seconds"] > 0 else None
     return row
 
 
-def _pr(t: dict[str, int]) -> dict[str, float | None]:
-    """Trigger precision = correct / fired, recall = correct / possible (``None`` when the denominator is 0)."""
-    return {"precision": t["correct"] / t["fired"] if t["fired"] else None,
-            "recall": t["correct"] / t["possible"] if t["possible"] else None}
+def _trigger_row(scored, with_truth: bool) -> dict[str, Any]:
+    """A row's ``triggers``: the counts of :func:`evaltool.metrics.perception.trigger_counts` (from the
+    scored decisions, or already counted) with ``precision`` / ``recall`` (the paper's) and the
+    per-decision variant's (``None`` without truth or for a 0 denominator)."""
+    from evaltool.metrics.perception import pr, trigger_counts
+
+    if isinstance(scored, dict):
+        counts = {k: scored[k] for k in ("decisions", "triggers", "correct_triggers", "appearance_events", "triggered_events",
+                                         "correct_triggers_per_decision", "possible_triggers_per_decision")}
+    else:
+        fired = [f for f, _, _ in scored]
+        counts = trigger_counts(fired, [r for _, r, _ in scored] if with_truth else None,
+                                [q for _, _, q in scored] if with_truth else None)
+    p = pr(counts)
+    return {**counts, "precision": p["trigger_precision"], "recall": p["trigger_recall"],
+            "precision_per_decision": p["trigger_precision_per_decision"],
+            "recall_per_decision": p["trigger_recall_per_decision"]}

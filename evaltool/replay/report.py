@@ -35,7 +35,7 @@ COLUMNS = (
 
 
 def _values(agg: dict) -> dict:
-    return {**agg, "triggers_fired": agg["triggers"]["fired"], "segmentation_mpx": agg["segmentation_pixels"] / 1e6}
+    return {**agg, "triggers_fired": agg["triggers"]["triggers"], "segmentation_mpx": agg["segmentation_pixels"] / 1e6}
 
 
 def _cell(v, kind: str) -> str:

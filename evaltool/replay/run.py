@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, EvaltoolError
+from evaltool.metrics.perception import pr
 from evaltool.replay.open_loop import OPEN_LOOP_NOTE, ReplayOptions, replay_episode
 from evaltool.replay.sources import find_sources
 from evaltool.replay.strategy import Strategy, check_labels
@@ -55,7 +56,7 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r for r in rows if r["status"] == "ok"]
     agr = [r["agreement"] for r in ok if r.get("agreement")]
     with_truth = [r for r in ok if r.get("truth")]
-    trig = {k: sum(r["triggers"][k] for r in with_truth) for k in ("evaluated", "fired", "correct", "possible")}
+    trig = _trigger_sums([r["triggers"] for r in with_truth])
     seg = {k: sum(r["segmentation"][k] for r in ok) for k in ("calls", "pixels", "seconds")}
     divs = [a["first_divergence"]["index"] for a in agr if a.get("first_divergence")]
     frames = sum(r["frames"] for r in ok)
@@ -67,12 +68,22 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "agree_by_target": _ratio(sum(a["by_target"] for a in agr), sum(a["decisions"] for a in agr)),
         "diverged_episodes": len(divs), "first_divergence_median": sorted(divs)[len(divs) // 2] if divs else None,
         "episodes_with_truth": len(with_truth), "triggers": trig,
-        "trigger_precision": _ratio(trig["correct"], trig["fired"]) if with_truth else None,
-        "trigger_recall": _ratio(trig["correct"], trig["possible"]) if with_truth else None,
+        **{k: v if with_truth else None for k, v in pr(trig).items()},
         **_perception(ok),
         "segmentation_calls": seg["calls"], "segmentation_pixels": seg["pixels"], "segmentation_seconds": seg["seconds"],
         "seconds": secs, "frames_per_s": _ratio(frames, secs),
     }
+
+
+def _trigger_sums(rows: list[dict[str, Any]]) -> dict[str, int | None]:
+    """The rows' trigger counts summed (a count no row has stays ``None``)."""
+    from evaltool.metrics.perception import trigger_counts
+
+    out: dict[str, int | None] = {}
+    for k in trigger_counts([], None):
+        vals = [r[k] for r in rows if r.get(k) is not None]
+        out[k] = sum(vals) if vals else None
+    return out
 
 
 def _perception(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -87,7 +98,8 @@ def _perception(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out = {"localization_error_mean": s["localization_error_mean"], "localization_error_median": s["localization_error_median"],
            "never_localized_share": s["never_localized_share"], "perception": s}
     if s["episodes_with_truth"] == len(rows):
-        out.update(trigger_precision=s["trigger_precision"], trigger_recall=s["trigger_recall"], trigger_ci95=s["ci95"])
+        out.update({k: s[k] for k in ("trigger_precision", "trigger_recall", "trigger_precision_per_decision",
+                                      "trigger_recall_per_decision")}, trigger_ci95=s["ci95"])
     return out
 
 
@@ -125,11 +137,12 @@ def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
     notes = [OPEN_LOOP_NOTE]
     o = result.options
     notes.append(f"agreement: the replayed target within {o.agreement_radius:g} m of the logged one (by candidate: and "
-                 "the same id); trigger P/R pooled over decisions: correct = fired while a visible gold landmark of an "
-                 "active label is not yet reliably localized (the loop's record, from the log's instance images); logs "
-                 f"with only /truth/visibility or a sidecar: a queried label among the visible (>= {o.min_pixels} px) "
-                 "objects of the benchmark's active sub-instruction; localization error: memory entry to the nearest "
-                 "true object of its label")
+                 "the same id); trigger P/R as the paper defines them: precision = fired while an object relevant to "
+                 "the active sub-instruction is visible / fired, recall = appearance events (such an object entering "
+                 "view) followed by a call while it stays in view / appearance events (the loop's record, from the "
+                 f"log's instance images; logs with only /truth/visibility or a sidecar: the visible (>= {o.min_pixels} "
+                 "px) objects of the benchmark's active sub-instruction, a call counting for those its query names); "
+                 "localization error: memory entry to the nearest true object of its label")
     stand = sorted({x for s in strategies for x in s.stand_ins})
     if stand:
         notes.append("stand-ins: " + "; ".join(stand))

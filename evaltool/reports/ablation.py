@@ -30,10 +30,15 @@ ROW_METRICS: dict[str, tuple[str, bool, bool]] = {
     "loc_error": ("m", False, False),
     "trigger_precision": ("", True, True),
     "trigger_recall": ("", True, True),
+    **{m: ("per ep.", False, False) for m in ("segmentation_calls", "encoder_passes", "decoder_passes")},
 }
+#: perception cost per episode (the row's ``perception`` block; the cost model of
+#: ``evaltool.metrics.perception.COST_MODEL``): 0 in a row that ran without semantics
+COST_METRICS = ("segmentation_calls", "encoder_passes", "decoder_passes")
 _LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "ndtw": "nDTW", "sdtw": "SDTW", "cls": "CLS",
            "oracle_ne": "oracle NE", "pl": "PL", "steps": "steps", "loc_error": "loc. err",
-           "trigger_precision": "trig. P", "trigger_recall": "trig. R"}
+           "trigger_precision": "trig. P", "trigger_recall": "trig. R", "segmentation_calls": "seg. calls",
+           "encoder_passes": "img-enc. passes", "decoder_passes": "prompt-dec. passes"}
 #: failure categories, in the order a failed episode is assigned to the first that applies
 FAILURES = ("success", "error", "stopped too far", "off the map", "stuck", "landmark never grounded", "step limit")
 #: follower outcomes ``stuck`` + ``budget`` at or above this count make a step-limit failure "stuck"
@@ -62,6 +67,8 @@ def row_value(row: dict[str, Any], name: str) -> float | None:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 return None
             return float(v) if math.isfinite(v) else None
+    if name in COST_METRICS and row.get("status", "ok") != "failed" and not isinstance(row.get("perception"), dict):
+        return 0.0  # no segmentation ran (semantic scope none)
     return None
 
 
@@ -69,7 +76,7 @@ def row_value(row: dict[str, Any], name: str) -> float | None:
 #: work's per-episode counts); the table's value is sum(numerator) / sum(denominator) over episodes
 POOLED: dict[str, tuple[Any, str]] = {
     "trigger_precision": ("correct_triggers", "triggers"),
-    "trigger_recall": ("correct_triggers", "possible_triggers"),
+    "trigger_recall": ("triggered_events", "appearance_events"),
     "loc_error": (lambda p: p["localization_error_mean"] * p["matched_entries"], "matched_entries"),
 }
 

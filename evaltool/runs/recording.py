@@ -111,7 +111,8 @@ class RecordingHooks(EpisodeHooks):
         rec = self._recorder
         rec.on_trigger(trigger, record["fired"], record["query"], record["reason"], decision=index,
                        active=record["active"], judged=record["judged"], visible=record["visible"],
-                       relevant=record["relevant"])
+                       relevant=record["relevant"], relevant_unlocalized=record.get("relevant_unlocalized"),
+                       lookahead=record.get("lookahead", ()))
         if record["fired"]:
             changed = [e for e in landmarks or () if e["id"] in set(record["updated"])]
             rec.on_segmentation(segmenter, record["query"], record["pixels"], record["segments"], record["seconds"],

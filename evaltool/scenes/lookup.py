@@ -21,8 +21,11 @@ RELEVANCE_CAVEAT = ("relevance on real scans (R2R-CE/RxR-CE have no landmark ids
                     "the instruction manager extracted, not the annotated landmark instance")
 
 
-def objects_by_category(scene: Scene) -> dict[str, tuple[int, ...]]:
-    """Category -> sorted ids of the scene's objects of that category."""
+def objects_by_category(scene) -> dict[str, tuple[int, ...]]:
+    """Category -> sorted ids of the objects of that category, of a :class:`Scene` or of a
+    :class:`~evaltool.agent.truth.GroundTruth` handle (privileged; what the loop's record reads)."""
+    if not isinstance(scene, Scene) and hasattr(scene, "objects_of"):
+        return {c: tuple(sorted(int(i) for i in scene.objects_of(c))) for c in scene.categories}
     out: dict[str, list[int]] = {}
     for oid, obj in sorted(scene.objects.items()):
         out.setdefault(obj.category, []).append(int(oid))
@@ -39,8 +42,9 @@ def _singular(name: str) -> list[str]:
     return []
 
 
-def category_object_ids(scene: Scene, categories: Iterable[str]) -> dict[str, tuple[int, ...]]:
-    """Each requested category (as given) -> ids of the scene's objects of it (empty where none)."""
+def category_object_ids(scene, categories: Iterable[str]) -> dict[str, tuple[int, ...]]:
+    """Each requested category (as given) -> ids of the scene's objects of it (empty where none);
+    ``scene`` as for :func:`objects_by_category`."""
     table = objects_by_category(scene)
     out: dict[str, tuple[int, ...]] = {}
     for name in categories:
@@ -55,6 +59,7 @@ def category_object_ids(scene: Scene, categories: Iterable[str]) -> dict[str, tu
     return out
 
 
-def relevant_ids(scene: Scene, categories: Iterable[str]) -> frozenset[int]:
-    """Union of the ids of every object of the given categories."""
+def relevant_ids(scene, categories: Iterable[str]) -> frozenset[int]:
+    """Union of the ids of every object of the given categories (a :class:`Scene` or a ground-truth
+    handle): on real scans, the objects relevant to a sub-instruction with these landmark labels."""
     return frozenset(i for ids in category_object_ids(scene, categories).values() for i in ids)

@@ -60,3 +60,52 @@ def test_a_mask_without_valid_depth_is_a_counted_skip_that_lifts_the_cooldown():
     g2, obs2 = _setup()
     g2.step(0, 0, obs2, ("couch",), ("couch",))
     assert not g2.step(1, 1, replace(obs2), ("couch",), ("couch",)).fired  # a good one keeps it
+
+
+def _two_goals(subs):
+    """The couch (gold landmark of sub-instruction 0) and a bed (gold of sub-instruction 1) both in view."""
+    ids = np.full((64, 64), -1, np.int32)
+    ids[10:30, 5:25] = 1
+    ids[40:60, 40:60] = 2
+    objs = {1: SceneObject(1, "couch", np.array([0.0, 1.0, -2.0]), np.ones(3)),
+            2: SceneObject(2, "bed", np.array([1.0, 0.5, -2.0]), np.ones(3))}
+    truth = GroundTruth(objs, subs, None, "e2")
+    obs = Observation(np.full((64, 64), 2.0, np.float32), K, camera_pose_habitat(np.array([0.0, 1.5, 0.0]), 0.0),
+                      instance_ids=ids)
+    seg = make_segmenter("oracle", {"miss_rate": 0.0, "boundary_rate": 0.0, "confusion_rate": 0.0, "false_positive_rate": 0.0})
+    seg.reset("e2", truth)
+    vis = VisibilityModel(VisibilityConfig(min_pixels=50, miss_rate=0.0, false_alarm_rate=0.0))
+    vis.reset("e2", truth)
+    g = Grounding(TRIGGERS.get("visibility")(), seg, LandmarkMemory(MemoryConfig(reliable_count=1)), vis, truth, (0.1, 10.0))
+    return g, obs
+
+
+def test_relevance_is_the_active_sub_instruction_only_and_the_record_keeps_the_per_decision_set():
+    subs = (SubInstruction("Walk to the couch.", ("couch",), ("1",)), SubInstruction("Stop at the bed.", ("bed",), ("2",)))
+    g, obs = _two_goals(subs)
+    # the rules manager's query: the active couch plus the look-ahead bed
+    r = g.step(0, 0, obs, ("couch", "bed"), ("couch",), ("couch", "bed"))
+    assert r.active == ("couch",) and r.lookahead == ("bed",) and r.visible == (1, 2)
+    assert r.relevant == (1,)  # the look-ahead bed is not relevant to the active sub-instruction
+    assert r.relevant_unlocalized == (1, 2)  # the per-decision variant counts it (both not yet localized)
+    assert (r.labels, r.encoder_passes, r.decoder_passes) == (2, 1, 2)  # the call prompted two labels
+    r2 = g.step(1, 1, obs, ("couch", "bed"), ("couch",), ("couch", "bed"))
+    # the bed's entry lies within the match radius of it: reliably localized, it leaves the variant's set;
+    # (the synthetic frame puts the couch's entry 1.6 m off its centre: not localized). Relevance is unchanged
+    assert r2.relevant == (1,) and r2.relevant_unlocalized == (1,)
+    s = g.summary()
+    assert s["relevance"] == "landmark ids" and (s["segmentation_labels"], s["encoder_passes"], s["decoder_passes"]) == (4, 2, 4)
+    assert [d["relevant"] for d in s["decisions"]] == [[1], [1]] and s["decisions"][0]["lookahead"] == ["bed"]
+
+
+def test_without_landmark_ids_any_visible_object_of_an_extracted_category_is_relevant():
+    # a real scan: no gold landmark ids; the instruction says "sofa", the scan's object is a couch
+    subs = (SubInstruction("Walk past the sofa.", ("sofa",), ()),)
+    g, obs = _two_goals(subs)
+    r = g.step(0, 0, obs, ("sofa",), ("sofa",))
+    assert g.relevance == "category" and r.relevant == (1,)  # canonical_category("sofa") == "couch"
+    r = g.step(1, 1, obs, ("beds",), ("beds",))
+    assert r.relevant == (2,)  # a plural falls back to its singular
+    s = g.summary()
+    assert [x["id"] for x in s["gold_landmarks"]] == ["1", "2"]  # the objects seen while relevant
+    assert s["relevance"] == "category"

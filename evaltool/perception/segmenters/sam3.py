@@ -7,7 +7,10 @@ a small torch module in place of SAM 3:
 
 - pre-processing: the RGB frame (H, W, 3) uint8 -> float (1, 3, S, S), resized to ``image_size``
   (bilinear), normalised by ``mean`` / ``std``;
-- batching: the prompts go through the model ``batch_size`` at a time (the image repeated);
+- batching: the prompts go through the model ``batch_size`` at a time (the image repeated); the
+  ``sam3`` package's model encodes the frame once per call and decodes each prompt against that
+  embedding (one image-encoder pass + one prompt-decoder pass per label: the cost model of
+  :data:`evaltool.metrics.perception.COST_MODEL`), and its wall seconds are the measured cost;
 - the model protocol: ``model(images (B, 3, S, S), prompts: list[str]) -> (mask_logits (B, Q, h, w),
   scores (B, Q))``, Q instances per prompt (padding scored 0);
 - post-processing: logits upsampled to the RGB size (bilinear), ``sigmoid > mask_threshold``,
@@ -89,14 +92,21 @@ class _Sam3Package:
             raise PerceptionError("segmenter 'sam3' needs the sam3 package (pip install sam3); it is not installed") from None
         model = build_sam3_image_model(checkpoint_path=str(path), load_from_HF=False, device=device)
         self.processor = Sam3Processor(model)
+        self._last = None  # (image, processor state) of the last frame encoded
 
     def __call__(self, images, prompts):
         import torch
         from PIL import Image
 
         img = images[0].permute(1, 2, 0).clamp(0, 1).mul(255).byte().cpu().numpy()
-        state = self.processor.set_image(Image.fromarray(img))
-        outs = [self.processor.set_text_prompt(state=state, prompt=p) for p in prompts]
+        # one image-encoder pass per frame: the batches of one call reuse the embedding (the cost model)
+        if self._last is None or self._last[0].shape != img.shape or not np.array_equal(self._last[0], img):
+            self._last = (img, self.processor.set_image(Image.fromarray(img)))
+        state = self._last[1]
+        outs = []
+        for p in prompts:  # the processor writes its results into the state: keep each prompt's own
+            o = self.processor.set_text_prompt(state=state, prompt=p)
+            outs.append({"masks": o["masks"], "scores": o["scores"]})
         q = max([1, *(len(o["scores"]) for o in outs)])
         h, w = img.shape[:2]
         logits = torch.full((len(prompts), q, h, w), -10.0)
