@@ -130,16 +130,23 @@ class TruthRecorder:
         self._subs = tuple(episode.sub_instructions)
         self._seen: set[int] = set()
 
+    def on_objects(self, object_ids, step_index: int) -> None:
+        """``/truth/objects`` for the ids not written yet (category, centre): objects seen in a logged
+        frame, and the objects the loop's record found relevant (so a log without frames still lets
+        ``score RUN_DIR`` match memory entries on real scans, which have no annotated landmarks)."""
+        gt = self._truth
+        new = [int(i) for i in object_ids if int(i) not in self._seen]
+        if new:
+            self._seen.update(new)
+            self._rec.on_record(S.TRUTH_OBJECTS, step_index, {"objects": [
+                {"id": str(i), "category": gt.category(i), "center": [float(v) for v in gt.centre(i)]} for i in new]})
+
     def on_frame(self, obs, step_index: int, position) -> None:
         if obs.instance_ids is None:
             return
         gt = self._truth
         visible = gt.visible_objects(obs.instance_ids)  # object id -> pixels, ids ascending
-        new = [i for i in visible if i not in self._seen]
-        if new:
-            self._seen.update(new)
-            self._rec.on_record(S.TRUTH_OBJECTS, step_index, {"objects": [
-                {"id": str(i), "category": gt.category(i), "center": [float(v) for v in gt.centre(i)]} for i in new]})
+        self.on_objects(visible, step_index)
         if self._instances:
             t = self._rec.time_ns(step_index)
             self._rec.on_image(S.TRUTH_INSTANCES, step_index, encode_instances(t, obs.instance_ids))

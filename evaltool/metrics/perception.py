@@ -24,7 +24,7 @@ the simulator. docs/perception.md ("Metrics") states the definitions; in short:
   prompt-decoder pass per label (how a promptable open-vocabulary segmenter such as SAM 3 spends it),
   plus calls, input pixels and wall seconds (the stand-ins' seconds are not a segmenter's cost).
 
-Numpy and stdlib only.
+Numpy and stdlib only (and the category names of :mod:`evaltool.scenes.categories`).
 """
 
 from __future__ import annotations
@@ -184,9 +184,12 @@ def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
 
 def match_entries(ep: PerceptionEpisode, match_radius: float = MATCH_RADIUS) -> tuple[np.ndarray, int, int, int]:
     """(errors of matched entries (m), unmatched entries, queried gold landmarks, never localized)."""
+    from evaltool.scenes.categories import canonical_category as canon  # "sofa" names a couch on real scans
+
     errors, unmatched, hit = [], 0, set()
     for label, centre in ep.entries:
-        cands = [(k, float(np.linalg.norm(g.centre - centre))) for k, g in enumerate(ep.gold) if g.category == label]
+        c = canon(label)
+        cands = [(k, float(np.linalg.norm(g.centre - centre))) for k, g in enumerate(ep.gold) if canon(g.category) == c]
         cands = [c for c in cands if c[1] <= match_radius]
         if not cands:
             unmatched += 1
@@ -194,7 +197,8 @@ def match_entries(ep: PerceptionEpisode, match_radius: float = MATCH_RADIUS) -> 
         k, d = min(cands, key=lambda c: c[1])
         errors.append(d)
         hit.add(k)
-    queried = [k for k, g in enumerate(ep.gold) if g.category in ep.queried]
+    asked = {canon(q) for q in ep.queried}
+    queried = [k for k, g in enumerate(ep.gold) if canon(g.category) in asked]
     never = sum(1 for k in queried if k not in hit)
     return np.asarray(errors, dtype=float), unmatched, len(queried), never
 

@@ -90,9 +90,10 @@ class RecordingEnv:
 class RecordingHooks(EpisodeHooks):
     """Decisions into the episode log; the BEV of every ``bev_every``-th decision."""
 
-    def __init__(self, recorder, cfg: RecordConfig):
+    def __init__(self, recorder, cfg: RecordConfig, env: RecordingEnv | None = None):
         self._recorder = recorder
         self._bev_every = cfg.bev_every
+        self._truth = None if env is None else env._truth  # privileged: the truth the log is scored with
 
     def on_decision(self, index, *, candidates, candidate_id, rationale, target=None, stop=False,
                     decision_maker="", bev=None, subinstruction_complete=False, cache_key=None) -> None:
@@ -113,6 +114,8 @@ class RecordingHooks(EpisodeHooks):
                        active=record["active"], judged=record["judged"], visible=record["visible"],
                        relevant=record["relevant"], relevant_unlocalized=record.get("relevant_unlocalized"),
                        lookahead=record.get("lookahead", ()))
+        if self._truth is not None and record.get("relevant"):
+            self._truth.on_objects(record["relevant"], record["step"])
         if record["fired"]:
             changed = [e for e in landmarks or () if e["id"] in set(record["updated"])]
             rec.on_segmentation(segmenter, record["query"], record["pixels"], record["segments"], record["seconds"],

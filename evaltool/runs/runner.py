@@ -141,7 +141,8 @@ def _run_one(policy, episode, scenes: _Scenes, cfg: RunConfig, folder: RunFolder
             from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder
 
             recorder = make_recorder(folder.add_log(episode.episode_id), episode, cfg.record, log_meta)
-            driven, hooks = RecordingEnv(env, recorder, cfg.record), RecordingHooks(recorder, cfg.record)
+            driven = RecordingEnv(env, recorder, cfg.record)
+            hooks = RecordingHooks(recorder, cfg.record, driven)
         from evaltool.agent.truth import GroundTruth
 
         outcome = policy.run_episode(driven, hooks, truth=GroundTruth.from_env(env))

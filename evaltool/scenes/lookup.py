@@ -42,20 +42,25 @@ def _singular(name: str) -> list[str]:
     return []
 
 
+def scene_category(categories, name: str) -> str | None:
+    """The category of ``categories`` (a scene's) that an instruction's label names: itself, its
+    :func:`canonical_category`, or the singular of a plural; ``None`` when the scene has none of them."""
+    if name in categories:
+        return name
+    canon = canonical_category(name)
+    if canon in categories:
+        return canon
+    return next((c for c in (canonical_category(alt) for alt in _singular(canon)) if c in categories), None)
+
+
 def category_object_ids(scene, categories: Iterable[str]) -> dict[str, tuple[int, ...]]:
     """Each requested category (as given) -> ids of the scene's objects of it (empty where none);
     ``scene`` as for :func:`objects_by_category`."""
     table = objects_by_category(scene)
     out: dict[str, tuple[int, ...]] = {}
     for name in categories:
-        canon = canonical_category(name)
-        ids = table.get(canon)
-        if ids is None:
-            for alt in _singular(canon):
-                ids = table.get(canonical_category(alt))
-                if ids is not None:
-                    break
-        out[name] = ids or ()
+        cat = scene_category(table, name)
+        out[name] = table[cat] if cat is not None else ()
     return out
 
 

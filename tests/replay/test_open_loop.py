@@ -46,29 +46,41 @@ def test_replay_with_the_recorded_strategy_reproduces_triggers_segmentation_and_
         assert r["truth"] == "log" and r["memory"]["entries"] >= 1 and r["memory"]["localization_error_median"] < 1.0
     agg = result.aggregates["as-recorded"]
     assert agg["agree_by_candidate"] == agg["agree_by_target"] == 1.0
-    # measured 6 / 7: the rules manager's look-ahead query also fires on the next sub-goal's labels
-    assert agg["trigger_precision"] == pytest.approx(6 / 7) and 0 < agg["trigger_recall"] <= 1.0
+    # measured: 4 of 7 triggers saw an object of the active sub-instruction (the rules manager's look-ahead
+    # query also fires on the next sub-goal's labels, which the paper's definition does not count), 5 of 6
+    # appearance events triggered; the per-decision variant (look-ahead counted) gives 6 / 7 and 6 / 8
+    assert agg["trigger_precision"] == pytest.approx(4 / 7) and agg["trigger_recall"] == pytest.approx(5 / 6)
+    assert agg["trigger_precision_per_decision"] == pytest.approx(6 / 7)
+    assert agg["trigger_recall_per_decision"] == pytest.approx(6 / 8)
     assert any("privileged ground truth" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
 
 
 def test_dense_scope_segments_more_and_loses_precision_on_a_hand_checked_episode(recorded_run):
     """Episode 1 ("... approach the cabinet ..."): with the instruction scope the query is the active
     cabinet and, looked ahead (the rules manager), the next sub-goal's rug; the trigger fires once, at
-    decision 2, when rug 0 enters view, and its cooldown covers decision 4 (cabinet 7 in view):
-    P = 1/1, R = 1/3 (decisions 2, 3, 4 had a relevant object). With the dense scope it fires at
-    decision 0 (a judged shoe rack) and decision 2 (couch, tv, ...), and its cooldown then covers
-    decision 4: two calls, P = 1/2 (rug 0 in view at decision 2), R = 1/3."""
+    decision 2, when rug 0 enters view, and its cooldown covers decision 4, where cabinet 7 appears.
+    The paper's definition: the rug is the look-ahead sub-goal's, not relevant to the active one, so the
+    trigger at 2 is wrong (P = 0/1) and the one appearance event (cabinet 7 at 4) gets no call (R = 0/1).
+    The per-decision variant counts the rug and every decision with an unlocalized landmark in view
+    (2, 3, 4): P = 1/1, R = 1/3. With the dense scope it fires at decision 0 (a judged shoe rack) and
+    decision 2 (couch, tv, ...), and its cooldown then covers decision 4: two calls, P = 0/2, R = 0/1
+    (per decision: 1/2 and 1/3)."""
     run, _ = recorded_run
     inst = _strategy({"policy_config": RECORDED}, "instruction")
     dense = _strategy({"policy_config": {**RECORDED, "semantic_scope": "dense"}}, "dense")
     res = replay_logs([run / "episodes" / "1.mcap"], [inst, dense])
     i, d = (next(r for r in res.rows if r["strategy"] == k) for k in ("instruction", "dense"))
-    assert [p["decision"] for p in i["perception"] if p["fired"]] == [2] and i["perception"][2]["relevant"] == [0]
-    assert i["perception"][2]["query"] == ["cabinet", "rug"] and i["perception"][4]["relevant"] == [7]
+    assert [p["decision"] for p in i["perception"] if p["fired"]] == [2] and i["perception"][2]["visible"] == [0]
+    assert i["perception"][2]["query"] == ["cabinet", "rug"] and i["perception"][2]["active"] == ["cabinet"]
+    assert [p["relevant"] for p in i["perception"]] == [[], [], [], [], [7], []]
     assert [p["decision"] for p in d["perception"] if p["fired"]] == [0, 2]
     assert d["segmentation"]["calls"] == 2 > i["segmentation"]["calls"] == 1
-    assert (i["triggers"]["precision"], i["triggers"]["recall"]) == (1.0, pytest.approx(1 / 3))
-    assert (d["triggers"]["precision"], d["triggers"]["recall"]) == (0.5, pytest.approx(1 / 3))
+    ti, td = i["triggers"], d["triggers"]
+    assert (ti["triggers"], ti["correct_triggers"], ti["appearance_events"], ti["triggered_events"]) == (1, 0, 1, 0)
+    assert (ti["precision"], ti["recall"]) == (0.0, 0.0)
+    assert (ti["precision_per_decision"], ti["recall_per_decision"]) == (1.0, pytest.approx(1 / 3))
+    assert (td["triggers"], td["correct_triggers"], td["appearance_events"], td["triggered_events"]) == (2, 0, 1, 0)
+    assert (td["precision_per_decision"], td["recall_per_decision"]) == (0.5, pytest.approx(1 / 3))
     assert d["agreement"]["share_by_target"] == 1.0  # the oracle's choices do not depend on the memory
 
 
@@ -172,8 +184,11 @@ def test_a_label_sidecar_supplies_truth_for_a_robot_log(realsense_log, tmp_path)
     geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
     row = replay_logs([log], [geo]).rows[0]
     assert row["truth"] == "sidecar:rs.truth.json"
-    # the desk is in view at step 0 only; scope none fires nothing: recall 0 of 1, precision undefined
-    assert row["triggers"]["possible"] == 1 and row["triggers"]["recall"] == 0.0 and row["triggers"]["precision"] is None
+    # the desk is in view at step 0 only (one appearance event); scope none fires nothing: recall 0 of 1,
+    # precision undefined; the sidecar gives no per-decision variant
+    t = row["triggers"]
+    assert (t["appearance_events"], t["triggered_events"], t["recall"], t["precision"]) == (1, 0, 0.0, None)
+    assert t["recall_per_decision"] is None
 
 
 def test_missing_inputs_are_one_clear_error(tmp_path):

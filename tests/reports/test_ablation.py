@@ -106,12 +106,12 @@ def test_report_command_refuses_different_success_distances(tmp_path, capsys):
 def test_perception_metrics_pool_the_per_episode_counts():
     from evaltool.reports.ablation import aggregate, failure_category
 
-    rows = [{"episode_id": "1", "perception": {"triggers": 4, "correct_triggers": 3, "possible_triggers": 3,
-                                               "localization_error_mean": 0.1, "matched_entries": 1}},
-            {"episode_id": "2", "perception": {"triggers": 0, "correct_triggers": 0, "possible_triggers": 5,
-                                               "localization_error_mean": None, "matched_entries": 0}},
-            {"episode_id": "3", "perception": {"triggers": 6, "correct_triggers": 3, "possible_triggers": 4,
-                                               "localization_error_mean": 0.4, "matched_entries": 3}}]
+    rows = [{"episode_id": "1", "perception": {"triggers": 4, "correct_triggers": 3, "appearance_events": 3,
+                                               "triggered_events": 3, "localization_error_mean": 0.1, "matched_entries": 1}},
+            {"episode_id": "2", "perception": {"triggers": 0, "correct_triggers": 0, "appearance_events": 5,
+                                               "triggered_events": 0, "localization_error_mean": None, "matched_entries": 0}},
+            {"episode_id": "3", "perception": {"triggers": 6, "correct_triggers": 3, "appearance_events": 4,
+                                               "triggered_events": 3, "localization_error_mean": 0.4, "matched_entries": 3}}]
     p, p_ci, n = aggregate(rows, "trigger_precision", n_boot=200)
     assert p == pytest.approx(6 / 10) and n == 3 and p_ci[0] <= p <= p_ci[1]
     assert aggregate(rows, "trigger_recall", n_boot=200)[0] == pytest.approx(6 / 12)

@@ -65,7 +65,8 @@ def test_gate_fails_when_trigger_recall_breaks(tmp_path, capsys):
     def set_possible(correct: int) -> None:
         rows = [json.loads(x) for x in rows_file.read_text().splitlines()]
         for r in rows:
-            r["perception"] = {"triggers": 3, "correct_triggers": correct, "possible_triggers": 3}
+            r["perception"] = {"triggers": 3, "correct_triggers": correct, "appearance_events": 3,
+                               "triggered_events": correct}
         rows_file.write_text("".join(json.dumps(r) + "\n" for r in rows))
 
     set_possible(3)

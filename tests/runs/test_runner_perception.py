@@ -12,7 +12,9 @@ from tests.runs.test_runner import _config, _score_json
 
 pytestmark = pytest.mark.slow  # two simulated episodes
 
-KEYS = ("triggers", "correct_triggers", "possible_triggers", "trigger_precision", "trigger_recall",
+KEYS = ("triggers", "correct_triggers", "appearance_events", "triggered_events", "trigger_precision", "trigger_recall",
+        "correct_triggers_per_decision", "possible_triggers_per_decision", "trigger_recall_per_decision",
+        "encoder_passes_per_episode", "decoder_passes_per_episode", "labels_prompted_per_episode",
         "matched_entries", "queried_landmarks", "never_localized_share", "segmentation_calls_per_episode")
 
 
@@ -51,7 +53,7 @@ def test_score_table_lists_perception_and_an_old_trigger_record_is_one_clear_err
         w.write_step(0, 0, ep.start_position, 0.0, None, stop=False, distance_to_goal=1.0)
         w.write_trigger(0, 0, "subinstruction", True, ["couch"], "seen", decision=0, active=["couch"], visible=[1],
                         relevant=[1])
-    assert load_perception(d)[0].possible.tolist() == [True]
+    assert load_perception(d)[0].relevant == (frozenset({"1"}),)  # a log without the per-decision variant's set
     capsys.readouterr()
     assert main(["score", str(d), "--bootstrap", "20"]) == 0
     assert "trigger precision 1.000" in capsys.readouterr().out

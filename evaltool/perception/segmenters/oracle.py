@@ -90,14 +90,15 @@ class OracleSegmenter(Segmenter):
         truth, c = self.truth, self.config
         if truth is None:
             raise PerceptionError("segmenter 'oracle' needs the simulator's ground truth (none given)")
-        cats = tuple(dict.fromkeys(cat for lab in labels for cat in (lab, *LOOKALIKES.get(lab, ()))))
+        named = self._named(labels)  # a label -> the scene's category it names ("sofa" -> couch on MP3D)
+        cats = tuple(dict.fromkeys(cat for lab in labels for cat in (named[lab], *LOOKALIKES.get(lab, ()))))
         obs = frames(truth.objects_in(cats), c.boundary_px)
         by_cat = self._visible_by_category(obs)
-        asked = set(labels)
+        asked = set(labels) | set(named.values())
         out: list[Segment] = []
         for label in labels:
             picks: list[tuple[int, float]] = []
-            for oid in by_cat.get(label, []):
+            for oid in by_cat.get(named[label], []):
                 if self.rng.random() >= c.miss_rate:
                     picks.append((oid, float(1.0 - 0.2 * self.rng.random())))
             for other in LOOKALIKES.get(label, ()):
@@ -116,6 +117,14 @@ class OracleSegmenter(Segmenter):
             for oid, score in picks:
                 out.append(Segment(label, score, self._boundary(ids == oid)))
         return out, obs
+
+    def _named(self, labels: tuple[str, ...]) -> dict[str, str]:
+        """Each label -> the scene category it names (:func:`~evaltool.scenes.lookup.scene_category`;
+        the label itself where the scene has none), as an open-vocabulary segmenter reads a prompt."""
+        from evaltool.scenes.lookup import scene_category
+
+        cats = set(self.truth.categories)
+        return {lab: scene_category(cats, lab) or lab for lab in labels}
 
     def _visible_by_category(self, obs) -> dict[str, list[int]]:
         if obs.instance_ids is None:
