@@ -82,3 +82,45 @@ def test_device_choice_and_bad_inputs():
     no_rgb = Observation(np.ones((256, 256), np.float32), DEPTH, np.eye(4))
     with pytest.raises(PerceptionError, match="needs the RGB image"):
         Sam3Segmenter(Sam3Segmenter.Config(device="cpu"), model=TinyPromptNet()).segment(no_rgb, ("left",))
+
+
+class StatefulProcessor:
+    """The ``sam3`` package's processor protocol as it behaves: ``set_image`` runs the image encoder and
+    returns a state; ``set_text_prompt`` writes its results into that state and returns it."""
+
+    def __init__(self):
+        self.encoded = 0
+        self.decoded: list[str] = []
+
+    def set_image(self, image):
+        self.encoded += 1
+        return {"size": image.size}
+
+    def set_text_prompt(self, state, prompt):
+        self.decoded.append(prompt)
+        w, h = state["size"]
+        n = 1 if prompt == "left" else 0
+        masks = torch.zeros((n, 1, h, w))
+        if n:
+            masks[:, :, :, : w // 2] = 1.0
+        state["masks"], state["scores"] = masks, torch.full((n,), 0.9)
+        return state
+
+
+def test_package_model_encodes_a_frame_once_and_keeps_each_prompts_results():
+    from evaltool.perception.segmenters.sam3 import _Sam3Package
+
+    pkg = object.__new__(_Sam3Package)  # the adapter around the package, without a checkpoint to load
+    pkg.processor, pkg._last = StatefulProcessor(), None
+    seg = Sam3Segmenter(Sam3Segmenter.Config(image_size=32, batch_size=2, device="cpu"), model=pkg)
+    out = seg.segment(_obs(), ("left", "sofa", "right"))
+    # one image-encoder pass for the call's two batches, one decoder pass per label (the cost model)
+    assert pkg.processor.encoded == 1 and pkg.processor.decoded == ["left", "sofa", "right"]
+    # the state the processor mutates does not leak the last prompt's empty result into 'left'
+    assert [s.label for s in out] == ["left"]
+    seg.segment(_obs(), ("left",))
+    assert pkg.processor.encoded == 1  # the same frame again: the embedding is reused
+    other = _obs()
+    other.rgb[:] = 0
+    seg.segment(other, ("left",))
+    assert pkg.processor.encoded == 2
