@@ -293,8 +293,8 @@ def episode_metrics(ep: PerceptionEpisode) -> dict[str, Any]:
 
 
 def format_summary(s: dict[str, Any], *, relevance_caveat: str | None = None) -> str:
-    """A few text lines for ``evaltool score``'s table output: the paper's trigger P/R first, the
-    per-decision variant on its own line, named as such."""
+    """A few text lines for ``evaltool score``'s table output: the paper's trigger P/R (the per-decision
+    variant is in the JSON only, under its own names, never beside them)."""
     def f(v, fmt="{:.3f}"):
         return "n/a" if v is None else fmt.format(v)
 
@@ -310,10 +310,6 @@ def format_summary(s: dict[str, Any], *, relevance_caveat: str | None = None) ->
         f"({f(s['triggered_events'], '{}')} of {f(s['appearance_events'], '{}')} appearance events triggered)",
         "    (the paper's definition: per appearance event, relevance to the active sub-instruction only)",
     ]
-    if s.get("trigger_recall_per_decision") is not None or s.get("possible_triggers_per_decision"):
-        lines.append(f"  per-decision variant (not the paper's): precision {f(s['trigger_precision_per_decision'])}, "
-                     f"recall {f(s['trigger_recall_per_decision'])} ({f(s['correct_triggers_per_decision'], '{}')} of "
-                     f"{f(s['possible_triggers_per_decision'], '{}')} decisions with an unlocalized landmark in view)")
     if "category" in (s.get("relevance") or ()) and relevance_caveat:
         lines.append(f"  note: {relevance_caveat}")
     lines += [

@@ -20,21 +20,29 @@ from evaltool.scenes.scene import SceneObject
 K = CameraIntrinsics.from_hfov(90.0, 64, 64)
 
 
-def _setup(depth_value=2.0):
+def _grounding(second: tuple[int, str], subs, *, trigger="subinstruction", reliable_count=2, depth_value=2.0):
+    """A grounding over a 64 x 64 frame showing couch 1 (top left) and ``second`` (id, category) bottom right."""
+    oid, cat = second
     ids = np.full((64, 64), -1, np.int32)
-    ids[10:30, 5:25] = 1  # the gold couch
-    ids[40:60, 40:60] = 3  # a lamp, not a landmark
+    ids[10:30, 5:25] = 1
+    ids[40:60, 40:60] = oid
     objs = {1: SceneObject(1, "couch", np.array([0.0, 1.0, -2.0]), np.ones(3)),
-            3: SceneObject(3, "lamp", np.array([1.0, 0.5, -2.0]), np.ones(3))}
-    truth = GroundTruth(objs, (SubInstruction("Walk to the couch.", ("couch",), ("1",)),), None, "e1")
+            oid: SceneObject(oid, cat, np.array([1.0, 0.5, -2.0]), np.ones(3))}
+    truth = GroundTruth(objs, subs, None, "e1")
     T = camera_pose_habitat(np.array([0.0, 1.5, 0.0]), 0.0)
     obs = Observation(np.full((64, 64), depth_value, np.float32), K, T, instance_ids=ids)
     seg = make_segmenter("oracle", {"miss_rate": 0.0, "boundary_rate": 0.0, "confusion_rate": 0.0, "false_positive_rate": 0.0})
     seg.reset("e1", truth)
     vis = VisibilityModel(VisibilityConfig(min_pixels=50, miss_rate=0.0, false_alarm_rate=0.0))
     vis.reset("e1", truth)
-    g = Grounding(TRIGGERS.get("subinstruction")(), seg, LandmarkMemory(MemoryConfig(reliable_count=2)), vis, truth, (0.1, 10.0))
+    g = Grounding(TRIGGERS.get(trigger)(), seg, LandmarkMemory(MemoryConfig(reliable_count=reliable_count)), vis, truth,
+                  (0.1, 10.0))
     return g, obs
+
+
+def _setup(depth_value=2.0):
+    """The gold couch and a lamp that is no landmark."""
+    return _grounding((3, "lamp"), (SubInstruction("Walk to the couch.", ("couch",), ("1",)),), depth_value=depth_value)
 
 
 def test_record_truth_fields_and_a_correct_trigger():
@@ -64,20 +72,7 @@ def test_a_mask_without_valid_depth_is_a_counted_skip_that_lifts_the_cooldown():
 
 def _two_goals(subs):
     """The couch (gold landmark of sub-instruction 0) and a bed (gold of sub-instruction 1) both in view."""
-    ids = np.full((64, 64), -1, np.int32)
-    ids[10:30, 5:25] = 1
-    ids[40:60, 40:60] = 2
-    objs = {1: SceneObject(1, "couch", np.array([0.0, 1.0, -2.0]), np.ones(3)),
-            2: SceneObject(2, "bed", np.array([1.0, 0.5, -2.0]), np.ones(3))}
-    truth = GroundTruth(objs, subs, None, "e2")
-    obs = Observation(np.full((64, 64), 2.0, np.float32), K, camera_pose_habitat(np.array([0.0, 1.5, 0.0]), 0.0),
-                      instance_ids=ids)
-    seg = make_segmenter("oracle", {"miss_rate": 0.0, "boundary_rate": 0.0, "confusion_rate": 0.0, "false_positive_rate": 0.0})
-    seg.reset("e2", truth)
-    vis = VisibilityModel(VisibilityConfig(min_pixels=50, miss_rate=0.0, false_alarm_rate=0.0))
-    vis.reset("e2", truth)
-    g = Grounding(TRIGGERS.get("visibility")(), seg, LandmarkMemory(MemoryConfig(reliable_count=1)), vis, truth, (0.1, 10.0))
-    return g, obs
+    return _grounding((2, "bed"), subs, trigger="visibility", reliable_count=1)
 
 
 def test_relevance_is_the_active_sub_instruction_only_and_the_record_keeps_the_per_decision_set():
