@@ -14,3 +14,5 @@ rows:
   - {name: dense + on-demand, set: {semantic_scope: dense, schedule: on-demand}, paper: {sr: 0.388}}
   - {name: instruction + continuous, set: {semantic_scope: instruction, schedule: continuous}, paper: {sr: 0.402}}
   - {name: instruction + on-demand, set: {}, paper: {sr: 0.428}}
+notes:
+  - "seg. calls, img-enc. passes, prompt-dec. passes: per episode, the cost model of a promptable segmenter such as SAM 3 (one image-encoder pass per call, one prompt-decoder pass per label prompted: 35 labels per dense call, about 2 per instruction call); counts of work, not seconds (docs/perception.md, Perception cost)"
