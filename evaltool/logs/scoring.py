@@ -84,6 +84,11 @@ def perception_from_log(reader):
         if "fired" not in m or "relevant" not in m:
             raise LogError(f"/perception/trigger message {i} lacks 'fired' or 'relevant' (a log older than "
                            "the perception metrics?)", path=reader.path)
+        for key in ("relevant", "relevant_unlocalized"):
+            v = m.get(key)
+            if v is not None and (not isinstance(v, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in v)):
+                raise LogError(f"/perception/trigger message {i}: {key} = {v!r}: expected a list of object ids or null",
+                               path=reader.path)
     segs = [m for _, m in reader.messages(S.SEGMENTATION.topic)]
     last: dict[int, tuple[str, np.ndarray]] = {}
     for m in segs:
