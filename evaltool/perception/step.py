@@ -151,7 +151,7 @@ class Grounding:
         """
         frames = frame if callable(frame) else (lambda object_ids=None, pad=0: frame)
         instruction = tuple(active) if instruction is None else tuple(instruction)
-        self.queried.update(active)
+        self.queried.update(instruction)
         if not self.keep_memory:
             self.memory.retain(query)
         labels = tuple(dict.fromkeys((*query, *instruction, *active)))

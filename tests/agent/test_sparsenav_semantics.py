@@ -50,8 +50,13 @@ def test_instruction_scope_grounds_the_active_landmarks(instruction_run):
     assert p["segmentation_pixels"] == p["segmentation_calls"] * 256 * 256
     assert [r["decision"] for r in p["decisions"]] == list(range(len(p["decisions"])))
     fired = [r for r in p["decisions"] if r["fired"]]
-    assert all(r["query"] == r["active"] and r["query"] for r in fired)
-    assert any(r["relevant"] for r in fired)  # some trigger was correct
+    # the query is the active sub-instruction's labels and the rules manager's look-ahead ones
+    assert all(r["query"] == [*r["active"], *r["lookahead"]] and r["active"] for r in fired)
+    # the one call fires on the look-ahead rug: a landmark not yet localized (the per-decision variant's
+    # correct trigger) but not of the active sub-instruction, so not relevant under the paper's definition;
+    # the active sub-instruction's cabinet comes into view later (an appearance event)
+    assert any(r["relevant_unlocalized"] for r in fired) and not any(r["relevant"] for r in fired)
+    assert any(r["relevant"] for r in p["decisions"])
     # every entry's label was queried, and entries sit near a real object of that category
     labels = set(p["queried_labels"])
     assert p["landmarks"] and {e["label"] for e in p["landmarks"]} <= labels
