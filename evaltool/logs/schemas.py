@@ -314,6 +314,8 @@ JSON_SCHEMAS: dict[str, dict] = {
                         "description": "object ids of queried categories truly visible (null: no ground truth)"},
             "relevant": {"type": ["array", "null"], "items": _INT,
                          "description": "visible objects relevant to the active sub-instruction (trigger P/R)"},
+            "prompted": {"type": ["array", "null"], "items": _INT,
+                         "description": "the relevant objects a query label names (a call now prompts for them)"},
             "relevant_unlocalized": {"type": ["array", "null"], "items": _INT,
                                      "description": "visible gold landmarks of a queried label (look-ahead included) "
                                                     "not yet reliably localized (the per-decision variant)"},

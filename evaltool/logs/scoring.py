@@ -73,7 +73,7 @@ def perception_from_log(reader):
     import numpy as np
 
     from evaltool.logs import schemas as S
-    from evaltool.metrics.perception import GoldLandmark, PerceptionEpisode, call_passes, key_sets
+    from evaltool.metrics.perception import GoldLandmark, PerceptionEpisode, call_passes, key_sets, recorded
 
     reader.load([S.TRIGGER.topic, S.SEGMENTATION.topic, S.TRUTH_OBJECTS.topic])
     triggers = [m for _, m in reader.messages(S.TRIGGER.topic)]
@@ -84,7 +84,7 @@ def perception_from_log(reader):
         if "fired" not in m or "relevant" not in m:
             raise LogError(f"/perception/trigger message {i} lacks 'fired' or 'relevant' (a log older than "
                            "the perception metrics?)", path=reader.path)
-        for key in ("relevant", "relevant_unlocalized"):
+        for key in ("relevant", "relevant_unlocalized", "prompted"):
             v = m.get(key)
             if v is not None and (not isinstance(v, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in v)):
                 raise LogError(f"/perception/trigger message {i}: {key} = {v!r}: expected a list of object ids or null",
@@ -95,8 +95,7 @@ def perception_from_log(reader):
         for e in m.get("entries") or ():
             last[int(e["id"])] = (str(e["label"]), np.asarray(e["center"], dtype=float))
     relevant = key_sets([m["relevant"] for m in triggers])
-    unloc = key_sets([m.get("relevant_unlocalized") for m in triggers]) if all(
-        "relevant_unlocalized" in m for m in triggers) else None
+    unloc, prompted = recorded(triggers, "relevant_unlocalized"), recorded(triggers, "prompted")
     # real scans have no landmark ids: the gold landmarks are the objects seen while relevant (their
     # categories and centres are on /truth/objects where the log recorded the truth)
     ids = {str(x) for s in ep.sub_instructions for x in s.landmark_ids}
@@ -112,7 +111,7 @@ def perception_from_log(reader):
     labels = [len(m.get("query") or ()) for m in segs]
     passes = [call_passes(n) for n in labels]
     return PerceptionEpisode(ep.episode_id, np.array([bool(m["fired"]) for m in triggers], dtype=bool), relevant,
-                             None, unloc, len(segs), int(sum(int(m["pixels"]) for m in segs)),
+                             prompted, unloc, len(segs), int(sum(int(m["pixels"]) for m in segs)),
                              float(sum(float(m["seconds"]) for m in segs)), sum(labels), sum(p[0] for p in passes),
                              sum(p[1] for p in passes), tuple(last[k] for k in sorted(last)), gold, queried, relevance)
 

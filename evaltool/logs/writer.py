@@ -363,7 +363,7 @@ class EpisodeLogWriter:
 
     def write_trigger(self, t_ns: int, step_index: int, trigger: str, fired: bool, query=(), reason: str = "", *,
                       decision: int | None = None, active=(), judged=(), visible=None, relevant=None,
-                      relevant_unlocalized=None, lookahead=()) -> None:
+                      relevant_unlocalized=None, lookahead=(), prompted=None) -> None:
         """One evaluation of the trigger at a decision. ``visible`` / ``relevant`` /
         ``relevant_unlocalized`` (object ids, ``None`` without ground truth) are what trigger precision /
         recall (the paper's, and the per-decision variant) are recomputed from."""
@@ -379,6 +379,7 @@ class EpisodeLogWriter:
             "visible": None if visible is None else [int(v) for v in visible],
             "relevant": None if relevant is None else [int(v) for v in relevant],
             "relevant_unlocalized": None if relevant_unlocalized is None else [int(v) for v in relevant_unlocalized],
+            "prompted": None if prompted is None else [int(v) for v in prompted],
             "lookahead": [str(q) for q in lookahead],
             "reason": str(reason),
         }

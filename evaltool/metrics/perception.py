@@ -102,6 +102,11 @@ def key_sets(values: Sequence[Iterable | None]) -> tuple[Keys, ...] | None:
     return tuple(frozenset(str(k) for k in v) for v in values)
 
 
+def recorded(decisions: Sequence[dict], key: str) -> tuple[Keys, ...] | None:
+    """A per-decision id-list field as key sets, ``None`` unless every decision has it (older records)."""
+    return key_sets([d.get(key) for d in decisions]) if decisions and all(key in d for d in decisions) else None
+
+
 @dataclass(frozen=True)
 class AppearanceEvent:
     """One object entering the relevant set: decisions [start, end], first triggering decision or ``None``."""
@@ -173,10 +178,9 @@ def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
     labels = sum(len(d.get("query") or ()) for d in fired)
     enc = sum(int(d.get("encoder_passes", call_passes(len(d.get("query") or ()))[0])) for d in fired)
     dec = sum(int(d.get("decoder_passes", call_passes(len(d.get("query") or ()))[1])) for d in fired)
-    unloc = [d.get("relevant_unlocalized") for d in decisions]
     return PerceptionEpisode(str(episode_id), np.array([bool(d["fired"]) for d in decisions], dtype=bool),
-                             key_sets([d.get("relevant") for d in decisions]), None,
-                             key_sets(unloc) if decisions and all("relevant_unlocalized" in d for d in decisions) else None,
+                             key_sets([d.get("relevant") for d in decisions]), recorded(decisions, "prompted"),
+                             recorded(decisions, "relevant_unlocalized"),
                              int(block.get("segmentation_calls", 0)), int(block.get("segmentation_pixels", 0)),
                              float(block.get("segmentation_seconds", 0.0)), labels, enc, dec, entries, gold, queried,
                              str(block.get("relevance", "landmark ids")))

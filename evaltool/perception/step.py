@@ -35,6 +35,8 @@ class DecisionRecord:
         relevant: visible objects relevant to the active sub-instruction (a gold landmark of an active
             label; on real scans any object of an active label's category): a trigger now is correct,
             and an object entering this set is an appearance event (``None`` without ground truth).
+        prompted: the relevant objects whose category a query label names: those a call now prompts for
+            (all of them but where the dense vocabulary lacks a real scan's category; ``None`` without truth).
         relevant_unlocalized: the per-decision variant's set: visible gold landmarks of a queried label
             (look-ahead included) not yet reliably localized (``None`` without ground truth).
         segments: segments returned; updated: memory entry ids they updated or created.
@@ -55,6 +57,7 @@ class DecisionRecord:
     relevant: tuple[int, ...] | None
     relevant_unlocalized: tuple[int, ...] | None = None
     lookahead: tuple[str, ...] = ()
+    prompted: tuple[int, ...] | None = None
     segments: int = 0
     updated: tuple[int, ...] = ()
     skipped: dict | None = None
@@ -71,7 +74,7 @@ class DecisionRecord:
         return {"decision": self.decision, "step": self.step, "query": list(self.query), "active": list(self.active),
                 "lookahead": list(self.lookahead), "fired": self.fired, "reason": self.reason,
                 "judged": list(self.judged), "visible": ids(self.visible), "relevant": ids(self.relevant),
-                "relevant_unlocalized": ids(self.relevant_unlocalized),
+                "prompted": ids(self.prompted), "relevant_unlocalized": ids(self.relevant_unlocalized),
                 "segments": self.segments, "updated": list(self.updated), "skipped": dict(self.skipped or {}),
                 "pixels": self.pixels, "seconds": round(self.seconds, 6), "labels": self.labels,
                 "encoder_passes": self.encoder_passes, "decoder_passes": self.decoder_passes}
@@ -170,7 +173,7 @@ class Grounding:
         judged: dict[str, bool] = {}
         if judge:
             judged = self.visibility.judge(obs, query)
-        visible = relevant = unlocalized = None
+        visible = relevant = unlocalized = prompted = None
         if record_truth and obs.instance_ids is not None:
             vis = self.visibility.visible(obs, labels)
             visible = tuple(sorted({o for lab in query for o in vis.get(lab, ())}))
@@ -181,11 +184,13 @@ class Grounding:
             seen = {o for c in cats for o in by_cat.get(c, ())}
             relevant = tuple(o for o in sorted(rel_active) if o in seen)
             self._seen_relevant.update(relevant)
+            asked = self.relevant_to(tuple(query)) if relevant else frozenset()
+            prompted = tuple(o for o in relevant if o in asked)
             unlocalized = tuple(o for o in visible if o in rel_instr and not self._localized(o))
         reliable = {lab: self.memory.reliable(lab) for lab in query}
         fired, reason = self.trigger.decide(TriggerInput(index, query, judged, reliable))
         rec = DecisionRecord(index, step, query, tuple(active), fired, reason, tuple(k for k, v in judged.items() if v),
-                             visible, relevant, unlocalized, tuple(lab for lab in instruction if lab not in active))
+                             visible, relevant, unlocalized, tuple(lab for lab in instruction if lab not in active), prompted)
         if fired:
             rec = self._ground(rec, frames, index)
         self.records.append(rec)

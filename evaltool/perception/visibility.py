@@ -39,7 +39,7 @@ class VisibilityConfig:
 class VisibilityModel:
     """The privileged, seeded visibility judgement (a stand-in for the decision model's).
 
-    :meth:`visible` is the truth: the object ids of each label's category covering at least
+    :meth:`visible` is the truth: the object ids of the category each label names covering at least
     ``min_pixels`` pixels of the instance image. :meth:`judge` is the noisy judgement a trigger
     reads: a label with a visible object is judged visible unless missed (``miss_rate``); a label
     without one is judged visible with probability ``false_alarm_rate``.
@@ -64,17 +64,31 @@ class VisibilityModel:
         if truth is None:
             raise PerceptionError("the visibility stand-in needs the simulator's ground truth (none given)")
         self.truth = truth
+        self._categories = frozenset(truth.categories)
+        self._named: dict[str, str] = {}
         self.rng = np.random.default_rng([self.config.seed, zlib.crc32(str(episode_id).encode())])
 
+    def named(self, label: str) -> str:
+        """The scene category a label names (itself, its canonical name, a plural's singular: a real
+        scan's ``couch`` for "sofa"; :func:`~evaltool.scenes.lookup.scene_category`), else the label."""
+        cat = self._named.get(label)
+        if cat is None:
+            from evaltool.scenes.lookup import scene_category
+
+            cat = self._named[label] = scene_category(self._categories, label) or label
+        return cat
+
     def visible(self, obs, labels) -> dict[str, tuple[int, ...]]:
-        """Label -> visible object ids of that category (truth)."""
+        """Label -> visible object ids of the category it names (truth)."""
         seen = self.truth.visible_objects(obs.instance_ids)
-        wanted = {str(lab) for lab in labels}
+        by_cat: dict[str, list[str]] = {}
+        for lab in labels:
+            by_cat.setdefault(self.named(str(lab)), []).append(lab)
         out: dict[str, list[int]] = {lab: [] for lab in labels}
         for oid, n in sorted(seen.items()):
-            cat = self.truth.category(oid)
-            if n >= self.config.min_pixels and cat in wanted:
-                out[cat].append(oid)
+            if n >= self.config.min_pixels:
+                for lab in by_cat.get(self.truth.category(oid), ()):
+                    out[lab].append(oid)
         return {k: tuple(v) for k, v in out.items()}
 
     def judge(self, obs, labels) -> dict[str, bool]:

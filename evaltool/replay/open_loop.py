@@ -332,7 +332,7 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                 score_truth(step, rec["fired"], tuple(rec["query"]))
             else:
                 keys = frozenset(str(k) for k in rec["relevant"])
-                scored.append((bool(rec["fired"]), keys, keys))
+                scored.append((bool(rec["fired"]), keys, frozenset(str(k) for k in rec["prompted"])))
             lt = logged_trig.get(index)
             if lt is not None:
                 trig_cmp["compared"] += 1

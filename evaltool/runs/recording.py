@@ -113,7 +113,7 @@ class RecordingHooks(EpisodeHooks):
         rec.on_trigger(trigger, record["fired"], record["query"], record["reason"], decision=index,
                        active=record["active"], judged=record["judged"], visible=record["visible"],
                        relevant=record["relevant"], relevant_unlocalized=record.get("relevant_unlocalized"),
-                       lookahead=record.get("lookahead", ()))
+                       lookahead=record.get("lookahead", ()), prompted=record.get("prompted"))
         if self._truth is not None and record.get("relevant"):
             self._truth.on_objects(record["relevant"], record["step"])
         if record["fired"]:

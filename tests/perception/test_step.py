@@ -99,8 +99,16 @@ def test_without_landmark_ids_any_visible_object_of_an_extracted_category_is_rel
     g, obs = _two_goals(subs)
     r = g.step(0, 0, obs, ("sofa",), ("sofa",))
     assert g.relevance == "category" and r.relevant == (1,)  # canonical_category("sofa") == "couch"
+    assert r.judged == ("sofa",) and r.visible == (1,) and r.fired  # the stand-in judges the couch for "sofa"
     r = g.step(1, 1, obs, ("beds",), ("beds",))
-    assert r.relevant == (2,)  # a plural falls back to its singular
+    assert r.relevant == r.prompted == (2,)  # a plural falls back to its singular
+    # a query that does not name the active category (a vocabulary without it): relevant, not prompted
+    r = g.step(2, 2, obs, ("bed",), ("sofa",))
+    assert r.relevant == (1,) and r.prompted == () and r.fired  # fired on the bed: not a correct trigger
     s = g.summary()
     assert [x["id"] for x in s["gold_landmarks"]] == ["1", "2"]  # the objects seen while relevant
     assert s["relevance"] == "category"
+    from evaltool.metrics.perception import episode_metrics, from_block
+
+    m = episode_metrics(from_block("e1", s))
+    assert (m["triggers"], m["correct_triggers"], m["appearance_events"], m["triggered_events"]) == (3, 2, 3, 2)
