@@ -21,8 +21,11 @@ RELEVANCE_CAVEAT = ("relevance on real scans (R2R-CE/RxR-CE have no landmark ids
                     "the instruction manager extracted, not the annotated landmark instance")
 
 
-def objects_by_category(scene: Scene) -> dict[str, tuple[int, ...]]:
-    """Category -> sorted ids of the scene's objects of that category."""
+def objects_by_category(scene) -> dict[str, tuple[int, ...]]:
+    """Category -> sorted ids of the objects of that category, of a :class:`Scene` or of a
+    :class:`~evaltool.agent.truth.GroundTruth` handle (privileged; what the loop's record reads)."""
+    if not isinstance(scene, Scene) and hasattr(scene, "objects_of"):
+        return {c: tuple(sorted(int(i) for i in scene.objects_of(c))) for c in scene.categories}
     out: dict[str, list[int]] = {}
     for oid, obj in sorted(scene.objects.items()):
         out.setdefault(obj.category, []).append(int(oid))
@@ -39,22 +42,29 @@ def _singular(name: str) -> list[str]:
     return []
 
 
-def category_object_ids(scene: Scene, categories: Iterable[str]) -> dict[str, tuple[int, ...]]:
-    """Each requested category (as given) -> ids of the scene's objects of it (empty where none)."""
+def scene_category(categories, name: str) -> str | None:
+    """The category of ``categories`` (a scene's) that an instruction's label names: itself, its
+    :func:`canonical_category`, or the singular of a plural; ``None`` when the scene has none of them."""
+    if name in categories:
+        return name
+    canon = canonical_category(name)
+    if canon in categories:
+        return canon
+    return next((c for c in (canonical_category(alt) for alt in _singular(canon)) if c in categories), None)
+
+
+def category_object_ids(scene, categories: Iterable[str]) -> dict[str, tuple[int, ...]]:
+    """Each requested category (as given) -> ids of the scene's objects of it (empty where none);
+    ``scene`` as for :func:`objects_by_category`."""
     table = objects_by_category(scene)
     out: dict[str, tuple[int, ...]] = {}
     for name in categories:
-        canon = canonical_category(name)
-        ids = table.get(canon)
-        if ids is None:
-            for alt in _singular(canon):
-                ids = table.get(canonical_category(alt))
-                if ids is not None:
-                    break
-        out[name] = ids or ()
+        cat = scene_category(table, name)
+        out[name] = table[cat] if cat is not None else ()
     return out
 
 
-def relevant_ids(scene: Scene, categories: Iterable[str]) -> frozenset[int]:
-    """Union of the ids of every object of the given categories."""
+def relevant_ids(scene, categories: Iterable[str]) -> frozenset[int]:
+    """Union of the ids of every object of the given categories (a :class:`Scene` or a ground-truth
+    handle): on real scans, the objects relevant to a sub-instruction with these landmark labels."""
     return frozenset(i for ids in category_object_ids(scene, categories).values() for i in ids)
