@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from evaltool.ablate.suite import load_table
+from evaltool.ablate.suite import PACKAGED_TABLES, load_table
 from evaltool.reports.ablation import (
     COST_METRICS,
     Cell,
@@ -41,7 +41,7 @@ def test_cost_per_episode_is_a_mean_and_zero_without_semantics():
 
 
 def test_semantic_table_shows_cost_beside_sr(tmp_path):
-    table = load_table("ablations/semantic.yaml")
+    table = load_table(PACKAGED_TABLES / "semantic.yaml")
     assert table.splits[0].metrics[:1] == ("sr",) and set(COST_METRICS) <= set(table.splits[0].metrics)
     dense = _with_cost(fake_run(tmp_path / "dense", [1, 0, 1]),
                        [{"segmentation_calls": 3, "encoder_passes": 3, "decoder_passes": 105}] * 3)
