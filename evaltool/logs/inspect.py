@@ -31,6 +31,9 @@ def _inspect_mcap(path: Path, recover: bool) -> LogInfo:
     from evaltool.logs.reader import EpisodeLogReader
 
     with EpisodeLogReader(path, recover=recover) as r:
+        damage = r.verify()  # every chunk decompressed and checked: an intact summary is not an intact log
+        if damage is not None and r.damage is None:
+            raise LogError(f"{damage}; `evaltool inspect --recover` lists the messages before the damage", path=path)
         topics = tuple(sorted((TopicInfo(t, s, n) for t, (s, n) in r.topics().items()), key=lambda t: t.topic))
         start, end = r.time_range()
         if r.damage is not None:

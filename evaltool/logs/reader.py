@@ -1,7 +1,9 @@
 """Read an episode log: the episode, the trajectory (never touching image chunks) and observations.
 
-``recover=True`` reads a truncated or damaged log linearly and keeps every message before the damage;
+``recover=True`` reads a truncated or damaged log linearly and keeps every message before the damage
+(a log whose summary reads but one of whose chunks does not decompress or fails its CRC included);
 otherwise damage is one LogError naming the file, the topic and the time where reading stopped.
+Every chunk read is checked against its CRC; :meth:`EpisodeLogReader.verify` reads them all.
 """
 
 from __future__ import annotations
@@ -114,7 +116,7 @@ class EpisodeLogReader:
             raise LogError("no such episode log", path=self.path)
         self._file = open(self.path, "rb")  # noqa: SIM115 - closed in close()
         try:
-            self._mcap = SeekingReader(self._file)
+            self._mcap = SeekingReader(self._file, validate_crcs=True)
             self._summary = self._mcap.get_summary()
             if self._summary is None:
                 raise LogError("the log has no summary section (not written by a finished writer)")
@@ -127,6 +129,56 @@ class EpisodeLogReader:
                 ) from None
             self._recovered = self._scan_linear()
             self.damage = self._recovered.damage
+            return
+        found = self.verify() if recover else None
+        if found is not None:  # a damaged chunk: read linearly, up to it
+            self.read_linearly(found)
+
+    def verify(self) -> str | None:
+        """Read every chunk the summary indexes (decompress, check its CRC and records): the first
+        damage found, as text, or ``None`` when every chunk reads."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.opcode import Opcode
+        from mcap.records import Chunk, Message
+        from mcap.stream_reader import breakup_chunk
+
+        if self._recovered is not None:
+            return self.damage or None
+        s = self._summary
+        chunks = sorted(s.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        counts: dict[int, int] = {}
+        for k, ci in enumerate(chunks):
+            topics = sorted({s.channels[i].topic for i in ci.message_index_offsets if i in s.channels})
+            where = (f"chunk {k + 1} of {len(chunks)} (bytes {ci.chunk_start_offset}-"
+                     f"{ci.chunk_start_offset + ci.chunk_length}, {', '.join(topics) or 'no messages'})")
+            try:
+                self._file.seek(ci.chunk_start_offset)
+                head = self._file.read(9)
+                if len(head) < 9 or head[0] != Opcode.CHUNK:
+                    raise ValueError("no chunk record at the offset the chunk index gives")
+                chunk = Chunk.read(ReadDataStream(self._file))
+                if len(chunk.data) != ci.compressed_size or chunk.uncompressed_size != ci.uncompressed_size:
+                    raise ValueError("its sizes differ from the chunk index's")
+                for record in breakup_chunk(chunk, validate_crc=True):
+                    if isinstance(record, Message):
+                        if record.channel_id not in s.channels:
+                            raise ValueError(f"a message of unknown channel {record.channel_id}")
+                        counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+            except _damage_errors() as exc:
+                return f"{where} is damaged: {str(exc) or type(exc).__name__}"
+        expected = s.statistics.channel_message_counts if s.statistics and chunks else {}  # unchunked: not counted
+        for cid, n in expected.items():
+            if counts.get(cid, 0) != n and cid in s.channels:
+                return (f"{s.channels[cid].topic}: the summary counts {n} messages, the chunks hold "
+                        f"{counts.get(cid, 0)}")
+        return None
+
+    def read_linearly(self, reason: str) -> None:
+        """From now on, the messages read linearly up to the first damage (what ``recover`` keeps);
+        ``reason``: what :meth:`verify` found, the damage when the linear read finds none."""
+        self._recovered = self._scan_linear()
+        self.damage = self._recovered.damage or reason
+        self._small_cache.clear()
 
     # --- low level --------------------------------------------------------------------------------
     def _scan_linear(self) -> _Recovered:
@@ -138,7 +190,7 @@ class EpisodeLogReader:
         self._file.seek(0)
         last = "the start of the file"
         try:
-            for record in StreamReader(self._file, skip_magic=False).records:
+            for record in StreamReader(self._file, skip_magic=False, validate_crcs=True).records:
                 if isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):

@@ -32,7 +32,15 @@ def _run_folder_logs(root: Path, notes: list[str]) -> list[Path] | None:
         stray = sorted(set(folder.rglob("*.mcap")) - set(logs))
         if stray:
             notes.append(f"{len(stray)} *.mcap file(s) not listed in the run's manifest ignored (e.g. {stray[0].name})")
-        return sorted(p for p in logs if p.stem in finished and p.is_file())
+        missing = [p for p in logs if p.stem in finished and not p.is_file()]
+        if missing:
+            what = "is a folder, not a log" if missing[0].is_dir() else "is missing"
+            more = (f" ({len(missing)} listed logs of finished episodes are missing: "
+                    f"{', '.join(p.stem for p in missing[:5])}{', ...' if len(missing) > 5 else ''})") if len(missing) > 1 else ""
+            raise LogError(f"the log of finished episode {missing[0].stem}, listed in manifest.json, {what}{more}: "
+                           "restore it, or score the run's predictions.json (`evaltool score --predictions`)",
+                           path=missing[0])
+        return sorted(p for p in logs if p.stem in finished)
     return None
 
 
