@@ -2,7 +2,9 @@
 
 Chunk layout: image messages (depth, RGB, BEV) go into image chunks; all small messages are buffered and
 written in chunks of their own (``LogConfig.small_batch_bytes``), so the chunk index lets a trajectory
-pass skip every image chunk without decompressing it.
+pass skip every image chunk without decompressing it. Every ``LogConfig.flush_every_steps`` steps the
+pending chunks are written and handed to the operating system, so a writer killed with ``kill -9``
+leaves a log whose first part (all but the last few steps) ``--recover`` reads.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ class LogConfig:
         rgb_format: ``jpeg`` (lossy, small) or ``png`` (lossless).
         jpeg_quality: JPEG quality (0-100, unitless).
         metadata: extra key/value strings for the log's ``evaltool`` metadata record (e.g. stand-ins).
+        flush_every_steps: steps after which the buffered small messages and the pending image chunk
+            are written and flushed to the operating system (count; 0: only when a buffer is full): a
+            killed writer loses at most this many steps.
     """
 
     compression: str = "zstd"
@@ -51,8 +56,11 @@ class LogConfig:
     rgb_format: str = "jpeg"
     jpeg_quality: int = 90
     metadata: dict[str, str] = field(default_factory=dict)
+    flush_every_steps: int = 8
 
     def __post_init__(self):
+        if isinstance(self.flush_every_steps, bool) or not isinstance(self.flush_every_steps, int) or self.flush_every_steps < 0:
+            raise ConfigError(f"log config: flush_every_steps must be a step count >= 0, got {self.flush_every_steps!r}")
         for name, value, allowed in (
             ("compression", self.compression, COMPRESSIONS),
             ("depth_encoding", self.depth_encoding, DEPTH_ENCODINGS),
@@ -122,6 +130,7 @@ class EpisodeLogWriter:
         self._last_calibration: dict[str, CameraIntrinsics] = {}
         self._path_poses: list[str] = []  # JSON of each step's pose, for /agent/path
         self._closed = False
+        self._steps = 0
         self.counts: dict[str, int] = {}
         meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), "depth_encoding": cfg.depth_encoding, **cfg.metadata}
         self._mcap.add_metadata(S.METADATA_NAME, {str(k): str(v) for k, v in meta.items()})
@@ -169,6 +178,14 @@ class EpisodeLogWriter:
         self._small.clear()
         self._small_bytes = 0
 
+    def checkpoint(self) -> None:
+        """Write every pending message (small ones, the open image chunk) and flush the file to the
+        operating system: what a killed process leaves is readable with ``--recover`` up to here."""
+        self._check_open()
+        self.flush_small()
+        self._mcap.flush()
+        self._file.flush()
+
     # --- records ----------------------------------------------------------------------------------
     def write_episode(self, episode: Episode, t_ns: int = 0) -> None:
         """The episode record (instruction, goals, split, scene, reference path, gt locations)."""
@@ -176,7 +193,7 @@ class EpisodeLogWriter:
         # z-up display frame for Foxglove's 3-D panel: map (ROS) -> world (Habitat)
         T = np.linalg.inv(T_HABITAT_FROM_ROS)
         self.write_transform(t_ns, S.ROS_MAP_FRAME, S.WORLD_FRAME, T)
-        self.flush_small()
+        self.checkpoint()
 
     def write_transform(self, t_ns: int, parent: str, child: str, T: np.ndarray) -> None:
         """A ``foxglove.FrameTransform``: pose of ``child`` in ``parent`` (4x4)."""
@@ -227,6 +244,9 @@ class EpisodeLogWriter:
             }
             self._write_small(S.TF, t_ns, msg)
         self._write_path(t_ns, pos, heading)
+        self._steps += 1
+        if self.config.flush_every_steps and self._steps % self.config.flush_every_steps == 0:
+            self.checkpoint()
 
     def _write_path(self, t_ns: int, pos: list[float], heading: float | None) -> None:
         """``/agent/path``: a ``foxglove.PosesInFrame`` of every step so far (``world`` frame), in the large

@@ -53,7 +53,9 @@ def test_trajectory_pass_skips_every_image_chunk(tmp_path, episode):
         full = r.chunk_plan([c.topic for c in S.CHANNELS])
         assert plan.image_chunks == 0 and plan.chunks >= 1
         assert full.image_chunks >= 10  # 4 KiB image chunks: one or two frames each
-        assert plan.chunks + full.image_chunks == full.chunks  # images and small messages never share a chunk
+        small = r.chunk_plan([c.topic for c in S.CHANNELS if c.small])
+        assert small.image_chunks == 0 and plan.chunks <= small.chunks
+        assert small.chunks + full.image_chunks == full.chunks  # images and small messages never share a chunk
 
 
 def test_observations_round_trip(tmp_path, episode):
