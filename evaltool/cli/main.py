@@ -58,9 +58,10 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"evaltool {args.command}: error: {err.format()}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"evaltool {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (evaltool.runs.interrupts): what it kept is in the text
+        detail = str(exc) if type(exc) is not KeyboardInterrupt else ""
+        print(f"evaltool {args.command}: interrupted{' ' + detail if detail else ''}", file=sys.stderr)
+        return getattr(exc, "exit_status", 130)
     except BrokenPipeError:
         return 0
 

@@ -19,6 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a strategy file (repeat to compare several)")
     p.add_argument("--out", metavar="DIR", help="write replay.json and per_episode.jsonl here")
     p.add_argument("--overwrite", action="store_true", help="replace a replay already in --out")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted replay in --out (same strategies, "
+                   "options and logs; its finished rows are kept)")
     p.add_argument("--format", choices=("table", "md", "csv", "tex", "json"), default="table", help="output format (default table)")
     p.add_argument("--recover", action="store_true", help="replay truncated or damaged logs up to the damage")
     p.add_argument("--agreement-radius", type=float, default=0.5, metavar="M",
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     options = ReplayOptions(agreement_radius=args.agreement_radius, min_pixels=args.min_pixels, recover=args.recover,
                             scenes_root=args.scenes_root, preset=args.preset)
     strategies = [load_strategy(p) for p in args.strategy]
-    result = replay_logs(args.logs, strategies, options, out=args.out, overwrite=args.overwrite)
+    result = replay_logs(args.logs, strategies, options, out=args.out, overwrite=args.overwrite, resume=args.resume)
     print(format_replay(result, args.format))
     for r in result.failed:
         print(f"evaltool replay: error: {r['error']}", file=sys.stderr)

@@ -21,6 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", metavar="ID,ID", help="run only these episode ids")
     p.add_argument("--out", metavar="DIR", help="run folder (default runs/<benchmark>/<split>/<policy>/<UTC time>)")
     p.add_argument("--overwrite", action="store_true", default=None, help="replace a run already in --out")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted run of the same config in --out "
+                   "(its finished episodes are kept)")
     p.add_argument("--datasets-root", metavar="DIR", help="built benchmarks (default $EVALTOOL_DATASETS, else "
                    "$XDG_CACHE_HOME/evaltool/datasets; built there when missing)")
     p.add_argument("--manifests", metavar="DIR", dest="manifest_dir", help="benchmark manifests (default: the ones shipped with evaltool)")
@@ -70,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        result = run_benchmark(config, progress=None if args.quiet else progress)
+        result = run_benchmark(config, progress=None if args.quiet else progress, resume=args.resume)
     finally:
         if bar is not None:
             bar.close()

@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, EvaltoolError
+from evaltool.replay.folder import ROWS_FILE  # noqa: F401  (the rows file, named where callers look)
 from evaltool.replay.open_loop import OPEN_LOOP_NOTE, ReplayOptions, replay_episode
 from evaltool.replay.sources import find_sources
 from evaltool.replay.strategy import Strategy, check_labels
 
 REPLAY_SCHEMA_VERSION = 1
 RESULT_FILE = "replay.json"
-ROWS_FILE = "per_episode.jsonl"
 
 
 @dataclass
@@ -92,33 +92,82 @@ def _perception(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions | None = None, *,
-                out: str | Path | None = None, overwrite: bool = False) -> ReplayResult:
-    """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given."""
+                out: str | Path | None = None, overwrite: bool = False, resume: bool = False) -> ReplayResult:
+    """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given
+    (row by row; ``resume``: continue an interrupted replay there). SIGINT / SIGTERM: the folder's
+    manifest says ``interrupted`` and its finished rows are kept."""
+    from evaltool.runs.interrupts import interruptible
+
+    with interruptible():
+        return _replay_logs(paths, strategies, options, out, overwrite, resume)
+
+
+def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | None, out, overwrite: bool,
+                 resume: bool) -> ReplayResult:
+    from evaltool.replay.folder import ReplayFolder, replay_hash
+    from evaltool.runs.interrupts import checkpoint, critical
+
     options = options or ReplayOptions()
     if not strategies:
         raise ConfigError("no strategy given (--strategy FILE.yaml)")
     check_labels(strategies)
     out_dir = Path(out) if out is not None else None
-    if out_dir is not None and (out_dir / RESULT_FILE).exists() and not overwrite:
+    if out_dir is not None and (out_dir / RESULT_FILE).exists() and not overwrite and not resume:
         raise ConfigError(f"already holds a replay ({RESULT_FILE}); pass --overwrite to replace it", path=out_dir)
     sources = find_sources(list(paths))
+    described = [s.describe() for s in strategies]
+    folder = None
+    if out_dir is not None:
+        with critical(hold=True):
+            folder = ReplayFolder(out_dir, replay_hash(described, options, sources), overwrite=overwrite,
+                                  resume=resume, result_file=RESULT_FILE)
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     cache: dict = {}
-    for strategy in strategies:
-        for src in sources:
-            try:
-                rows.append(replay_episode(src, strategy, options, cache))
-            except EvaltoolError as exc:
-                rows.append({"log": str(src.log), "strategy": strategy.label, "status": "failed", "error": exc.format(),
-                             "notes": []})
-    result = ReplayResult(rows=rows, strategies=[s.describe() for s in strategies], options=options,
-                          seconds=time.perf_counter() - t0)
-    result.aggregates = {s.label: aggregate([r for r in rows if r["strategy"] == s.label]) for s in strategies}
-    result.notes = _notes(result, strategies)
-    if out_dir is not None:
-        _write(result, out_dir)
+    try:
+        checkpoint()
+        for strategy in strategies:
+            for src in sources:
+                kept = folder.rows.get((strategy.label, str(src.log))) if folder is not None else None
+                if kept is not None:
+                    rows.append(kept)
+                    continue
+                try:
+                    row = replay_episode(src, strategy, options, cache)
+                except EvaltoolError as exc:
+                    row = {"log": str(src.log), "strategy": strategy.label, "status": "failed", "error": exc.format(),
+                           "notes": []}
+                with critical():
+                    rows.append(row)
+                    if folder is not None:
+                        folder.add_row(row, _line(row))
+        result = ReplayResult(rows=rows, strategies=described, options=options, seconds=time.perf_counter() - t0)
+        result.aggregates = {s.label: aggregate([r for r in rows if r["strategy"] == s.label]) for s in strategies}
+        result.notes = _notes(result, strategies)
+        if folder is not None:
+            with critical():
+                doc = result.to_json()
+                doc["end_time"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+                folder.complete("".join(_line(r) + "\n" for r in rows),
+                                json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
+                result.out_dir = out_dir
+    except BaseException as exc:
+        if folder is not None:
+            with critical(hold=True):
+                stop = folder.close(exc)
+            folder = None
+            if stop is not None:
+                raise stop from None
+        raise
+    finally:
+        if folder is not None:
+            with critical(hold=True):
+                folder.close()
     return result
+
+
+def _line(row: dict[str, Any]) -> str:
+    return json.dumps(row, allow_nan=False, default=_plain)
 
 
 def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
@@ -150,19 +199,6 @@ def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
     for r in result.failed:
         notes.append(f"failed: {Path(r['log']).name} with {r['strategy']}: {r['error']}")
     return notes
-
-
-def _write(result: ReplayResult, out_dir: Path) -> None:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    doc = result.to_json()
-    doc["end_time"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    tmp = out_dir / (RESULT_FILE + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
-    tmp.replace(out_dir / RESULT_FILE)
-    with open(out_dir / ROWS_FILE, "w") as f:
-        for r in result.rows:
-            f.write(json.dumps(r, allow_nan=False, default=_plain) + "\n")
-    result.out_dir = out_dir
 
 
 def _plain(v: Any) -> Any:

@@ -112,9 +112,9 @@ def trajectory_from_record(rec: dict[str, Any]):
     )
 
 
-def _read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """The complete lines of a JSON-lines file; a torn last line (no newline, bad JSON) is dropped,
-    a bad line elsewhere is an error naming the line."""
+def _read_jsonl(path: Path, key: str = "episode_id") -> list[dict[str, Any]]:
+    """The complete lines (objects with ``key``) of a JSON-lines file; a torn last line (no newline,
+    bad JSON) is dropped, a bad line elsewhere is an error naming the line."""
     if not path.is_file():
         return []
     text = path.read_text()
@@ -132,8 +132,8 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
             raise DataError(f"line {i + 1}: invalid JSON ({exc.msg})", path=path) from None
         if last:
             break
-        if not isinstance(rec, dict) or "episode_id" not in rec:
-            raise DataError(f"line {i + 1}: expected an object with episode_id", path=path)
+        if not isinstance(rec, dict) or key not in rec:
+            raise DataError(f"line {i + 1}: expected an object with {key}", path=path)
         out.append(rec)
     return out
 

@@ -257,17 +257,67 @@ def summarize(cfg: RunConfig, root: Path, episodes: list, trajectories: dict, ma
     return summary
 
 
-def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None) -> RunResult:
-    """Run ``config.policy`` over the split's (selected) episodes and write the run folder."""
+def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] | None = None, *,
+                  resume: bool = False) -> RunResult:
+    """Run ``config.policy`` over the split's (selected) episodes and write the run folder; ``resume``:
+    continue the run of the same config in ``config.out`` (its finished episodes are kept)."""
+    from evaltool.runs.interrupts import interruptible
+
+    with interruptible():  # SIGINT / SIGTERM: the manifest says interrupted, finished episodes are kept
+        return _run_benchmark(config, progress, resume)
+
+
+def check_resume(out: Path, config_hash: str, *, resume: bool, overwrite: bool) -> None:
+    """Before a run folder is opened: ``resume`` needs a run of the same config in ``out``; without
+    it, an unfinished run there is refused with the flag that continues it."""
+    from evaltool.runs.folder import read_manifest
+
+    manifest = read_manifest(out) if out.is_dir() else None
+    if resume and overwrite:
+        raise ConfigError("--resume continues the run in the folder, --overwrite replaces it: choose one", path=out)
+    if resume:
+        if manifest is None:
+            raise ConfigError("nothing to resume: the folder holds no run (manifest.json)", path=out)
+        if manifest.get("config_hash") != config_hash:
+            raise ConfigError(f"holds a run of another config (config_hash {str(manifest.get('config_hash'))[:12]} vs "
+                              f"{config_hash[:12]}): --resume continues only the same config; choose another --out "
+                              "or --overwrite", path=out)
+    elif manifest is not None and not overwrite and manifest.get("status") in ("running", "interrupted"):
+        done = (manifest.get("counts") or {})
+        raise ConfigError(f"holds an unfinished run (status {manifest.get('status')}, "
+                          f"{int(done.get('completed') or 0) + int(done.get('failed') or 0)} episodes recorded): "
+                          "--resume continues it, --overwrite starts over", path=out)
+
+
+def count_rows(manifest: dict[str, Any], rows) -> None:
+    """The manifest's ``counts`` and ``failed`` from the rows of the finished episodes."""
+    rows = list(rows)
+    manifest["counts"] = {"completed": sum(r["status"] == "ok" for r in rows), "failed": sum(r["status"] != "ok" for r in rows)}
+    manifest["failed"] = [{"episode_id": r["episode_id"], "error": r["error"]} for r in rows if r["status"] != "ok"]
+
+
+def interrupted(manifest: dict[str, Any], exc: BaseException, kept: str):
+    """Mark ``manifest`` interrupted by ``exc``; the :class:`~evaltool.runs.interrupts.Interrupted` to
+    raise instead of ``exc`` (saying what was kept, ``kept``), or ``None`` when ``exc`` is no signal."""
+    from evaltool.runs.interrupts import as_interrupted
+
+    stop = as_interrupted(exc)
+    manifest["status"] = "interrupted"
+    manifest["interrupted_by"] = stop.signal_name if stop is not None else f"{type(exc).__name__}: {exc}"
+    return None if stop is None else stop.with_detail(kept)
+
+
+def _run_benchmark(cfg: RunConfig, progress, resume: bool) -> RunResult:
     from evaltool.frame_cache import cache_bytes
     from evaltool.reports.score_format import format_json
     from evaltool.runs.allocator import keep_freed_memory
+    from evaltool.runs.interrupts import checkpoint, critical
+    from evaltool.runs.recording import with_perception
     from evaltool.scoring import ScoreOptions, score
     from evaltool.sim.presets import get_preset
     from evaltool.sim.raycast import cast_threads
 
     t_start = time.perf_counter()
-    cfg = config
     cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
     cache_bytes()  # likewise a bad $EVALTOOL_FRAME_CACHE_MB
     keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING
@@ -276,43 +326,54 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     preset = get_preset(cfg.preset or build.report["preset"])
     out = Path(cfg.out) if cfg.out else _default_out(cfg)
     _, chash = run_identity(cfg, policy, build)
-    folder = RunFolder(out, overwrite=cfg.overwrite, config_hash=chash)
-    manifest = build_manifest(cfg, policy, build, root, all_eps, episodes, preset)
-    folder.write_manifest(manifest)
+    check_resume(out, chash, resume=resume, overwrite=bool(cfg.overwrite))
+    with critical(hold=True):  # the folder opened and its manifest written, or a signal waits for the try below
+        folder = RunFolder(out, overwrite=bool(cfg.overwrite), config_hash=chash, resume=resume)
+        rows: dict[str, dict[str, Any]] = dict(folder.resumed)
+        manifest = build_manifest(cfg, policy, build, root, all_eps, episodes, preset)
+        count_rows(manifest, rows.values())
+        for r in rows.values():
+            _add_usage(manifest, r.get("stats") or {})
+        folder.write_manifest(manifest)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
-    trajectories = {}
     scenes = _Scenes(root, preset)
     described = policy.describe()
     log_meta = {"policy": described["policy"], "stand_ins": json.dumps(described["stand_ins"])}
+    pending = [e for e in episodes if e.episode_id not in rows]
     try:
-        for i, ep in enumerate(episodes):
+        checkpoint()
+        for i, ep in enumerate(pending, start=len(episodes) - len(pending)):
             seed_episode(cfg, ep.episode_id)
             traj, outcome, error, secs = _run_one(policy, ep, scenes, cfg, folder, log_meta)
             row = _row(ep, traj, outcome, error, secs, lambda e, t: score(e, t, options))
-            if traj is not None:
-                folder.add_prediction(ep.episode_id, traj)
-                trajectories[ep.episode_id] = traj
-            folder.add_row(row)
-            _add_usage(manifest, row.get("stats") or {})
-            manifest["counts"]["completed" if not error else "failed"] += 1
-            if error:
-                manifest["failed"].append({"episode_id": ep.episode_id, "error": error})
+            with critical():  # the episode is wholly on disk (prediction, then its row) or not at all
+                if traj is not None:
+                    folder.add_prediction(ep.episode_id, traj)
+                folder.add_row(row)
+                rows[ep.episode_id] = row
+                count_rows(manifest, rows.values())
+                _add_usage(manifest, row.get("stats") or {})
             if progress is not None:
                 progress(EpisodeReport(i, len(episodes), ep.episode_id, row))
-        summary = summarize(cfg, root, episodes, trajectories, manifest)
-        from evaltool.runs.recording import with_perception
-
-        folder.write_summary(with_perception(format_json(summary), out / PER_EPISODE, n_boot=cfg.bootstrap))
-        manifest["status"] = "complete"
+        with critical():
+            folder.reorder(rows.values(), [e.episode_id for e in all_eps])  # split order, resumed or not
+            scored = [e for e in all_eps if e.episode_id in rows]
+            manifest["dataset"]["episodes_selected"] = len(scored)
+            summary = summarize(cfg, root, scored, folder.trajectories(), manifest)
+            folder.write_summary(with_perception(format_json(summary), out / PER_EPISODE, n_boot=cfg.bootstrap))
+            manifest["status"] = "complete"
     except BaseException as exc:
-        manifest["status"] = "interrupted"
-        manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
+        stop = interrupted(manifest, exc, f"{len(rows)} finished episodes kept in {out}: rerun the same command "
+                                          "with --resume to continue")
+        if stop is not None:
+            raise stop from None
         raise
     finally:
-        manifest["end_time"] = _now()
-        manifest["seconds"] = round(time.perf_counter() - t_start, 2)
-        folder.write_manifest(manifest)
-        folder.close()
+        with critical(hold=True):
+            manifest["end_time"] = _now()
+            manifest["seconds"] = round(time.perf_counter() - t_start, 2)
+            folder.write_manifest(manifest)
+            folder.close()
     return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"])
 
 
