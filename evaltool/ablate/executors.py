@@ -136,7 +136,8 @@ class LocalExecutor(_Executor):
                 raise SimulationError(f"a worker failed outside any episode:\n{payload}")
 
     def close(self) -> None:
-        """Stop the workers (those never given work exit on the closed pipe; the others are ended)."""
+        """Stop the workers (those never given work exit on the closed pipe; the others are ended, and
+        killed when they do not end): after an interrupt no worker is left behind."""
         for start in self._starts:
             start.close()
         for p in self._procs:
@@ -144,9 +145,13 @@ class LocalExecutor(_Executor):
                 p.terminate()
         for p in self._procs:
             p.join(timeout=5)
+            if p.exitcode is None:  # still running (SIGTERM ignored or blocked): no orphan survives the parent
+                p.kill()
+                p.join(timeout=5)
         if self._procs:
-            self._tasks.close()
-            self._results.close()
+            for q in (self._tasks, self._results):
+                q.cancel_join_thread()  # units no worker will read must not hold the parent's exit
+                q.close()
         self._procs, self._starts = [], []
 
 

@@ -188,9 +188,9 @@ def _open(st: RunState, options: AblateOptions) -> None:
 
 
 def _count(st: RunState) -> None:
-    rows = st.results.values()
-    st.manifest["counts"] = {"completed": sum(r["status"] == "ok" for r in rows), "failed": sum(r["status"] != "ok" for r in rows)}
-    st.manifest["failed"] = [{"episode_id": r["episode_id"], "error": r["error"]} for r in rows if r["status"] != "ok"]
+    from evaltool.runs.runner import count_rows
+
+    count_rows(st.manifest, st.results.values())
 
 
 def _finalize(st: RunState) -> None:
@@ -213,11 +213,21 @@ def _finalize(st: RunState) -> None:
 
 
 def run_ablations(table_paths: list[str | Path], options: AblateOptions | None = None) -> AblateResult:
-    """Run every runnable row of the tables (resuming), write the run folders and the reports."""
+    """Run every runnable row of the tables (resuming), write the run folders and the reports.
+    SIGINT / SIGTERM: every unfinished run's manifest says ``interrupted``, the workers are stopped,
+    and rerunning the same command resumes."""
+    from evaltool.runs.interrupts import interruptible
+
+    with interruptible():
+        return _run_ablations(table_paths, options)
+
+
+def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None) -> AblateResult:
     from evaltool.ablate.executors import EXECUTORS
     from evaltool.frame_cache import cache_bytes
     from evaltool.runs.allocator import keep_freed_memory
-    from evaltool.runs.runner import _now
+    from evaltool.runs.interrupts import checkpoint, critical
+    from evaltool.runs.runner import _now, interrupted
     from evaltool.sim.raycast import cast_threads
 
     options = options or AblateOptions()
@@ -235,8 +245,9 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     with run_exec(jobs=jobs, address=options.address) as executor:
         tables = load_tables(list(table_paths))
         cells, runs, cell_run = plan(tables, options)
-        for st in runs.values():
-            _open(st, options)
+        with critical(hold=True):  # every folder opened and its manifest written, or a signal waits for the try
+            for st in runs.values():
+                _open(st, options)
         resumed = sum(len(st.results) for st in runs.values())
         pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
         units = make_units(pending, jobs)
@@ -249,36 +260,43 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
         done = 0
         frames = [0, 0]
         try:
+            checkpoint()
             for res in executor.run(f"{os.getpid()}-{t0}", works, units):
                 st = runs[res.run]
                 frames[0] += res.frames[0]
                 frames[1] += res.frames[1]
-                if res.trajectory is not None:
-                    st.folder.add_prediction(res.episode_id, res.trajectory)
-                st.folder.add_row(res.row)
-                st.results[res.episode_id] = res.row
-                _count(st)
-                st.folder.write_manifest(st.manifest)
+                with critical():  # the episode wholly on disk (prediction, row, counts) or not at all
+                    if res.trajectory is not None:
+                        st.folder.add_prediction(res.episode_id, res.trajectory)
+                    st.folder.add_row(res.row)
+                    st.results[res.episode_id] = res.row
+                    _count(st)
+                    st.folder.write_manifest(st.manifest)
                 done += 1
                 if bar is not None:
                     bar.set_postfix_str(f"{done / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
                     bar.update(1)
             for st in runs.values():
-                _finalize(st)
+                with critical():
+                    _finalize(st)
         except BaseException as exc:
+            stop = None
+            kept = (f"{resumed + done} finished episodes kept under {out / 'runs'}: rerun the same command to resume")
             for st in runs.values():
                 if st.manifest.get("status") == "running":
-                    st.manifest["status"] = "interrupted"
-                    st.manifest["interrupted_by"] = f"{type(exc).__name__}: {exc}"
+                    stop = interrupted(st.manifest, exc, kept)
+            if stop is not None:
+                raise stop from None
             raise
         finally:
-            if bar is not None:
-                bar.close()
-            for st in runs.values():
-                if st.folder is not None:
-                    st.manifest["end_time"] = _now()
-                    st.folder.write_manifest(st.manifest)
-                    st.folder.close()
+            with critical(hold=True):
+                if bar is not None:
+                    bar.close()
+                for st in runs.values():
+                    if st.folder is not None:
+                        st.manifest["end_time"] = _now()
+                        st.folder.write_manifest(st.manifest)
+                        st.folder.close()
     seconds = time.perf_counter() - t0
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
     result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs,
