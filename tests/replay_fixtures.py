@@ -25,3 +25,12 @@ def record_run(root: Path, limit: int | None = None, **record):
                     record=RecordConfig(**rec))
     result = run_benchmark(cfg)
     return result.out_dir, (mdir, broot, build)
+
+
+def write_strategies(folder: Path) -> tuple[Path, Path]:
+    """Two strategy files in ``folder``: ``geometry`` (no decisions) and ``local`` (oracle decisions)."""
+    geo = folder / "geo.yaml"
+    geo.write_text("label: geometry\ndecisions: false\npolicy_config: {candidate_set: frontier+front}\n")
+    local = folder / "local.yaml"
+    local.write_text("policy_config: {decision_maker: oracle, candidate_set: local}\n")
+    return geo, local

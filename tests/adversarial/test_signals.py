@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.adversarial.conftest import Unchanged, assert_error, run_cli
+from tests.replay_fixtures import write_strategies
 from tests.signal_helpers import (
     HOW,
     kill9,
@@ -204,11 +205,7 @@ def test_resume_with_nothing_to_resume_is_refused(where, bench, tmp_path, capsys
 
 @pytest.fixture
 def strategies(tmp_path):
-    geo = tmp_path / "geo.yaml"
-    geo.write_text("label: geometry\ndecisions: false\npolicy_config: {candidate_set: frontier+front}\n")
-    local = tmp_path / "local.yaml"
-    local.write_text("policy_config: {decision_maker: oracle, candidate_set: local}\n")
-    return geo, local
+    return write_strategies(tmp_path)
 
 
 def _replay(run, strategies, out, *extra):
@@ -221,10 +218,7 @@ def whole_replay(recorded_run, tmp_path_factory):
 
     run, _ = recorded_run
     d = tmp_path_factory.mktemp("signals-replay")
-    geo, local = d / "geo.yaml", d / "local.yaml"
-    geo.write_text("label: geometry\ndecisions: false\npolicy_config: {candidate_set: frontier+front}\n")
-    local.write_text("policy_config: {decision_maker: oracle, candidate_set: local}\n")
-    assert main([str(a) for a in _replay(run, (geo, local), d / "whole")]) == 0
+    assert main([str(a) for a in _replay(run, write_strategies(d), d / "whole")]) == 0
     return d / "whole"
 
 
@@ -287,24 +281,14 @@ def test_an_interrupted_replay_resumes_to_the_uninterrupted_result(recorded_run,
 
 
 @pytest.mark.bad_input("signals", "replay")
-def test_replay_resume_with_other_strategies_is_refused(recorded_run, whole_replay, tmp_path, capsys):
+@pytest.mark.parametrize("extra, needles", [((), ("other strategies", "--overwrite")), (("--overwrite",), ("choose one",))])
+def test_replay_resume_of_other_strategies_or_with_overwrite_is_refused(extra, needles, recorded_run, whole_replay,
+                                                                       tmp_path, capsys):
     run, _ = recorded_run
-    geo = whole_replay.parent / "geo.yaml"
     out = _interrupted_replay(whole_replay, tmp_path / "rp")
     guard = Unchanged(out)
-    code, _, err = run_cli(capsys, *_replay(run, (geo,), out, "--resume"))
-    assert_error(code, err, out, "other strategies", "--overwrite")
-    guard.check()
-
-
-@pytest.mark.bad_input("signals", "replay")
-def test_replay_resume_and_overwrite_together_are_refused(recorded_run, whole_replay, tmp_path, capsys):
-    run, _ = recorded_run
-    geo = whole_replay.parent / "geo.yaml"
-    out = _interrupted_replay(whole_replay, tmp_path / "rp")
-    guard = Unchanged(out)
-    code, _, err = run_cli(capsys, *_replay(run, (geo,), out, "--resume", "--overwrite"))
-    assert_error(code, err, out, "choose one")
+    code, _, err = run_cli(capsys, *_replay(run, (whole_replay.parent / "geo.yaml",), out, "--resume", *extra))
+    assert_error(code, err, out, *needles)
     guard.check()
 
 

@@ -11,11 +11,9 @@ from evaltool.cli.main import main
 
 @pytest.fixture
 def strategies(tmp_path):
-    geo = tmp_path / "geo.yaml"
-    geo.write_text("label: geometry\ndecisions: false\npolicy_config: {candidate_set: frontier+front}\n")
-    local = tmp_path / "local.yaml"
-    local.write_text("policy_config: {decision_maker: oracle, candidate_set: local}\n")
-    return geo, local
+    from tests.replay_fixtures import write_strategies
+
+    return write_strategies(tmp_path)
 
 
 def test_replay_command_writes_the_table_and_the_folder(recorded_run, strategies, tmp_path, capsys):
