@@ -263,6 +263,8 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
     continue the run of the same config in ``config.out`` (its finished episodes are kept)."""
     from evaltool.runs.interrupts import interruptible
 
+    if resume and not config.out:
+        raise ConfigError("--resume continues the run in --out: give --out DIR (the folder of the run to continue)")
     with interruptible():  # SIGINT / SIGTERM: the manifest says interrupted, finished episodes are kept
         return _run_benchmark(config, progress, resume)
 

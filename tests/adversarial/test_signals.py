@@ -190,6 +190,16 @@ def test_resume_and_overwrite_together_are_refused(bench, tmp_path, capsys):
 
 
 @pytest.mark.bad_input("signals", "run")
+def test_resume_without_out_is_refused_before_any_work(bench, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = [a for a in _run(bench, "x", "--resume", policy="reference") if a not in ("--out", "x")]
+    guard = Unchanged(tmp_path)
+    code, _, err = run_cli(capsys, *argv)
+    assert_error(code, err, "--resume", "--out DIR")
+    guard.check()
+
+
+@pytest.mark.bad_input("signals", "run")
 @pytest.mark.parametrize("where", ["missing", "empty"])
 def test_resume_with_nothing_to_resume_is_refused(where, bench, tmp_path, capsys):
     out = tmp_path / "none"
