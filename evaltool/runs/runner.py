@@ -269,9 +269,9 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
         return _run_benchmark(config, progress, resume)
 
 
-def check_resume(out: Path, config_hash: str, *, resume: bool, overwrite: bool) -> None:
+def check_resume(out: Path, config_hash: str, *, resume: bool, overwrite: bool) -> dict[str, Any] | None:
     """Before a run folder is opened: ``resume`` needs a run of the same config in ``out``; without
-    it, an unfinished run there is refused with the flag that continues it."""
+    it, an unfinished run there is refused with the flag that continues it. Returns the manifest there."""
     from evaltool.runs.folder import read_manifest
 
     manifest = read_manifest(out) if out.is_dir() else None
@@ -289,6 +289,7 @@ def check_resume(out: Path, config_hash: str, *, resume: bool, overwrite: bool) 
         raise ConfigError(f"holds an unfinished run (status {manifest.get('status')}, "
                           f"{int(done.get('completed') or 0) + int(done.get('failed') or 0)} episodes recorded): "
                           "--resume continues it, --overwrite starts over", path=out)
+    return manifest
 
 
 def count_rows(manifest: dict[str, Any], rows) -> None:
@@ -328,12 +329,15 @@ def _run_benchmark(cfg: RunConfig, progress, resume: bool) -> RunResult:
     preset = get_preset(cfg.preset or build.report["preset"])
     out = Path(cfg.out) if cfg.out else _default_out(cfg)
     _, chash = run_identity(cfg, policy, build)
-    check_resume(out, chash, resume=resume, overwrite=bool(cfg.overwrite))
+    before = check_resume(out, chash, resume=resume, overwrite=bool(cfg.overwrite))
     with critical(hold=True):  # the folder opened and its manifest written, or a signal waits for the try below
         folder = RunFolder(out, overwrite=bool(cfg.overwrite), config_hash=chash, resume=resume)
         rows: dict[str, dict[str, Any]] = dict(folder.resumed)
         manifest = build_manifest(cfg, policy, build, root, all_eps, episodes, preset)
         count_rows(manifest, rows.values())
+        if resume:
+            manifest["resumed"] = {"episodes": len(rows), "start_time": before.get("start_time"),
+                                   "status": before.get("status"), "interrupted_by": before.get("interrupted_by")}
         for r in rows.values():
             _add_usage(manifest, r.get("stats") or {})
         folder.write_manifest(manifest)

@@ -91,6 +91,8 @@ def test_a_signalled_run_is_interrupted_and_resumes_exactly(how, bench, uninterr
     code, _, err = run_cli(capsys, *_run(bench, out, "--resume"))
     assert code == 0, err
     assert manifest(out)["status"] == "complete" and manifest(out)["counts"] == manifest(uninterrupted)["counts"]
+    assert manifest(out)["resumed"] == {"episodes": len(kept), "start_time": m["start_time"], "status": "interrupted",
+                                        "interrupted_by": how}
     _same_run(out, uninterrupted)
 
 
