@@ -56,7 +56,7 @@ class LogConfig:
     rgb_format: str = "jpeg"
     jpeg_quality: int = 90
     metadata: dict[str, str] = field(default_factory=dict)
-    flush_every_steps: int = 8
+    flush_every_steps: int = 16
 
     def __post_init__(self):
         if isinstance(self.flush_every_steps, bool) or not isinstance(self.flush_every_steps, int) or self.flush_every_steps < 0:
