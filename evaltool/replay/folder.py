@@ -2,15 +2,12 @@
 and an interrupted replay resumes (``--resume``) where it stopped.
 
 ```
-DIR/manifest.json      kind evaltool.replay; status running | interrupted (interrupted_by) | complete;
-                       replay_hash (strategies, options, logs with their sizes and times); counts;
-                       files; start_time, end_time
+DIR/replay.json        kind evaltool.replay, status running | interrupted (interrupted_by) | complete,
+                       replay_hash (strategies, options, logs with their sizes and times), start_time,
+                       end_time; while running: rows (finished so far); once complete: the whole result
 DIR/per_episode.jsonl  one row per (log, strategy), appended and fsynced as each ends; rewritten in
                        strategy-then-log order when the replay completes
-DIR/replay.json        the whole result, written when the replay completes
 ```
-
-A folder whose ``manifest.json`` is not a replay's (a run folder's, a user's file) is never written.
 """
 
 from __future__ import annotations
@@ -23,10 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError
-from evaltool.runs.folder import MANIFEST, _read_jsonl, canonical_hash, read_manifest, write_atomic
+from evaltool.runs.folder import _read_jsonl, canonical_hash, write_atomic
 
 KIND = "evaltool.replay"
-ROWS_FILE = "per_episode.jsonl"
+UNFINISHED = ("running", "interrupted")
 
 
 def _now() -> str:
@@ -42,79 +39,87 @@ def replay_hash(strategies: list[dict[str, Any]], options, sources) -> str:
     return canonical_hash({"strategies": strategies, "options": asdict(options), "logs": logs})
 
 
-def row_key(row: dict[str, Any]) -> tuple[str, str]:
-    return str(row["strategy"]), str(row["log"])
+def read_state(path: Path) -> dict[str, Any] | None:
+    """A replay's ``replay.json`` (its state or its result); ``None`` when absent or not a replay's."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) and doc.get("kind") == KIND else None
 
 
 class ReplayFolder:
-    """Writes a replay folder row by row; ``resume``: keeps the rows of the same replay's earlier session."""
+    """Writes a replay folder row by row; ``resume``: keeps the rows of the same replay's earlier session.
 
-    def __init__(self, root: str | Path, key: str, *, overwrite: bool = False, resume: bool = False,
-                 result_file: str = "replay.json"):
+    ``result_file`` holds the state while the replay runs and the result once it completes;
+    ``rows_file`` the rows."""
+
+    def __init__(self, root: str | Path, key: str, *, result_file: str, rows_file: str, overwrite: bool = False,
+                 resume: bool = False):
         self.root = Path(root)
-        self.result_file = result_file
+        self.result_path, self.rows_path = self.root / result_file, self.root / rows_file
         if self.root.exists() and not self.root.is_dir():
             raise ConfigError("exists and is not a folder: choose another --out", path=self.root)
-        manifest = read_manifest(self.root) if self.root.is_dir() else None
-        if manifest is not None and manifest.get("kind") != KIND:
-            raise ConfigError(f"holds a {MANIFEST} that is not a replay's (kind {manifest.get('kind')!r}): "
-                              "choose another --out", path=self.root)
         if resume and overwrite:
             raise ConfigError("--resume continues the replay in the folder, --overwrite replaces it: choose one",
                               path=self.root)
+        before = read_state(self.result_path)
+        if before is None and self.result_path.exists() and not overwrite:
+            raise ConfigError(f"holds a {result_file} that is not a replay's: pass --overwrite to replace it",
+                              path=self.result_path)
         self.rows: dict[tuple[str, str], dict[str, Any]] = {}
         if resume:
-            if manifest is None:
-                raise ConfigError("nothing to resume: the folder holds no replay (manifest.json)", path=self.root)
-            if manifest.get("replay_hash") != key:
+            if before is None:
+                raise ConfigError(f"nothing to resume: the folder holds no replay ({result_file})", path=self.root)
+            if before.get("replay_hash") != key:
                 raise ConfigError("holds a replay of other strategies, options or logs: --resume continues only "
                                   "the same replay; choose another --out or --overwrite", path=self.root)
-            self.rows = {row_key(r): r for r in _read_jsonl(self.root / ROWS_FILE, key="strategy")}
-        elif manifest is not None and not overwrite and manifest.get("status") in ("running", "interrupted"):
-            raise ConfigError(f"holds an unfinished replay (status {manifest.get('status')}, "
-                              f"{len(_read_jsonl(self.root / ROWS_FILE, key='strategy'))} rows): --resume continues "
-                              "it, --overwrite starts over", path=self.root)
+            self.rows = {(str(r["strategy"]), str(r["log"])): r for r in _read_jsonl(self.rows_path, key="strategy")}
+        elif before is not None and not overwrite:
+            if before.get("status") in UNFINISHED:
+                raise ConfigError(f"holds an unfinished replay (status {before.get('status')}, "
+                                  f"{len(_read_jsonl(self.rows_path, key='strategy'))} rows): --resume continues it, "
+                                  "--overwrite starts over", path=self.root)
+            raise ConfigError(f"already holds a replay ({result_file}); pass --overwrite to replace it", path=self.root)
         self.root.mkdir(parents=True, exist_ok=True)
-        self.manifest: dict[str, Any] = {"kind": KIND, "replay_hash": key, "status": "running",
-                                         "start_time": _now(), "end_time": None,
-                                         "files": sorted([MANIFEST, ROWS_FILE]), "rows": len(self.rows)}
+        self.state: dict[str, Any] = {"schema_version": 1, "kind": KIND, "status": "running", "replay_hash": key,
+                                      "start_time": _now(), "end_time": None, "rows": len(self.rows)}
         if resume:
-            self.manifest["resumed_rows"] = len(self.rows)
-        write_atomic(self.root / ROWS_FILE, "".join(json.dumps(r) + "\n" for r in self.rows.values()))
-        self._write_manifest()
-        (self.root / (self.result_file + ".tmp")).unlink(missing_ok=True)
-        if not resume:
-            (self.root / self.result_file).unlink(missing_ok=True)  # an earlier replay's result (overwrite)
-        self._rows = open(self.root / ROWS_FILE, "a")  # noqa: SIM115 - closed in close()
+            self.state["resumed_rows"] = len(self.rows)
+        write_atomic(self.rows_path, "".join(json.dumps(r) + "\n" for r in self.rows.values()))
+        self._write_state(self.state)
+        self._rows = open(self.rows_path, "a")  # noqa: SIM115 - closed in close()
 
-    def _write_manifest(self) -> None:
-        write_atomic(self.root / MANIFEST, json.dumps(self.manifest, indent=1) + "\n")
+    def _write_state(self, doc: dict[str, Any]) -> None:
+        write_atomic(self.result_path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
 
     def add_row(self, row: dict[str, Any], text: str) -> None:
         """One finished (log, strategy): ``text`` is its JSON line."""
         self._rows.write(text + "\n")
         self._rows.flush()
         os.fsync(self._rows.fileno())
-        self.rows[row_key(row)] = row
-        self.manifest["rows"] = len(self.rows)
+        self.rows[(str(row["strategy"]), str(row["log"]))] = row
+        self.state["rows"] = len(self.rows)
 
-    def complete(self, rows_text: str, result_text: str) -> None:
-        """The rows in their final order and the whole result; the manifest says complete."""
+    def complete(self, rows_text: str, result: dict[str, Any], dumps) -> None:
+        """The rows in their final order, then the whole result (``dumps``: its JSON) marked complete."""
         self._rows.close()
-        write_atomic(self.root / ROWS_FILE, rows_text)
-        write_atomic(self.root / self.result_file, result_text)
-        self.manifest["files"] = sorted([MANIFEST, ROWS_FILE, self.result_file])
-        self.manifest["status"] = "complete"
+        write_atomic(self.rows_path, rows_text)
+        self.state.update(status="complete", end_time=_now())
+        self.state.pop("rows")
+        write_atomic(self.result_path, dumps({**result, **self.state}) + "\n")
 
-    def close(self, stopped: BaseException | None = None):
-        """Write the manifest (``interrupted`` when ``stopped``); the Interrupted to raise for a signal."""
+    def close(self, stopped: BaseException | None):
+        """End the session; stopped by ``stopped`` before it completed, the state says ``interrupted``
+        and the Interrupted to raise for a signal is returned."""
         from evaltool.runs.runner import interrupted
 
-        stop = None
-        if stopped is not None and self.manifest["status"] == "running":
-            stop = interrupted(self.manifest, stopped, f"{len(self.rows)} finished rows kept in {self.root}: rerun "
-                                                       "the same command with --resume to continue")
-        self.manifest["end_time"] = _now()
-        self._write_manifest()
         self._rows.close()
+        if self.state["status"] == "complete" or stopped is None:
+            return None
+        stop = interrupted(self.state, stopped,
+                           f"{len(self.rows)} finished rows kept in {self.root}: rerun the same command with "
+                           "--resume to continue")
+        self.state["end_time"] = _now()
+        self._write_state(self.state)
         return stop

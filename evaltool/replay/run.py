@@ -10,18 +10,17 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, EvaltoolError
-from evaltool.replay.folder import ROWS_FILE  # noqa: F401  (the rows file, named where callers look)
 from evaltool.replay.open_loop import OPEN_LOOP_NOTE, ReplayOptions, replay_episode
 from evaltool.replay.sources import find_sources
 from evaltool.replay.strategy import Strategy, check_labels
 
 REPLAY_SCHEMA_VERSION = 1
 RESULT_FILE = "replay.json"
+ROWS_FILE = "per_episode.jsonl"
 
 
 @dataclass
@@ -95,7 +94,7 @@ def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: Re
                 out: str | Path | None = None, overwrite: bool = False, resume: bool = False) -> ReplayResult:
     """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given
     (row by row; ``resume``: continue an interrupted replay there). SIGINT / SIGTERM: the folder's
-    manifest says ``interrupted`` and its finished rows are kept."""
+    ``replay.json`` says ``interrupted`` and its finished rows are kept."""
     from evaltool.runs.interrupts import interruptible
 
     with interruptible():
@@ -112,15 +111,13 @@ def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | Non
         raise ConfigError("no strategy given (--strategy FILE.yaml)")
     check_labels(strategies)
     out_dir = Path(out) if out is not None else None
-    if out_dir is not None and (out_dir / RESULT_FILE).exists() and not overwrite and not resume:
-        raise ConfigError(f"already holds a replay ({RESULT_FILE}); pass --overwrite to replace it", path=out_dir)
     sources = find_sources(list(paths))
     described = [s.describe() for s in strategies]
     folder = None
     if out_dir is not None:
         with critical(hold=True):
-            folder = ReplayFolder(out_dir, replay_hash(described, options, sources), overwrite=overwrite,
-                                  resume=resume, result_file=RESULT_FILE)
+            folder = ReplayFolder(out_dir, replay_hash(described, options, sources), result_file=RESULT_FILE,
+                                  rows_file=ROWS_FILE, overwrite=overwrite, resume=resume)
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     cache: dict = {}
@@ -146,23 +143,18 @@ def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | Non
         result.notes = _notes(result, strategies)
         if folder is not None:
             with critical():
-                doc = result.to_json()
-                doc["end_time"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-                folder.complete("".join(_line(r) + "\n" for r in rows),
-                                json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
+                folder.complete("".join(_line(r) + "\n" for r in rows), result.to_json(),
+                                lambda doc: json.dumps(doc, indent=1, allow_nan=False, default=_plain))
                 result.out_dir = out_dir
     except BaseException as exc:
         if folder is not None:
             with critical(hold=True):
                 stop = folder.close(exc)
-            folder = None
             if stop is not None:
                 raise stop from None
         raise
-    finally:
-        if folder is not None:
-            with critical(hold=True):
-                folder.close()
+    if folder is not None:
+        folder.close(None)
     return result
 
 

@@ -1,7 +1,7 @@
-"""Signals: SIGTERM / SIGINT of ``run`` and ``replay`` (real subprocesses) leave the manifest
-``interrupted``, nothing running, and a state that ``--resume`` continues to exactly the uninterrupted
+"""Signals: SIGTERM / SIGINT of ``run`` and ``replay`` (real subprocesses) leave the manifest (a
+replay's ``replay.json``) ``interrupted``, nothing running, and a state that ``--resume`` continues to exactly the uninterrupted
 result; ``run --record`` killed with kill -9 leaves a log ``replay --recover`` uses; and what a resume
-must refuse (another config, both flags, nothing to resume, a folder that is not a replay's)."""
+must refuse (another config, both flags, nothing to resume, a replay.json evaltool did not write)."""
 
 from __future__ import annotations
 
@@ -234,10 +234,14 @@ def whole_replay(recorded_run, tmp_path_factory):
     return d / "whole"
 
 
+def _state(folder: Path) -> dict:
+    return json.loads((folder / "replay.json").read_text())
+
+
 def _same_replay(a: Path, b: Path) -> None:
     assert rows(a / "per_episode.jsonl") == rows(b / "per_episode.jsonl")
-    da, db = (json.loads((d / "replay.json").read_text()) for d in (a, b))
-    skip = ("end_time", "seconds")
+    da, db = _state(a), _state(b)
+    skip = ("start_time", "end_time", "seconds", "resumed_rows")
     assert strip_timing({k: v for k, v in da.items() if k not in skip}) == strip_timing(
         {k: v for k, v in db.items() if k not in skip})
 
@@ -255,9 +259,9 @@ def test_a_signalled_replay_is_interrupted_and_resumes_exactly(how, recorded_run
     assert code == 128 + HOW[how][0]
     _interrupted_line(err, how)
     assert left_in_group(proc.pid) == []
-    m = manifest(out)
+    m = _state(out)
     assert m["kind"] == "evaltool.replay" and m["status"] == "interrupted" and m["interrupted_by"] == how
-    assert 1 <= lines(out / "per_episode.jsonl") < 8 and not (out / "replay.json").exists()
+    assert 1 <= lines(out / "per_episode.jsonl") == m["rows"] < 8 and "aggregates" not in m
 
     guard = Unchanged(out)
     code, _, err = run_cli(capsys, *_replay(run, (geo, local), out))
@@ -266,18 +270,17 @@ def test_a_signalled_replay_is_interrupted_and_resumes_exactly(how, recorded_run
 
     code, _, err = run_cli(capsys, *_replay(run, (geo, local), out, "--resume"))
     assert code == 0, err
-    assert manifest(out)["status"] == "complete" and manifest(out)["resumed_rows"] >= 1
+    assert _state(out)["status"] == "complete" and _state(out)["resumed_rows"] >= 1
     _same_replay(out, whole_replay)
 
 
 def _interrupted_replay(whole: Path, out: Path) -> Path:
     """A replay folder as an interrupt after three rows leaves it."""
     shutil.copytree(whole, out)
-    m = manifest(out)
-    m.update(status="interrupted", interrupted_by="SIGTERM", rows=3)
-    (out / "manifest.json").write_text(json.dumps(m))
+    done = _state(out)
+    state = {k: done[k] for k in ("schema_version", "kind", "replay_hash", "start_time", "end_time")}
+    (out / "replay.json").write_text(json.dumps({**state, "status": "interrupted", "interrupted_by": "SIGTERM", "rows": 3}))
     (out / "per_episode.jsonl").write_text("".join((out / "per_episode.jsonl").read_text().splitlines(True)[:3]))
-    (out / "replay.json").unlink()
     return out
 
 
@@ -288,7 +291,7 @@ def test_an_interrupted_replay_resumes_to_the_uninterrupted_result(recorded_run,
     out = _interrupted_replay(whole_replay, tmp_path / "rp")
     code, _, err = run_cli(capsys, *_replay(run, (geo, local), out, "--resume"))
     assert code == 0, err
-    assert manifest(out)["resumed_rows"] == 3
+    assert _state(out)["resumed_rows"] == 3 and _state(out)["status"] == "complete"
     _same_replay(out, whole_replay)
 
 
@@ -314,14 +317,12 @@ def test_replay_resume_with_nothing_to_resume_is_refused(recorded_run, strategie
 
 
 @pytest.mark.bad_input("signals", "replay")
-@pytest.mark.parametrize("flag", [None, "--overwrite"])
-def test_replay_never_writes_over_a_manifest_that_is_not_a_replays(flag, recorded_run, strategies, tmp_path, capsys):
-    """A run folder's manifest.json in --out (or a user's) is never replaced, not even with --overwrite."""
+def test_replay_never_writes_over_a_replay_json_it_did_not_write(recorded_run, strategies, tmp_path, capsys):
     run, _ = recorded_run
     out = tmp_path / "out"
     out.mkdir()
-    (out / "manifest.json").write_text(json.dumps({"kind": "evaltool.run", "status": "complete"}))
+    (out / "replay.json").write_text(json.dumps({"my": "notes"}))
     guard = Unchanged(out)
-    code, _, err = run_cli(capsys, *_replay(run, strategies[:1], out, *([flag] if flag else [])))
-    assert_error(code, err, out, "not a replay's")
+    code, _, err = run_cli(capsys, *_replay(run, strategies[:1], out))
+    assert_error(code, err, out / "replay.json", "--overwrite")
     guard.check()
