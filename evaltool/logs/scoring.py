@@ -23,7 +23,8 @@ def _run_folder_logs(root: Path, notes: list[str]) -> list[Path] | None:
         listed = listed_files(folder) if (folder / "manifest.json").is_file() else None
         if listed is None:
             continue
-        finished = {str(r["episode_id"]) for r in _read_jsonl(folder / PER_EPISODE)}
+        status = {str(r["episode_id"]): r.get("status") for r in _read_jsonl(folder / PER_EPISODE)}
+        finished = set(status)
         logs = [folder / f for f in listed if f.endswith(".mcap")]
         unfinished = [p for p in logs if p.stem not in finished]
         if unfinished:
@@ -33,6 +34,10 @@ def _run_folder_logs(root: Path, notes: list[str]) -> list[Path] | None:
         if stray:
             notes.append(f"{len(stray)} *.mcap file(s) not listed in the run's manifest ignored (e.g. {stray[0].name})")
         missing = [p for p in logs if p.stem in finished and not p.is_file()]
+        never = [p for p in missing if status[p.stem] != "ok" and not p.exists()]  # failed before its log opened
+        if never:
+            notes.append(f"{len(never)} failed episode(s) without a log not scored: {', '.join(p.stem for p in never[:5])}")
+        missing = [p for p in missing if p not in never]
         if missing:
             what = "is a folder, not a log" if missing[0].is_dir() else "is missing"
             more = (f" ({len(missing)} listed logs of finished episodes are missing: "
@@ -40,7 +45,7 @@ def _run_folder_logs(root: Path, notes: list[str]) -> list[Path] | None:
             raise LogError(f"the log of finished episode {missing[0].stem}, listed in manifest.json, {what}{more}: "
                            "restore it, or score the run's predictions.json (`evaltool score --predictions`)",
                            path=missing[0])
-        return sorted(p for p in logs if p.stem in finished)
+        return sorted(p for p in logs if p.stem in finished and p not in never)
     return None
 
 

@@ -184,6 +184,19 @@ def test_score_refuses_a_log_whose_step_chunk_fails_its_crc(run_copy, capsys):
     assert_error(code, err, log, "corrupt chunk")
 
 
+def test_score_of_a_failed_episode_that_never_opened_its_log_is_a_note(run_copy, capsys):
+    """A failed episode whose log was listed but never created (the recorder could not open it) is not
+    scored, and said; an ok episode's missing log is the error above."""
+    rows = [json.loads(x) for x in (run_copy / "per_episode.jsonl").read_text().splitlines()]
+    rows[2].update(status="failed", error="OSError: the log could not be opened")
+    (run_copy / "per_episode.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (run_copy / "episodes" / "3.mcap").unlink()
+    code, out, err = run_cli(capsys, "score", run_copy, "--format", "json", "--bootstrap", "20")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["episodes"] == 3 and any("1 failed episode(s) without a log not scored: 3" in n for n in doc["notes"])
+
+
 def test_score_of_an_unfinished_episodes_missing_log_is_only_a_note(run_copy, capsys):
     """An episode without a row was never finished: its log (present or not) is not scored, not an error."""
     rows = (run_copy / "per_episode.jsonl").read_text().splitlines()
