@@ -92,7 +92,7 @@ def interruptible() -> Iterator[None]:
         yield
     finally:
         for s, h in previous.items():
-            signal.signal(s, h)
+            signal.signal(s, signal.SIG_DFL if h is None else h)  # None: a handler not set from Python
         st.active, st.fired, st.pending, st.critical = 0, None, None, 0
 
 
