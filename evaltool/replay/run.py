@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import asdict, dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -104,8 +103,21 @@ def _perception(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions | None = None, *,
-                out: str | Path | None = None, overwrite: bool = False) -> ReplayResult:
-    """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given."""
+                out: str | Path | None = None, overwrite: bool = False, resume: bool = False) -> ReplayResult:
+    """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given
+    (row by row; ``resume``: continue an interrupted replay there). SIGINT / SIGTERM: the folder's
+    ``replay.json`` says ``interrupted`` and its finished rows are kept."""
+    from evaltool.runs.interrupts import interruptible
+
+    with interruptible():
+        return _replay_logs(paths, strategies, options, out, overwrite, resume)
+
+
+def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | None, out, overwrite: bool,
+                 resume: bool) -> ReplayResult:
+    from evaltool.replay.folder import ReplayFolder, replay_hash
+    from evaltool.runs.interrupts import checkpoint, critical
+
     options = options or ReplayOptions()
     if not strategies:
         raise ConfigError("no strategy given (--strategy FILE.yaml)")
@@ -114,22 +126,49 @@ def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: Re
     if out_dir is not None:
         check_out(out_dir, paths, strategies, options, overwrite=overwrite)
     sources = find_sources(list(paths))
+    described = [s.describe() for s in strategies]
+    folder = None
+    if out_dir is not None:
+        with critical(hold=True):
+            folder = ReplayFolder(out_dir, replay_hash(described, options, sources), result_file=RESULT_FILE,
+                                  rows_file=ROWS_FILE, overwrite=overwrite, resume=resume)
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     cache: dict = {}
-    for strategy in strategies:
-        for src in sources:
-            try:
-                rows.append(replay_episode(src, strategy, options, cache))
-            except EvaltoolError as exc:
-                rows.append({"log": str(src.log), "strategy": strategy.label, "status": "failed", "error": exc.format(),
-                             "notes": []})
-    result = ReplayResult(rows=rows, strategies=[s.describe() for s in strategies], options=options,
-                          seconds=time.perf_counter() - t0)
-    result.aggregates = {s.label: aggregate([r for r in rows if r["strategy"] == s.label]) for s in strategies}
-    result.notes = _notes(result, strategies)
-    if out_dir is not None:
-        _write(result, out_dir)
+    try:
+        checkpoint()
+        for strategy in strategies:
+            for src in sources:
+                kept = folder.rows.get((strategy.label, str(src.log))) if folder is not None else None
+                if kept is not None:
+                    rows.append(kept)
+                    continue
+                try:
+                    row = replay_episode(src, strategy, options, cache)
+                except EvaltoolError as exc:
+                    row = {"log": str(src.log), "strategy": strategy.label, "status": "failed", "error": exc.format(),
+                           "notes": []}
+                with critical():
+                    rows.append(row)
+                    if folder is not None:
+                        folder.add_row(row, _line(row))
+        result = ReplayResult(rows=rows, strategies=described, options=options, seconds=time.perf_counter() - t0)
+        result.aggregates = {s.label: aggregate([r for r in rows if r["strategy"] == s.label]) for s in strategies}
+        result.notes = _notes(result, strategies)
+        if folder is not None:
+            with critical():
+                folder.complete("".join(_line(r) + "\n" for r in rows), result.to_json(),
+                                lambda doc: json.dumps(doc, indent=1, allow_nan=False, default=_plain))
+                result.out_dir = out_dir
+    except BaseException as exc:
+        if folder is not None:
+            with critical(hold=True):
+                stop = folder.close(exc)
+            if stop is not None:
+                raise stop from None
+        raise
+    if folder is not None:
+        folder.close(None)
     return result
 
 
@@ -165,9 +204,12 @@ def check_out(out_dir: Path, paths: list[str | Path], strategies: list[Strategy]
         raise ConfigError(f"holds a run ({MANIFEST}): a replay never replaces a run's files; choose another --out",
                           path=out_dir)
     ours = _is_replay(out_dir / RESULT_FILE)
+    # an earlier replay of ours is ReplayFolder's to refuse (without --overwrite) or resume (--resume)
     check_folder_outputs(out_dir, (RESULT_FILE, ROWS_FILE), ours=lambda _: ours, overwrite=overwrite, what="--out")
-    if ours and not overwrite:
-        raise ConfigError(f"already holds a replay ({RESULT_FILE}); pass --overwrite to replace it", path=out_dir)
+
+
+def _line(row: dict[str, Any]) -> str:
+    return json.dumps(row, allow_nan=False, default=_plain)
 
 
 def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
@@ -200,17 +242,6 @@ def _notes(result: ReplayResult, strategies: list[Strategy]) -> list[str]:
     for r in result.failed:
         notes.append(f"failed: {Path(r['log']).name} with {r['strategy']}: {r['error']}")
     return notes
-
-
-def _write(result: ReplayResult, out_dir: Path) -> None:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    doc = result.to_json()
-    doc["end_time"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    from evaltool.io.files import write_atomic
-
-    write_atomic(out_dir / ROWS_FILE, "".join(json.dumps(r, allow_nan=False, default=_plain) + "\n" for r in result.rows))
-    write_atomic(out_dir / RESULT_FILE, json.dumps(doc, indent=1, allow_nan=False, default=_plain) + "\n")
-    result.out_dir = out_dir
 
 
 def _plain(v: Any) -> Any:

@@ -302,12 +302,15 @@ def test_replay_out_of_an_earlier_replay_needs_overwrite(replay_in, tmp_path):
     out.mkdir()
     (out / "replay.json").write_text(json.dumps({"kind": "evaltool.replay", "rows": []}))
     (out / "per_episode.jsonl").write_text('{"log": "a.mcap", "status": "failed"}\n')
+    from evaltool.replay.folder import ReplayFolder
+
     guard = Unchanged(tmp_path)
     s = [load_strategy(strategy)]
+    check_out(out, [logs], s, ReplayOptions())  # its own files: the replay folder decides (replace or resume)
     with pytest.raises(ConfigError, match="already holds a replay"):
-        check_out(out, [logs], s, ReplayOptions())
-    check_out(out, [logs], s, ReplayOptions(), overwrite=True)  # its own files: replaced with --overwrite
+        ReplayFolder(out, "key", result_file="replay.json", rows_file="per_episode.jsonl")
     guard.check()
+    ReplayFolder(out, "key", result_file="replay.json", rows_file="per_episode.jsonl", overwrite=True).close(None)
 
 
 # --- ablate --out: report files no session wrote are kept; --out is no input ---------------------------
