@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Sequence
@@ -18,6 +19,7 @@ from evaltool.metrics.aggregate import aggregate_many
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.distance import DistanceProvider, check_distance_name, make_distance
 from evaltool.metrics.dtw import DEFAULT_DTW, DTW_MODES
+from evaltool.metrics.navigation import actions_unknown
 from evaltool.metrics.provenance import DISTANCE_METRICS, d0_note, euclidean_note
 from evaltool.metrics.registry import METRICS
 
@@ -120,6 +122,42 @@ def match_predictions(
     return eps, trajs
 
 
+#: what ``score --by`` groups by, and the per-episode key each reads
+GROUP_KEYS = {"scene": "scene_id", "split": "split", "language": "language"}
+
+
+def grouping_keys(ep: Episode) -> dict[str, str]:
+    """The episode's grouping keys that are known (RxR-CE episodes carry a language, R2R-CE none)."""
+    keys = {"scene_id": ep.scene_id, "split": ep.split, "language": ep.instruction.language}
+    return {k: str(v) for k, v in keys.items() if v is not None}
+
+
+def group_results(result: ScoreResult, by: str, *, n_boot: int = 1000, seed: int = 0) -> list[tuple[str, ScoreResult]]:
+    """The result per value of ``by`` (``scene``, ``split`` or ``language``), each with its own means and
+    bootstrap intervals over its episodes, sorted by value; every episode must carry the key."""
+    if by not in GROUP_KEYS:
+        raise ConfigError(f"--by {by!r}: expected one of {', '.join(GROUP_KEYS)}")
+    key = GROUP_KEYS[by]
+    missing = [r.episode_id for r in result.per_episode if key not in r.keys]
+    if missing:
+        hint = " (RxR-CE episodes carry instruction.language; R2R-CE has none)" if by == "language" else ""
+        raise DataError(f"--by {by}: {len(missing)} of {len(result.per_episode)} episodes have no {key}{hint}, "
+                        f"e.g. episode {missing[0]}")
+    groups: dict[str, list] = {}
+    for r in result.per_episode:
+        groups.setdefault(r.keys[key], []).append(r)
+    out = []
+    for value in sorted(groups):
+        rows = groups[value]
+        values = {n: np.array([r.metrics[n] for r in rows], dtype=float) for n in result.metrics}
+        metrics, ci95, excluded = {}, {}, {}
+        for n, agg in aggregate_many(values, n_boot=n_boot, seed=seed).items():
+            metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
+        out.append((value, dataclasses.replace(result, episodes=len(rows), metrics=metrics, ci95=ci95, excluded=excluded,
+                                               per_episode=rows, notes=[])))  # the whole result's notes hold
+    return out
+
+
 def score(
     episodes: Sequence[Episode],
     predictions: dict[str, Trajectory],
@@ -135,12 +173,23 @@ def score(
     eps, trajs = match_predictions(episodes, predictions, key=key, subset=opts.subset)
     ctx = MetricContext(eps, trajs, provider, dtw=opts.dtw, success_distance=opts.success_distance)
     names = [n for n in opts.metrics if not (METRICS.get(n).requires_gt and not ctx.has_gt.any())]
+    skipped = [n for n in opts.metrics if n not in names]
+    if skipped and tuple(opts.metrics) != DEFAULT_METRICS:  # asked for by name: an error, never a silent drop
+        raise ConfigError(f"metrics {', '.join(skipped)} need the gt locations and no episode has them: give the gt file "
+                          "(--gt; evaltool.score_files(episodes, gt, ...); or evaltool.io.vlnce.attach_gt before score)")
     # the notes of what the reported metrics stand on: only where a metric reads the distance or d0
     distance_note = euclidean_note(ctx) if any(n in DISTANCE_METRICS for n in names) else None
     notes = [n for n in (distance_note, d0_note(ctx) if {"spl", "d0"} & set(names) else None) if n]
-    skipped = [n for n in opts.metrics if n not in names]
     if skipped:
         notes.append(f"no gt locations: {', '.join(skipped)} not computed")
+    no_stop = sum(not t.stop_called for t in trajs)
+    if no_stop and {"sr", "spl", "sdtw"} & set(names):
+        notes.append(f"{no_stop} of {len(trajs)} episodes ended without STOP: SR, SPL and SDTW count them as failures, "
+                     "as VLN-CE does (an imported robot log has no STOP)")
+    unknown_steps = sum(actions_unknown(t) for t in trajs)
+    if unknown_steps and "steps" in names:
+        notes.append(f"steps: {unknown_steps} episodes log poses without actions (imported robot logs): their steps "
+                     "are unknown, not the pose count, and left out of the mean")
     if opts.subset and len(eps) < len(episodes):
         notes.append(f"--subset: scored {len(eps)} of {len(episodes)} episodes (those with predictions)")
     values = {n: ctx.value(n) for n in names}
@@ -150,7 +199,8 @@ def score(
     columns = {n: np.asarray(values[n], dtype=float).tolist() for n in names}  # Python floats, one call per metric
     sources = zip(ctx.distance_sources, ctx.d0_sources, strict=True)
     per_episode = [
-        EpisodeResult(ep.episode_id, {n: columns[n][i] for n in names}, {"distance": dist, "d0_source": d0, "dtw": opts.dtw})
+        EpisodeResult(ep.episode_id, {n: columns[n][i] for n in names}, {"distance": dist, "d0_source": d0, "dtw": opts.dtw},
+                      grouping_keys(ep))
         for i, (ep, (dist, d0)) in enumerate(zip(eps, sources, strict=True))
     ]
     n_logged = int(ctx.logged_distance_mask.sum())

@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "(SPL's d0 from the episode's info.geodesic_distance, nDTW with fastdtw); the default Euclidean "
                     "distance to the goal makes NE/SR/OSR lower/upper bounds of VLN-CE's geodesic ones.",
     )
-    p.add_argument("run_dir", nargs="?", help="a run folder of episode logs (*.mcap) to score instead of files")
+    p.add_argument("run_dir", nargs="?", metavar="RUN_DIR|LOG.mcap",
+                   help="a run folder of episode logs (*.mcap), or one episode log, to score instead of files")
     p.add_argument("--episodes", metavar="FILE", help="VLN-CE episode file (.json or .json.gz)")
     p.add_argument("--gt", metavar="FILE", help="VLN-CE gt file ({episode_id: {locations, actions, forward_steps}})")
     p.add_argument("--predictions", metavar="FILE", action="append", default=[], help="prediction file; repeat to merge several")
@@ -27,7 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="DTW for nDTW/SDTW: fastdtw (default; what VLN-CE's evaluation calls) or exact (Ilharco et al.)")
     p.add_argument("--format", choices=_FORMATS, default="table",
                    help="output format (default table; json and csv have fractions in [0, 1], the others percent)")
-    p.add_argument("--per-episode", metavar="OUT.jsonl", help="also write one JSON row of metrics per episode")
+    p.add_argument("--per-episode", metavar="OUT.jsonl|OUT.csv",
+                   help="also write one row of metrics per episode, in the format the name ends with (.jsonl or .csv)")
+    p.add_argument("--by", choices=("scene", "split", "language"),
+                   help="also the same table per scene, split or language (RxR-CE), each with its own intervals")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --per-episode file that evaltool did not write")
     p.add_argument("--subset", action="store_true", help="score only the episodes that have predictions")
     p.add_argument("--success-distance", type=float, default=3.0, metavar="M", help="success threshold in metres (default 3.0)")
@@ -42,14 +46,21 @@ def run(args: argparse.Namespace) -> int:
     from evaltool.errors import ConfigError
     from evaltool.extras import require
     from evaltool.io.outputs import check_output_file
-    from evaltool.reports.score_format import format_result, is_per_episode_rows, per_episode_jsonl
-    from evaltool.scoring import ScoreOptions, score, score_files
+    from evaltool.reports.score_format import (
+        check_per_episode_name,
+        format_grouped,
+        format_result,
+        is_per_episode_rows,
+        per_episode_text,
+    )
+    from evaltool.scoring import ScoreOptions, group_results, score, score_files
 
-    if args.per_episode:  # checked before any work: never an input, never someone else's file
+    if args.per_episode:  # checked before any work: a named format, never an input, never someone else's file
         kind, _, folder = args.distance.partition(":")  # graph:DIR, geodesic:SCENES_DIR read a folder
         data = folder if kind in ("graph", "geodesic") and folder else None
         check_output_file(args.per_episode, inputs=[args.run_dir, args.episodes, args.gt, *args.predictions, data],
                           overwrite=args.overwrite, what="--per-episode", ours=is_per_episode_rows)
+        check_per_episode_name(args.per_episode)
     opts = ScoreOptions(
         distance=args.distance,
         dtw=args.dtw,
@@ -81,8 +92,11 @@ def run(args: argparse.Namespace) -> int:
         from evaltool.io.files import write_atomic
 
         out.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(out, per_episode_jsonl(result.per_episode))
-    text = format_result(result, args.format)
+        write_atomic(out, per_episode_text(result.per_episode, out))
+    if args.by:
+        text = format_grouped(result, group_results(result, args.by, n_boot=args.bootstrap, seed=args.seed), args.by, args.format)
+    else:
+        text = format_result(result, args.format)
     if args.run_dir:
         from evaltool.logs.scoring import perception_summary
         from evaltool.metrics.perception import with_summary

@@ -19,15 +19,14 @@ class EpisodeResult:
     """Metric values of one episode (``float('nan')`` where a value could not be computed).
 
     ``sources`` says what the values stand on: ``distance`` (``logged`` or the provider), ``d0_source``
-    (SPL's d0: ``info.geodesic_distance`` or the distance source) and ``dtw``.
+    (SPL's d0: ``info.geodesic_distance`` or the distance source) and ``dtw``. ``keys`` are the episode's
+    grouping keys where known (``scene_id``, ``split``, ``language``: ``score --by``).
     """
 
     episode_id: str
     metrics: dict[str, float]
     sources: dict[str, str] = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"episode_id": self.episode_id, **self.metrics, **self.sources}
+    keys: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

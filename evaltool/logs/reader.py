@@ -356,7 +356,9 @@ class EpisodeLogReader:
             headings=headings,
             num_actions=len(steps) - 1,
             distance_to_goal=dist,
-            extras={"timestamp_ns": np.array([S.from_foxglove_time(s["timestamp"]) for s in steps], dtype=np.int64)},
+            extras={"timestamp_ns": np.array([S.from_foxglove_time(s["timestamp"]) for s in steps], dtype=np.int64),
+                    # an imported robot log records poses, not actions: its steps are not the agent's actions
+                    "action_logged": np.array([s.get("action") is not None for s in steps], dtype=bool)},
         )
 
     # --- observations -----------------------------------------------------------------------------

@@ -55,15 +55,18 @@ def load_run_dir(path: str | Path, recover: bool = False, notes: list[str] | Non
 
     In a run folder whose manifest lists its files, only the listed logs of finished episodes are
     read (an unfinished episode's log and logs of earlier runs are skipped, with a line in ``notes``);
-    elsewhere every ``*.mcap`` below ``path``."""
+    elsewhere every ``*.mcap`` below ``path``; ``path`` may also be one episode log."""
     from evaltool.logs.reader import EpisodeLogReader
 
     root = Path(path)
-    if not root.is_dir():
-        raise LogError("not a run folder", path=root)
-    notes = notes if notes is not None else []
-    listed = _run_folder_logs(root, notes)
-    files = listed if listed is not None else sorted(root.rglob("*.mcap"))
+    if root.is_file() and root.suffix == ".mcap":  # one episode log
+        files = [root]
+    elif not root.is_dir():
+        raise LogError("not a run folder or an episode log (.mcap)", path=root)
+    else:
+        notes = notes if notes is not None else []
+        listed = _run_folder_logs(root, notes)
+        files = listed if listed is not None else sorted(root.rglob("*.mcap"))
     if not files:
         raise LogError("no *.mcap episode logs in the run folder", path=root)
     episodes: list[Episode] = []
@@ -147,7 +150,7 @@ def load_perception(path: str | Path, recover: bool = False) -> list:
     from evaltool.logs.reader import EpisodeLogReader
 
     out = []
-    for f in sorted(Path(path).rglob("*.mcap")):
+    for f in [Path(path)] if Path(path).is_file() else sorted(Path(path).rglob("*.mcap")):
         with EpisodeLogReader(f, recover=recover) as r:
             p = perception_from_log(r)
             if p is not None:

@@ -66,9 +66,15 @@ def polyline_lengths(paths: list[np.ndarray]) -> np.ndarray:
     return np.add.reduceat(seg, starts)
 
 
-@metric("steps", unit="steps", higher_is_better=False, description="actions taken")
+@metric("steps", unit="steps", higher_is_better=False, description="actions taken (unknown for a log of poses without actions)")
 def steps_taken(ctx: MetricContext) -> np.ndarray:
-    return np.array([t.steps for t in ctx.trajectories], dtype=float)
+    return np.array([np.nan if actions_unknown(t) else t.steps for t in ctx.trajectories], dtype=float)
+
+
+def actions_unknown(traj) -> bool:
+    """Whether the trajectory records poses but no action (an imported robot log: odometry samples)."""
+    logged = traj.extras.get("action_logged")
+    return logged is not None and len(logged) > 1 and not bool(np.any(logged[1:]))
 
 
 @metric("d0", unit="m", higher_is_better=False,

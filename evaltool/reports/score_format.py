@@ -20,7 +20,9 @@ FORMATS = ("table", "json", "csv", "md", "tex")
 #: how each format writes a rate (docs/scoring.md says the same)
 RATE_SCALE = {"table": "percent", "md": "percent", "tex": "percent", "json": "fraction", "csv": "fraction"}
 #: the text fields of a per-episode row (every other field but episode_id is a number or null)
-ROW_TEXT_KEYS = ("distance", "d0_source", "dtw", "note")
+ROW_TEXT_KEYS = ("scene_id", "split", "language", "distance", "d0_source", "dtw", "note")
+#: the per-episode file's formats, by the file name's ending (``score --per-episode FILE``)
+PER_EPISODE_SUFFIXES = (".jsonl", ".csv")
 
 _LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "oracle_ne": "oracle NE", "ndtw": "nDTW",
            "sdtw": "SDTW", "cls": "CLS", "pl": "PL", "steps": "steps", "dtw": "DTW", "d0": "d0"}
@@ -145,15 +147,78 @@ def per_episode_jsonl(rows: list[EpisodeResult]) -> str:
     return "".join(json.dumps(_row(r)) + "\n" for r in rows)
 
 
+def per_episode_csv(rows: list[EpisodeResult]) -> str:
+    """The per-episode rows as CSV: ``episode_id``, the grouping keys, the metrics (fractions and metres;
+    empty where not finite), what they stand on and the note; one header for every row."""
+    dicts = [_row(r) for r in rows]
+    head = ["episode_id", *[k for k in ("scene_id", "split", "language") if any(k in d for d in dicts)]]
+    head += [k for k in (rows[0].metrics if rows else {})] + [k for k in ("distance", "d0_source", "dtw", "note")]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=head, lineterminator="\n", extrasaction="ignore")
+    w.writeheader()
+    w.writerows({k: ("" if d.get(k) is None else d[k]) for k in head} for d in dicts)
+    return buf.getvalue()
+
+
+def per_episode_text(rows: list[EpisodeResult], path) -> str:
+    """The per-episode file in the format its name ends with (``.jsonl`` or ``.csv``)."""
+    return per_episode_csv(rows) if str(path).lower().endswith(".csv") else per_episode_jsonl(rows)
+
+
+def check_per_episode_name(path) -> None:
+    """A per-episode file name must say its format: ``.jsonl`` or ``.csv``."""
+    from pathlib import Path
+
+    from evaltool.errors import ConfigError
+
+    if Path(path).suffix.lower() not in PER_EPISODE_SUFFIXES:
+        raise ConfigError(f"--per-episode: {Path(path).name!r} names no format: end it in .jsonl (one JSON object "
+                          "per episode) or .csv", path=path)
+
+
 def _row(r: EpisodeResult) -> dict:
-    row = {"episode_id": r.episode_id, **{k: finite_or_none(v) for k, v in r.metrics.items()}, **r.sources}
+    row = {"episode_id": r.episode_id, **r.keys, **{k: finite_or_none(v) for k, v in r.metrics.items()}, **r.sources}
     if r.sources.get("distance") == "euclidean":
         row["note"] = EUCLIDEAN_NOTE
     return row
 
 
 def is_per_episode_rows(path) -> bool:
-    """Whether ``path`` looks like :func:`per_episode_jsonl` output (a file evaltool may replace)."""
+    """Whether ``path`` looks like :func:`per_episode_jsonl` or :func:`per_episode_csv` output (a file
+    evaltool may replace)."""
     from evaltool.io.outputs import is_per_episode_jsonl
 
+    if str(path).lower().endswith(".csv"):
+        try:
+            with open(path, encoding="utf-8") as fh:
+                head = fh.readline().strip().split(",")
+        except (OSError, UnicodeDecodeError):
+            return False
+        return not head or head == [""] or (head[0] == "episode_id" and head[-4:] == ["distance", "d0_source", "dtw", "note"])
     return is_per_episode_jsonl(path, text_keys=ROW_TEXT_KEYS)
+
+
+def format_grouped(result: ScoreResult, groups: list[tuple[str, ScoreResult]], by: str, fmt: str) -> str:
+    """``score --by``: the whole result, then the same table per group (``json``: ``{"by", "all",
+    "groups"}``; ``csv``: one table with a leading ``group`` column, ``all`` first)."""
+    if fmt == "json":
+        doc = {"by": by, "all": json.loads(format_json(result)), "groups": {g: json.loads(format_json(r)) for g, r in groups}}
+        return json.dumps(doc, indent=2)
+    if fmt == "csv":
+        lines = []
+        for i, (name, r) in enumerate([("all", result), *groups]):
+            body = format_csv(r).splitlines()
+            lines += ([f"{by},{body[0]}"] if i == 0 else []) + [f"{_csv_cell(name)},{line}" for line in body[1:]]
+        return "\n".join(lines)
+    parts = [format_result(result, fmt)]
+    for name, r in groups:
+        title = f"{by} {name} ({r.episodes} episodes)"
+        head = {"table": f"\n== {title}", "md": f"\n### {title}\n", "tex": f"\n% {tex_escape(title)}"}[fmt]
+        parts.append(head + "\n" + format_result(r, fmt))
+    return "\n".join(parts)
+
+
+def _csv_cell(text: str) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="").writerow([text])
+    return buf.getvalue()

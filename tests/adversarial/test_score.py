@@ -255,8 +255,8 @@ def test_per_episode_output_below_a_file(files, tmp_path, capsys):
 
 
 def test_per_episode_output_over_an_unrelated_file_needs_overwrite(files, tmp_path, capsys):
-    notes = tmp_path / "notes.txt"
-    notes.write_text("my notes, not metrics\n")
+    notes = tmp_path / "notes.jsonl"
+    notes.write_text('{"my": "notes, not metrics"}\n')
     guard = Unchanged(tmp_path)
     code, _, err = run_cli(capsys, *files.score_args("--per-episode", str(notes)))
     assert_error(code, err, notes, "--overwrite")
