@@ -1,6 +1,8 @@
 """Ablation tables from run folders' per-episode rows: values with 95% bootstrap CIs, episode counts,
-the paper's values in their own column, paired comparisons against the table's default row
-(paired bootstrap; exact McNemar for SR) and a failure breakdown per row.
+the paper's values in their own column, paired comparisons against the table's default row (the
+paired bootstrap interval of the difference; "distinguishable" from a paired test: exact McNemar for
+SR/OSR, the Wilcoxon signed-rank test for the other per-episode means, "too few episodes" below the
+count at which the test can reject) and a failure breakdown per row.
 
 Runs side by side must share their metric definitions (success distance from the manifest's
 ``config.success_distance``, DTW variant, distance kind), the dataset (cache key), the split and the
@@ -85,6 +87,15 @@ def _pooled_parts(row: dict[str, Any], name: str) -> tuple[float, float] | None:
     except (KeyError, TypeError, ValueError):
         return None
     return (n, d) if math.isfinite(n) and math.isfinite(d) else None
+
+
+def episode_value(row: dict[str, Any], name: str) -> float | None:
+    """One episode's value of a metric: for :data:`POOLED` metrics with per-episode counts the
+    episode's own ratio (``None`` when its denominator is 0), else :func:`row_value`."""
+    parts = _pooled_parts(row, name)
+    if parts is not None:
+        return parts[0] / parts[1] if parts[1] > 0 else None
+    return row_value(row, name)
 
 
 def aggregate(rows: Sequence[dict[str, Any]], name: str, *, n_boot: int = stats.N_BOOT
@@ -201,6 +212,7 @@ class Cell:
     values: dict[str, float | None] = field(default_factory=dict)
     ci95: dict[str, tuple[float, float] | None] = field(default_factory=dict)
     diff: dict[str, stats.PairedDiff | None] = field(default_factory=dict)
+    tests: dict[str, stats.PairedTest | None] = field(default_factory=dict)
     mcnemar: stats.McNemar | None = None
     failures: Counter = field(default_factory=Counter)
     note: str = ""
@@ -217,6 +229,7 @@ def fill_cell(cell: Cell, default: RunData | None, *, n_boot: int = stats.N_BOOT
             a = {k: row_value(r, m) for k, r in default.rows.items()}
             b = {k: row_value(r, m) for k, r in run.rows.items()}
             cell.diff[m] = stats.paired_bootstrap(a, b, n_boot=n_boot, seed=0)
+            cell.tests[m] = stats.paired_test(m, a, b)
             if m == "sr":
                 cell.mcnemar = stats.mcnemar_exact(a, b)
     cell.failures = Counter(failure_category(r) for r in run.rows.values())
@@ -246,6 +259,7 @@ class TableReport:
     cells: dict[tuple[str, str], Cell]
     paper_source: str = ""
     notes: list[str] = field(default_factory=list)
+    n_boot: int = stats.N_BOOT
 
     def stand_ins(self) -> list[str]:
         return sorted({s for c in self.cells.values() if c.run for s in c.run.stand_ins})
@@ -263,7 +277,7 @@ def build_table(tid: str, title: str, default: str, splits: list[tuple[str, tupl
             c = cells[(r, split)]
             if c.run is not None:
                 fill_cell(c, None if r == default else base, n_boot=n_boot)
-    return TableReport(tid, title, default, splits, rows, cells, paper_source, list(notes))
+    return TableReport(tid, title, default, splits, rows, cells, paper_source, list(notes), n_boot)
 
 
 # --- formats ----------------------------------------------------------------------------------------
@@ -272,14 +286,14 @@ def _columns(t: TableReport) -> list[tuple[str, str]]:
     return [(split, m) for split, ms in t.splits for m in ms]
 
 
-def _sr_test(c: Cell) -> str:
-    if c.mcnemar is None or "sr" not in c.diff or c.diff["sr"] is None:
+def paired_text(c: Cell, m: str) -> str:
+    """One metric's comparison with the default row: the difference, its paired bootstrap interval
+    (none below 2 episodes), the named test, its p and the verdict; "" when nothing was compared."""
+    d, test = c.diff.get(m), c.tests.get(m)
+    if d is None or test is None:
         return ""
-    d = c.diff["sr"]
-    mark = "yes" if d.distinguishable else "no"
-    return f"ΔSR {fmt_value('sr', d.mean, signed=True)} [{fmt_value('sr', d.ci95[0], signed=True)}, " \
-           f"{fmt_value('sr', d.ci95[1], signed=True)}], McNemar p={c.mcnemar.p:.3f} (b={c.mcnemar.b}, c={c.mcnemar.c}); " \
-           f"distinguishable: {mark}"
+    ci = "" if d.ci95 is None else f" [{fmt_value(m, d.ci95[0], signed=True)}, {fmt_value(m, d.ci95[1], signed=True)}]"
+    return f"Δ{metric_label(m)} {fmt_value(m, d.mean, signed=True)}{ci}, {test.text()}"
 
 
 def format_markdown(t: TableReport) -> str:
@@ -303,17 +317,23 @@ def format_markdown(t: TableReport) -> str:
             vals.append("MISSING" if c.run is None else f"{fmt_value(m, c.values.get(m))} {_ci_text(m, c.ci95.get(m))}".strip())
         paper = [fmt_value(m, t.cells[(r, s)].paper.get(m)) for s, m in cols]
         lines.append("| " + " | ".join([name, n, *vals, *paper]) + " |")
-    lines += ["", "Rates in %, distances in m; 95% bootstrap CI in brackets (episodes resampled, 2000 draws, seed 0)."]
+    lines += ["", f"Rates in %, distances in m; 95% bootstrap CI in brackets (episodes resampled, {t.n_boot} draws, "
+              "seed 0; none from fewer than 2 episodes)."]
     missing = [(r, s, t.cells[(r, s)].missing) for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing]
     if missing:
         lines += ["", "**MISSING rows** (a component or field of the shared vocabulary that the code does not have yet):"]
         lines += [f"- {r} ({s}): {why}" for r, s, why in missing]
-    tests = [(r, s, _sr_test(t.cells[(r, s)])) for r in t.rows for s, _ in t.splits if r != t.default]
+    tests = [(r, s, [x for x in (paired_text(t.cells[(r, s)], m) for m in ms) if x])
+             for r in t.rows for s, ms in t.splits if r != t.default]
     tests = [x for x in tests if x[2]]
     if tests:
-        lines += ["", f"**Against the default ({t.default})**, paired over shared episodes (bootstrap CI of the "
-                  "difference; exact McNemar for SR):"]
-        lines += [f"- {r} ({s}): {txt}" for r, s, txt in tests]
+        lines += ["", f"**Against the default ({t.default})**, paired over the shared episodes: the difference with "
+                  "its paired bootstrap 95% CI, and a paired test at alpha "
+                  f"{stats.ALPHA} (exact McNemar for SR and OSR, b = only this row succeeded, c = only the default; "
+                  "the Wilcoxon signed-rank test, zero differences dropped, for the other metrics). "
+                  "\"distinguishable: yes\" only when the test rejects; \"too few episodes\" below "
+                  f"{stats.min_rejectable_n()} episodes, where neither test can reject:"]
+        lines += [f"- {r} ({s}): " + "; ".join(txts) for r, s, txts in tests]
     lines += ["", "**Failure breakdown** (per episode, first matching category):", "",
               "| row | split | " + " | ".join(FAILURES) + " |", "|" + "---|" * (len(FAILURES) + 2)]
     for r in t.rows:
@@ -333,18 +353,22 @@ def format_markdown(t: TableReport) -> str:
 def csv_rows(t: TableReport) -> list[list[Any]]:
     """The CSV's rows (header first): one line per (row, split, metric), numbers as plain floats."""
     out: list[list[Any]] = [["row", "split", "metric", "status", "episodes", "value", "ci95_lo", "ci95_hi", "paper",
-                             "diff_vs_default", "diff_ci95_lo", "diff_ci95_hi", "mcnemar_p", "missing_reason"]]
+                             "diff_vs_default", "diff_ci95_lo", "diff_ci95_hi", "mcnemar_p", "missing_reason",
+                             "test", "p_value", "distinguishable"]]
     for r in t.rows:
         for s, ms in t.splits:
             c = t.cells[(r, s)]
             for m in ms:
                 d = c.diff.get(m)
+                dci = d.ci95 if d else None
+                test = c.tests.get(m)
                 ci = c.ci95.get(m)
                 out.append([r, s, m, "missing" if c.run is None else ("default" if r == t.default else "ok"),
                             c.n if c.run else "", _num(c.values.get(m)), _num(ci[0] if ci else None),
                             _num(ci[1] if ci else None), _num(c.paper.get(m)), _num(d.mean if d else None),
-                            _num(d.ci95[0] if d else None), _num(d.ci95[1] if d else None),
-                            _num(c.mcnemar.p if (m == "sr" and c.mcnemar) else None), c.missing or ""])
+                            _num(dci[0] if dci else None), _num(dci[1] if dci else None),
+                            _num(c.mcnemar.p if (m == "sr" and c.mcnemar) else None), c.missing or "",
+                            test.name if test else "", _num(test.p if test else None), test.verdict if test else ""])
     return out
 
 

@@ -70,7 +70,9 @@ def test_csv_has_the_paper_column_and_paired_tests(tmp_path):
     missing = next(r for r in rows if r["row"] == "later")
     assert missing["status"] == "missing" and "sam3" in missing["missing_reason"]
     md = format_markdown(t)
-    assert "distinguishable: yes" in md and "| later | MISSING |" in md and "sam3" in md
+    line = next(x for x in md.splitlines() if x.startswith("- other_row (s): "))
+    assert "ΔSR -100.0 [-100.0, -100.0], exact McNemar p=0.008 (b=0, c=8, n=8); distinguishable: yes" in line
+    assert "| later | MISSING |" in md and "sam3" in md
 
 
 def test_failure_breakdown_counts_every_episode(tmp_path):
@@ -118,3 +120,38 @@ def test_perception_metrics_pool_the_per_episode_counts():
     assert aggregate(rows, "loc_error", n_boot=200)[0] == pytest.approx((0.1 + 3 * 0.4) / 4)
     never = {"sr": 0.0, "reason": "step-limit", "perception": {"queried_landmarks": 2, "never_localized_share": 1.0}}
     assert failure_category(never) == "landmark never grounded"
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+def test_too_few_episodes_is_never_distinguishable(tmp_path, n):
+    """ΔSR -100 at n=3 (McNemar p=0.25) and n=1 (p=1) used to print "distinguishable: yes" from a
+    degenerate bootstrap interval; below 6 episodes neither paired test can reject at alpha 0.05."""
+    t = _table(tmp_path, [1] * n, [0] * n)
+    md = format_markdown(t)
+    line = next(x for x in md.splitlines() if x.startswith("- other_row (s): "))
+    p = min(1.0, 2 / 2**n)
+    assert "ΔSR -100.0" in line and f"exact McNemar p={p:.3f} (b=0, c={n}, n={n})" in line
+    assert "distinguishable: yes" not in line
+    assert f"distinguishable: too few episodes (n={n} < 6)" in line
+    assert "Wilcoxon signed-rank" in line and "ΔSPL" in line and "ΔNE" in line
+    rows = list(csv.DictReader(io.StringIO(format_csv(t))))
+    sr = next(r for r in rows if r["row"] == "other_row" and r["metric"] == "sr")
+    assert sr["test"] == "exact McNemar" and float(sr["p_value"]) == pytest.approx(p)
+    assert sr["distinguishable"] == "too few episodes"
+    if n == 1:  # a single episode has no interval: no brackets, empty CSV cells
+        assert sr["ci95_lo"] == "" and sr["diff_ci95_lo"] == ""
+        assert "| other_row | 1 | 0.0 | 0.0 | 4.00 |" in md and "ΔSR -100.0, exact" in line
+
+
+def test_a_rejecting_test_is_distinguishable_and_named_in_every_format(tmp_path):
+    t = _table(tmp_path, [1] * 8, [0] * 8)
+    md = format_markdown(t)
+    line = next(x for x in md.splitlines() if x.startswith("- other_row (s): "))
+    assert f"exact McNemar p={2 / 256:.3f} (b=0, c=8, n=8); distinguishable: yes" in line
+    # NE: 1.0 -> 4/5/6 m on every episode (mean +3.875), 8 positive differences: Wilcoxon p = 2/256
+    assert "ΔNE +3.88 [" in line and f"Wilcoxon signed-rank p={2 / 256:.3f} (8 non-zero of n=8); distinguishable: yes" in line
+    rows = list(csv.DictReader(io.StringIO(format_csv(t))))
+    ne = next(r for r in rows if r["row"] == "other_row" and r["metric"] == "ne")
+    assert ne["test"] == "Wilcoxon signed-rank" and ne["distinguishable"] == "yes"
+    default = next(r for r in rows if r["row"] == "default" and r["metric"] == "ne")
+    assert default["test"] == "" and default["distinguishable"] == ""
