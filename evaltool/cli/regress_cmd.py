@@ -9,15 +9,17 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "regress",
-        help="compare run folders with a baseline (per-metric tolerances from bootstrap CIs); exit 1 on a regression",
-        description="Exit 0 when no gated metric is worse than the baseline's by more than its tolerance (the "
-                    "half-width of the baseline's 95% bootstrap CI), 1 on a regression, 2 on bad input. "
-                    "--update writes the baseline from the runs instead.",
+        help="compare run folders with a baseline, episode by episode; exit 1 on a lost success or a worse metric",
+        description="Compares every episode of each run with the baseline's: exit 1 when an episode lost a success "
+                    "or a metric is worse by more than the tolerance the baseline file states, 0 otherwise "
+                    "(improvements pass, with a note to regenerate the baseline), 2 on bad input (a malformed "
+                    "baseline included). --update writes the baseline from the runs instead (only over a baseline).",
     )
     p.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run folders (or @FILE: one run folder per line)")
     p.add_argument("--baseline", required=True, metavar="FILE.json", help="the baseline file (e.g. reports/baseline.json)")
-    p.add_argument("--update", action="store_true", help="write the baseline from the given runs (explicit; never automatic)")
-    p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples (default 2000)")
+    p.add_argument("--update", action="store_true",
+                   help="write the baseline from the given runs (explicit; never automatic; keeps the tolerances of "
+                        "the baseline it replaces)")
     p.set_defaults(run=run)
 
 
@@ -39,16 +41,15 @@ def _run_dirs(items: list[str]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from evaltool.errors import ConfigError
     from evaltool.reports.regress import check, write_baseline
 
-    if not 1 <= args.bootstrap <= 100_000:
-        raise ConfigError(f"--bootstrap {args.bootstrap}: expected 1-100000 resamples")
     dirs = _run_dirs(args.runs)
     if args.update:
-        doc = write_baseline(args.baseline, dirs, n_boot=args.bootstrap)
-        print(f"baseline written: {args.baseline} ({len(doc['runs'])} runs)")
+        doc = write_baseline(args.baseline, dirs)
+        n = sum(len(e["episodes"]) for e in doc["runs"].values())
+        print(f"baseline written: {args.baseline} ({len(doc['runs'])} runs, {n} episodes; tables "
+              f"{', '.join(doc['tables']) or 'none'})")
         return 0
-    res = check(args.baseline, dirs, n_boot=args.bootstrap)
+    res = check(args.baseline, dirs)
     print("\n".join(res.lines))
     return 0 if res.ok else 1
