@@ -3,6 +3,12 @@
 A run folder's ``summary.json`` is the ``evaltool score --format json`` object. Runs whose metric
 definitions differ (DTW variant, distance provider, success distance) are refused, never merged.
 Reference values (e.g. the paper's) are shown in their own labelled columns, never as ours.
+
+Intervals are never a point labelled as one: the summary's 95% interval is shown when it was
+bootstrapped (``bootstrap.resamples`` >= 1) over at least 2 episodes; otherwise (the ablation
+runner writes its summaries with 0 resamples) it is bootstrapped from the folder's
+``per_episode.jsonl`` when those rows reproduce the summary's value, and else no interval is shown.
+Every format says which.
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ class RunRow:
     definition: dict[str, Any]
     stand_ins: tuple[str, ...] = ()
     reference: dict[str, float] = field(default_factory=dict)
+    #: per metric with an interval, where it came from: "summary" or "per_episode"
+    ci_source: dict[str, str] = field(default_factory=dict)
 
 
 def _dotted(obj: Any, key: str) -> Any:
@@ -48,8 +56,9 @@ def _dotted(obj: Any, key: str) -> Any:
     return obj
 
 
-def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
-    """Read a run folder's summary (and manifest, where present)."""
+def load_run(run_dir: str | Path, *, label_key: str | None = None, n_boot: int = 2000) -> RunRow:
+    """Read a run folder's summary (and manifest, where present); intervals as the module says
+    (``n_boot`` resamples, seed 0, for those bootstrapped from ``per_episode.jsonl``)."""
     d = Path(run_dir)
     path = d / RESULT_FILE
     if not path.is_file():
@@ -79,14 +88,75 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None) -> RunRow:
         "split": None if not manifest else f"{_dotted(manifest, 'dataset.benchmark')}/{_dotted(manifest, 'dataset.split')}",
         "episodes": _episode_set(d),
     }
+    ci95, source = _intervals(d, summary, n_boot)
     return RunRow(
         name=name,
         metrics=dict(summary["metrics"]),
-        ci95={k: tuple(v) for k, v in summary.get("ci95", {}).items()},
+        ci95=ci95,
         episodes=int(summary.get("episodes", 0)),
         definition=definition,
         stand_ins=tuple(manifest.get("stand_ins", ())),
+        ci_source=source,
     )
+
+
+def _intervals(d: Path, summary: dict[str, Any], n_boot: int) -> tuple[dict[str, tuple[float, float]], dict[str, str]]:
+    """Each metric's 95% interval and its source (module docstring); metrics without one are absent."""
+    boot = summary.get("bootstrap")
+    resamples = boot.get("resamples") if isinstance(boot, dict) else None
+    excluded = summary.get("excluded") if isinstance(summary.get("excluded"), dict) else {}
+    episodes = int(summary.get("episodes", 0))
+    ci95: dict[str, tuple[float, float]] = {}
+    source: dict[str, str] = {}
+    for k, pair in summary.get("ci95", {}).items():
+        n = episodes - (excluded.get(k) if isinstance(excluded.get(k), int) else 0)
+        if resamples != 0 and n >= 2 and pair[0] is not None and pair[1] is not None:
+            ci95[k], source[k] = (float(pair[0]), float(pair[1])), "summary"
+    lacking = [k for k, v in summary["metrics"].items() if k not in ci95 and v is not None]
+    if lacking:
+        for k, ci in _per_episode_intervals(d, summary["metrics"], lacking, n_boot).items():
+            ci95[k], source[k] = ci, "per_episode"
+    return ci95, source
+
+
+def _per_episode_intervals(d: Path, values: dict[str, Any], metrics: list[str], n_boot: int
+                           ) -> dict[str, tuple[float, float]]:
+    """Bootstrap intervals of ``metrics`` from the folder's per-episode rows, for each metric whose
+    rows reproduce the summary's value (mean of the finite per-episode values) and number >= 2."""
+    from evaltool.reports.ablation import row_value
+    from evaltool.reports.stats import bootstrap_ci
+    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
+
+    if not (d / PER_EPISODE).is_file():
+        return {}
+    rows = _read_jsonl(d / PER_EPISODE)
+    out = {}
+    for k in metrics:
+        finite = [v for v in (row_value(r, k) for r in rows) if v is not None]
+        if len(finite) < 2 or not math.isclose(sum(finite) / len(finite), values[k], rel_tol=1e-9, abs_tol=1e-12):
+            continue
+        ci = bootstrap_ci(finite, n_boot=n_boot, seed=0)
+        if ci is not None:
+            out[k] = ci
+    return out
+
+
+def interval_note(rows: Sequence[RunRow], metrics: Sequence[str], n_boot: int) -> str:
+    """What the brackets are, run by run: the summary's interval, one bootstrapped here from
+    ``per_episode.jsonl``, or none."""
+    def names(pred) -> list[str]:
+        return [r.name for r in rows if any(pred(r, m) for m in metrics)]
+
+    from_rows = names(lambda r, m: r.ci_source.get(m) == "per_episode")
+    none = names(lambda r, m: m not in r.ci_source and r.metrics.get(m) is not None)
+    parts = ["95% bootstrap CI in brackets"]
+    if from_rows:
+        parts.append(f"bootstrapped from per_episode.jsonl ({n_boot} resamples, seed 0; the summary has none) for "
+                     + ", ".join(from_rows))
+    if none:
+        parts.append("no interval (0 resamples or fewer than 2 episodes, and no per-episode rows that reproduce the "
+                     "value) for " + ", ".join(none))
+    return "; ".join(parts)
 
 
 def _episode_set(d: Path) -> str | None:
@@ -170,7 +240,8 @@ def table_rows(rows: Sequence[RunRow], metrics: Sequence[str], *, with_ci: bool 
 
 
 def format_run_table(
-    rows: Sequence[RunRow], metrics: Sequence[str], fmt: str = "md", *, title: str = "", reference_source: str = ""
+    rows: Sequence[RunRow], metrics: Sequence[str], fmt: str = "md", *, title: str = "", reference_source: str = "",
+    n_boot: int = 2000,
 ) -> str:
     """A comparison table of saved runs: rates in percent with 95% CIs, arrows for direction."""
     for m in metrics:
@@ -178,7 +249,8 @@ def format_run_table(
     check_comparable(rows)
     head, body = table_rows(rows, metrics, with_ci=fmt != "csv")
     d = rows[0].definition
-    caption = f"{title + ': ' if title else ''}distance {d['distance']}, dtw {d['dtw']}; rates in %, 95% bootstrap CI in brackets"
+    caption = (f"{title + ': ' if title else ''}distance {d['distance']}, dtw {d['dtw']}; rates in %, "
+               + interval_note(rows, metrics, n_boot))
     stand_ins = sorted({s for r in rows for s in r.stand_ins})
     notes = [caption] + ([f"stand-ins: {'; '.join(stand_ins)}"] if stand_ins else [])
     if reference_source:
