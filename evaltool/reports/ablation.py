@@ -333,7 +333,8 @@ def format_markdown(t: TableReport) -> str:
                   "the Wilcoxon signed-rank test, zero differences dropped, for the other metrics). "
                   "\"distinguishable: yes\" only when the test rejects; \"too few episodes\" below "
                   f"{stats.min_rejectable_n()} episodes, where neither test can reject:"]
-        lines += [f"- {r} ({s}): " + "; ".join(txts) for r, s, txts in tests]
+        for r, s, txts in tests:
+            lines += [f"- {r} ({s}):"] + [f"  - {x}" for x in txts]
     lines += ["", "**Failure breakdown** (per episode, first matching category):", "",
               "| row | split | " + " | ".join(FAILURES) + " |", "|" + "---|" * (len(FAILURES) + 2)]
     for r in t.rows:

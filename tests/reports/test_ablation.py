@@ -20,6 +20,18 @@ from evaltool.reports.ablation import (
 from tests.reports.fake_runs import fake_run
 
 
+def _tests_of(md: str, row: str) -> str:
+    """The paired-test lines of a row in the markdown, joined with "; "."""
+    lines = md.splitlines()
+    i = lines.index(f"- {row} (s):")
+    out = []
+    for x in lines[i + 1:]:
+        if not x.startswith("  - "):
+            break
+        out.append(x[4:])
+    return "; ".join(out)
+
+
 def _table(tmp_path, srs_a, srs_b, **kw):
     a = load_run_data(fake_run(tmp_path / "a", srs_a))
     b = load_run_data(fake_run(tmp_path / "b", srs_b, **kw))
@@ -70,7 +82,7 @@ def test_csv_has_the_paper_column_and_paired_tests(tmp_path):
     missing = next(r for r in rows if r["row"] == "later")
     assert missing["status"] == "missing" and "sam3" in missing["missing_reason"]
     md = format_markdown(t)
-    line = next(x for x in md.splitlines() if x.startswith("- other_row (s): "))
+    line = _tests_of(md, "other_row")
     assert "ΔSR -100.0 [-100.0, -100.0], exact McNemar p=0.008 (b=0, c=8, n=8); distinguishable: yes" in line
     assert "| later | MISSING |" in md and "sam3" in md
 
@@ -128,7 +140,7 @@ def test_too_few_episodes_is_never_distinguishable(tmp_path, n):
     degenerate bootstrap interval; below 6 episodes neither paired test can reject at alpha 0.05."""
     t = _table(tmp_path, [1] * n, [0] * n)
     md = format_markdown(t)
-    line = next(x for x in md.splitlines() if x.startswith("- other_row (s): "))
+    line = _tests_of(md, "other_row")
     p = min(1.0, 2 / 2**n)
     assert "ΔSR -100.0" in line and f"exact McNemar p={p:.3f} (b=0, c={n}, n={n})" in line
     assert "distinguishable: yes" not in line
@@ -146,7 +158,7 @@ def test_too_few_episodes_is_never_distinguishable(tmp_path, n):
 def test_a_rejecting_test_is_distinguishable_and_named_in_every_format(tmp_path):
     t = _table(tmp_path, [1] * 8, [0] * 8)
     md = format_markdown(t)
-    line = next(x for x in md.splitlines() if x.startswith("- other_row (s): "))
+    line = _tests_of(md, "other_row")
     assert f"exact McNemar p={2 / 256:.3f} (b=0, c=8, n=8); distinguishable: yes" in line
     # NE: 1.0 -> 4/5/6 m on every episode (mean +3.875), 8 positive differences: Wilcoxon p = 2/256
     assert "ΔNE +3.88 [" in line and f"Wilcoxon signed-rank p={2 / 256:.3f} (8 non-zero of n=8); distinguishable: yes" in line
