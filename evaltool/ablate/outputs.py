@@ -224,8 +224,9 @@ def _readme(result, index: list[dict[str, Any]], stand_ins: list[str]) -> str:
     lines += _meanings(stand_ins) or ["- none"]
     lines += ["", "## Reading the tables", "",
               "- Each value: the mean over the episodes, with its 95% bootstrap interval (episodes resampled).",
-              "- Against the default row: the paired bootstrap interval of the difference over the same episodes, and "
-              "the exact McNemar test for SR; 'distinguishable: no' means this episode count cannot tell the rows apart.",
+              "- Against the default row: the difference over the same episodes with its paired bootstrap interval, and "
+              "a paired test (exact McNemar for SR and OSR, Wilcoxon signed-rank otherwise); 'distinguishable: yes' only "
+              "when it rejects at alpha 0.05, 'too few episodes' below 6 episodes, where no paired test can.",
               "- MISSING rows name a component or config field of the shared vocabulary that the code does not have yet; "
               "they run once it is registered (rerun `make ablations`: finished runs are resumed, not repeated).",
               "- Failure breakdown: each episode in the first matching category of success, error, stopped too far "
