@@ -89,12 +89,13 @@ def _pooled_parts(row: dict[str, Any], name: str) -> tuple[float, float] | None:
     return (n, d) if math.isfinite(n) and math.isfinite(d) else None
 
 
-def episode_value(row: dict[str, Any], name: str) -> float | None:
+def episode_value(row: dict[str, Any], name: str, *, undefined: float | None = None) -> float | None:
     """One episode's value of a metric: for :data:`POOLED` metrics with per-episode counts the
-    episode's own ratio (``None`` when its denominator is 0), else :func:`row_value`."""
+    episode's own ratio (``undefined`` when its denominator is 0), else :func:`row_value` (``None``
+    when the row does not record it)."""
     parts = _pooled_parts(row, name)
     if parts is not None:
-        return parts[0] / parts[1] if parts[1] > 0 else None
+        return parts[0] / parts[1] if parts[1] > 0 else undefined
     return row_value(row, name)
 
 

@@ -75,14 +75,20 @@ def _results_version() -> int:
 
 
 def _episode_values(row: dict[str, Any], metrics: list[str]) -> dict[str, float | None]:
-    return {m: episode_value(row, m) for m in metrics}
+    """The episode's values; NaN where a ratio is undefined (0 triggers, no matched entry), ``None``
+    where the row does not record the metric."""
+    return {m: episode_value(row, m, undefined=math.nan) for m in metrics}
+
+
+def _stored(v: float | None) -> float | None:
+    return None if v is None or math.isnan(v) else v
 
 
 def baseline_entry(run_dir: str | Path) -> tuple[str, dict[str, Any]]:
     """A run's key and its baseline entry: per episode, the value of every gated metric it records."""
     data = load_run_data(run_dir)
     ids = sorted(data.rows, key=_id_order)
-    recorded = [m for m in GATED if any(episode_value(data.rows[e], m) is not None for e in ids)]
+    recorded = [m for m in GATED if any(_stored(episode_value(data.rows[e], m)) is not None for e in ids)]
     if "sr" not in recorded:
         raise DataError("no episode records sr: not a navigation run the gate can check", path=run_dir)
     return run_key(data.manifest), {
@@ -91,7 +97,7 @@ def baseline_entry(run_dir: str | Path) -> tuple[str, dict[str, Any]]:
         "config_hash": data.manifest.get("config_hash"),
         "success_distance": data.definition["success_distance"],
         "metrics": recorded,
-        "episodes": {e: _episode_values(data.rows[e], recorded) for e in ids},
+        "episodes": {e: {m: _stored(v) for m, v in _episode_values(data.rows[e], recorded).items()} for e in ids},
     }
 
 
@@ -235,12 +241,15 @@ def validate_baseline(doc: Any, p: Path) -> dict[str, Any]:
     if not isinstance(runs, dict) or not runs:
         raise DataError(f"runs = {runs!r}: expected at least one run", path=p)
     for key, entry in runs.items():
-        where = f"runs[{key.split(' ', 1)[0]} {', '.join(entry.get('rows') or []) if isinstance(entry, dict) else ''}]"
+        where = f"runs[{key.split(' ', 1)[0]}]"
         if not isinstance(entry, dict):
             raise DataError(f"{where}: expected an object", path=p)
         rows = entry.get("rows")
         if not isinstance(rows, list) or not rows or not all(isinstance(r, str) for r in rows):
             raise DataError(f"{where}.rows = {rows!r}: expected a non-empty list of row names", path=p)
+        where = f"runs[{key.split(' ', 1)[0]} {', '.join(rows)}]"
+        if not isinstance(entry.get("split", ""), str):
+            raise DataError(f"{where}.split = {entry['split']!r}: expected benchmark/split text", path=p)
         sd = entry.get("success_distance")
         if sd is not None and (not _is_number(sd) or not math.isfinite(sd) or sd <= 0):
             raise DataError(f"{where}.success_distance = {sd!r}: expected a distance > 0 m", path=p)
@@ -305,16 +314,21 @@ def _delta_text(m: str, before: float | None, after: float | None) -> str:
 
 def compare_episode(metrics: list[str], tol: dict[str, float], before: dict[str, float | None],
                     after: dict[str, float | None]) -> tuple[list[str], list[str], list[str], bool]:
-    """(worse beyond tolerance, within tolerance or improved, improved, success lost) texts of one episode."""
+    """(worse beyond tolerance, worse within it, improved, success lost): texts of one episode's
+    changes. ``after`` holds NaN where a ratio became undefined (moved, not failed: the counts behind
+    it are gated through the other ratio), ``None`` where the run no longer records the metric (failed)."""
     worse, moved, better = [], [], []
     lost = False
     for m in metrics:
         b, a = before.get(m), after.get(m)
-        if b is None and a is None:
+        if b is None and (a is None or math.isnan(a)):
             continue
-        text = _delta_text(m, b, a)
+        text = _delta_text(m, b, None if a is None or math.isnan(a) else a)
         if a is None:
             worse.append(f"{text} (no longer recorded)")
+            continue
+        if math.isnan(a):
+            moved.append(f"{text} (undefined now: its denominator is 0)")
             continue
         if b is None:
             better.append(f"{text} (newly recorded)")

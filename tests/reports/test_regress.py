@@ -187,3 +187,18 @@ def test_the_committed_baseline_is_valid_and_gates_every_table():
     make_n = int(next(x for x in (root / "Makefile").read_text().splitlines()
                       if x.startswith("QUICK_EPISODES")).split(":=")[1])
     assert {len(e["episodes"]) for e in doc["runs"].values()} == {make_n}
+
+
+def test_a_ratio_that_becomes_undefined_moves_a_metric_that_vanishes_fails(tmp_path, capsys):
+    run = fake_run(tmp_path / "a", [1, 1, 0])
+    for eid in "123":
+        doctor(run, eid, perception={"triggers": 2, "correct_triggers": 1, "possible_triggers": 2})
+    base = tmp_path / "baseline.json"
+    assert main(["regress", "--baseline", str(base), "--update", str(run)]) == 0
+    doctor(run, "1", perception={"triggers": 0, "correct_triggers": 0, "possible_triggers": 2})  # P undefined, R 0
+    doctor(run, "2", perception=None)  # the run no longer records perception at all
+    code, out = _gate(capsys, base, [run])
+    assert code == 1
+    assert ("episode 1: trig. R 50.0 -> 0.0 (-50.0, tolerance 25.0); "
+            "trig. P 50.0 -> – (undefined now: its denominator is 0)") in out
+    assert "episode 2: trig. P 50.0 -> – (no longer recorded); trig. R 50.0 -> – (no longer recorded)" in out
