@@ -32,7 +32,15 @@ def _run_dirs(items: list[str]) -> list[str]:
             f = Path(it[1:])
             if not f.is_file():
                 raise ConfigError("no such list of run folders", path=f)
-            out += [line.strip() for line in f.read_text().splitlines() if line.strip()]
+            try:
+                text = f.read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ConfigError(f"cannot read the list of run folders ({getattr(exc, 'strerror', None) or exc})",
+                                  path=f) from None
+            listed = [line.strip() for line in text.splitlines() if line.strip()]
+            if not listed:
+                raise ConfigError("the list of run folders is empty", path=f)
+            out += listed
         else:
             out.append(it)
     if not out:

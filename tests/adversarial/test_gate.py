@@ -199,3 +199,21 @@ def test_update_with_bad_tolerances_in_the_baseline_it_replaces(gate, capsys):
     code, _, err = run_cli(capsys, "regress", "--baseline", base, "--update", *runs)
     assert_error(code, err, base, "tolerances.spl = -1")
     assert base.read_text() == before
+
+
+@pytest.mark.bad_input("gate", "regress")
+@pytest.mark.parametrize("content, needle", [(b"\xff\xfe\x00binary", "cannot read the list of run folders"),
+                                             (b"\n  \n", "the list of run folders is empty")])
+def test_a_bad_list_of_run_folders(content, needle, gate, tmp_path, capsys):
+    base, _ = gate
+    lst = tmp_path / "run_dirs.txt"
+    lst.write_bytes(content)
+    code, _, err = run_cli(capsys, "regress", "--baseline", base, f"@{lst}")
+    assert_error(code, err, lst, needle)
+
+
+@pytest.mark.bad_input("gate", "regress")
+def test_a_listed_run_folder_that_does_not_exist(gate, tmp_path, capsys):
+    base, runs = gate
+    code, _, err = run_cli(capsys, "regress", "--baseline", base, runs[0], tmp_path / "gone")
+    assert_error(code, err, tmp_path / "gone")
