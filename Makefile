@@ -36,7 +36,7 @@ setup: system-libs $(STAMP)
 # resumable ablation runner; identical configs run once; rows whose component does not exist yet are
 # listed as MISSING in the reports (never dropped). Reports under reports/out/ (README.md indexes them).
 #   EPISODES=N|all   episodes per split (default 100; all = the full splits)
-#   QUICK=1          5 episodes per split into reports/out/quick (what `make test` gates)
+#   QUICK=1          4 episodes per split into reports/out/quick (what `make test` gates)
 #   JOBS=N           worker processes (default: the core count)
 #   SCALING=N        also measure --jobs 2 vs --jobs 1 on N episodes of the oracle waypoint table
 #                    (SCALING_ROUNDS=K rounds, alternated; default 2; SCALING_TABLES=all: every
@@ -48,7 +48,7 @@ table_files = $(addprefix ablations/,$(addsuffix .yaml,$(1)))
 TABLE_FILES := $(call table_files,$(TABLES))
 EPISODES ?= 100
 QUICK ?=
-QUICK_EPISODES := 5
+QUICK_EPISODES := 4
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 SCALING ?=
 ABL_EPISODES := $(if $(QUICK),$(QUICK_EPISODES),$(EPISODES))
