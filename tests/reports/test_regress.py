@@ -182,8 +182,9 @@ def test_the_committed_baseline_is_valid_and_gates_every_table():
 
     root = Path(__file__).resolve().parents[2]
     doc = read_baseline(root / "reports" / "baseline.json")
-    tables = sorted(p.stem for p in (root / "ablations").glob("*.yaml") if "table:" in p.read_text())
-    assert doc["tables"] == tables
+    from evaltool.ablate.suite import packaged_tables
+
+    assert doc["tables"] == sorted(packaged_tables())
     make_n = int(next(x for x in (root / "Makefile").read_text().splitlines()
                       if x.startswith("QUICK_EPISODES")).split(":=")[1])
     assert {len(e["episodes"]) for e in doc["runs"].values()} == {make_n}
