@@ -4,17 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-
-def _episodes(text: str) -> int | None:
-    if text == "all":
-        return None
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a count >= 1 or 'all', got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a count >= 1 or 'all', got {text!r}")
-    return n
+from evaltool.cli.args import count_or_all
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("tables", nargs="*", metavar="TABLE", help="packaged table names (see --list) or table files (.yaml)")
     p.add_argument("--list", action="store_true", help="list the packaged tables (name, title, file) and exit")
-    p.add_argument("--episodes", type=_episodes, default=100, metavar="N|all", help="episodes per split (default 100; all = every episode)")
+    p.add_argument("--episodes", type=count_or_all, default=100, metavar="N|all", help="episodes per split (default 100; all = every episode)")
     p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: the core count)")
     p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
     p.add_argument("--address", metavar="HOST:PORT", help="Ray cluster address (default: start a local Ray instance)")

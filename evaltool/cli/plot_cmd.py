@@ -4,15 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-
-def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a count >= 1, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a count >= 1, got {text!r}")
-    return n
+from evaltool.cli.args import count
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder of evaltool run / ablate")
     p.add_argument("--episodes", metavar="ID,ID", help="only these episode ids (default: every episode of the run)")
-    p.add_argument("--limit", type=_count, metavar="N", help="at most N pictures")
+    p.add_argument("--limit", type=count, metavar="N", help="at most N pictures")
     p.add_argument("--out", metavar="DIR", help="where the PNGs go (default RUN_DIR/plots)")
     p.set_defaults(run=run)
 

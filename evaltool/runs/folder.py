@@ -148,6 +148,14 @@ def read_trajectories(root: str | Path) -> list:
     return [trajectory_from_record(rec) for rec in _read_jsonl(Path(root) / TRAJECTORIES)]
 
 
+def require_manifest(root: str | Path) -> dict[str, Any]:
+    """The run folder's manifest; a folder without one is a ``DataError``: not a run folder."""
+    manifest = read_manifest(Path(root))
+    if manifest is None:
+        raise DataError(f"no {MANIFEST}: not a run folder", path=root)
+    return manifest
+
+
 def read_manifest(root: Path) -> dict[str, Any] | None:
     """The run folder's manifest, ``None`` when it has none; a malformed one is a ``DataError``."""
     path = Path(root) / MANIFEST

@@ -22,7 +22,7 @@ from evaltool.reports.trajectory_plot import (
     draw_episode,
     is_episode_picture,
 )
-from evaltool.runs.folder import TRAJECTORIES, read_manifest, read_per_episode, read_trajectories
+from evaltool.runs.folder import TRAJECTORIES, read_per_episode, read_trajectories, require_manifest
 
 
 def _run_config(root: Path, manifest: dict):
@@ -71,9 +71,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None, *, episodes: Se
     from evaltool.sim.scene_cache import SceneCache
 
     root = Path(run_dir)
-    manifest = read_manifest(root)
-    if manifest is None:
-        raise DataError("no manifest.json: not a run folder", path=root)
+    manifest = require_manifest(root)
     if not (root / TRAJECTORIES).is_file():
         raise DataError(f"no {TRAJECTORIES}: the run has no finished episode to plot", path=root)
     trajectories = {t.episode_id: t for t in read_trajectories(root)}
