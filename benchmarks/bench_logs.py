@@ -8,7 +8,7 @@
    read, with the chunks and bytes mcap decompressed for each (counted by wrapping mcap's decompressor:
    benchmark instrumentation only) and the images the reader decoded.
 
-Depth is 640x480: "noisy" adds Kinect-like noise (sigma = 2 mm * z^2, as in LIBRARY-NOTES) to a smooth
+Depth is 640x480: "noisy" adds Kinect-like noise (sigma = 2 mm * z^2) to a smooth
 scene, "clean" is noise-free simulator-like depth (compresses ~20x, so decompression is nearly free and
 fixed per-frame costs weigh more).
 """

@@ -1,4 +1,4 @@
-"""The shared SparseNav config vocabulary (HELPERS.md): the field names and component names an
+"""The shared SparseNav config vocabulary: the field names and component names an
 ablation row may use, whether or not they are implemented yet.
 
 A row naming a field or component of this vocabulary that the code does not have yet is MISSING

@@ -1,4 +1,4 @@
-"""``sparsenav-<maker>``: SparseNav's geometric loop (METHOD.md "The loop", steps 1, 5 and 6).
+"""``sparsenav-<maker>``: SparseNav's geometric loop (the paper's loop, steps 1, 5 and 6).
 
 Each action's depth updates the obstacle map M_G (step 1). At each decision the configured candidate
 set C_t is built (step 5) and the decision maker named in the config picks one (or stops); A* and
@@ -13,7 +13,7 @@ in the paper's order, the query (step 2), the schedule's trigger (step 3) and, w
 segmenter and the landmark memory M_S (step 4, :class:`~evaltool.perception.step.Grounding`) before
 the candidates and the maker (steps 5-6); landmarks appear on the BEV with their labels.
 
-Choices where METHOD.md is silent (ours, config fields): the map is updated after every action, not
+Choices where the paper is silent (ours, config fields): the map is updated after every action, not
 only at decisions; a decision whose candidate yields no action (unreachable, already there) counts as
 idle, and after ``max_idle_decisions`` in a row the agent turns ``idle_turns`` times to see more.
 """

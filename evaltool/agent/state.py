@@ -1,4 +1,4 @@
-"""The agent state ``M_t = (M_G, M_S, E_t, q_t)`` of one episode (METHOD.md, The loop).
+"""The agent state ``M_t = (M_G, M_S, E_t, q_t)`` of one episode (the paper's loop).
 
 ``M_G`` is the :class:`~evaltool.geometry.obstacle_map.ObstacleMap`; ``M_S`` the landmark memory
 (:class:`~evaltool.perception.memory.LandmarkMemory`); ``E_t`` a ring buffer of the last k

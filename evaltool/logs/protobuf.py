@@ -1,7 +1,7 @@
 """Foxglove image messages through the official packages (``foxglove-schemas-protobuf``, ``mcap-protobuf-support``).
 
 Images are the bulk of an episode log. JSON would carry their bytes as base64 (about 18x
-slower to read, see LIBRARY-NOTES), so ``foxglove.RawImage`` and ``foxglove.CompressedImage`` use
+slower to read, measured with the mcap readers), so ``foxglove.RawImage`` and ``foxglove.CompressedImage`` use
 Foxglove's ``protobuf`` encoding.
 
 Writing is the official path: the messages are the generated classes of ``foxglove-schemas-protobuf`` and

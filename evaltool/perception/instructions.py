@@ -1,5 +1,5 @@
 """Instruction managers (``INSTRUCTION_MANAGERS``): instruction text -> ordered sub-goals with landmark
-queries, and the progress q_t over them (METHOD.md, The loop, step 2).
+queries, and the progress q_t over them (the paper's loop, step 2).
 
 - ``rules``: a rule-based parser of free-form R2R / RxR English. It splits sentences, then clauses at
   ``then`` / ``after that`` and at ``and`` / ``,`` before a motion verb; in each clause it takes the

@@ -1,4 +1,4 @@
-"""Landmark memory M_S (METHOD.md, The loop, step 4): masks back-projected with K and T_map<-camera
+"""Landmark memory M_S (the paper's loop, step 4): masks back-projected with K and T_map<-camera
 (:func:`evaltool.geometry.projection.backproject`), outliers rejected (depth range, then a median /
 MAD distance filter, one vectorized pass), the cluster centre taken, and entries matched by label
 and distance."""
@@ -121,7 +121,7 @@ class _Entry:
 
 
 class LandmarkMemory:
-    """M_S: instance masks back-projected, cleaned and merged into labelled entries (METHOD.md step 4).
+    """M_S: instance masks back-projected, cleaned and merged into labelled entries (the paper's step 4).
 
     :meth:`cluster` turns one mask and its depth frame into a :class:`Cluster` (or a skip reason);
     :meth:`add` merges a cluster into the nearest entry of the same label within ``match_radius`` or

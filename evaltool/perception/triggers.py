@@ -1,4 +1,4 @@
-"""Triggers (``TRIGGERS``): whether to ground the query now (z_t, METHOD.md step 3).
+"""Triggers (``TRIGGERS``): whether to ground the query now (z_t, the paper's step 3).
 
 - ``periodic``: every ``period`` decisions (decision 0, period, 2 period, ...).
 - ``visibility``: whenever some queried label is judged visible.

@@ -1,7 +1,7 @@
 """Camera and agent presets of the standard VLN-CE task settings (R2R-CE, RxR-CE / RealSense D455).
 
 A :class:`SimPreset` is a read-only config picked by name from :data:`PRESETS`. The values are the
-VLN-CE task configs' (see METHOD.md, "Standard VLN-CE settings"); the camera height follows the agent
+VLN-CE task configs' (VLN-CE's standard settings); the camera height follows the agent
 height, as the issue asks ("camera at the agent's height").
 """
 

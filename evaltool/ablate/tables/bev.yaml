@@ -1,4 +1,4 @@
-# BEV representation given to the decision maker (METHOD.md "Egocentric transform").
+# BEV representation given to the decision maker (the paper's "Egocentric transform").
 table: bev
 title: "BEV representation, gen-r2r Val-Unseen"
 base: bases/sparsenav.yaml

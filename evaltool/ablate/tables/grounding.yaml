@@ -1,4 +1,4 @@
-# Grounding / localization variants (METHOD.md "Localization variants"), with the localization error
+# Grounding / localization variants (the paper's "Localization variants"), with the localization error
 # (memory entry centre vs the true object centre, m).
 table: grounding
 title: "Landmark grounding, gen-r2r Val-Unseen (with localization error)"

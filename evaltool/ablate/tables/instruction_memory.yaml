@@ -1,4 +1,4 @@
-# Instruction handling and memory on the RxR-like split (METHOD.md table "instruction & memory"):
+# Instruction handling and memory on the RxR-like split (the paper's table "instruction & memory"):
 # each row adds one component to the previous one; the last is the default.
 table: instruction_memory
 title: "Instruction & memory, gen-rxr Val-Unseen"

@@ -1,4 +1,4 @@
-# Main table (METHOD.md "Paper results"): SparseNav on both splits. The paper's values are its own
+# Main table (the paper's "Paper results"): SparseNav on both splits. The paper's values are its own
 # (GPT-5 + SAM 3 on R2R-CE / RxR-CE Val-Unseen), shown beside ours, never targets.
 table: main
 title: "Main results, Val-Unseen (gen-r2r: SR/SPL/NE/OSR; gen-rxr: SR/SPL/NE/nDTW)"

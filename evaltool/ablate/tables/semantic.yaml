@@ -1,4 +1,4 @@
-# Semantic strategy (METHOD.md "Semantic strategies"): grounding scope x schedule, with the perception
+# Semantic strategy (the paper's "Semantic strategies"): grounding scope x schedule, with the perception
 # cost per episode beside SR: segmentation calls, image-encoder and prompt-decoder passes (the cost model
 # of a promptable segmenter such as SAM 3: one encoder pass per call, one decoder pass per label prompted).
 table: semantic

@@ -1,4 +1,4 @@
-# Trigger quality (METHOD.md "Trigger variants"), as the paper defines it: precision = triggers fired while
+# Trigger quality (the paper's "Trigger variants"), as the paper defines it: precision = triggers fired while
 # an object relevant to the active sub-instruction was visible / triggers; recall = appearance events (such
 # an object entering view) followed by a call while it stays in view / appearance events (docs/perception.md;
 # the visibility judgement is a stand-in).

@@ -1,4 +1,4 @@
-# Waypoint candidate sets (METHOD.md "Candidates").
+# Waypoint candidate sets (the paper's "Candidates").
 table: waypoints
 title: "Waypoint candidate sets, gen-r2r Val-Unseen"
 base: bases/sparsenav.yaml

@@ -1,4 +1,4 @@
-"""``vlm``: the decision maker of METHOD.md step 5 as a chat-completions request.
+"""``vlm``: the decision maker of the paper's step 5 as a chat-completions request.
 
 Each decision sends the BEV render (first image), the last k RGB frames of E_t (the loop's
 ``frame_memory``), the sub-instruction list with progress marks, the candidates with their ids and

@@ -1,4 +1,4 @@
-# The SparseNav default (METHOD.md; HELPERS.md shared vocabulary): every ablation row overrides a few
+# The SparseNav default (the paper; the shared config vocabulary): every ablation row overrides a few
 # of these fields. Decisions by `language-rules` until a VLM reply cache exists; `oracle` segmentation
 # (mask grounding from the simulator's object ids) is a named stand-in for SAM 3.
 # depth_stride 2: the obstacle map reads every 2nd depth pixel along both axes. That is the automatic

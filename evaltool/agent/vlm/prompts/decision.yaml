@@ -1,4 +1,4 @@
-# The decision prompt of the `vlm` decision maker (METHOD.md step 5). Bump `version` on any change:
+# The decision prompt of the `vlm` decision maker (the paper's step 5). Bump `version` on any change:
 # the version and the text are part of every request's cache key, so a changed prompt misses the
 # record/replay cache by design.
 # `system` is sent verbatim (write braces as they should reach the model); `user` and `repair` are
