@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import DataError
-from evaltool.reports import stats
+from evaltool.reports import stats, table_power
 
 #: metrics of the per-episode rows that the scorer does not compute (the perception work writes
 #: them into the row, or the row's ``stats``): name -> (unit, is_rate, higher_is_better)
@@ -339,6 +339,7 @@ def format_markdown(t: TableReport) -> str:
                   f"{stats.min_rejectable_n()} episodes, where neither test can reject:"]
         for r, s, txts in tests:
             lines += [f"- {r} ({s}):"] + [f"  - {x}" for x in txts]
+    lines += table_power.markdown_lines(t)
     lines += ["", "**Failure breakdown** (per episode, first matching category):", "",
               "| row | split | " + " | ".join(FAILURES) + " |", "|" + "---|" * (len(FAILURES) + 2)]
     for r in t.rows:
@@ -384,7 +385,8 @@ def _num(v: float | None) -> str:
 def format_csv(t: TableReport) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerows(csv_rows(t))
+    rows = csv_rows(t)
+    w.writerows(rows + table_power.csv_rows(t, rows[0]))
     return buf.getvalue()
 
 
@@ -446,6 +448,7 @@ def format_latex(t: TableReport) -> str:
             cells.append(tex(fmt_value(m, c.paper.get(m))))
         lines.append(" & ".join(cells) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}"]
+    lines += table_power.latex_lines(t, tex)
     cap = f"{tex(t.title)}. Rates in \\%, distances in m; 95\\% bootstrap CIs in brackets; (paper): reported by the paper, not measured here."
     missing = sorted({r for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing})
     if missing:
