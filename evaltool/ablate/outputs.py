@@ -31,6 +31,7 @@ from evaltool.reports.ablation import (
     format_markdown,
     load_run_data,
 )
+from evaltool.reports.table_power import table_power
 from evaltool.runs.folder import write_atomic
 
 #: what each stand-in means for reading the numbers (matched by a word of the manifest's stand-in text)
@@ -204,6 +205,7 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
         rep = build_table(table.id, table.title, table.default, splits, [r.name for r in table.rows], cells,
                           paper_source=table.paper_source, notes=[*table.notes, *shared_run_notes(result, table), *depth_stride_notes(result, table)],
                           n_boot=n_boot)
+        result.power[table.id] = table_power(rep)
         files = {
             "md": format_markdown(rep), "csv": format_csv(rep), "tex": format_latex(rep),
             "failures.csv": format_failures_csv(rep),

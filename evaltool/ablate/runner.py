@@ -22,6 +22,7 @@ from typing import Any
 from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
 from evaltool.ablate.work import RunWork, make_units
 from evaltool.errors import ConfigError
+from evaltool.reports.power import DISCORDANT, detect_episodes
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,10 @@ class AblateOptions:
     n_boot: bootstrap resamples of the reports (count).
     reports: write the reports after running.
     examples: with the reports, an example BEV strip of each table's default row (one episode rerun).
+    detect: a target SR difference (a fraction in (0, 1)): ``episodes`` becomes the fewest episodes at
+        which the tables' exact McNemar test detects it with power 0.8 (:func:`evaltool.reports.power.
+        episodes_to_detect`; every episode when a split has fewer, said at the end), replacing ``episodes``.
+    discordant: the share of discordant pairs ``detect`` assumes (in (0, 1), at least ``detect``).
     """
 
     out: str = "reports/out"
@@ -56,8 +61,12 @@ class AblateOptions:
     n_boot: int = 2000
     reports: bool = True
     examples: bool = True
+    detect: float | None = None
+    discordant: float = DISCORDANT
 
     def __post_init__(self):
+        if self.detect is not None:
+            object.__setattr__(self, "episodes", detect_episodes(self.detect, self.discordant))
         if self.episodes is not None and (isinstance(self.episodes, bool) or self.episodes < 1):
             raise ConfigError(f"episodes = {self.episodes!r}: expected a count >= 1 or all")
         if self.jobs is not None and self.jobs < 1:
@@ -105,6 +114,10 @@ class AblateResult:
     #: the sparse frames of the episodes run: cast, and taken from a worker's frame cache
     frames_cast: int = 0
     frames_cached: int = 0
+    #: the SR power of each table's rows against its default (table id -> (row, split, RowPower)), with the reports
+    power: dict[str, list] = field(default_factory=dict)
+    #: ``--detect``: (target SR difference, assumed discordant share, episodes asked per split or None)
+    detect: tuple[float, float, int | None] | None = None
 
     @property
     def episodes_per_second(self) -> float:
@@ -316,7 +329,8 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None)
     seconds = time.perf_counter() - t0
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
     result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs,
-                          options.executor, frames_cast=frames[0], frames_cached=frames[1])
+                          options.executor, frames_cast=frames[0], frames_cached=frames[1],
+                          detect=None if options.detect is None else (options.detect, options.discordant, options.episodes))
     if options.reports:
         from evaltool.ablate.outputs import write_reports
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from evaltool.ablate.suite import Missing
+from evaltool.reports import power
 from evaltool.reports.stats import sr_half_width
+from evaltool.reports.table_power import session_line
 
 
 def format_session(result) -> str:
@@ -26,12 +28,43 @@ def format_session(result) -> str:
         n = n_split[0]
         lines.append(f"episodes per split: {', '.join(map(str, n_split))}; SR 95% CI half-width at SR 50%: "
                      f"±{100 * sr_half_width(n):.1f} points (n={n})")
+        lines += power_lines(result)
     stale = [st for st in result.runs.values() if st.stale_from]
     if stale:
         lines.append(f"note: {len(stale)} runs resumed rows made at another commit ({stale[0].stale_from[:10]}); "
                      "rerun with --force, or another --out, to measure the current code")
     lines.append(f"reports: {result.out / 'README.md'}")
     return "\n".join(lines)
+
+
+def power_lines(result) -> list[str]:
+    """The SR power of every table's rows (their range), and what ``--detect`` chose."""
+    lines = [x for x in (session_line(tid, rows) for tid, rows in result.power.items()) if x]
+    if lines:
+        lines.insert(0, f"SR power against each table's default ({power.METHOD}):")
+    if result.detect is not None:
+        lines.append(detect_text(result))
+    return lines
+
+
+def detect_text(result) -> str:
+    """What ``--detect`` chose: the episode count for the target, and each split that caps it."""
+    target, psi, n = result.detect
+    asked = (f"{n:,} episodes per split" if n is not None
+             else f"more than {power.MAX_EPISODES:,} episodes per split (every episode run)")
+    text = (f"--detect {target:g} (discordant share {psi:g} assumed, --discordant): {asked} detect an SR difference of "
+            f"{100 * target:.1f} points with power {power.POWER}")
+    sizes = {f"{st.spec.config.benchmark}/{st.spec.config.split}": len(st.all_eps) for st in result.runs.values()}
+    capped = {k: m for k, m in sorted(sizes.items()) if n is None or m < n}
+    if capped:
+        text += "; capped by the split size: " + ", ".join(
+            f"{k} has {m} episodes (minimum detectable there: {_mdd_text(m, psi)})" for k, m in capped.items())
+    return text
+
+
+def _mdd_text(n: int, psi: float) -> str:
+    mdd = power.min_detectable(n, psi)
+    return "none reachable" if mdd is None else f"±{100 * mdd:.1f} points"
 
 
 #: the settings :func:`scaling_report` compares, as ``make ablations-scaling`` names their folders

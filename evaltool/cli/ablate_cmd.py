@@ -6,6 +6,12 @@ import argparse
 
 from evaltool.cli.args import count_or_all
 
+#: episodes per split unless told
+EPISODES = 100
+_DEFAULT = object()  # --episodes not given (``all`` parses to None)
+#: --discordant's default, evaltool.reports.power.DISCORDANT (not imported here: numpy stays unloaded until a command runs)
+DISCORDANT = 0.3
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -16,7 +22,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("tables", nargs="*", metavar="TABLE", help="packaged table names (see --list) or table files (.yaml)")
     p.add_argument("--list", action="store_true", help="list the packaged tables (name, title, file) and exit")
-    p.add_argument("--episodes", type=count_or_all, default=100, metavar="N|all", help="episodes per split (default 100; all = every episode)")
+    p.add_argument("--episodes", type=count_or_all, default=_DEFAULT, metavar="N|all",
+                   help=f"episodes per split (default {EPISODES}; all = every episode)")
+    p.add_argument("--detect", type=float, metavar="DIFF",
+                   help="choose the episodes per split that detect this SR difference (a fraction, e.g. 0.04) with "
+                        "power 0.8 (exact McNemar, alpha 0.05); capped by the split size; not with --episodes")
+    p.add_argument("--discordant", type=float, metavar="SHARE",
+                   help=f"the share of episodes where a row and the default differ that --detect assumes (default {DISCORDANT})")
     p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: the core count)")
     p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
     p.add_argument("--address", metavar="HOST:PORT", help="Ray cluster address (default: start a local Ray instance)")
@@ -48,10 +60,16 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.tables:
         raise ConfigError("give at least one table (a packaged name from --list, or a table file)")
-    options = AblateOptions(out=args.out, episodes=args.episodes, jobs=args.jobs, executor=args.executor, address=args.address,
+    episodes = EPISODES if args.episodes is _DEFAULT else args.episodes
+    if args.detect is not None and args.episodes is not _DEFAULT:
+        raise ConfigError("--detect chooses the episodes per split: give --detect or --episodes, not both")
+    if args.discordant is not None and args.detect is None:
+        raise ConfigError("--discordant is the assumption of --detect: give --detect too")
+    discordant = DISCORDANT if args.discordant is None else args.discordant
+    options = AblateOptions(out=args.out, episodes=episodes, jobs=args.jobs, executor=args.executor, address=args.address,
                             force=args.force, overwrite=args.overwrite, build=not args.no_build,
                             datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap,
-                            examples=not args.no_examples)
+                            examples=not args.no_examples, detect=args.detect, discordant=discordant)
     result = run_ablations(args.tables, options)
     print(format_session(result))
     return 0

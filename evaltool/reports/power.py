@@ -178,3 +178,15 @@ def row_power(n: int, b: int, c: int, *, discordant: float = DISCORDANT) -> RowP
     observed = (b - c) / n if n else 0.0
     return RowPower(n, b, c, psi, assumed, observed, min_detectable(n, psi),
                     episodes_to_detect(observed, psi) if observed else None)
+
+
+def detect_episodes(detect: float, discordant: float = DISCORDANT) -> int | None:
+    """The episode count for ``--detect``: :func:`episodes_to_detect` after checking both values
+    (``None``: more than :data:`MAX_EPISODES`, i.e. every episode)."""
+    for name, v, what in (("detect", detect, "an SR difference"), ("discordant", discordant, "a share of discordant pairs")):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0 < v < 1):
+            raise ConfigError(f"{name} = {v!r}: expected {what} in (0, 1), exclusive")
+    if detect > discordant:
+        raise ConfigError(f"detect = {detect!r} exceeds discordant = {discordant!r}: an SR difference cannot exceed "
+                          "the share of discordant pairs (raise --discordant)")
+    return episodes_to_detect(detect, discordant)
