@@ -89,3 +89,51 @@ def test_rules_query_always_looks_one_landmark_ahead():
     assert RULES.query(goals, p.advance().advance()) == ("bed",)  # the last sub-goal: nothing ahead
     assert RULES.query(goals, Progress(3, 3)) == ()
     assert InstructionManager.query(goals, p) == ("couch",)  # the shared logic is unchanged
+
+
+@pytest.mark.parametrize(("text", "landmarks", "places"), [
+    # a relative clause's verb is no landmark
+    ("Walk through the doors that lead outside and stop by the grill.", ("grill",), ("door",)),
+    ("Go to the room which has the piano.", ("piano",), ("room",)),
+    # a post-head adjective or participle ends the noun
+    ("Stop at the door nearest the piano.", ("piano",), ("door",)),
+    ("Go through the hallway leading to the kitchen and stop at the fridge.", ("fridge",), ("hallway", "kitchen")),
+    ("Walk to the lamp standing next to the bed.", ("lamp", "bed"), ()),
+    # a group of things names the things
+    ("Walk past a circle of chairs to the sofa.", ("chair", "sofa"), ()),
+    ("Stop next to the row of lockers.", ("locker",), ()),
+    # ordinals and numbers are modifiers, not words of the label
+    ("Walk to the 6th seat.", ("seat",), ()),
+    ("Pass the 3 chairs and stop 18 inches before the desk.", ("chair", "desk"), ()),
+    # a noun-verb before the next verb's direction is that verb
+    ("get to the couches turn right and wait by the lamp", ("couch", "lamp"), ()),
+    # a motion verb's form as a noun or a modifier
+    ("Walk past the bear and the exit sign.", ("bear", "exit sign"), ()),
+    ("Walk past the winding staircase to the piano.", ("piano",), ("winding staircase",)),
+    ("Walk past curved sofa.", ("curved sofa",), ()),
+    # a bare object after a transitive verb
+    ("Stop in doorway facing sink.", ("sink",), ("doorway",)),
+    # an adjective of a direction, not a landmark
+    ("Make an immediate right and stop at the lamp.", ("lamp",), ()),
+    ("Stop right next to the bed.", ("bed",), ()),
+    # split closed compounds and compound heads
+    ("Wait by the fire place.", ("fireplace",), ()),
+    ("Walk through the door way to the drum set.", ("drum set",), ("doorway",)),
+    # a gerund after a relation is no noun
+    ("Leave the roof by heading downstairs to the old dresser.", ("dresser",), ("roof",)),
+    ("Stop before arriving at the table.", ("table",), ()),
+])
+def test_rules_labels_on_wording_classes(text, landmarks, places):
+    got = [lab for g in RULES.decompose(text) for lab in g.landmarks]
+    got_places = [p for g in RULES.decompose(text) for p in g.places]
+    assert (tuple(got), tuple(got_places)) == (landmarks, places)
+
+
+def test_verb_is_outside_noun_phrases_and_relations_read_their_meaning():
+    (g,) = RULES.decompose("Advance until the tv stand.")
+    assert (g.verb, g.landmarks) == ("advance", ("tv stand",))
+    (g,) = RULES.decompose("Stand amid the chairs and the table.")
+    assert (g.verb, g.relation, g.landmarks) == ("stand", "between", ("chair", "table"))
+    assert parse_clause("stop in the vicinity of the sink").relation == "near"
+    assert parse_clause("stop in the vicinity of the sink").landmarks == ("sink",)
+    assert parse_clause("walk alongside the counter").relation == "alongside"
