@@ -51,10 +51,10 @@ def test_rules_labels_match_generated_gold(tiny_bench):
 ANNOTATED = Path(__file__).parent / "data" / "r2r_val_seen_landmarks.yaml"
 
 
-def _annotated() -> list[Annotated]:
+def _annotated(sample: str) -> list[Annotated]:
     doc = yaml.safe_load(ANNOTATED.read_text())
     return [Annotated(e["text"], tuple(tuple(lm.split("|")) for lm in e["landmarks"]), frozenset(e.get("optional", ())))
-            for e in doc["episodes"]]
+            for e in doc[sample]]
 
 
 def test_annotated_set_is_real_val_seen_text():
@@ -64,15 +64,19 @@ def test_annotated_set_is_real_val_seen_text():
         pytest.skip(f"real R2R-CE data not found at {root} (set EVALTOOL_SHARED_DATA)")
     with gzip.open(root / "val_seen" / "val_seen.json.gz", "rt") as f:
         real = {int(e["episode_id"]): " ".join(e["instruction"]["instruction_text"].split()) for e in json.load(f)["episodes"]}
-    doc = yaml.safe_load(ANNOTATED.read_text())["episodes"]
-    assert len(doc) >= 60 and len({e["episode_id"] for e in doc}) == len(doc)
-    assert all(real[e["episode_id"]] == e["text"] for e in doc)
+    doc = yaml.safe_load(ANNOTATED.read_text())
+    ids = [e["episode_id"] for e in doc["episodes"] + doc["held_out"]]
+    assert len(doc["episodes"]) >= 60 and len(doc["held_out"]) >= 30 and len(set(ids)) == len(ids)
+    assert all(real[e["episode_id"]] == e["text"] for e in doc["episodes"] + doc["held_out"])
 
 
-def test_rules_labels_on_annotated_real_val_seen_instructions():
-    # measured: 64 instructions, 86 landmarks, precision 84/86 = 0.977, recall 84/86 = 0.977
-    a = annotated_agreement(RULES, _annotated())
-    assert a.episodes == 64 and a.gold == 86
+@pytest.mark.parametrize(("sample", "episodes", "gold"), [
+    ("episodes", 64, 86),  # measured: precision 84/86 = 0.977, recall 84/86 = 0.977 (the fixes' development set)
+    ("held_out", 30, 39),  # measured once after the fixes: precision 37/39 = 0.949, recall 37/39 = 0.949
+])
+def test_rules_labels_on_annotated_real_val_seen_instructions(sample, episodes, gold):
+    a = annotated_agreement(RULES, _annotated(sample))
+    assert a.episodes == episodes and a.gold == gold
     assert a.precision >= 0.9 and a.recall >= 0.9, (a.missed, a.spurious)
 
 

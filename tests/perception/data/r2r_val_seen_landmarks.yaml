@@ -12,7 +12,10 @@
 #   too vague to search (furniture): extracting it is neither a hit nor a spurious label, missing it
 #   is no miss.
 # Typos stay as written in the text (`dinning`, `loves eta`); the landmark is what the writer meant.
-# Sampled with random.seed(7); random.sample(episodes, 64). Never tuned against a test split.
+# `episodes`: random.seed(7); random.sample(episodes, 64), the set the parser's fixes were developed on.
+# `held_out`: random.seed(11); random.sample(the other episodes, 30), annotated after the fixes and
+# measured once, no code changed after (an estimate on wording the fixes never saw). Never tuned
+# against a test split.
 episodes:
 - episode_id: 332
   text: Exit the laundry room and turn left. Continue into the carpeted bedroom. Turn into the closet on the left
@@ -356,3 +359,155 @@ episodes:
 - episode_id: 438
   text: Exit bedroom, turn left and stop at double glass doors near stairs.
   landmarks: []
+held_out:
+- episode_id: 504
+  text: Walk along stone path towards house. Enter through large glass doors. Walk to long black dining. table.
+    Wait here.
+  landmarks:
+  - dining table|table
+- episode_id: 630
+  text: Walk into the door near the potted plants. Turn slight left, and wait next to the piano.
+  landmarks:
+  - plant|potted plant
+  - piano
+- episode_id: 518
+  text: Turn to the right and walk towards the door passing by the cheetah painting.
+  landmarks:
+  - painting|cheetah painting
+- episode_id: 503
+  text: walk into the house with the pool on your left. stop at the black strip of tile on the floor.
+  landmarks:
+  - pool
+  - strip|tile
+- episode_id: 568
+  text: Exit bedroom, make a right past stairs, and wait at green bathroom entrance.
+  landmarks: []
+- episode_id: 662
+  text: Turn left and go up the stairs. Go through the doorway on the right. Stop in front of the bed.
+  landmarks:
+  - bed
+- episode_id: 219
+  text: Turn right at the staircase then walk up the two stone steps. Walk down the stairs by the curious cabinet.
+    Stop next to the open doorway.
+  landmarks:
+  - cabinet|curious cabinet
+- episode_id: 214
+  text: Go out the door. Go left. Head past couches, and up the stair. Stop by the table.
+  landmarks:
+  - couch
+  - table
+- episode_id: 573
+  text: Exit the room. Turn left and go down the hallway until you see three lounge chairs on the left. Wait there.
+  landmarks:
+  - lounge chair|chair
+- episode_id: 530
+  text: Walk forward to the end of the hall, then turn left. Enter the bedroom and wait near the chair.
+  landmarks:
+  - chair
+- episode_id: 708
+  text: Exit the laundry room and turn left. Walk down the hall, pass the cupboards, and pass the bedroom. Go to
+    the room at the end of the hall and stop.
+  landmarks:
+  - cupboard
+- episode_id: 690
+  text: Walk out of the bathroom and turn left. Walk through the room and into the bedroom. Walk left out of the
+    bedroom and stop at the top of the stairs.
+  landmarks: []
+- episode_id: 215
+  text: With the washing machine and dryer on your left, move forward through the doorway and continue forward past
+    the bathroom on your left. Stop once you've entered the room at the end of the hallway.
+  landmarks:
+  - washing machine
+  - dryer
+- episode_id: 113
+  text: Take a right and walk out of the kitchen. Take a left and wait by the dining room table.
+  landmarks:
+  - dining room table|dining table
+- episode_id: 498
+  text: Go around the dining room table and head for the narrow archway in the dining room connecting the kitchen.
+    Just you enter the kitchen stop and wait there.
+  landmarks:
+  - dining room table|dining table
+- episode_id: 342
+  text: Turn around and walk down the hall. Wait net to the foosball table.
+  landmarks:
+  - foosball table
+- episode_id: 167
+  text: exit the kitchen and go right. At the end of the hall turn right and go into the bedroom and wait there
+    next to the guitar.
+  landmarks:
+  - guitar
+- episode_id: 109
+  text: Walk up the stairs and continue straight. Turn right and walk into the sitting room. Wait by the doorway.
+  landmarks: []
+- episode_id: 608
+  text: Go into the room.Turn left and go past the tv. Go straight out the door. Continue straight until you get
+    to a bedroom. Wait near the bed.
+  landmarks:
+  - tv
+  - bed
+- episode_id: 775
+  text: Turn around and walk straight ahead down the hallway in front of you. At the end, turn right to enter the
+    room beside the door leading outside. Stop once you enter the door.
+  landmarks: []
+- episode_id: 713
+  text: Go indoors. Go past the wall with holes in it. Go past the large table with chairs. Turn right and wait
+    there.
+  landmarks:
+  - table
+  - chair
+  optional:
+  - hole
+- episode_id: 44
+  text: Walk down the hall. Turn right at the table. Turn left between the couch and the kitchen area. Go past the
+    chair into the hall and go through the doorway on the right. Go left of the family photos into the bedroom.
+    Stop just inside the doorway.
+  landmarks:
+  - table
+  - couch
+  - chair
+  - photo|family photo
+- episode_id: 671
+  text: Walk forward toward the dining chair. Then turn left and walk toward the brown door. Turn right and continue
+    walking past the stairs and into the doorway. Turn left into the doorway to the left. Keep walking and stop
+    in front of the doorway on your right.
+  landmarks:
+  - dining chair|chair
+- episode_id: 446
+  text: Exit the room using the door on the right. Turn left and go through the kitchen. Go past the table and chairs
+    and wait near the stairs on the right.
+  landmarks:
+  - table
+  - chair
+- episode_id: 734
+  text: Go forward to the hall, turn left and then take your next right at the blue lips. Follow the railing and
+    go to the left. Stop at the top of the stairs.
+  landmarks:
+  - lip|lips
+  - railing
+- episode_id: 692
+  text: Go inside and exit the bedroom. Walk into the hall and pass the large painting. Stop in the bedroom.
+  landmarks:
+  - painting
+- episode_id: 729
+  text: Walk straight through the doorway and take a right. Walk straight through the bathroom and stop passed the
+    sink.
+  landmarks:
+  - sink
+- episode_id: 183
+  text: Enter the building through the double doors and walk through the living area. Stop by the doorway to the
+    hallway.
+  landmarks: []
+- episode_id: 702
+  text: Walk past the couch, towards the white table, and go through the doorway. Turn left into room with sink
+    and wait.
+  landmarks:
+  - couch
+  - table
+  - sink
+- episode_id: 16
+  text: Walk over the star tile into the bedroom and walk towards the bed. Walk around the bed, and stop next to
+    the left set of windows.
+  landmarks:
+  - tile|star tile
+  - bed
