@@ -3,9 +3,13 @@ queries, and the progress q_t over them (the paper's loop, step 2).
 
 - ``rules``: a rule-based parser of free-form R2R / RxR English. It splits sentences, then clauses at
   ``then`` / ``after that`` and at ``and`` / ``,`` before a motion verb; in each clause it takes the
-  motion verb, the turn direction, the spatial relation before the first landmark and the noun
-  phrases after a determiner as landmark labels (leading colour / size / ordinal adjectives dropped,
-  plurals singularised, ``the top of the stairs`` -> ``stairs``, ``the table and chairs`` -> both).
+  motion verb outside a noun phrase (``advance until the tv stand``), the turn direction, the spatial
+  relation before the first landmark (``amid`` reads ``between``) and the noun phrases after a
+  determiner, a one-word relation or a transitive verb (``facing sink``) as landmark labels (leading
+  colour / size / ordinal / number modifiers dropped, plurals singularised, ``the top of the stairs`` and
+  ``a circle of chairs`` -> the thing after ``of``, ``the table and chairs`` -> both; a relative clause
+  ``that lead outside``, a post-head adjective or participle ``the door nearest`` / ``leading out`` and
+  a direction's adjective ``an immediate right`` are no label; ``fire place`` -> ``fireplace``).
   Rooms (``kitchen``, ``living room``) and structure (``door``, ``stairs``, ``hallway``) go to
   :attr:`SubGoal.places`, not to the query: an open-vocabulary segmenter is asked for objects. It
   never reads the benchmark's gold sub-instructions.
