@@ -24,7 +24,8 @@ ENUMERATED: dict[str, tuple[str, ...]] = {
 #: typed fields: (type, minimum for counts)
 TYPED: dict[str, type] = {"progress_tracking": bool, "frame_memory": int, "landmark_memory": bool}
 #: mapping-valued fields, validated by the component they configure
-MAPPINGS: tuple[str, ...] = ("decision_maker_config", "trigger_config", "segmenter_config", "memory", "visibility")
+MAPPINGS: tuple[str, ...] = ("decision_maker_config", "instruction_manager_config", "trigger_config", "segmenter_config",
+                            "memory", "visibility")
 
 FIELDS: tuple[str, ...] = (*ENUMERATED, *TYPED, *MAPPINGS)
 

@@ -76,8 +76,9 @@ class SparseNavConfig:
     segmenter_config: mapping for that segmenter, ``None``: its defaults.
     memory: landmark memory M_S settings.
     visibility: settings of the privileged visibility stand-in (the trigger's judgement).
-    instruction_manager_config: mapping for a manager with settings (``llm``: ``{client: {...}}``);
-        ``None``: its defaults (managers without settings take none).
+    instruction_manager_config: mapping for a manager with settings (``rules``: ``{lookahead: true|false}``,
+        the next landmark-bearing sub-goal's labels in the query or the paper's Q_i alone; ``llm``:
+        ``{client: {...}}``); ``None``: its defaults (managers without settings take none).
     visibility_judge: who judges visibility for the triggers: ``stand-in`` (the privileged seeded
         model) or ``vlm`` (the chat model of ``visibility_judge_config``, from the RGB frame; trigger
         precision/recall are still scored against the simulator's truth).
@@ -233,13 +234,14 @@ class EpisodeLoop:
 
     def query(self) -> tuple[str, ...]:
         """Step 2: the active landmark query (every label without progress tracking); at a transition
-        (every active label reliably localized) the next sub-goal's labels join it."""
+        (every active label reliably localized) the next sub-goal's labels join it, unless the manager
+        gives the paper's query alone (``joins_at_transition`` off: ``rules`` with ``lookahead: false``)."""
         goals, progress = self.task.sub_goals, self.state.progress
         if not self.cfg.progress_tracking:
             return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
         q = self.manager.query(goals, progress)
         mem = self.state.memory
-        if q and mem is not None and all(mem.reliable(lab) for lab in q):
+        if q and self.manager.joins_at_transition and mem is not None and all(mem.reliable(lab) for lab in q):
             q = self.manager.query(goals, progress, lookahead=True)
         return q
 
@@ -412,6 +414,7 @@ class SparseNavPolicy(Policy):
         d = super().describe()
         d["config"]["decision_maker_config"] = to_plain(self.maker_config)
         d["config"]["segmenter_config"] = to_plain(self.segmenter_config)
+        d["config"]["instruction_manager_config"] = to_plain(self.manager_config)
         return {**d, "decision_maker": self.config.decision_maker, "candidate_set": self.config.candidate_set,
                 "semantic_scope": self.config.semantic_scope, "instruction_manager": self.config.instruction_manager}
 

@@ -15,8 +15,10 @@ queries, and the progress q_t over them (the paper's loop, step 2).
 Every manager shares the progress logic: :meth:`InstructionManager.start`, :meth:`query` (the active
 sub-goal's labels; with ``lookahead`` the next landmark-bearing sub-goal's labels join without
 advancing), :meth:`active_labels` (the active sub-goal's labels alone, what trigger relevance is judged
-against) and :meth:`items` (completed / current / upcoming). ``rules`` always looks one landmark-bearing
-sub-goal ahead (:meth:`RulesInstructionManager.query`).
+against) and :meth:`items` (completed / current / upcoming). ``rules`` looks one landmark-bearing
+sub-goal ahead by default; ``instruction_manager_config: {lookahead: false}`` gives the paper's query
+Q_i = Landmark(s_i), the active sub-goal's labels only (:class:`RulesManagerConfig`,
+:meth:`RulesInstructionManager.query`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
-from evaltool.errors import PerceptionError
+from evaltool.errors import ConfigError, PerceptionError
 from evaltool.perception.progress import Progress, SubGoal
 from evaltool.registry import Registry
 
@@ -267,11 +269,17 @@ def _flush(words: list[str], out: list[str]) -> None:
 
 class InstructionManager(ABC):
     """Decomposes an instruction and tracks progress. Subclasses implement :meth:`decompose` and set
-    ``name``, ``privileged`` (reads the :class:`~evaltool.agent.truth.GroundTruth` handle) and ``stand_ins``."""
+    ``name``, ``privileged`` (reads the :class:`~evaltool.agent.truth.GroundTruth` handle) and ``stand_ins``.
+
+    ``joins_at_transition``: the loop adds the next landmark-bearing sub-goal's labels to the query once
+    every active label is reliably localized (``SparseNav``'s ``EpisodeLoop.query``); a manager asked
+    for the paper's query alone turns it off.
+    """
 
     name: ClassVar[str] = ""
     privileged: ClassVar[bool] = False
     stand_ins: ClassVar[tuple[str, ...]] = ()
+    joins_at_transition: bool = True
 
     @abstractmethod
     def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
@@ -326,6 +334,21 @@ def _check_text(text) -> str:
     return text
 
 
+@dataclass(frozen=True)
+class RulesManagerConfig:
+    """Attributes:
+    lookahead: the query holds the next landmark-bearing sub-goal's labels with the active one's
+        (bool; ours, the default). ``false``: the paper's Q_i = Landmark(s_i), the active sub-goal's
+        labels only, also at a transition and where the active sub-goal names none (then no query).
+    """
+
+    lookahead: bool = True
+
+    def __post_init__(self):
+        if not isinstance(self.lookahead, bool):
+            raise ConfigError(f"lookahead = {self.lookahead!r}: expected true or false")
+
+
 @INSTRUCTION_MANAGERS.register("rules")
 class RulesInstructionManager(InstructionManager):
     """Rule-based decomposition of free-form English (module docstring); reads no gold fields.
@@ -335,6 +358,11 @@ class RulesInstructionManager(InstructionManager):
     """
 
     name = "rules"
+    Config = RulesManagerConfig
+
+    def __init__(self, config: RulesManagerConfig | None = None):
+        self.config = config if config is not None else RulesManagerConfig()
+        self.joins_at_transition = self.config.lookahead
 
     def decompose(self, text: str, truth=None) -> tuple[SubGoal, ...]:
         clauses = _clauses(_check_text(text))
@@ -356,15 +384,18 @@ class RulesInstructionManager(InstructionManager):
             merged.append(pending)
         return tuple(parse_clause(c) for _, c in merged)
 
-    @staticmethod
-    def query(sub_goals: tuple[SubGoal, ...], progress: Progress, lookahead: bool = False) -> tuple[str, ...]:
-        """The active sub-goal's labels and always the next landmark-bearing sub-goal's.
+    def query(self, sub_goals: tuple[SubGoal, ...], progress: Progress, lookahead: bool = False) -> tuple[str, ...]:
+        """With the ``lookahead`` setting (default): the active sub-goal's labels and always the next
+        landmark-bearing sub-goal's. Without it: the active sub-goal's labels only (the paper's Q_i),
+        whatever ``lookahead`` the caller passes.
 
         A parsed decomposition splits at every motion clause, finer than a follower's steps, and some
         of its landmarks are never seen (behind the agent, flat, off the route). Searching the next
         landmark with the active one lets a maker notice that the active step was passed unseen (the
         next landmark is localized) instead of exploring for it until the step limit. Progress does not move.
         """
+        if not self.config.lookahead:
+            return () if progress.done else tuple(sub_goals[progress.active].landmarks)
         return InstructionManager.query(sub_goals, progress, lookahead=True)
 
 

@@ -1,5 +1,8 @@
 # Instruction handling and memory on the RxR-like split (the paper's table "instruction & memory"):
-# each row adds one component to the previous one; the last is the default.
+# each row adds one component to the previous one; "+ landmark memory" is the default. The last row is
+# the default with the paper's landmark query Q_i = Landmark(s_i) (the active sub-instruction's labels
+# only) instead of ours, which also asks for the next landmark-bearing sub-goal's labels: the two
+# definitions on the same episodes.
 table: instruction_memory
 title: "Instruction & memory, gen-rxr Val-Unseen"
 base: bases/sparsenav.yaml
@@ -21,3 +24,6 @@ rows:
     set: {instruction_mode: subinstructions, frame_memory: 3, progress_tracking: true, landmark_memory: false}
     paper: {sr: 0.350}
   - {name: + landmark memory, set: {}, paper: {sr: 0.407}}
+  - name: "+ landmark memory, paper query (no look-ahead)"
+    set: {instruction_manager_config: {lookahead: false}}
+    note: "the paper's query: the active sub-instruction's landmark labels only; the default row also asks for the next landmark-bearing sub-goal's (instruction_manager_config.lookahead, docs/perception.md)"

@@ -100,7 +100,7 @@ def test_llm_manager_and_vlm_visibility_judge_in_the_loop(tmp_path):
 
 @pytest.mark.parametrize("raw,msg", [
     ({"visibility_judge": "human"}, "visibility_judge"), ({"visibility_judge": "vlm"}, "needs visibility_judge_config"),
-    ({"instruction_manager": "rules", "instruction_manager_config": {"x": 1}}, "takes no settings"),
+    ({"instruction_manager": "annotated", "instruction_manager_config": {"x": 1}}, "takes no settings"),
     ({"instruction_manager": "llm", "instruction_manager_config": {"client": {"model": ""}}}, "model is empty"),
 ])
 def test_bad_manager_and_judge_config(raw, msg):
