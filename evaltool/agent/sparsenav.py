@@ -261,7 +261,10 @@ class EpisodeLoop:
             return
         query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else instruction
         active = self.active_labels()
-        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active, instruction)
+        # on-demand reads the view for something new of the instruction's query, whatever the scope asks
+        # the segmenter for (docs/perception.md, "Dense scope and the on-demand schedule")
+        watched = instruction if self.cfg.schedule == "on-demand" else query
+        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active, instruction, watched)
         entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
         hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 

@@ -140,12 +140,15 @@ class Grounding:
         return out
 
     def step(self, index: int, step: int, frame, query: tuple[str, ...], active: tuple[str, ...],
-             instruction: tuple[str, ...] | None = None) -> DecisionRecord:
+             instruction: tuple[str, ...] | None = None, trigger_labels: tuple[str, ...] | None = None) -> DecisionRecord:
         """One decision: judge, decide, ground when fired; returns (and keeps) its record.
 
         ``query``: the labels asked; ``active``: the active sub-instruction's labels (relevance);
         ``instruction``: the instruction's query with its look-ahead labels (``None``: ``active``), for
-        the per-decision variant of the metrics.
+        the per-decision variant of the metrics. ``trigger_labels``: the labels the trigger judges
+        visibility and localization of, and whose cooldown it keeps (``None``: ``query``); the dense
+        scope's on-demand schedule passes the instruction's query while it asks the segmenter for
+        every category.
         ``frame``: the decision's observation, or a callable ``frame(object_ids=None, pad=0)``
         giving it: the whole frame, or with object ids one that may be cast only where those objects
         can show and ``pad`` pixels around (``SimEnv.observation_of``). The visibility stand-in
@@ -154,11 +157,12 @@ class Grounding:
         """
         frames = frame if callable(frame) else (lambda object_ids=None, pad=0: frame)
         instruction = tuple(active) if instruction is None else tuple(instruction)
+        watched = tuple(query) if trigger_labels is None else tuple(trigger_labels)
         self.queried.update(instruction)
         if not self.keep_memory:
             self.memory.retain(query)
-        labels = tuple(dict.fromkeys((*query, *instruction, *active)))
-        judge = bool(self.trigger.needs_visibility and query)
+        labels = tuple(dict.fromkeys((*query, *instruction, *active, *watched)))
+        judge = bool(self.trigger.needs_visibility and watched)
         record_truth = self.truth is not None and self.visibility is not None
         obs = None
         rel_active = rel_instr = frozenset()
@@ -172,7 +176,7 @@ class Grounding:
             obs = frames(ids)
         judged: dict[str, bool] = {}
         if judge:
-            judged = self.visibility.judge(obs, query)
+            judged = self.visibility.judge(obs, watched)
         visible = relevant = unlocalized = prompted = None
         if record_truth and obs.instance_ids is not None:
             vis = self.visibility.visible(obs, labels)
@@ -187,12 +191,12 @@ class Grounding:
             asked = self.relevant_to(tuple(query)) if relevant else frozenset()
             prompted = tuple(o for o in relevant if o in asked)
             unlocalized = tuple(o for o in visible if o in rel_instr and not self._localized(o))
-        reliable = {lab: self.memory.reliable(lab) for lab in query}
-        fired, reason = self.trigger.decide(TriggerInput(index, query, judged, reliable))
+        reliable = {lab: self.memory.reliable(lab) for lab in watched}
+        fired, reason = self.trigger.decide(TriggerInput(index, watched, judged, reliable))
         rec = DecisionRecord(index, step, query, tuple(active), fired, reason, tuple(k for k, v in judged.items() if v),
                              visible, relevant, unlocalized, tuple(lab for lab in instruction if lab not in active), prompted)
         if fired:
-            rec = self._ground(rec, frames, index)
+            rec = self._ground(rec, frames, index, watched)
         self.records.append(rec)
         return rec
 
@@ -218,7 +222,7 @@ class Grounding:
         segments, obs = self.segmenter.segment_frames(timed, query)
         return segments, obs, time.perf_counter() - t0 - rendering[0]
 
-    def _ground(self, rec: DecisionRecord, frames, index: int) -> DecisionRecord:
+    def _ground(self, rec: DecisionRecord, frames, index: int, watched: tuple[str, ...]) -> DecisionRecord:
         from dataclasses import replace
 
         segments, obs, secs = self._segment(frames, rec.query)
@@ -249,8 +253,10 @@ class Grounding:
         for lab in rec.query:  # an unknown label or a category not in view: counted, not an error
             if lab not in answered:
                 self.no_mask[lab] = self.no_mask.get(lab, 0) + 1
-        spread_bad = any(e.spread > self.memory.config.reliable_spread for e in updated)
-        self.trigger.feedback(unreliable=not updated or spread_bad)
+        # the trigger learns about the labels it watches (under dense scope the call also grounds the rest)
+        mine = [e for e in updated if e.label in watched]
+        spread_bad = any(e.spread > self.memory.config.reliable_spread for e in mine)
+        self.trigger.feedback(unreliable=not mine or spread_bad)
         return replace(rec, segments=len(segments), updated=tuple(e.id for e in updated), skipped=skipped,
                        pixels=px, seconds=secs, labels=len(rec.query), encoder_passes=enc, decoder_passes=dec)
 

@@ -112,3 +112,36 @@ def test_without_landmark_ids_any_visible_object_of_an_extracted_category_is_rel
 
     m = episode_metrics(from_block("e1", s))
     assert (m["triggers"], m["correct_triggers"], m["appearance_events"], m["triggered_events"]) == (3, 2, 3, 2)
+
+
+DENSE = ("couch", "lamp", "bed", "plant")  # a stand-in for the dense vocabulary: every category asked
+
+
+def test_dense_on_demand_fires_for_the_instruction_query_not_for_any_category():
+    g, obs = _setup()
+    ids = obs.instance_ids.copy()
+    ids[ids == 1] = -1  # only the lamp (no landmark) in view
+    lamp_only = replace(obs, instance_ids=ids)
+    r = g.step(0, 0, lamp_only, DENSE, ("couch",), ("couch",), ("couch",))
+    assert not r.fired and r.reason == "active landmark not judged visible" and r.visible == (3,)
+    r = g.step(1, 1, obs, DENSE, ("couch",), ("couch",), ("couch",))
+    # fired for the couch; the call prompts every category and grounds the lamp too
+    assert r.fired and r.relevant == (1,) and r.segments == 2 and (r.labels, r.decoder_passes) == (4, 4)
+    # the old reading (the trigger judged every dense label) fires on the lamp alone
+    g_old, _ = _setup()
+    assert g_old.step(0, 0, lamp_only, DENSE, ("couch",), ("couch",)).fired
+
+
+def test_dense_on_demand_cooldown_is_per_instruction_query_and_restarts_with_a_new_one():
+    subs = (SubInstruction("Walk to the couch.", ("couch",), ("1",)), SubInstruction("Stop at the bed.", ("bed",), ("2",)))
+    g, obs = _grounding((2, "bed"), subs, reliable_count=5)  # nothing becomes reliable: only the cooldown holds it
+    assert g.step(0, 0, obs, DENSE, ("couch",), ("couch",), ("couch",)).fired
+    r = g.step(1, 1, obs, DENSE, ("couch",), ("couch",), ("couch",))
+    assert not r.fired and r.reason == "cooldown: last grounding at decision 0"
+    r = g.step(2, 2, obs, DENSE, ("bed",), ("bed",), ("bed",))  # the next sub-goal: a new query, no cooldown
+    assert r.fired and r.relevant == (2,)
+    # the old reading: one query for the whole episode, so the cooldown stays on at the new sub-goal
+    g_old, obs = _grounding((2, "bed"), subs, reliable_count=5)
+    g_old.step(0, 0, obs, DENSE, ("couch",), ("couch",))
+    g_old.step(1, 1, obs, DENSE, ("couch",), ("couch",))
+    assert not g_old.step(2, 2, obs, DENSE, ("bed",), ("bed",)).fired
