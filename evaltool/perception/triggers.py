@@ -8,6 +8,10 @@
   A new query (the next sub-goal's landmark) starts without a cooldown.
 
 The ``continuous`` schedule fires at every decision (:class:`AlwaysTrigger`, not registered).
+
+A trigger's query is the labels it watches: under the on-demand schedule the instruction's landmark
+query, whatever the scope asks the segmenter for (the dense scope prompts every category, but fires only
+for something new of the instruction's query; docs/perception.md, "Dense scope and the on-demand schedule").
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ class TriggerInput:
 
     Attributes:
         index: decision index (0-based).
-        query: the landmark query (labels).
+        query: the labels the trigger watches (the instruction's landmark query; never the dense vocabulary
+            under the on-demand schedule).
         judged: label -> judged visible (the visibility judgement), for triggers that need it.
         reliable: label -> M_S holds a reliable entry of it.
     """
