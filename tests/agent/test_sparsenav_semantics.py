@@ -76,13 +76,17 @@ def test_landmarks_are_drawn_on_the_bev(instruction_run, tiny_bench):
     assert not np.array_equal(hooks.bevs[later[0]], plain_hooks.bevs[later[0]])
 
 
-def test_dense_scope_makes_more_segmentation_calls_than_instruction(instruction_run, tiny_bench):
+def test_dense_scope_prompts_every_category_and_fires_for_the_instruction_query(instruction_run, tiny_bench):
     out_i, _, _ = instruction_run
     out_d, hooks, _ = _episode(tiny_bench, {"semantic_scope": "dense"})
-    calls_i = out_i.stats["perception"]["segmentation_calls"]
-    calls_d = out_d.stats["perception"]["segmentation_calls"]
-    assert calls_d > calls_i, (calls_d, calls_i)
+    p_i, p_d = out_i.stats["perception"], out_d.stats["perception"]
     assert len(hooks.records[0]["query"]) == 35  # the catalogue's vocabulary
+    assert p_d["segmentation_calls"] >= 1 and p_d["decoder_passes"] == 35 * p_d["segmentation_calls"] > p_i["decoder_passes"]
+    fired = [r for r in hooks.records if r["fired"]]
+    # on demand it fires for something new of the instruction's query, never for another category in view
+    for r in fired:
+        named = set(r["reason"].split(": ", 1)[1].split(", "))
+        assert named <= set(r["active"]) | set(r["lookahead"]), r["reason"]
 
 
 def test_scope_none_has_no_perception_block(tiny_bench):
