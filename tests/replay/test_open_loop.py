@@ -55,16 +55,17 @@ def test_replay_with_the_recorded_strategy_reproduces_triggers_segmentation_and_
     assert any("privileged ground truth" in n for n in result.notes) and any(n.startswith("open loop") for n in result.notes)
 
 
-def test_dense_scope_segments_more_and_loses_precision_on_a_hand_checked_episode(recorded_run):
+def test_dense_on_demand_fires_for_the_instruction_query_on_a_hand_checked_episode(recorded_run):
     """Episode 1 ("... approach the cabinet ..."): with the instruction scope the query is the active
     cabinet and, looked ahead (the rules manager), the next sub-goal's rug; the trigger fires once, at
     decision 2, when rug 0 enters view, and its cooldown covers decision 4, where cabinet 7 appears.
     The paper's definition: the rug is the look-ahead sub-goal's, not relevant to the active one, so the
     trigger at 2 is wrong (P = 0/1) and the one appearance event (cabinet 7 at 4) gets no call (R = 0/1).
     The per-decision variant counts the rug and every decision with an unlocalized landmark in view
-    (2, 3, 4): P = 1/1, R = 1/3. With the dense scope it fires at decision 0 (a judged shoe rack) and
-    decision 2 (couch, tv, ...), and its cooldown then covers decision 4: two calls, P = 0/2, R = 0/1
-    (per decision: 1/2 and 1/3)."""
+    (2, 3, 4): P = 1/1, R = 1/3. With the dense scope the on-demand trigger watches the same instruction
+    query, so it fires where the instruction scope does (decision 2, for the rug; the shoe rack judged
+    visible at decision 0 is no label of the instruction and fires nothing) and its cooldown covers
+    decision 4 alike: one call, prompting all 35 categories, P = 0/1, R = 0/1 (per decision: 1/1, 1/3)."""
     run, _ = recorded_run
     inst = _strategy({"policy_config": RECORDED}, "instruction")
     dense = _strategy({"policy_config": {**RECORDED, "semantic_scope": "dense"}}, "dense")
@@ -73,14 +74,16 @@ def test_dense_scope_segments_more_and_loses_precision_on_a_hand_checked_episode
     assert [p["decision"] for p in i["perception"] if p["fired"]] == [2] and i["perception"][2]["visible"] == [0]
     assert i["perception"][2]["query"] == ["cabinet", "rug"] and i["perception"][2]["active"] == ["cabinet"]
     assert [p["relevant"] for p in i["perception"]] == [[], [], [], [], [7], []]
-    assert [p["decision"] for p in d["perception"] if p["fired"]] == [0, 2]
-    assert d["segmentation"]["calls"] == 2 > i["segmentation"]["calls"] == 1
+    assert [p["decision"] for p in d["perception"] if p["fired"]] == [2]
+    assert d["perception"][0]["reason"] == "active landmark not judged visible"
+    assert d["segmentation"]["calls"] == i["segmentation"]["calls"] == 1
+    assert len(d["perception"][2]["query"]) == 35 and i["perception"][2]["query"] == ["cabinet", "rug"]
     ti, td = i["triggers"], d["triggers"]
     assert (ti["triggers"], ti["correct_triggers"], ti["appearance_events"], ti["triggered_events"]) == (1, 0, 1, 0)
     assert (ti["precision"], ti["recall"]) == (0.0, 0.0)
     assert (ti["precision_per_decision"], ti["recall_per_decision"]) == (1.0, pytest.approx(1 / 3))
-    assert (td["triggers"], td["correct_triggers"], td["appearance_events"], td["triggered_events"]) == (2, 0, 1, 0)
-    assert (td["precision_per_decision"], td["recall_per_decision"]) == (0.5, pytest.approx(1 / 3))
+    assert (td["triggers"], td["correct_triggers"], td["appearance_events"], td["triggered_events"]) == (1, 0, 1, 0)
+    assert (td["precision_per_decision"], td["recall_per_decision"]) == (1.0, pytest.approx(1 / 3))
     assert d["agreement"]["share_by_target"] == 1.0  # the oracle's choices do not depend on the memory
 
 
