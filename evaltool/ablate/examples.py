@@ -25,7 +25,7 @@ class _Capture(EpisodeHooks):
     def on_decision(self, index, *, candidates, candidate_id, rationale, target=None, stop=False,
                     decision_maker="", bev=None, **_) -> None:
         if bev is not None:
-            self.frames.append((index, "stop" if stop else f"candidate {candidate_id}", np.asarray(bev())))
+            self.frames.append((index, "stop" if stop else "no candidate chosen" if candidate_id is None else f"candidate {candidate_id}", np.asarray(bev())))
 
 
 def rerun_first_episode(state):

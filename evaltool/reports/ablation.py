@@ -24,6 +24,7 @@ import numpy as np
 
 from evaltool.errors import DataError
 from evaltool.reports import stats
+from evaltool.reports.standins import StandInLegend
 
 #: metrics of the per-episode rows that the scorer does not compute (the perception work writes
 #: them into the row, or the row's ``stats``): name -> (unit, is_rate, higher_is_better)
@@ -220,6 +221,13 @@ class Cell:
     mcnemar: stats.McNemar | None = None
     failures: Counter = field(default_factory=Counter)
     note: str = ""
+    #: why the cell's axis is not measured by its run (the decision maker reads none of the settings
+    #: that make it this row): the cell then shows this text, no numbers and no comparison
+    unmeasurable: str | None = None
+
+    @property
+    def measured(self) -> bool:
+        return self.run is not None and self.unmeasurable is None
 
 
 def fill_cell(cell: Cell, default: RunData | None, *, n_boot: int = stats.N_BOOT) -> None:
@@ -227,6 +235,8 @@ def fill_cell(cell: Cell, default: RunData | None, *, n_boot: int = stats.N_BOOT
     run = cell.run
     assert run is not None
     cell.n = len(run.rows)
+    if cell.unmeasurable:
+        return
     for m in cell.metrics:
         cell.values[m], cell.ci95[m], _ = aggregate(list(run.rows.values()), m, n_boot=n_boot)
         if default is not None and m not in POOLED:  # paired per-episode differences of mean metrics
@@ -268,6 +278,46 @@ class TableReport:
     def stand_ins(self) -> list[str]:
         return sorted({s for c in self.cells.values() if c.run for s in c.run.stand_ins})
 
+    def row_stand_ins(self, row: str) -> list[str]:
+        """The stand-ins of the row's runs (every split), in their manifest order."""
+        out: list[str] = []
+        for s, _ in self.splits:
+            c = self.cells[(row, s)]
+            out += [x for x in (c.run.stand_ins if c.run else ()) if x not in out]
+        return out
+
+    def legend(self) -> StandInLegend:
+        return StandInLegend(self.row_stand_ins(r) for r in self.rows)
+
+    def row_notes(self) -> list[tuple[str, str]]:
+        """(row, note) for every row whose table entry has a ``note:``."""
+        return [(r, note) for r in self.rows if (note := next((c.note for s, _ in self.splits
+                                                                if (c := self.cells[(r, s)]).note), ""))]
+
+    def unmeasurable(self) -> list[tuple[str, str, str]]:
+        """(row, split, reason) of every cell whose axis its run cannot measure."""
+        return [(r, s, c.unmeasurable) for r in self.rows for s, _ in self.splits
+                if (c := self.cells[(r, s)]).unmeasurable]
+
+
+#: what the paper ran for its values (its evaluation section: "All experiments, including benchmark
+#: evaluation, ablations, and real-robot deployment, use GPT-5 as the VLM"; Val-Unseen splits), by a
+#: word of our benchmark's name
+PAPER_BENCHMARKS = {"rxr": "RxR-CE", "r2r": "R2R-CE"}
+PAPER_VLM = "GPT-5"
+
+
+def paper_ran(split: str) -> str:
+    """What the paper ran for the values beside our ``split`` ("R2R-CE, GPT-5")."""
+    bench = split.split("/")[0].lower()
+    ran = next((v for k, v in PAPER_BENCHMARKS.items() if k in bench), None)
+    return f"{ran + ', ' if ran else ''}{PAPER_VLM}"
+
+
+def paper_header(split: str, metric: str) -> str:
+    """The head of a paper column: the metric and what the paper ran ("SR, paper (R2R-CE, GPT-5)")."""
+    return f"{metric_label(metric)}, paper ({paper_ran(split)})"
+
 
 def build_table(tid: str, title: str, default: str, splits: list[tuple[str, tuple[str, ...]]], rows: list[str],
                 cells: dict[tuple[str, str], Cell], *, paper_source: str = "", notes: Sequence[str] = (),
@@ -300,29 +350,47 @@ def paired_text(c: Cell, m: str) -> str:
     return f"Δ{metric_label(m)} {fmt_value(m, d.mean, signed=True)}{ci}, {test.text()}"
 
 
+def _value_text(c: Cell, m: str) -> str:
+    if c.run is None:
+        return "MISSING"
+    if c.unmeasurable:
+        return c.unmeasurable
+    return f"{fmt_value(m, c.values.get(m))} {_ci_text(m, c.ci95.get(m))}".strip()
+
+
 def format_markdown(t: TableReport) -> str:
     cols = _columns(t)
     multi = len(t.splits) > 1
     head = ["row", "episodes"] + [f"{(s + ' ') if multi else ''}{metric_label(m)} {'↑' if metric_info(m)[2] else '↓'}"
                                   for s, m in cols]
-    head += [f"{(s + ' ') if multi else ''}{metric_label(m)} (paper)" for s, m in cols]
+    head += [f"{(s + ' ') if multi else ''}{paper_header(s, m)}" for s, m in cols]
+    head.insert(2, "stand-ins")
+    legend = t.legend()
     lines = [f"## {t.title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in t.rows:
         cs = [t.cells[(r, s)] for s, _ in t.splits]
         name = r + (" (default)" if r == t.default else "")
+        marks = legend.marks(t.row_stand_ins(r)) if any(c.run for c in cs) else "–"
         if all(c.run is None for c in cs):
-            lines.append(f"| {name} | MISSING | " + " | ".join(["–"] * len(cols)) + " | "
+            lines.append(f"| {name} | MISSING | {marks} | " + " | ".join(["–"] * len(cols)) + " | "
                          + " | ".join(fmt_value(m, t.cells[(r, s)].paper.get(m)) for s, m in cols) + " |")
             continue
         n = "/".join(str(c.n) if c.run else "MISSING" for c in cs)
-        vals = []
-        for s, m in cols:
-            c = t.cells[(r, s)]
-            vals.append("MISSING" if c.run is None else f"{fmt_value(m, c.values.get(m))} {_ci_text(m, c.ci95.get(m))}".strip())
+        vals = [_value_text(t.cells[(r, s)], m) for s, m in cols]
         paper = [fmt_value(m, t.cells[(r, s)].paper.get(m)) for s, m in cols]
-        lines.append("| " + " | ".join([name, n, *vals, *paper]) + " |")
+        lines.append("| " + " | ".join([name, n, marks, *vals, *paper]) + " |")
     lines += ["", f"Rates in %, distances in m; 95% bootstrap CI in brackets (episodes resampled, {t.n_boot} draws, "
               "seed 0; none from fewer than 2 episodes)."]
+    if legend:
+        lines += ["", "**Stand-ins** (column `stand-ins`: what in the row's runs is not the real component):"]
+        lines += [f"- {x}" for x in legend.lines()]
+    unm = t.unmeasurable()
+    if unm:
+        lines += ["", "**Not measurable** (the row's run is another row's: its decision maker reads none of the "
+                  "settings that make this row; run the table with a maker that reads them, docs/ablations.md):"]
+        lines += [f"- {r}{f' ({s})' if multi else ''}: {why}" for r, s, why in unm]
+    if t.row_notes():
+        lines += ["", "**Row notes:**"] + [f"- {r}: {note}" for r, note in t.row_notes()]
     missing = [(r, s, t.cells[(r, s)].missing) for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing]
     if missing:
         lines += ["", "**MISSING rows** (a component or field of the shared vocabulary that the code does not have yet):"]
@@ -344,13 +412,10 @@ def format_markdown(t: TableReport) -> str:
     for r in t.rows:
         for s, _ in t.splits:
             c = t.cells[(r, s)]
-            if c.run is not None:
+            if c.measured:
                 lines.append(f"| {r} | {s} | " + " | ".join(str(c.failures.get(f, 0)) for f in FAILURES) + " |")
     if t.paper_source:
-        lines += ["", f"(paper) columns: {t.paper_source}. Reported by the paper, not measured here; never a target."]
-    si = t.stand_ins()
-    if si:
-        lines += ["", "Stand-ins in these runs: " + "; ".join(si)]
+        lines += ["", f"paper columns: {t.paper_source}. Reported by the paper, not measured here; never a target."]
     lines += [f"- {n}" for n in t.notes]
     return "\n".join(lines) + "\n"
 
@@ -359,21 +424,28 @@ def csv_rows(t: TableReport) -> list[list[Any]]:
     """The CSV's rows (header first): one line per (row, split, metric), numbers as plain floats."""
     out: list[list[Any]] = [["row", "split", "metric", "status", "episodes", "value", "ci95_lo", "ci95_hi", "paper",
                              "diff_vs_default", "diff_ci95_lo", "diff_ci95_hi", "mcnemar_p", "missing_reason",
-                             "test", "p_value", "distinguishable"]]
+                             "test", "p_value", "distinguishable", "stand_ins", "stand_ins_text", "not_measurable",
+                             "paper_ran", "row_note"]]
+    legend = t.legend()
     for r in t.rows:
+        si = t.row_stand_ins(r)
         for s, ms in t.splits:
             c = t.cells[(r, s)]
+            status = ("missing" if c.run is None else "not measurable" if c.unmeasurable
+                      else "default" if r == t.default else "ok")
             for m in ms:
                 d = c.diff.get(m)
                 dci = d.ci95 if d else None
                 test = c.tests.get(m)
                 ci = c.ci95.get(m)
-                out.append([r, s, m, "missing" if c.run is None else ("default" if r == t.default else "ok"),
+                out.append([r, s, m, status,
                             c.n if c.run else "", _num(c.values.get(m)), _num(ci[0] if ci else None),
                             _num(ci[1] if ci else None), _num(c.paper.get(m)), _num(d.mean if d else None),
                             _num(dci[0] if dci else None), _num(dci[1] if dci else None),
                             _num(c.mcnemar.p if (m == "sr" and c.mcnemar) else None), c.missing or "",
-                            test.name if test else "", _num(test.p if test else None), test.verdict if test else ""])
+                            test.name if test else "", _num(test.p if test else None), test.verdict if test else "",
+                            legend.marks(si) if c.run else "", "; ".join(si), c.unmeasurable or "",
+                            paper_ran(s), c.note])
     return out
 
 
@@ -395,7 +467,7 @@ def format_failures_csv(t: TableReport) -> str:
     for r in t.rows:
         for s, _ in t.splits:
             c = t.cells[(r, s)]
-            if c.run is not None:
+            if c.measured:
                 w.writerow([r, s, c.n, *[c.failures.get(f, 0) for f in FAILURES]])
     return buf.getvalue()
 
@@ -415,30 +487,34 @@ def format_latex(t: TableReport) -> str:
     value with its CI, then the paper's value in its own column."""
     cols = _columns(t)
     multi = len(t.splits) > 1
-    spec = "l" + "r" + "rr" * len(cols)
+    spec = "l" + "r" + "l" + "rr" * len(cols)
+    legend = t.legend()
     lines = [r"\begin{table}[t]", r"\centering", r"\begin{tabular}{" + spec + "}", r"\toprule"]
     if multi:
         groups = " & ".join(rf"\multicolumn{{{2 * len(ms)}}}{{c}}{{{tex(s)}}}" for s, ms in t.splits)
-        lines.append(r" & & " + groups + r" \\")
-        start = 3
+        lines.append(r" & & & " + groups + r" \\")
+        start = 4
         rules = []
         for _, ms in t.splits:
             rules.append(rf"\cmidrule(lr){{{start}-{start + 2 * len(ms) - 1}}}")
             start += 2 * len(ms)
         lines.append(" ".join(rules))
-    head = ["Row", "$n$"]
-    for _, m in cols:
+    head = ["Row", "$n$", "Stand-ins"]
+    for s, m in cols:
         arrow = r"$\uparrow$" if metric_info(m)[2] else r"$\downarrow$"
-        head += [f"{tex(metric_label(m))} {arrow}", f"{tex(metric_label(m))} (paper)"]
+        head += [f"{tex(metric_label(m))} {arrow}", tex(paper_header(s, m))]
     lines += [" & ".join(head) + r" \\", r"\midrule"]
     for r in t.rows:
         cs = [t.cells[(r, s)] for s, _ in t.splits]
         n = "/".join(str(c.n) if c.run else "--" for c in cs)
-        cells = [tex(r) + (" (default)" if r == t.default else ""), n]
+        cells = [tex(r) + (" (default)" if r == t.default else ""), n,
+                 tex(legend.marks(t.row_stand_ins(r))) if any(c.run for c in cs) else "--"]
         for s, m in cols:
             c = t.cells[(r, s)]
             if c.run is None:
                 cells.append(r"\textit{missing}")
+            elif c.unmeasurable:
+                cells.append(r"\textit{" + tex(c.unmeasurable) + "}")
             else:
                 ci = c.ci95.get(m)
                 cells.append(tex(fmt_value(m, c.values.get(m))) + (rf" {{\scriptsize [{tex(fmt_value(m, ci[0]))}, "
@@ -450,8 +526,12 @@ def format_latex(t: TableReport) -> str:
     missing = sorted({r for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing})
     if missing:
         cap += " Missing rows (component not implemented yet): " + ", ".join(tex(m) for m in missing) + "."
-    si = t.stand_ins()
-    if si:
-        cap += " Stand-ins: " + tex("; ".join(si)) + "."
+    if legend:
+        cap += " Stand-ins per row: " + tex("; ".join(legend.lines())) + "."
+    unm = sorted({why for _, _, why in t.unmeasurable()})
+    if unm:
+        cap += " Rows marked " + tex("; ".join(unm)) + ": their run is another row's, equal by construction."
+    if t.row_notes():
+        cap += " Row notes: " + tex("; ".join(f"{r}: {note}" for r, note in t.row_notes())) + "."
     lines += [r"\caption{" + cap + "}", rf"\label{{tab:{''.join(ch if ch.isalnum() else '-' for ch in t.id)}}}", r"\end{table}"]
     return "\n".join(lines) + "\n"

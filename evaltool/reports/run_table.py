@@ -25,6 +25,7 @@ from typing import Any
 from evaltool.errors import ConfigError, DataError
 from evaltool.metrics.registry import METRICS
 from evaltool.reports.score_format import arrow, label, tex_escape
+from evaltool.reports.standins import StandInLegend
 from evaltool.reports.summary_file import read_summary
 
 RESULT_FILE = "summary.json"
@@ -227,10 +228,11 @@ def _cell(name: str, value: float | None, ci: tuple[float | None, float | None] 
 
 def table_rows(rows: Sequence[RunRow], metrics: Sequence[str], *, with_ci: bool = True) -> tuple[list[str], list[list[str]]]:
     refs = sorted({k for r in rows for k in r.reference})
-    head = ["run", "episodes"] + [f"{label(m)} {arrow(m)}" for m in metrics] + [f"{label(m)} (paper)" for m in refs]
+    legend = StandInLegend(r.stand_ins for r in rows)
+    head = ["run", "episodes", "stand-ins"] + [f"{label(m)} {arrow(m)}" for m in metrics] + [f"{label(m)} (paper)" for m in refs]
     body = []
     for r in rows:
-        cells = [r.name, str(r.episodes)]
+        cells = [r.name, str(r.episodes), legend.marks(r.stand_ins)]
         cells += [_cell(m, r.metrics.get(m), r.ci95.get(m), with_ci) for m in metrics]
         cells += [_cell(m, r.reference.get(m), None, False) for m in refs]
         body.append(cells)
@@ -249,16 +251,16 @@ def format_run_table(
     d = rows[0].definition
     caption = (f"{title + ': ' if title else ''}distance {d['distance']}, dtw {d['dtw']}; rates in %, "
                + interval_note(rows, metrics, n_boot))
-    stand_ins = sorted({s for r in rows for s in r.stand_ins})
-    notes = [caption] + ([f"stand-ins: {'; '.join(stand_ins)}"] if stand_ins else [])
+    legend = StandInLegend(r.stand_ins for r in rows)
+    notes = [caption] + ([f"stand-ins (column stand-ins): {'; '.join(legend.lines())}"] if legend else [])
     if reference_source:
         notes.append(f"(paper) columns: {reference_source}; reported values, not measured here")
     if fmt == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["run", "episodes", *metrics, *[f"{m}_ci95_lo" for m in metrics], *[f"{m}_ci95_hi" for m in metrics]])
+        w.writerow(["run", "episodes", "stand_ins", *metrics, *[f"{m}_ci95_lo" for m in metrics], *[f"{m}_ci95_hi" for m in metrics]])
         for r in rows:
-            w.writerow([r.name, r.episodes, *[r.metrics.get(m) for m in metrics],
+            w.writerow([r.name, r.episodes, "; ".join(r.stand_ins), *[r.metrics.get(m) for m in metrics],
                         *[r.ci95.get(m, (None, None))[0] for m in metrics], *[r.ci95.get(m, (None, None))[1] for m in metrics]])
         return buf.getvalue().rstrip("\n")
     if fmt == "tex":

@@ -60,7 +60,7 @@ def test_latex_is_well_formed_and_equals_the_csv(tmp_path):
         name = cells[0].replace(" (default)", "").replace(r"\_", "_")
         for k, metric in enumerate(("sr", "spl", "ne")):
             rec = next(r for r in rows if r["row"] == name and r["metric"] == metric)
-            shown = cells[2 + 2 * k]
+            shown = cells[3 + 2 * k]  # row, n, stand-ins, then (ours, paper) per metric
             if rec["status"] == "missing":
                 assert "missing" in shown
                 continue
@@ -68,7 +68,7 @@ def test_latex_is_well_formed_and_equals_the_csv(tmp_path):
             nums = [float(x) for x in re.findall(r"-?\d+\.\d+", shown)]
             want = [float(rec[c]) * scale for c in ("value", "ci95_lo", "ci95_hi")]
             assert nums == pytest.approx(want, abs=0.051 if scale == 100 else 0.0051)
-            paper = cells[3 + 2 * k]
+            paper = cells[4 + 2 * k]
             assert (paper == "--") == (rec["paper"] == "")
 
 
@@ -152,7 +152,7 @@ def test_too_few_episodes_is_never_distinguishable(tmp_path, n):
     assert sr["distinguishable"] == "too few episodes"
     if n == 1:  # a single episode has no interval: no brackets, empty CSV cells
         assert sr["ci95_lo"] == "" and sr["diff_ci95_lo"] == ""
-        assert "| other_row | 1 | 0.0 | 0.0 | 4.00 |" in md and "ΔSR -100.0, exact" in line
+        assert "| other_row | 1 | S1 | 0.0 | 0.0 | 4.00 |" in md and "ΔSR -100.0, exact" in line
 
 
 def test_a_rejecting_test_is_distinguishable_and_named_in_every_format(tmp_path):

@@ -27,11 +27,12 @@ def test_table_shows_measured_values_with_direction_and_ci(tmp_path):
     rows = [load_run(a, label_key="policy.name"), load_run(b, label_key="policy.name")]
     assert rows[0].metrics["sr"] == 0.5 and rows[1].metrics["sr"] == 0.75
     md = format_run_table(rows, ["sr", "ne"], "md")
-    assert "| run | episodes | SR ↑ | NE ↓ |" in md
-    assert "| x | 4 | 50.0 [" in md and "| y | 4 | 75.0 [" in md
-    assert "stand-ins: oracle decisions" in md
+    assert "| run | episodes | stand-ins | SR ↑ | NE ↓ |" in md
+    # each run its own stand-ins: x used the oracle (S1), y none
+    assert "| x | 4 | S1 | 50.0 [" in md and "| y | 4 | none | 75.0 [" in md
+    assert "stand-ins (column stand-ins): S1: oracle decisions" in md
     csv_text = format_run_table(rows, ["sr"], "csv")
-    assert csv_text.splitlines()[1].startswith("x,4,0.5,")
+    assert csv_text.splitlines()[1].startswith("x,4,oracle decisions,0.5,")
     assert r"SR $\uparrow$" in format_run_table(rows, ["sr"], "tex")
 
 
@@ -55,8 +56,8 @@ def test_reference_values_get_their_own_labelled_column(tmp_path):
     ref.write_text("source: the paper\nrows:\n  frontier: {sr: 0.352}\n")
     source, values = load_reference(ref)
     md = format_run_table(attach_reference([load_run(a)], values), ["sr"], "md", reference_source=source)
-    assert "| run | episodes | SR ↑ | SR (paper) |" in md
-    assert "| frontier | 4 | 50.0 [" in md and "| 35.2 |" in md
+    assert "| run | episodes | stand-ins | SR ↑ | SR (paper) |" in md
+    assert "| frontier | 4 | none | 50.0 [" in md and "| 35.2 |" in md
     assert "(paper) columns: the paper; reported values, not measured here" in md
     ref.write_text("source: x\nrows:\n  frontier: {sr: 35.2}\n")
     with pytest.raises(DataError, match="rates as fractions"):
