@@ -77,6 +77,12 @@ class Policy(ABC):
         that differ only in them are one run."""
         return {}
 
+    def unmeasured_text(self, fields) -> str:
+        """What a table cell says for a row whose axis is only ``fields`` of :meth:`unread_config`:
+        the row's run is another row's, so its numbers would measure nothing of its own."""
+        unread = self.unread_config()
+        return "not measurable: " + "; ".join(sorted({unread[f] for f in fields if f in unread}))
+
     def frame_stride(self, preset) -> int:
         """k > 1: between decisions the policy reads only every k-th depth pixel along both axes (no
         instance ids, no RGB), so the runner may hand it sparse frames (``SimEnv(frame_stride=k)``)
@@ -113,6 +119,6 @@ POLICIES: Registry[type[Policy]] = Registry("policy")
 def make_policy(name: str, config: Mapping[str, Any] | Any = None, *, path=None) -> Policy:
     """A policy by name; ``config`` is its ``Config`` instance or a mapping validated against it."""
     cls = POLICIES.get(name)
-    if config is None or isinstance(config, cls.Config):
+    if config is None or not isinstance(config, Mapping):  # a Config instance (a parent's too: the class checks it)
         return cls(config)
     return cls(build_dataclass(cls.Config, config, path=path, where="policy_config"))

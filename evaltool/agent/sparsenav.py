@@ -52,7 +52,13 @@ VISIBILITY_JUDGES = ("stand-in", "vlm")
 
 @dataclass(frozen=True)
 class SparseNavConfig:
-    """Attributes:
+    """The defaults are the SparseNav default of the ablation tables
+    (``evaltool/ablate/tables/bases/sparsenav.yaml``, less its speed choice ``depth_stride: 2``):
+    non-privileged ``language-rules`` decisions, instruction-scope grounding on the on-demand
+    sub-instruction trigger, E_t of 3 frames. The privileged oracle variant is ``sparsenav-oracle``
+    (:class:`SparseNavOracleConfig`).
+
+    Attributes:
     candidate_set: the candidate-set axis, a name of ``CANDIDATE_SETS`` (``frontier``, ``local``,
         ``frontier+front``, ``frontier+front+sides``).
     decision_maker: a name of ``DECISION_MAKERS``.
@@ -98,14 +104,14 @@ class SparseNavConfig:
     """
 
     candidate_set: str = "frontier+front+sides"
-    decision_maker: str = "oracle"
+    decision_maker: str = "language-rules"
     decision_maker_config: Any = None
     instruction_manager: str = "rules"
     instruction_mode: str = "subinstructions"
     progress_tracking: bool = True
-    frame_memory: int = 1
+    frame_memory: int = 3
     landmark_memory: bool = True
-    semantic_scope: str = "none"
+    semantic_scope: str = "instruction"
     schedule: str = "on-demand"
     trigger: str = "subinstruction"
     trigger_config: Any = None
@@ -426,6 +432,14 @@ class SparseNavPolicy(Policy):
             out["frame_memory"] = f"the {cfg.decision_maker} decision maker reads no frames of E_t"
         return out
 
+    #: the settings that reach the maker only as images (the BEV render, the RGB frames of E_t)
+    IMAGE_FIELDS = frozenset({"bev_view", "bev_size", "frame_memory"})
+
+    def unmeasured_text(self, fields) -> str:
+        if set(fields) <= self.IMAGE_FIELDS:
+            return f"not measurable with decision maker {self.config.decision_maker} (reads no image)"
+        return super().unmeasured_text(fields)
+
     def frame_stride(self, preset) -> int:
         """The map's depth stride for the preset's camera, unless something reads whole frames between
         decisions (RGB for a maker or segmenter): the frame memory E_t then needs full frames."""
@@ -534,13 +548,24 @@ class SparseNavPolicy(Policy):
         return EpisodeOutcome("step-limit", index, ep.outcome_stats())
 
 
+@dataclass(frozen=True)
+class SparseNavOracleConfig(SparseNavConfig):
+    """``sparsenav-oracle``'s defaults: the privileged oracle decision maker and no semantics (the
+    geometry's upper bound with a perfect chooser); every other field as :class:`SparseNavConfig`."""
+
+    decision_maker: str = "oracle"
+    semantic_scope: str = "none"
+    frame_memory: int = 1
+
+
 class SparseNavOraclePolicy(SparseNavPolicy):
     """``sparsenav-oracle``: the loop with the privileged oracle decision maker."""
 
     name = "sparsenav-oracle"
+    Config = SparseNavOracleConfig
 
     def __init__(self, config: SparseNavConfig | None = None):
-        cfg = config or SparseNavConfig()
+        cfg = config or SparseNavOracleConfig()
         if cfg.decision_maker != "oracle":
             raise ConfigError(f"policy sparsenav-oracle runs the oracle decision maker, not {cfg.decision_maker!r}; "
                               "use policy sparsenav to pick another")

@@ -40,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
     require("sim", "evaltool run")
     from evaltool.reports.score_format import format_result
+    from evaltool.reports.standins import stand_in_lines
     from evaltool.runs.config import load_run_config
     from evaltool.runs.runner import run_benchmark
 
@@ -78,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
             bar.close()
     print(format_result(result.summary, "table"))
     print(f"run folder: {result.out_dir} ({result.completed} completed, {result.failed} failed, {result.seconds:.1f} s)")
+    print("\n".join(stand_in_lines([("", result.stand_ins)])))
     for warning in result.warnings:  # the run did not measure what was asked (e.g. every VLM decision a fallback's)
         print(f"evaltool run: warning: {warning}", file=sys.stderr)
     return 1 if result.warnings else 0

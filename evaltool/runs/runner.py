@@ -45,6 +45,7 @@ class RunResult:
     failed: int
     seconds: float
     warnings: tuple[str, ...] = ()
+    stand_ins: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -392,7 +393,7 @@ def _run_benchmark(cfg: RunConfig, progress, resume: bool) -> RunResult:
             folder.write_manifest(manifest)
             folder.close()
     return RunResult(out, summary, manifest["counts"]["completed"], manifest["counts"]["failed"], manifest["seconds"],
-                     tuple(manifest.get("warnings", ())))
+                     tuple(manifest.get("warnings", ())), tuple(manifest.get("stand_ins") or ()))
 
 
 def _add_usage(manifest: dict[str, Any], stats: dict[str, Any]) -> None:

@@ -128,7 +128,7 @@ def test_configs_are_validated():
     ({"memory": {"radius": 1}}, "unknown key 'policy_config.memory.radius'"),
     ({"visibility": {"miss_rate": 1.5}}, "visibility.miss_rate = 1.5"),
     ({"visibility": {"min_pixels": 0}}, "visibility.min_pixels = 0"),
-    ({"decision_maker_config": {"progress_radius": -1}}, "progress_radius = -1"),
+    ({"decision_maker": "oracle", "decision_maker_config": {"progress_radius": -1}}, "progress_radius = -1"),
 ])
 def test_perception_config_fields_are_validated(override, message):
     with pytest.raises((ConfigError, RegistryError), match=message):
@@ -187,3 +187,28 @@ def test_depth_stride_sets_only_the_stride_of_the_preset_derived_map():
             make_policy("sparsenav", {"depth_stride": bad})
     with pytest.raises(ConfigError, match="set map.depth_stride instead"):
         make_policy("sparsenav", {"depth_stride": 2, "map": {"depth_stride": 1}})
+
+
+def test_sparsenav_defaults_are_the_tables_sparsenav_default():
+    """``sparsenav`` with no config is the base every ablation table starts from (less its speed
+    choice ``depth_stride``); the privileged oracle is asked for by name."""
+    from pathlib import Path
+
+    import yaml
+
+    import evaltool.ablate
+
+    base = yaml.safe_load((Path(evaltool.ablate.__file__).parent / "tables/bases/sparsenav.yaml").read_text())
+    assert base["policy"] == "sparsenav"
+    d = make_policy("sparsenav").describe()
+    for key, value in base["policy_config"].items():
+        if key != "depth_stride":
+            assert d["config"][key] == value, key
+    assert d["decision_maker"] == "language-rules" and not DECISION_MAKERS.get("language-rules").privileged
+    assert not any("oracle (geodesic" in s for s in d["stand_ins"])
+    o = make_policy("sparsenav-oracle").describe()
+    assert (o["decision_maker"], o["semantic_scope"]) == ("oracle", "none")
+    # a plain SparseNavConfig naming the oracle still builds the oracle variant
+    assert make_policy("sparsenav-oracle", SparseNavConfig(decision_maker="oracle")).config.decision_maker == "oracle"
+    with pytest.raises(ConfigError, match="runs the oracle decision maker, not 'language-rules'"):
+        make_policy("sparsenav-oracle", SparseNavConfig())

@@ -96,7 +96,7 @@ def test_another_candidate_set_diverges_and_says_where(recorded_run):
 
 def test_geometry_only_replay_needs_no_scene_and_a_privileged_maker_does(recorded_run, tmp_path):
     run, _ = recorded_run
-    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front", "semantic_scope": "none"}}, "geo")
     res = replay_logs([run / "episodes" / "1.mcap"], [geo], ReplayOptions(scenes_root=str(tmp_path / "nowhere")))
     row = res.rows[0]
     assert not res.failed and row["agreement"] is None and row["frames"] > 0
@@ -162,7 +162,7 @@ def test_imported_robot_log_without_truth_gives_counts_and_a_no_truth_note(reals
                                                             "decision_maker_config": {"log_dir": "."}}}, "oracle-seg")
     res = replay_logs([realsense_log], [inst])  # the oracle segmenter needs the log's truth
     assert len(res.failed) == 1 and "need the log's ground truth" in res.failed[0]["error"]
-    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front", "semantic_scope": "none"}}, "geo")
     res = replay_logs([realsense_log], [geo])
     row = res.rows[0]
     assert row["status"] == "ok" and row["frames"] == 2 and row["truth"] is None
@@ -181,7 +181,7 @@ def test_a_label_sidecar_supplies_truth_for_a_robot_log(realsense_log, tmp_path)
         {"step_index": 0, "visible": ["desk", "chair"], "relevant": ["desk"]},
         {"step_index": 1, "visible": ["chair"], "relevant": ["desk"]}]}))
     assert find_sources([log])[0].sidecar == tmp_path / "rs.truth.json"
-    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front"}}, "geo")
+    geo = _strategy({"decisions": False, "policy_config": {"candidate_set": "frontier+front", "semantic_scope": "none"}}, "geo")
     row = replay_logs([log], [geo]).rows[0]
     assert row["truth"] == "sidecar:rs.truth.json"
     # the desk is in view at step 0 only (one appearance event); scope none fires nothing: recall 0 of 1,

@@ -31,3 +31,21 @@ def test_run_command_errors_are_one_line(tiny_bench, tmp_path, capsys):
     assert err.count("\n") == 0 and "did you mean 'sparsenav-oracle'" in err
     assert main([*argv, "--policy", "reference", "--episodes", "999"]) == 2
     assert "unknown episode ids 999" in capsys.readouterr().err
+
+
+def test_run_sparsenav_runs_the_sparsenav_default_and_prints_its_stand_ins(tiny_bench, tmp_path, capsys):
+    """``--policy sparsenav`` is the paper's loop as the ablation tables' default runs it (non-privileged
+    decisions, instruction-scope grounding on the on-demand sub-instruction trigger), not the oracle; the
+    run's stand-ins end stdout."""
+    mdir, root, _ = tiny_bench
+    out = tmp_path / "run"
+    assert main(["run", "--benchmark", "test-tiny", "--policy", "sparsenav", "--limit", "1", "--manifests", str(mdir),
+                 "--datasets-root", str(root), "--out", str(out), "--quiet"]) == 0
+    stdout = capsys.readouterr().out
+    manifest = json.loads((out / "manifest.json").read_text())
+    cfg = manifest["policy_config"]
+    assert (cfg["decision_maker"], cfg["semantic_scope"], cfg["schedule"], cfg["trigger"]) == (
+        "language-rules", "instruction", "on-demand", "subinstruction")
+    tail = stdout[stdout.index("stand-ins:"):].splitlines()
+    assert tail[0] == "stand-ins:" and [f"  - {s}" for s in manifest["stand_ins"]] == tail[1:]
+    assert any("language-rules" in s for s in tail) and not any("oracle (geodesic" in s for s in tail)
