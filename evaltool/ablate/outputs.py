@@ -86,6 +86,7 @@ def check_reports(out: str | Path, tables, *, overwrite: bool = False) -> None:
 
 def _table_cells(result, table) -> tuple[dict[tuple[str, str], Cell], list[tuple[str, tuple[str, ...]]]]:
     splits = [(s.key, s.metrics) for s in table.splits]
+    unmeasured = unmeasured_cells(result, table)
     cells: dict[tuple[str, str], Cell] = {}
     for c in result.cells[table.id]:
         row = next(r for r in table.rows if r.name == c.row)
@@ -93,6 +94,7 @@ def _table_cells(result, table) -> tuple[dict[tuple[str, str], Cell], list[tuple
         if isinstance(c, Missing):
             cell.missing = c.reason
         else:
+            cell.unmeasurable = unmeasured.get((c.row, c.split.key))
             st = result.runs[result.cell_runs[(table.id, c.row, c.split.key)]]
             cell.run = load_run_data(st.out, [e.episode_id for e in st.episodes])
         cells[(c.row, c.split.key)] = cell
@@ -126,10 +128,9 @@ def _quoted(names) -> str:
     return ", ".join(f'"{n}"' for n in names)
 
 
-def shared_run_notes(result, table) -> list[str]:
-    """A note per group of this table's rows that are one run (their configs differ only in fields
-    no component reads, ``Policy.unread_config``): their numbers are equal by construction."""
-    notes = []
+def _shared_runs(result, table):
+    """(split, run key, row names in table order, the unread settings these rows set differently)
+    per group of this table's rows that are one run."""
     by_name = {r.name: r for r in table.rows}
     for split in table.splits:
         groups: dict[str, list[str]] = {}
@@ -141,20 +142,43 @@ def shared_run_notes(result, table) -> list[str]:
             if len(names) < 2:
                 continue
             unread = result.runs[key].policy.unread_config()
-            # name only the unread settings these rows set differently (all of them if none is told apart)
             pcs = [row_mapping(table, by_name[n], split).get("policy_config") or {} for n in names]
             differ = {k for k in set().union(*pcs) if len({repr(pc.get(k)) for pc in pcs}) > 1}
-            unread = {k: v for k, v in unread.items() if k in differ} or unread
-            where = f" ({split.key})" if len(table.splits) > 1 else ""
-            if unread:
-                by_reason: dict[str, list[str]] = {}
-                for k, v in sorted(unread.items()):
-                    by_reason.setdefault(v, []).append(f"`{k}`")
-                why = "; ".join(f"{', '.join(ks)}: {v}" for v, ks in by_reason.items())
-                notes.append(f"Rows {_quoted(names)}{where} are one run, equal by construction: they differ only "
-                             f"in settings no component of this policy reads ({why}).")
-            else:
-                notes.append(f"Rows {_quoted(names)}{where} have identical configs: one run.")
+            yield split, key, names, {k: v for k, v in unread.items() if k in differ}
+
+
+def unmeasured_cells(result, table) -> dict[tuple[str, str], str]:
+    """(row, split key) -> the cell's "not measurable ..." text, for rows whose run is another row's
+    because the settings that make them this row are ones no component of the policy reads
+    (``Policy.unread_config``, e.g. the BEV view under a maker that reads no image). Of such a group
+    the default row (else the first in table order) keeps its numbers: it is a run of its own config."""
+    out = {}
+    for split, key, names, unread in _shared_runs(result, table):
+        if not unread:
+            continue
+        keep = table.default if table.default in names else names[0]
+        text = result.runs[key].policy.unmeasured_text(unread)
+        out.update({(n, split.key): text for n in names if n != keep})
+    return out
+
+
+def shared_run_notes(result, table) -> list[str]:
+    """A note per group of this table's rows that are one run (their configs differ only in fields
+    no component reads, ``Policy.unread_config``): their numbers are equal by construction."""
+    notes = []
+    for split, key, names, differing in _shared_runs(result, table):
+        # name only the unread settings these rows set differently (all of them if none is told apart)
+        unread = differing or result.runs[key].policy.unread_config()
+        where = f" ({split.key})" if len(table.splits) > 1 else ""
+        if unread:
+            by_reason: dict[str, list[str]] = {}
+            for k, v in sorted(unread.items()):
+                by_reason.setdefault(v, []).append(f"`{k}`")
+            why = "; ".join(f"{', '.join(ks)}: {v}" for v, ks in by_reason.items())
+            notes.append(f"Rows {_quoted(names)}{where} are one run, equal by construction: they differ only "
+                         f"in settings no component of this policy reads ({why}).")
+        else:
+            notes.append(f"Rows {_quoted(names)}{where} have identical configs: one run.")
     return notes
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from evaltool.ablate.overrides import apply_sets
 from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
 from evaltool.ablate.work import RunWork, make_units
 from evaltool.errors import ConfigError
@@ -40,6 +41,7 @@ class AblateOptions:
     n_boot: bootstrap resamples of the reports (count).
     reports: write the reports after running.
     examples: with the reports, an example BEV strip of each table's default row (one episode rerun).
+    base_set: ``policy_config`` overrides for every table's base (``--set``, :mod:`evaltool.ablate.overrides`).
     """
 
     out: str = "reports/out"
@@ -56,6 +58,7 @@ class AblateOptions:
     n_boot: int = 2000
     reports: bool = True
     examples: bool = True
+    base_set: dict[str, Any] | None = None
 
     def __post_init__(self):
         if self.episodes is not None and (isinstance(self.episodes, bool) or self.episodes < 1):
@@ -254,7 +257,7 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None)
     out = Path(options.out)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out exists and is not a folder: give a folder for run folders and reports", path=out)
-    tables = load_tables(list(table_paths))
+    tables = apply_sets(load_tables(list(table_paths)), options.base_set or {})
     _check_out(out, tables, options)  # before any worker starts or any file is written
     t0 = time.perf_counter()
     # the executor checks --address now, before any work (the local one refuses it, Ray's must answer);

@@ -30,8 +30,32 @@ def format_session(result) -> str:
     if stale:
         lines.append(f"note: {len(stale)} runs resumed rows made at another commit ({stale[0].stale_from[:10]}); "
                      "rerun with --force, or another --out, to measure the current code")
+    lines += stand_in_summary(result)
     lines.append(f"reports: {result.out / 'README.md'}")
     return "\n".join(lines)
+
+
+def stand_in_summary(result) -> list[str]:
+    """Every stand-in of the session once (a marker each), then per table each row's markers."""
+    from evaltool.reports.standins import StandInLegend
+
+    per_cell = {}  # (table, row) -> stand-ins of its runs (every split)
+    for t in result.tables:
+        for c in result.cells[t.id]:
+            key = result.cell_runs.get((t.id, c.row, c.split.key))
+            if key is not None:
+                per_cell.setdefault((t.id, c.row), []).extend(
+                    s for s in result.runs[key].policy.stand_ins if s not in per_cell.get((t.id, c.row), []))
+    legend = StandInLegend(per_cell.values())
+    if not per_cell:
+        return []
+    lines = ["stand-ins of this session:" if legend else "stand-ins of this session: none"]
+    lines += [f"  {x}" for x in legend.lines()]
+    for t in result.tables:
+        rows = [(r.name, per_cell[(t.id, r.name)]) for r in t.rows if (t.id, r.name) in per_cell]
+        if rows and legend:
+            lines.append(f"  {t.id}: " + "; ".join(f"{name} {legend.marks(si)}" for name, si in rows))
+    return lines
 
 
 #: the settings :func:`scaling_report` compares, as ``make ablations-scaling`` names their folders

@@ -28,11 +28,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-build", action="store_true", help="do not build missing benchmark splits (error instead)")
     p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples of the reports (default 2000)")
     p.add_argument("--no-examples", action="store_true", help="no example BEV renders (they rerun one episode per table)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                   help="policy_config override for every row of every table (repeatable; dotted KEY for nested "
+                        "fields, VALUE read as YAML), e.g. --set decision_maker=vlm")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from evaltool.ablate.overrides import parse_sets
     from evaltool.ablate.runner import AblateOptions, run_ablations
     from evaltool.ablate.suite import packaged_tables
     from evaltool.ablate.summary import format_session
@@ -51,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     options = AblateOptions(out=args.out, episodes=args.episodes, jobs=args.jobs, executor=args.executor, address=args.address,
                             force=args.force, overwrite=args.overwrite, build=not args.no_build,
                             datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap,
-                            examples=not args.no_examples)
+                            examples=not args.no_examples, base_set=parse_sets(args.sets))
     result = run_ablations(args.tables, options)
     print(format_session(result))
     return 0

@@ -37,12 +37,18 @@ def run(args: argparse.Namespace) -> int:
     from evaltool.replay.report import format_replay
     from evaltool.replay.run import replay_logs
     from evaltool.replay.strategy import load_strategy
+    from evaltool.reports.standins import stand_in_lines
 
     options = ReplayOptions(agreement_radius=args.agreement_radius, min_pixels=args.min_pixels, recover=args.recover,
                             scenes_root=args.scenes_root, preset=args.preset)
     strategies = [load_strategy(p) for p in args.strategy]
     result = replay_logs(args.logs, strategies, options, out=args.out, overwrite=args.overwrite, resume=args.resume)
     print(format_replay(result, args.format))
+    lines = stand_in_lines([(f"strategy {s['label']}", s["stand_ins"]) for s in result.strategies])
+    if args.format in ("table", "md"):
+        print("\n".join(lines))
+    else:  # stdout stays one CSV / LaTeX / JSON document
+        print("\n".join(lines), file=sys.stderr)
     for r in result.failed:
         print(f"evaltool replay: error: {r['error']}", file=sys.stderr)
     if result.out_dir is not None:

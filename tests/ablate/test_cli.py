@@ -144,3 +144,25 @@ def test_table_names_that_are_not_tables(capsys, tmp_path, monkeypatch, argv, sa
     monkeypatch.chdir(tmp_path)
     assert says in _err(capsys, argv)
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.bad_input("inputs", "ablate")
+@pytest.mark.parametrize("sets, expect", [
+    (["decision_maker"], "--set 'decision_maker': expected KEY=VALUE"),
+    (["=vlm"], "--set '=vlm': expected KEY=VALUE"),
+    (["decision_maker..client=x"], "expected KEY=VALUE"),
+    (["bev-view=global_north_up"], "expected KEY=VALUE"),
+    (["bev_view=[global"], "--set bev_view: the value '[global' is not valid YAML"),
+    (["decision_maker=vlmm"], "unknown decision maker 'vlmm'"),
+    (["bev_views=global_north_up"], "unknown key 'policy_config.bev_views'"),
+    (["frame_memory=-1"], "frame_memory = -1: expected a count >= 0"),
+    (["frame_memory=many"], "frame_memory = 'many'"),
+])
+def test_bad_set_overrides_are_one_line_before_any_run(capsys, tmp_path, two_bench, sets, expect):
+    table = write_table(tmp_path / "t.yaml")
+    argv = _argv(two_bench, table, tmp_path / "out")
+    for s in sets:
+        argv += ["--set", s]
+    err = _err(capsys, argv)
+    assert expect in err, err
+    assert not (tmp_path / "out").exists()  # refused before anything was written

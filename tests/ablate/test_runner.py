@@ -244,7 +244,7 @@ def test_a_depth_stride_other_than_the_cameras_own_is_said_under_the_table(two_b
 SHARED_POSES = """\
 table: shared
 title: Two rows that share their first poses
-base: {policy: sparsenav, policy_config: {decision_maker: oracle}, max_steps: 40}
+base: {policy: sparsenav, policy_config: {decision_maker: oracle, semantic_scope: none}, max_steps: 40}
 splits: [{benchmark: test-two, split: val_unseen, metrics: [sr, spl, ne]}]
 default: frontier
 rows:
@@ -276,3 +276,83 @@ def test_rows_are_the_same_with_and_without_the_frame_cache(two_bench, tmp_path,
     for st in on.runs.values():
         for name in ("predictions.json", "trajectories.jsonl"):
             assert (st.out / name).read_bytes() == (off.runs[st.key].out / name).read_bytes()
+
+
+UNREAD_TABLE = """\
+table: unread
+title: Rows a maker cannot see
+base: {policy: sparsenav, policy_config: {decision_maker: language-rules, semantic_scope: none}, max_steps: 30}
+splits: [{benchmark: test-two, split: val_unseen, metrics: [sr, ne]}]
+default: heading-up
+rows:
+  - {name: global, set: {bev_view: global_north_up}, paper: {sr: 0.303}, note: "the paper's worst view"}
+  - {name: no frames, set: {frame_memory: 0}}
+  - {name: frontier, set: {candidate_set: frontier}}
+  - {name: heading-up, set: {}}
+"""
+
+
+def test_rows_whose_axis_the_maker_cannot_read_say_so_in_every_format(two_bench, tmp_path, capsys):
+    """Under language-rules (reads no image) the BEV-view and frame-memory rows are the default's run:
+    their cells say so instead of numbers, the default and the candidate-set row keep theirs; every
+    row names its stand-ins (markers and legend), the row's note is under the table, the paper column
+    says what the paper ran; the session's end lists the stand-ins per row."""
+    import csv
+    import io
+
+    from evaltool.ablate.outputs import unmeasured_cells
+    from evaltool.ablate.summary import format_session
+
+    path = write_table(tmp_path / "unread.yaml", UNREAD_TABLE)
+    res = run_ablations([path], _options(two_bench, tmp_path / "out"))
+    text = "not measurable with decision maker language-rules (reads no image)"
+    split = "test-two/val_unseen"
+    assert unmeasured_cells(res, res.tables[0]) == {("global", split): text, ("no frames", split): text}
+    tdir = res.out / "tables"
+    md = (tdir / "unread.md").read_text()
+    head = md.splitlines()[2]
+    assert head.startswith("| row | episodes | stand-ins | SR ↑ | NE ↓ | SR, paper (GPT-5) |")
+    global_row = next(x for x in md.splitlines() if x.startswith("| global |"))
+    assert global_row.count(text) == 2 and "| 30.3 |" in global_row
+    frontier = next(x for x in md.splitlines() if x.startswith("| frontier |"))
+    assert text not in frontier and "[" in frontier  # measured: a value with its interval
+    against = md.split("**Failure breakdown**")[0].split("**Against the default")[-1]
+    assert "- frontier" in against and "- global" not in against and "- no frames" not in against  # no comparison
+    assert "**Row notes:**\n- global: the paper's worst view" in md
+    marks = frontier.split(" | ")[2]
+    legend = md.split("**Stand-ins**")[1].split("\n\n")[0]
+    assert marks and all(f"- {m}: " in legend for m in marks.split(","))
+    assert "language-rules" in legend and "semantics: none" in legend
+    rows = list(csv.DictReader(io.StringIO((tdir / "unread.csv").read_text())))
+    g = [r for r in rows if r["row"] == "global"]
+    assert {r["status"] for r in g} == {"not measurable"} and {r["value"] for r in g} == {""}
+    assert {r["not_measurable"] for r in g} == {text} and g[0]["row_note"] == "the paper's worst view"
+    assert g[0]["stand_ins"] == marks and "language-rules" in g[0]["stand_ins_text"]
+    tex = (tdir / "unread.tex").read_text()
+    assert tex.count(r"\textit{" + text + "}") == 4 and "Stand-ins per row" in tex
+    assert (tdir / "unread.png").stat().st_size > 0
+    session = format_session(res)
+    assert "stand-ins of this session:" in session and f"unread: global {marks}; no frames {marks}" in session
+
+
+def test_set_overrides_every_base_and_a_maker_that_reads_images_measures_those_rows(two_bench, tmp_path):
+    """``--set decision_maker=vlm`` (here a dry run): the same table, the BEV and frame rows now four
+    runs, none of them 'not measurable'; a row's own ``set`` still wins over ``--set``."""
+    from types import SimpleNamespace
+
+    from evaltool.ablate.outputs import unmeasured_cells
+    from evaltool.ablate.overrides import apply_sets, parse_sets
+    from evaltool.ablate.runner import plan
+    from evaltool.ablate.suite import load_table, row_mapping
+
+    sets = parse_sets(["decision_maker=vlm", "decision_maker_config.dry_run=true",
+                       "decision_maker_config.client.model=test-model", "candidate_set=local"])
+    assert sets == {"decision_maker": "vlm", "candidate_set": "local",
+                    "decision_maker_config": {"dry_run": True, "client": {"model": "test-model"}}}
+    table, = apply_sets([load_table(write_table(tmp_path / "unread.yaml", UNREAD_TABLE))], sets)
+    pcs = {r.name: row_mapping(table, r, table.splits[0])["policy_config"] for r in table.rows}
+    assert pcs["frontier"]["candidate_set"] == "frontier" and pcs["global"]["candidate_set"] == "local"
+    assert {pc["decision_maker"] for pc in pcs.values()} == {"vlm"}
+    _, runs, cell_run = plan([table], _options(two_bench, tmp_path / "o"))
+    assert len(runs) == 4
+    assert unmeasured_cells(SimpleNamespace(runs=runs, cell_runs=cell_run), table) == {}
