@@ -38,6 +38,10 @@ setup: system-libs $(STAMP)
 #   EPISODES=N|all   episodes per split (default 100; all = the full splits)
 #   QUICK=1          4 episodes per split into reports/out/quick (what `make test` gates)
 #   JOBS=N           worker processes (default: the core count)
+#   DECISIONS=NAME   the decision maker of every table's base (e.g. vlm: the rows whose axis language-rules
+#                    cannot see, BEV view and frame memory, are then measured); reports under reports/out-NAME/
+#   VLM_BASE_URL=URL, VLM_MODEL=NAME, VLM_API_KEY_ENV=VAR   the vlm maker's server, model, key variable
+#   VLM_CACHE=DIR    replay the recorded reply cache in DIR (cache_mode replay-only: a miss is an error)
 #   SCALING=N        also measure --jobs 2 vs --jobs 1 on N episodes of the oracle waypoint table
 #                    (SCALING_ROUNDS=K rounds, alternated; default 2; SCALING_TABLES=all: every
 #                    table above instead, the suite's own mix of splits and rows)
@@ -53,12 +57,22 @@ QUICK_EPISODES := 4
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 SCALING ?=
 ABL_EPISODES := $(if $(QUICK),$(QUICK_EPISODES),$(EPISODES))
-ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out)
+DECISIONS ?=
+VLM_BASE_URL ?=
+VLM_MODEL ?=
+VLM_API_KEY_ENV ?=
+VLM_CACHE ?=
+VLM_SET := decision_maker_config.client
+ABL_SET := $(if $(DECISIONS),--set decision_maker=$(DECISIONS)) \
+  $(if $(VLM_BASE_URL),--set $(VLM_SET).base_url=$(VLM_BASE_URL)) $(if $(VLM_MODEL),--set $(VLM_SET).model=$(VLM_MODEL)) \
+  $(if $(VLM_API_KEY_ENV),--set $(VLM_SET).api_key_env=$(VLM_API_KEY_ENV)) \
+  $(if $(VLM_CACHE),--set $(VLM_SET).cache_mode=replay-only --set $(VLM_SET).cache_dir=$(VLM_CACHE))
+ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out$(if $(DECISIONS),-$(DECISIONS)))
 BASELINE := reports/baseline.json
 
 ablations: $(if $(SCALING),scaling-check) setup
 	$(EVALTOOL) datasets build
-	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT)
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT) $(strip $(ABL_SET))
 	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
 
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with

@@ -26,11 +26,17 @@ def test_replay_command_writes_the_table_and_the_folder(recorded_run, strategies
     assert "| geometry |" in text and "| local |" in text and "agree target % (OL)" in text and "*open loop:" in text
     doc = json.loads((out / "replay.json").read_text())
     assert doc["open_loop"] is True and [s["label"] for s in doc["strategies"]] == ["geometry", "local"]
+    for s in doc["strategies"]:  # each strategy's own stand-ins end stdout
+        listed = text[text.index(f"stand-ins of strategy {s['label']}:"):].splitlines()
+        own = listed[1:1 + len(s["stand_ins"])] if s["stand_ins"] else [listed[0]]
+        assert own == ([f"  - {x}" for x in s["stand_ins"]] or [f"stand-ins of strategy {s['label']}: none (every component is the real one)"])
     assert len((out / "per_episode.jsonl").read_text().splitlines()) == 2
     assert main(["replay", log, "--strategy", str(geo), "--out", str(out)]) == 2  # no silent overwrite
     assert "already holds a replay" in capsys.readouterr().err
     assert main(["replay", log, "--strategy", str(geo), "--out", str(out), "--overwrite", "--format", "json"]) == 0
-    assert json.loads(capsys.readouterr().out)["aggregates"]["geometry"]["frames"] > 0
+    both = capsys.readouterr()
+    assert json.loads(both.out)["aggregates"]["geometry"]["frames"] > 0  # stdout stays one JSON document
+    assert "stand-ins of strategy geometry:" in both.err
 
 
 @pytest.mark.parametrize("args, message", [
