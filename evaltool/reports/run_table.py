@@ -258,10 +258,12 @@ def format_run_table(
     if fmt == "csv":
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["run", "episodes", "stand_ins", *metrics, *[f"{m}_ci95_lo" for m in metrics], *[f"{m}_ci95_hi" for m in metrics]])
+        w.writerow(["run", "episodes", *metrics, *[f"{m}_ci95_lo" for m in metrics], *[f"{m}_ci95_hi" for m in metrics],
+                    "stand_ins"])
         for r in rows:
-            w.writerow([r.name, r.episodes, "; ".join(r.stand_ins), *[r.metrics.get(m) for m in metrics],
-                        *[r.ci95.get(m, (None, None))[0] for m in metrics], *[r.ci95.get(m, (None, None))[1] for m in metrics]])
+            w.writerow([r.name, r.episodes, *[r.metrics.get(m) for m in metrics],
+                        *[r.ci95.get(m, (None, None))[0] for m in metrics], *[r.ci95.get(m, (None, None))[1] for m in metrics],
+                        "; ".join(r.stand_ins)])
         return buf.getvalue().rstrip("\n")
     if fmt == "tex":
         lines = [r"\begin{tabular}{l" + "r" * (len(head) - 1) + "}", r"\toprule", " & ".join(tex_escape(h) for h in head) + r" \\", r"\midrule"]

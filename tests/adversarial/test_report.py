@@ -152,7 +152,7 @@ def test_zero_resample_summary_without_rows_prints_no_interval(zero_resample_run
         assert "[" not in out.split("distance")[0] and f"{s['metrics']['ne']:.2f}" in out
         assert "no interval (0 resamples or fewer than 2 episodes" in out and "ablation-row" in out
     code, out, _ = run_cli(capsys, "report", d, "--format", "csv", "--metrics", "ne")
-    assert out.splitlines()[1] == f"ablation-row,6,{s['metrics']['ne']!r},,"
+    assert out.splitlines()[1] == f"ablation-row,6,{s['metrics']['ne']!r},,,"  # no interval; no stand-ins (last column)
 
 
 @pytest.mark.bad_input("gate", "report")

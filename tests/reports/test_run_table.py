@@ -32,7 +32,8 @@ def test_table_shows_measured_values_with_direction_and_ci(tmp_path):
     assert "| x | 4 | S1 | 50.0 [" in md and "| y | 4 | none | 75.0 [" in md
     assert "stand-ins (column stand-ins): S1: oracle decisions" in md
     csv_text = format_run_table(rows, ["sr"], "csv")
-    assert csv_text.splitlines()[1].startswith("x,4,oracle decisions,0.5,")
+    assert csv_text.splitlines()[1].startswith("x,4,0.5,") and csv_text.splitlines()[1].endswith(",oracle decisions")
+    assert csv_text.splitlines()[0].endswith(",stand_ins") and csv_text.splitlines()[2].endswith(",")
     assert r"SR $\uparrow$" in format_run_table(rows, ["sr"], "tex")
 
 
