@@ -30,7 +30,7 @@ def record_run(root: Path, limit: int | None = None, **record):
 def write_strategies(folder: Path) -> tuple[Path, Path]:
     """Two strategy files in ``folder``: ``geometry`` (no decisions) and ``local`` (oracle decisions)."""
     geo = folder / "geo.yaml"
-    geo.write_text("label: geometry\ndecisions: false\npolicy_config: {candidate_set: frontier+front}\n")
+    geo.write_text("label: geometry\ndecisions: false\npolicy_config: {candidate_set: frontier+front, semantic_scope: none}\n")
     local = folder / "local.yaml"
-    local.write_text("policy_config: {decision_maker: oracle, candidate_set: local}\n")
+    local.write_text("policy_config: {decision_maker: oracle, candidate_set: local, semantic_scope: none}\n")
     return geo, local

@@ -93,7 +93,7 @@ def test_load_run_gives_the_rows_and_compare_the_table(workspace):
     assert ref.metrics["sr"] == pytest.approx(sum(ref.column("sr")) / 3)
     assert ref.stand_ins and any("reference" in s for s in ref.stand_ins)
     table = evaltool.compare([ref, workspace / "runs" / "oracle"], metrics=("sr", "spl"), labels=["a", "b"])
-    assert table.splitlines()[0].startswith("| run | episodes | SR")
+    assert table.splitlines()[0].startswith("| run | episodes | stand-ins | SR")
     assert "| a | 3 |" in table and "| b | 3 |" in table
 
 
