@@ -23,7 +23,7 @@ splits:
 TABLE = """\
 table: tiny
 title: Tiny table
-base: {policy: sparsenav, policy_config: {decision_maker: oracle}}
+base: {policy: sparsenav, policy_config: {decision_maker: oracle, semantic_scope: none}}
 splits: [{benchmark: test-two, split: val_unseen, metrics: [sr, spl, ne]}]
 default: ref
 paper_source: "numbers made up for the test"

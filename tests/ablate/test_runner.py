@@ -158,7 +158,7 @@ def test_example_bevs_of_a_row(uninterrupted, tmp_path):
 NOISY_TABLE = """\
 table: noisy
 title: Noisy depth
-base: {policy: sparsenav, policy_config: {decision_maker: oracle}}
+base: {policy: sparsenav, policy_config: {decision_maker: oracle, semantic_scope: none}}
 splits: [{benchmark: test-two, split: val_unseen, metrics: [sr]}]
 default: noisy
 rows:

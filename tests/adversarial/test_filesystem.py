@@ -129,7 +129,7 @@ def test_datasets_build_on_a_full_disk_then_a_plain_rebuild(stage, tiny, tmp_pat
 # --- ablate -----------------------------------------------------------------------------------
 
 TINY_TABLE = """table: tiny
-base: {policy: sparsenav, policy_config: {decision_maker: oracle}}
+base: {policy: sparsenav, policy_config: {decision_maker: oracle, semantic_scope: none}}
 splits: [{benchmark: test-tiny, split: val_unseen, metrics: [sr, spl, ne]}]
 default: ref
 rows:

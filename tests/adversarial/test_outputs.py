@@ -203,7 +203,7 @@ def replay_in(tmp_path, robot_mcap):
     logs = tmp_path / "logs"
     _copy(robot_mcap, logs / "a.mcap")
     strategy = tmp_path / "s.yaml"
-    strategy.write_text("label: oracle\npolicy_config: {decision_maker: oracle}\n")
+    strategy.write_text("label: oracle\npolicy_config: {decision_maker: oracle, semantic_scope: none}\n")
     return run, logs, strategy
 
 

@@ -33,7 +33,7 @@ def _episode(tiny_bench, override, k=0, max_steps=200):
     ep = load_tiny(build)[k]
     env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r", max_steps=max_steps)
     hooks = _Hooks()
-    out = make_policy("sparsenav", override).run_episode(env, hooks)
+    out = make_policy("sparsenav", {"decision_maker": "oracle", **override}).run_episode(env, hooks)  # the oracle chooses
     return out, hooks, env
 
 
@@ -91,7 +91,7 @@ def test_scope_none_has_no_perception_block(tiny_bench):
 
 
 def test_stand_ins_name_every_privileged_part():
-    d = make_policy("sparsenav", {"semantic_scope": "instruction", "segmenter": "box"}).describe()
+    d = make_policy("sparsenav", {"decision_maker": "oracle", "semantic_scope": "instruction", "segmenter": "box"}).describe()
     text = " | ".join(d["stand_ins"])
     assert "oracle (geodesic" in text and "segmenter: oracle" in text and "2-D box" in text and "visibility:" in text
     periodic = make_policy("sparsenav", {"semantic_scope": "instruction", "schedule": "periodic"}).describe()
