@@ -58,3 +58,21 @@ def test_all_scaling_tables_are_the_suites_tables():
     suite_cmd = next(line for line in suite.stdout.splitlines() if "ablate " in line)
     tables = [w for w in suite_cmd.split() if w.endswith(".yaml")]
     assert len(tables) >= 8 and [w for w in scaling_cmd.split() if w.endswith(".yaml")] == tables
+
+
+def test_decisions_and_vlm_settings_become_set_overrides_into_their_own_out():
+    """``make ablations DECISIONS=vlm VLM_*=...`` is ``evaltool ablate ... --set ...`` into reports/out-vlm
+    (evaltool checks the values: a bad one is its one-line error); without them, no --set."""
+    done = make("-n", "ablations", "TABLES=bev instruction_memory", "DECISIONS=vlm", "VLM_BASE_URL=http://127.0.0.1:9/v1",
+                "VLM_MODEL=gpt-5", "VLM_API_KEY_ENV=MY_KEY")
+    cmd = next(line for line in done.stdout.splitlines() if "ablate " in line).split()
+    assert [w for w in cmd if w.endswith(".yaml")] == ["evaltool/ablate/tables/bev.yaml",
+                                                        "evaltool/ablate/tables/instruction_memory.yaml"]
+    sets = [cmd[i + 1] for i, w in enumerate(cmd) if w == "--set"]
+    assert sets == ["decision_maker=vlm", "decision_maker_config.client.base_url=http://127.0.0.1:9/v1",
+                    "decision_maker_config.client.model=gpt-5", "decision_maker_config.client.api_key_env=MY_KEY"]
+    assert cmd[cmd.index("--out") + 1] == "reports/out-vlm"
+    cached = make("-n", "ablations", "DECISIONS=vlm", "VLM_CACHE=/tmp/replies").stdout
+    assert "--set decision_maker_config.client.cache_mode=replay-only --set decision_maker_config.client.cache_dir=/tmp/replies" in cached
+    plain = next(line for line in make("-n", "ablations").stdout.splitlines() if "ablate " in line)
+    assert "--set" not in plain and "--out reports/out " in plain + " "
