@@ -45,3 +45,18 @@ def straight_line(a, b, step: float = 0.25) -> np.ndarray:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
     return a + (b - a) * np.linspace(0.0, 1.0, n + 1)[:, None]
+
+
+def write_gt_replay(gt_file, out, count: int) -> list[str]:
+    """Predictions replaying the gt locations of the first ``count`` episodes of a VLN-CE gt file (STOP
+    at the end), written to ``out`` as a leaderboard file; returns their episode ids."""
+    import gzip
+    import json
+    from pathlib import Path
+
+    gt = json.loads(gzip.open(gt_file).read())
+    ids = sorted(gt, key=int)[:count]
+    preds = {k: [{"position": p, "heading": 0.0, "stop": i == len(gt[k]["locations"]) - 1}
+                 for i, p in enumerate(gt[k]["locations"])] for k in ids}
+    Path(out).write_text(json.dumps(preds))
+    return ids

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gzip
 import json
 import os
 import re
@@ -16,6 +15,7 @@ import evaltool
 from evaltool.cli.main import main
 from evaltool.errors import ConfigError, DataError
 from tests.ablate.conftest import MANIFEST
+from tests.factories import write_gt_replay
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "api.md"
@@ -32,11 +32,7 @@ def workspace(tmp_path_factory, shared_data):
     for name in ("val_unseen.json.gz", "val_unseen_gt.json.gz"):
         (work / name).symlink_to(base / name)
     (work / "mp3d_graphs").symlink_to(shared_data / "mp3d_graphs")
-    gt = json.loads(gzip.open(base / "val_unseen_gt.json.gz").read())
-    ids = sorted(gt, key=int)[:8]
-    preds = {k: [{"position": p, "heading": 0.0, "stop": i == len(gt[k]["locations"]) - 1}
-                 for i, p in enumerate(gt[k]["locations"])] for k in ids}
-    (work / "preds.json").write_text(json.dumps(preds))
+    write_gt_replay(base / "val_unseen_gt.json.gz", work / "preds.json", 8)
     mdir = work / "manifests"
     mdir.mkdir()
     (mdir / "test-two.yaml").write_text(MANIFEST)

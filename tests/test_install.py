@@ -5,7 +5,6 @@ and a simulator command answers with the one-line install hint (exit status 2). 
 index settings (the package mirror and wheel cache), like any user install.
 """
 
-import gzip
 import json
 import os
 import subprocess
@@ -13,6 +12,8 @@ import venv
 from pathlib import Path
 
 import pytest
+
+from tests.factories import write_gt_replay
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,11 +45,7 @@ def test_base_install_scores_real_data_outside_the_checkout(tmp_path, shared_dat
     assert str(env_dir) in where and str(ROOT) not in where
 
     base = shared_data / "r2r_ce" / "val_unseen"
-    gt = json.loads(gzip.open(base / "val_unseen_gt.json.gz").read())
-    ids = sorted(gt, key=int)[:100]
-    preds = {k: [{"position": p, "heading": 0.0, "stop": i == len(gt[k]["locations"]) - 1}
-                 for i, p in enumerate(gt[k]["locations"])] for k in ids}
-    (work / "pred.json").write_text(json.dumps(preds))
+    write_gt_replay(base / "val_unseen_gt.json.gz", work / "pred.json", 100)
     r = cli("score", "--episodes", str(base / "val_unseen.json.gz"), "--gt", str(base / "val_unseen_gt.json.gz"),
             "--predictions", "pred.json", "--subset", "--format", "json", "--bootstrap", "50")
     assert r.returncode == 0, r.stderr

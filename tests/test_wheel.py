@@ -4,7 +4,6 @@ tables are listed and one runs by name, and ``score`` scores real R2R-CE data. p
 settings (the package mirror and wheel cache), like any user install.
 """
 
-import gzip
 import json
 import os
 import subprocess
@@ -14,6 +13,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+
+from tests.factories import write_gt_replay
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,11 +61,7 @@ def test_the_wheel_installs_by_our_name_and_runs_the_documented_commands(tmp_pat
     assert str(env_dir) in rows["semantic"] and str(ROOT) not in listed.stdout
 
     base = shared_data / "r2r_ce" / "val_unseen"
-    gt = json.loads(gzip.open(base / "val_unseen_gt.json.gz").read())
-    ids = sorted(gt, key=int)[:20]
-    preds = {k: [{"position": p, "heading": 0.0, "stop": i == len(gt[k]["locations"]) - 1}
-                 for i, p in enumerate(gt[k]["locations"])] for k in ids}
-    (work / "pred.json").write_text(json.dumps(preds))
+    write_gt_replay(base / "val_unseen_gt.json.gz", work / "pred.json", 20)
     scored = cli("score", "--episodes", str(base / "val_unseen.json.gz"), "--gt", str(base / "val_unseen_gt.json.gz"),
                  "--predictions", "pred.json", "--subset", "--format", "json", "--bootstrap", "20")
     assert scored.returncode == 0, scored.stderr
