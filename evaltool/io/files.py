@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -38,7 +39,9 @@ def write_atomic(path: str | Path, data: str | bytes) -> Path:
         with naming(p), open(p, "wb") as fh:
             fh.write(raw)
         return p
-    tmp = p.with_name(f".{p.name[:200]}.{os.getpid()}.tmp")  # short enough wherever the target's name fits
+    # one temporary name per process and thread (the VLM cache writes from several threads), short
+    # enough wherever the target's name fits
+    tmp = p.with_name(f".{p.name[:200]}.{os.getpid()}.{threading.get_ident()}.tmp")
     try:
         with open(tmp, "wb") as fh:
             fh.write(raw)

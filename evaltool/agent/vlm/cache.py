@@ -18,12 +18,13 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from evaltool.agent.vlm.setup import VLMSetupError
+from evaltool.errors import FileSystemError
+from evaltool.io.files import write_atomic
 from evaltool.secrets import redact_obj
 
 log = logging.getLogger(__name__)
@@ -111,18 +112,10 @@ class ResponseCache:
                             "messages": _summary(messages), "response": response})
         try:
             p.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{key[:8]}.", suffix=".tmp", dir=p.parent)
-            try:
-                with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                    json.dump(entry, fh, ensure_ascii=False, indent=1)
-                    fh.flush()
-                    os.fsync(fh.fileno())
-                os.replace(tmp, p)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
-        except OSError as exc:
-            raise VLMSetupError(f"cannot write the cache entry ({exc.strerror}): the reply was paid for and cannot be "
+            write_atomic(p, json.dumps(entry, ensure_ascii=False, indent=1))
+        except (OSError, FileSystemError) as exc:
+            why = exc.message if isinstance(exc, FileSystemError) else exc.strerror
+            raise VLMSetupError(f"cannot write the cache entry ({why}): the reply was paid for and cannot be "
                                 "recorded; free or fix the cache folder and resume the run", path=p) from None
         self.stats.writes += 1
         return p
