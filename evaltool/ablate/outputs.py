@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.ablate.suite import Missing, row_mapping
+from evaltool.io.files import write_atomic
 from evaltool.reports.ablation import (
     Cell,
     build_table,
@@ -32,7 +33,6 @@ from evaltool.reports.ablation import (
     load_run_data,
 )
 from evaltool.reports.table_power import table_power
-from evaltool.runs.folder import write_atomic
 
 #: what each stand-in means for reading the numbers (matched by a word of the manifest's stand-in text)
 STAND_IN_MEANING = {

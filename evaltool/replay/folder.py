@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError
-from evaltool.runs.folder import _read_jsonl, canonical_hash, write_atomic
+from evaltool.io.files import write_atomic
+from evaltool.runs.folder import _read_jsonl, canonical_hash
 
 KIND = "evaltool.replay"
 UNFINISHED = ("running", "interrupted")

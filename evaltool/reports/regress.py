@@ -153,7 +153,7 @@ def write_baseline(path: str | Path, run_dirs: list[str | Path], tolerances: dic
            "tables": tables, "metrics": list(GATED), "tolerances": dict(tolerances or DEFAULT_TOLERANCES),
            "tolerance": TOLERANCE_TEXT, "runs": dict(sorted(runs.items()))}
     validate_baseline(doc, p)
-    from evaltool.runs.folder import write_atomic
+    from evaltool.io.files import write_atomic
 
     try:
         p.parent.mkdir(parents=True, exist_ok=True)

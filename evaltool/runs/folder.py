@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import ConfigError, DataError
-from evaltool.io.files import write_atomic  # noqa: F401 - the run folder's writer (re-exported)
+from evaltool.io.files import write_atomic
 from evaltool.io.jsonfiles import load_json, loads
 from evaltool.io.outputs import check_plain_name, is_episode_log
 
