@@ -172,15 +172,6 @@ def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | Non
     return result
 
 
-def _is_replay(path: Path) -> bool:
-    """Whether ``path`` is a ``replay.json`` this toolkit wrote."""
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(doc, dict) and doc.get("kind") == "evaltool.replay"
-
-
 def _inputs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions) -> list[Path]:
     """What a replay reads: the logs and folders given, the run folder of a log given inside one
     (``RUN/episodes/<id>.mcap``), the strategy files and the scenes root."""
@@ -197,13 +188,14 @@ def check_out(out_dir: Path, paths: list[str | Path], strategies: list[Strategy]
     """Before any work: ``--out`` is no input, holds no run, and its files are replaced only with
     ``overwrite`` (a user's ``per_episode.jsonl``, an earlier replay)."""
     from evaltool.io.outputs import check_folder_outputs, check_output_dir
+    from evaltool.replay.folder import read_state
     from evaltool.runs.folder import MANIFEST
 
     check_output_dir(out_dir, inputs=_inputs(paths, strategies, options), what="--out")
     if (out_dir / MANIFEST).is_file():
         raise ConfigError(f"holds a run ({MANIFEST}): a replay never replaces a run's files; choose another --out",
                           path=out_dir)
-    ours = _is_replay(out_dir / RESULT_FILE)
+    ours = read_state(out_dir / RESULT_FILE) is not None
     # an earlier replay of ours is ReplayFolder's to refuse (without --overwrite) or resume (--resume)
     check_folder_outputs(out_dir, (RESULT_FILE, ROWS_FILE), ours=lambda _: ours, overwrite=overwrite, what="--out")
 
