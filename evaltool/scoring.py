@@ -122,6 +122,14 @@ def match_predictions(
     return eps, trajs
 
 
+def _aggregate(values: dict[str, np.ndarray], n_boot: int, seed: int) -> tuple[dict, dict, dict]:
+    """(means, 95% bootstrap intervals, excluded counts) of per-episode metric columns."""
+    metrics, ci95, excluded = {}, {}, {}
+    for n, agg in aggregate_many(values, n_boot=n_boot, seed=seed).items():
+        metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
+    return metrics, ci95, excluded
+
+
 #: what ``score --by`` groups by, and the per-episode key each reads
 GROUP_KEYS = {"scene": "scene_id", "split": "split", "language": "language"}
 
@@ -150,9 +158,7 @@ def group_results(result: ScoreResult, by: str, *, n_boot: int = 1000, seed: int
     for value in sorted(groups):
         rows = groups[value]
         values = {n: np.array([r.metrics[n] for r in rows], dtype=float) for n in result.metrics}
-        metrics, ci95, excluded = {}, {}, {}
-        for n, agg in aggregate_many(values, n_boot=n_boot, seed=seed).items():
-            metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
+        metrics, ci95, excluded = _aggregate(values, n_boot, seed)
         out.append((value, dataclasses.replace(result, episodes=len(rows), metrics=metrics, ci95=ci95, excluded=excluded,
                                                per_episode=rows, notes=[])))  # the whole result's notes hold
     return out
@@ -193,9 +199,7 @@ def score(
     if opts.subset and len(eps) < len(episodes):
         notes.append(f"--subset: scored {len(eps)} of {len(episodes)} episodes (those with predictions)")
     values = {n: ctx.value(n) for n in names}
-    metrics, ci95, excluded = {}, {}, {}
-    for n, agg in aggregate_many(values, n_boot=opts.n_boot, seed=opts.seed).items():
-        metrics[n], ci95[n], excluded[n] = agg.mean, agg.ci95, agg.excluded
+    metrics, ci95, excluded = _aggregate(values, opts.n_boot, opts.seed)
     columns = {n: np.asarray(values[n], dtype=float).tolist() for n in names}  # Python floats, one call per metric
     sources = zip(ctx.distance_sources, ctx.d0_sources, strict=True)
     per_episode = [
