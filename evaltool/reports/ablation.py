@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import DataError
+from evaltool.metrics.perception import RATIOS
 from evaltool.reports import stats, table_power
 from evaltool.reports.standins import StandInLegend
 
@@ -77,8 +78,7 @@ def row_value(row: dict[str, Any], name: str) -> float | None:
 #: pooled metrics: name -> (numerator, denominator) from the row's ``perception`` block (the perception
 #: work's per-episode counts); the table's value is sum(numerator) / sum(denominator) over episodes
 POOLED: dict[str, tuple[Any, str]] = {
-    "trigger_precision": ("correct_triggers", "triggers"),
-    "trigger_recall": ("triggered_events", "appearance_events"),
+    **{m: (num, den) for m, num, den in RATIOS if m in ("trigger_precision", "trigger_recall")},  # the paper's
     "loc_error": (lambda p: p["localization_error_mean"] * p["matched_entries"], "matched_entries"),
 }
 
