@@ -299,8 +299,8 @@ def _readme(result, index: list[dict[str, Any]], stand_ins: list[str]) -> str:
               "- Against the default row: the difference over the same episodes with its paired bootstrap interval, and "
               "a paired test (exact McNemar for SR and OSR, Wilcoxon signed-rank otherwise); 'distinguishable: yes' only "
               "when it rejects at alpha 0.05, 'too few episodes' below 6 episodes, where no paired test can.",
-              "- MISSING rows name a component or config field of the shared vocabulary that the code does not have yet; "
-              "they run once it is registered (rerun `make ablations`: finished runs are resumed, not repeated).",
+              "- MISSING rows name a registered component that cannot be built here, with the reason (e.g. an extra "
+              "not installed); they run once it can (rerun `make ablations`: finished runs are resumed, not repeated).",
               "- Failure breakdown: each episode in the first matching category of success, error, stopped too far "
               "(STOP called >= the success distance away), off the map (no navigable map cell near the agent), stuck "
               "(>= 10 follower stuck/budget outcomes), landmark never grounded, step limit.", "",

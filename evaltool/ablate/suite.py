@@ -16,7 +16,7 @@ default: frontier+front+sides         # the row every other row is compared agai
 paper_source: "SparseNav paper, ..."  # where the paper's values come from
 rows:
   - name: local
-    set: {candidate_set: local}       # policy_config overrides (the shared vocabulary)
+    set: {candidate_set: local}       # policy_config overrides (fields of the policy's config)
     run: {}                           # run-level overrides (RunConfig fields), rarely needed
     paper: {sr: 0.291}                # the paper's values (rates as fractions, metres); with several
                                       # splits keyed by benchmark: {gen-r2r: {sr: ...}, gen-rxr: {...}}
@@ -24,7 +24,9 @@ rows:
 
 A row whose ``run`` names another policy than the base does not inherit the base's
 ``policy_config``. :func:`resolve_table` turns each (row, split) into a :class:`RunSpec` or a
-:class:`Missing` (a field or component of the shared vocabulary the code does not have yet).
+:class:`Missing` (a registered component that cannot be built here, e.g. one needing an extra).
+Component names resolve through the registry their config field names (``evaltool.registry.component``):
+whatever is registered is accepted, anything else is a typo.
 """
 
 from __future__ import annotations
@@ -36,9 +38,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from evaltool.ablate import vocabulary
 from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
 from evaltool.io.outputs import check_plain_name
+from evaltool.registry import field_registry
 
 #: the paper's tables, shipped with the package
 PACKAGED_TABLES = Path(__file__).resolve().parent / "tables"
@@ -284,47 +286,27 @@ def row_mapping(table: Table, row: Row, split: SplitSpec) -> dict[str, Any]:
     return m
 
 
-def _check_vocabulary(policy_cls, mapping: dict[str, Any], table: Table, row: Row) -> list[str]:
-    """Reasons the row is MISSING (vocabulary fields the config lacks); typos raise."""
+def _check_policy_config(policy_cls, mapping: dict[str, Any], table: Table, row: Row) -> None:
+    """The row's ``policy_config`` keys are fields of the policy's config and the components it names
+    are registered (resolved through the registry each component field names); a typo raises."""
     pc = mapping.get("policy_config") or {}
     if not isinstance(pc, dict):
         raise ConfigError("policy_config: expected a mapping", path=table.path, record=row.name)
-    fields = {f.name for f in dataclasses.fields(policy_cls.Config)} if dataclasses.is_dataclass(policy_cls.Config) else set()
-    missing: list[str] = []
-    names: list[str] = []
+    config_cls = policy_cls.Config
+    fields = {f.name for f in dataclasses.fields(config_cls)} if dataclasses.is_dataclass(config_cls) else set()
     for key, value in pc.items():
-        if key not in fields and key not in vocabulary.FIELDS:
-            raise ConfigError(f"unknown policy_config key {key!r}; valid keys: {', '.join(sorted(fields | set(vocabulary.FIELDS)))}",
-                              path=table.path, record=row.name)
-        why = vocabulary.check_value(key, value)
-        if why and not (key in vocabulary.ENUMERATED and key in fields and _registered(key, value)):
-            raise ConfigError(why, path=table.path, record=row.name)
         if key not in fields:
-            missing.append(key)
-        elif key in ("decision_maker", "candidate_set") and not _registered(key, value):
-            names.append(f"{key.replace('_', ' ')} {value!r} is not registered yet")
-    if missing:
-        names.append(f"not in {policy_cls.Config.__name__} yet: {', '.join(missing)}")
-    return names
-
-
-def _registered(key: str, value: Any) -> bool:
-    """Whether a name outside the vocabulary is registered anyway (e.g. a test's component)."""
-    if key == "decision_maker":
-        from evaltool.agent.decision import DECISION_MAKERS
-
-        return value in DECISION_MAKERS
-    if key == "candidate_set":
-        from evaltool.geometry.candidates import CANDIDATE_SETS
-
-        return value in CANDIDATE_SETS
-    return False
+            raise ConfigError(f"unknown policy_config key {key!r}; valid keys: {', '.join(sorted(fields))}",
+                              path=table.path, record=row.name)
+        registry = field_registry(config_cls, key)
+        if registry is not None and value not in registry:
+            raise ConfigError(f"policy_config.{key}: {registry.unknown_message(value)}", path=table.path, record=row.name)
 
 
 def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str | None = None,
                 manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None) -> RunSpec | Missing:
-    """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name outside
-    the shared vocabulary, an unknown key) raises a ``ConfigError`` naming the file and the row."""
+    """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name no
+    registry holds, an unknown key) raises a ``ConfigError`` naming the file and the row."""
     from evaltool.agent.configs import build_dataclass
     from evaltool.agent.policy import POLICIES, make_policy
     from evaltool.runs.config import RunConfig, _episode_ids
@@ -340,16 +322,14 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
         policy_cls = POLICIES.get(str(mapping.get("policy", "reference")))
     except RegistryError as exc:
         raise ConfigError(exc.message, path=table.path, record=row.name) from None
-    missing = _check_vocabulary(policy_cls, mapping, table, row)
-    if missing:
-        return Missing(table.id, row.name, split, "; ".join(missing))
+    _check_policy_config(policy_cls, mapping, table, row)
     cfg = build_dataclass(RunConfig, _episode_ids(mapping, path=table.path), path=table.path, where=f"rows[{row.name}]")
     try:
         make_policy(cfg.policy, cfg.policy_mapping())
     except ConfigError as exc:  # a bad value (a nested config's range, settings refused together): a typo
         raise ConfigError(exc.message, path=table.path, record=row.name) from None
     except EvaltoolError as exc:
-        # every name the row uses is in the shared vocabulary (checked above): the code lacks it yet
+        # every name the row uses is registered (checked above): the component cannot run here
         return Missing(table.id, row.name, split, exc.message)
     return RunSpec(table.id, row.name, split, cfg, explicit)
 

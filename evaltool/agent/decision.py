@@ -96,4 +96,4 @@ class DecisionMaker(ABC):
 
 
 #: decision makers by name (classes)
-DECISION_MAKERS: Registry[type[DecisionMaker]] = Registry("decision maker")
+DECISION_MAKERS: Registry[type[DecisionMaker]] = Registry("decision maker", base=DecisionMaker)

@@ -113,7 +113,7 @@ class Policy(ABC):
 
 
 #: closed-loop policies by name (classes; :func:`make_policy` builds one)
-POLICIES: Registry[type[Policy]] = Registry("policy")
+POLICIES: Registry[type[Policy]] = Registry("policy", base=Policy)
 
 
 def make_policy(name: str, config: Mapping[str, Any] | Any = None, *, path=None) -> Policy:

@@ -24,7 +24,6 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS, DecisionContext, DecisionMaker
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
 from evaltool.agent.state import AgentState, FrameBuffer
@@ -32,12 +31,15 @@ from evaltool.agent.task import TaskView
 from evaltool.agent.truth import GroundTruth
 from evaltool.data.actions import Action
 from evaltool.errors import ConfigError, GeometryError
+from evaltool.geometry.candidates import CANDIDATE_SETS
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
+from evaltool.geometry.egocentric import BEV_VIEWS
 from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
 from evaltool.perception.memory import LandmarkMemory, MemoryConfig
 from evaltool.perception.segmenters import SEGMENTERS, make_segmenter
 from evaltool.perception.triggers import TRIGGERS, AlwaysTrigger
 from evaltool.perception.visibility import VisibilityConfig, VisibilityModel
+from evaltool.registry import check_components, coerce_config, component
 from evaltool.scenes.generator.catalogue import CATALOGUE
 
 #: the dense scope's labels: every category of the generator's catalogue (a fixed vocabulary, like a
@@ -104,19 +106,19 @@ class SparseNavConfig:
     idle_turns: LEFT turns made then (count).
     """
 
-    candidate_set: str = "frontier+front+sides"
-    decision_maker: str = "language-rules"
+    candidate_set: str = component(CANDIDATE_SETS, "frontier+front+sides")
+    decision_maker: str = component(DECISION_MAKERS, "language-rules")
     decision_maker_config: Any = None
-    instruction_manager: str = "rules"
+    instruction_manager: str = component(INSTRUCTION_MANAGERS, "rules")
     instruction_mode: str = "subinstructions"
     progress_tracking: bool = True
     frame_memory: int = 3
     landmark_memory: bool = True
     semantic_scope: str = "instruction"
     schedule: str = "on-demand"
-    trigger: str = "subinstruction"
+    trigger: str = component(TRIGGERS, "subinstruction")
     trigger_config: Any = None
-    segmenter: str = "oracle"
+    segmenter: str = component(SEGMENTERS, "oracle")
     segmenter_config: Any = None
     memory: MemoryConfig = field(default_factory=MemoryConfig)
     visibility: VisibilityConfig = field(default_factory=VisibilityConfig)
@@ -127,27 +129,19 @@ class SparseNavConfig:
     depth_stride: int | str = "auto"
     candidates: CandidateConfig = field(default_factory=CandidateConfig)
     follower: FollowerConfig | None = None
-    bev_view: str = "agent_heading_up"
+    bev_view: str = component(BEV_VIEWS, "agent_heading_up")
     bev_size: tuple[int, int] = (512, 512)
     initial_turns: int = 0
     max_idle_decisions: int = 2
     idle_turns: int = 6
 
     def __post_init__(self):
-        from evaltool.geometry.candidates import CANDIDATE_SETS
-        from evaltool.geometry.egocentric import BEV_VIEWS
-
-        CANDIDATE_SETS.get(self.candidate_set)
-        DECISION_MAKERS.get(self.decision_maker)
-        BEV_VIEWS.get(self.bev_view)
-        INSTRUCTION_MANAGERS.get(self.instruction_manager)
+        check_components(self)
         for name, value, allowed in (("semantic_scope", self.semantic_scope, SEMANTIC_SCOPES),
                                      ("schedule", self.schedule, SCHEDULES),
                                      ("instruction_mode", self.instruction_mode, INSTRUCTION_MODES)):
             if value not in allowed:
                 raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(allowed)}")
-        TRIGGERS.get(self.trigger)
-        SEGMENTERS.get(self.segmenter)
         if self.visibility_judge not in VISIBILITY_JUDGES:
             raise ConfigError(f"visibility_judge = {self.visibility_judge!r}: expected one of {', '.join(VISIBILITY_JUDGES)}")
         if self.visibility_judge == "vlm" and self.visibility_judge_config is None:
@@ -347,30 +341,19 @@ class SparseNavPolicy(Policy):
 
     def __init__(self, config: SparseNavConfig | None = None):
         super().__init__(config)
-        maker_cls = DECISION_MAKERS.get(self.config.decision_maker)
-        raw = self.config.decision_maker_config
-        self.maker_config = raw if isinstance(raw, maker_cls.Config) else build_dataclass(
-            maker_cls.Config, raw, where="policy_config.decision_maker_config")
-        seg_cls = SEGMENTERS.get(self.config.segmenter)
-        raw = self.config.segmenter_config
-        self.segmenter_config = raw if isinstance(raw, seg_cls.Config) else build_dataclass(
-            seg_cls.Config, raw, where="policy_config.segmenter_config")
+        cfg = self.config
+        self.maker_config = DECISION_MAKERS.spec(cfg.decision_maker, cfg.decision_maker_config,
+                                                 where="policy_config.decision_maker_config").config
+        self.segmenter_config = SEGMENTERS.spec(cfg.segmenter, cfg.segmenter_config, where="policy_config.segmenter_config").config
         self.make_trigger()  # validates trigger_config now
-        man_cls = INSTRUCTION_MANAGERS.get(self.config.instruction_manager)
-        raw = self.config.instruction_manager_config
-        man_config_cls = getattr(man_cls, "Config", None)
-        if man_config_cls is None and raw is not None:
-            raise ConfigError(f"instruction manager {self.config.instruction_manager!r} takes no settings "
-                              "(policy_config.instruction_manager_config)")
-        self.manager_config = None if man_config_cls is None else (raw if isinstance(raw, man_config_cls) else build_dataclass(
-            man_config_cls, raw, where="policy_config.instruction_manager_config"))
+        self.manager_config = INSTRUCTION_MANAGERS.spec(cfg.instruction_manager, cfg.instruction_manager_config,
+                                                        where="policy_config.instruction_manager_config").config
         self.judge_config = None
         if self.config.visibility_judge == "vlm":
             from evaltool.agent.vlm.config import VLMClientConfig
 
-            raw = self.config.visibility_judge_config
-            self.judge_config = raw if isinstance(raw, VLMClientConfig) else build_dataclass(
-                VLMClientConfig, raw, where="policy_config.visibility_judge_config")
+            self.judge_config = coerce_config(VLMClientConfig, self.config.visibility_judge_config,
+                                              where="policy_config.visibility_judge_config")
             from evaltool.agent.vlm.setup import preflight
 
             try:  # the key and the cache folder, now, before any request is billed
@@ -399,9 +382,8 @@ class SparseNavPolicy(Policy):
         cfg = self.config
         if cfg.schedule == "continuous":
             return AlwaysTrigger()
-        cls = TRIGGERS.get("periodic" if cfg.schedule == "periodic" else cfg.trigger)
-        raw = cfg.trigger_config
-        return cls(raw if isinstance(raw, cls.Config) else build_dataclass(cls.Config, raw, where="policy_config.trigger_config"))
+        name = "periodic" if cfg.schedule == "periodic" else cfg.trigger
+        return TRIGGERS.spec(name, cfg.trigger_config, where="policy_config.trigger_config").build()
 
     @property
     def needs_rgb(self) -> bool:
@@ -559,7 +541,7 @@ class SparseNavOracleConfig(SparseNavConfig):
     """``sparsenav-oracle``'s defaults: the privileged oracle decision maker and no semantics (the
     geometry's upper bound with a perfect chooser); every other field as :class:`SparseNavConfig`."""
 
-    decision_maker: str = "oracle"
+    decision_maker: str = component(DECISION_MAKERS, "oracle")
     semantic_scope: str = "none"
     frame_memory: int = 1
 

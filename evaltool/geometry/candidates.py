@@ -172,7 +172,7 @@ class CandidateGenerator:
 
 K = CandidateKind
 #: the candidate-set ablation axis
-CANDIDATE_SETS: Registry[CandidateGenerator] = Registry("candidate generator")
+CANDIDATE_SETS: Registry[CandidateGenerator] = Registry("candidate generator", base=CandidateGenerator)
 CANDIDATE_SETS.add("frontier", CandidateGenerator(True, ()))
 CANDIDATE_SETS.add("local", CandidateGenerator(False, (K.LOCAL_FRONT, K.LOCAL_LEFT, K.LOCAL_RIGHT)))
 CANDIDATE_SETS.add("frontier+front", CandidateGenerator(True, (K.LOCAL_FRONT,)))

@@ -53,7 +53,7 @@ class MetricSpec:
         return self.unit == "fraction"
 
 
-METRICS: Registry[MetricSpec] = Registry("metric")
+METRICS: Registry[MetricSpec] = Registry("metric", base=MetricSpec)
 
 
 def metric(

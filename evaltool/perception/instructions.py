@@ -432,7 +432,7 @@ class InstructionManager(ABC):
 
 
 #: instruction managers by name (classes)
-INSTRUCTION_MANAGERS: Registry[type[InstructionManager]] = Registry("instruction manager")
+INSTRUCTION_MANAGERS: Registry[type[InstructionManager]] = Registry("instruction manager", base=InstructionManager)
 
 
 def _check_text(text) -> str:

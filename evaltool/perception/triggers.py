@@ -64,7 +64,7 @@ class Trigger(ABC):
 
 
 #: triggers by name (classes)
-TRIGGERS: Registry[type[Trigger]] = Registry("trigger")
+TRIGGERS: Registry[type[Trigger]] = Registry("trigger", base=Trigger)
 
 
 @dataclass(frozen=True)

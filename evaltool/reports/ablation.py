@@ -393,7 +393,7 @@ def format_markdown(t: TableReport) -> str:
         lines += ["", "**Row notes:**"] + [f"- {r}: {note}" for r, note in t.row_notes()]
     missing = [(r, s, t.cells[(r, s)].missing) for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing]
     if missing:
-        lines += ["", "**MISSING rows** (a component or field of the shared vocabulary that the code does not have yet):"]
+        lines += ["", "**MISSING rows** (a registered component that cannot be built here, and why):"]
         lines += [f"- {r} ({s}): {why}" for r, s, why in missing]
     tests = [(r, s, [x for x in (paired_text(t.cells[(r, s)], m) for m in ms) if x])
              for r in t.rows for s, ms in t.splits if r != t.default]
@@ -528,7 +528,7 @@ def format_latex(t: TableReport) -> str:
     cap = f"{tex(t.title)}. Rates in \\%, distances in m; 95\\% bootstrap CIs in brackets; (paper): reported by the paper, not measured here."
     missing = sorted({r for r in t.rows for s, _ in t.splits if t.cells[(r, s)].missing})
     if missing:
-        cap += " Missing rows (component not implemented yet): " + ", ".join(tex(m) for m in missing) + "."
+        cap += " Missing rows (component not buildable here): " + ", ".join(tex(m) for m in missing) + "."
     if legend:
         cap += " Stand-ins per row: " + tex("; ".join(legend.lines())) + "."
     unm = sorted({why for _, _, why in t.unmeasurable()})

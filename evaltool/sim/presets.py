@@ -77,7 +77,7 @@ class SimPreset:
         return math.radians(self.tilt_angle_deg)
 
 
-PRESETS: Registry[SimPreset] = Registry("simulator preset")
+PRESETS: Registry[SimPreset] = Registry("simulator preset", base=SimPreset)
 
 PRESETS.add(
     "r2r",

@@ -13,7 +13,7 @@ from tests.adversarial.conftest import Unchanged, assert_error, run_cli
     ("{name: x, set: {instruction_manager_config: {lookahead: 'no'}}}", "instruction_manager_config.lookahead = 'no': expected bool"),
     ("{name: x, set: {instruction_manager_config: {lookahead: 0}}}", "instruction_manager_config.lookahead = 0: expected bool"),
     ("{name: x, set: {instruction_manager_config: {lookahed: false}}}", "unknown key 'policy_config.instruction_manager_config.lookahed'"),
-    ("{name: x, set: {instruction_manager_config: false}}", "instruction_manager_config = False: expected a mapping"),
+    ("{name: x, set: {instruction_manager_config: false}}", "policy_config.instruction_manager_config: expected a mapping, found bool"),
     ("{name: x, set: {instruction_manager: annotated, instruction_manager_config: {lookahead: false}}}",
      "instruction manager 'annotated' takes no settings"),
 ])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -54,20 +55,34 @@ def test_rows_dedupe(uninterrupted):
     assert [r["episode_id"] for r in _rows(ref.out).values()] == ["1", "2", "3", "4", "5", "6"]
 
 
-def test_a_row_whose_component_is_not_registered_is_missing(uninterrupted, two_bench, monkeypatch):
-    """A vocabulary component the code lacks (here language-rules, taken out of the registry) is a MISSING
-    row with the reason, in the results and the Markdown; the runnable rows resume untouched."""
-    from evaltool.agent.decision import DECISION_MAKERS
+def test_a_row_whose_component_cannot_be_built_here_is_missing(uninterrupted, two_bench, monkeypatch):
+    """A registered component that cannot be built here (here a decision maker needing an extra that is
+    not installed) is a MISSING row with the reason, in the results and the Markdown; the runnable rows
+    resume untouched. A name no registry holds is a typo instead (tests/ablate/test_cli.py)."""
+    from evaltool.agent.decision import DECISION_MAKERS, DecisionMaker
+    from evaltool.errors import MissingExtraError
+
+    @dataclasses.dataclass(frozen=True)
+    class NeedsExtraConfig:
+        def __post_init__(self):  # as a config checking its model files with the extra's loader
+            raise MissingExtraError("decision maker 'needs-extra' needs the extra 'gpu' (pip install evaltool[gpu])")
+
+    class NeedsExtra(DecisionMaker):
+        name = "needs-extra"
+        Config = NeedsExtraConfig
+
+        def decide(self, ctx):
+            raise AssertionError("never built")
 
     table, res = uninterrupted
-    monkeypatch.delitem(DECISION_MAKERS._items, "language-rules")
-    with_lr = write_table(table.parent / "tiny-lr.yaml", table.read_text() + "  - {name: lr, set: {decision_maker: language-rules}}\n")
+    monkeypatch.setitem(DECISION_MAKERS._items, "needs-extra", NeedsExtra)
+    with_lr = write_table(table.parent / "tiny-lr.yaml", table.read_text() + "  - {name: lr, set: {decision_maker: needs-extra}}\n")
     again = run_ablations([with_lr], _options(two_bench, res.out))
     assert again.episodes_run == 0 and again.episodes_resumed == 12
     missing = {c.row: c.reason for c in again.cells["tiny"] if hasattr(c, "reason")}
-    assert list(missing) == ["lr"] and "language-rules" in missing["lr"] and "not registered" in missing["lr"]
+    assert list(missing) == ["lr"] and "needs the extra 'gpu'" in missing["lr"]
     md = (again.out / "tables" / "tiny.md").read_text()
-    assert "| lr | MISSING |" in md and "language-rules" in md
+    assert "| lr | MISSING |" in md and "needs-extra" in md
 
 
 def test_rerun_skips_finished_episodes(uninterrupted, two_bench):

@@ -39,12 +39,17 @@ def test_the_option_is_in_the_policy_description_and_the_run_identity():
     assert annotated.describe()["config"]["instruction_manager_config"] is None
 
 
-def test_the_option_resolves_through_the_ablation_vocabulary():
-    from evaltool.ablate import vocabulary
+def test_the_option_resolves_through_the_instruction_manager_registry():
+    from evaltool.agent.sparsenav import SparseNavConfig
+    from evaltool.errors import ConfigError
+    from evaltool.perception.instructions import INSTRUCTION_MANAGERS
+    from evaltool.registry import field_registry
 
-    assert "instruction_manager_config" in vocabulary.MAPPINGS
-    assert vocabulary.check_value("instruction_manager_config", {"lookahead": False}) is None
-    assert "expected a mapping" in vocabulary.check_value("instruction_manager_config", True)
+    assert field_registry(SparseNavConfig, "instruction_manager") is INSTRUCTION_MANAGERS
+    spec = INSTRUCTION_MANAGERS.spec("rules", {"lookahead": False}, where="policy_config.instruction_manager_config")
+    assert spec.config.lookahead is False
+    with pytest.raises(ConfigError, match="instruction_manager_config: expected a mapping"):
+        INSTRUCTION_MANAGERS.spec("rules", True, where="policy_config.instruction_manager_config")
 
 
 def test_the_packaged_table_has_the_paper_query_row_beside_ours():

@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, DecisionMaker
 from evaltool.agent.language_rules import landmarks_of
 from evaltool.agent.vlm.client import ChatClient, Usage, user_message
@@ -134,10 +133,8 @@ class VLMDecisionMaker(DecisionMaker):
         super().__init__(config)
         cfg = self.config
         self.client = ChatClient(cfg.client)
-        fb = DECISION_MAKERS.get(cfg.fallback)
-        fb_cfg = cfg.fallback_config if isinstance(cfg.fallback_config, fb.Config) else build_dataclass(
-            fb.Config, cfg.fallback_config, where="decision_maker_config.fallback_config")
-        self.fallback = fb(fb_cfg)
+        self.fallback = DECISION_MAKERS.spec(cfg.fallback, cfg.fallback_config,
+                                             where="decision_maker_config.fallback_config").build()
         self.prompt = load_prompt("decision")
         self.episode_usage = Usage()
         self.last_cache_key: str | None = None

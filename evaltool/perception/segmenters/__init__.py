@@ -67,7 +67,7 @@ class Segmenter(ABC):
 
 
 #: segmenters by name (classes)
-SEGMENTERS: Registry[type[Segmenter]] = Registry("segmenter")
+SEGMENTERS: Registry[type[Segmenter]] = Registry("segmenter", base=Segmenter)
 
 
 def resample_mask(mask, src, dst) -> np.ndarray:
@@ -91,11 +91,7 @@ def resample_mask(mask, src, dst) -> np.ndarray:
 
 def make_segmenter(name: str, config: Any = None, *, where: str = "policy_config.segmenter_config") -> Segmenter:
     """A segmenter by name; ``config`` is its ``Config`` or a mapping validated against it."""
-    from evaltool.agent.configs import build_dataclass
-
-    cls = SEGMENTERS.get(name)
-    cfg = config if isinstance(config, cls.Config) else build_dataclass(cls.Config, config, where=where)
-    return cls(cfg)
+    return SEGMENTERS.spec(name, config, where=where).build()
 
 
 from evaltool.perception.segmenters import box, oracle, sam3, vlm_coarse  # noqa: E402, F401  (register them)
