@@ -21,7 +21,7 @@ from evaltool.metrics.distance import DistanceProvider, check_distance_name, mak
 from evaltool.metrics.dtw import DEFAULT_DTW, DTW_MODES
 from evaltool.metrics.navigation import actions_unknown
 from evaltool.metrics.provenance import DISTANCE_METRICS, d0_note, euclidean_note
-from evaltool.metrics.registry import METRICS
+from evaltool.metrics.registry import METRICS, scorer_metric
 
 #: the metrics ``evaltool score`` reports, in its output order
 DEFAULT_METRICS: tuple[str, ...] = ("sr", "spl", "ne", "osr", "oracle_ne", "ndtw", "sdtw", "cls", "pl", "steps")
@@ -174,7 +174,7 @@ def score(
     """Score ``predictions`` (trajectories keyed by ``key``) against ``episodes``."""
     opts = options or ScoreOptions()
     for name in opts.metrics:
-        METRICS.get(name)
+        scorer_metric(name)
     provider = make_distance(opts.distance) if isinstance(opts.distance, str) else opts.distance
     eps, trajs = match_predictions(episodes, predictions, key=key, subset=opts.subset)
     ctx = MetricContext(eps, trajs, provider, dtw=opts.dtw, success_distance=opts.success_distance)

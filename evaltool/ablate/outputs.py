@@ -23,15 +23,9 @@ from typing import Any
 
 from evaltool.ablate.suite import Missing, row_mapping
 from evaltool.io.files import write_atomic
-from evaltool.reports.ablation import (
-    Cell,
-    build_table,
-    format_csv,
-    format_failures_csv,
-    format_latex,
-    format_markdown,
-    load_run_data,
-)
+from evaltool.reports.ablation import Cell, build_table
+from evaltool.reports.ablation_formats import format_csv, format_failures_csv, format_latex, format_markdown
+from evaltool.reports.run_data import load_run_data
 from evaltool.reports.table_power import table_power
 
 #: what each stand-in means for reading the numbers (matched by a word of the manifest's stand-in text)

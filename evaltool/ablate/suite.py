@@ -38,9 +38,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from evaltool.agent.configs import build_dataclass, text_value
+from evaltool.agent.policy import POLICIES, make_policy
 from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
+from evaltool.io.files import why_missing
 from evaltool.io.outputs import check_plain_name
+from evaltool.io.yamlfiles import load_yaml
+from evaltool.metrics.registry import METRICS
 from evaltool.registry import field_registry
+from evaltool.runs.config import RunConfig, _episode_ids, _read_yaml
 
 #: the paper's tables, shipped with the package
 PACKAGED_TABLES = Path(__file__).resolve().parent / "tables"
@@ -48,9 +54,6 @@ PACKAGED_TABLES = Path(__file__).resolve().parent / "tables"
 _TABLE_KEYS = {"table", "title", "base", "base_set", "splits", "metrics", "default", "paper_source", "rows", "notes"}
 _ROW_KEYS = {"name", "set", "run", "paper", "note"}
 _SPLIT_KEYS = {"benchmark", "split", "metrics"}
-#: metrics read from per-episode rows beyond the scorer's (see reports.ablation.ROW_METRICS)
-ROW_METRIC_NAMES = ("loc_error", "trigger_precision", "trigger_recall", "segmentation_calls", "encoder_passes",
-                    "decoder_passes")
 
 
 @dataclass(frozen=True)
@@ -116,13 +119,11 @@ class Resolved:
 
 
 def _metrics(value: Any, path: Path, where: str) -> tuple[str, ...]:
-    from evaltool.metrics.registry import METRICS
-
     if not isinstance(value, list) or not value or not all(isinstance(m, str) for m in value):
         raise ConfigError(f"{where}: expected a non-empty list of metric names", path=path)
     for m in value:
-        if m not in METRICS and m not in ROW_METRIC_NAMES:
-            raise ConfigError(f"{where}: unknown metric {m!r}; valid: {', '.join([*METRICS.names(), *ROW_METRIC_NAMES])}", path=path)
+        if m not in METRICS:
+            raise ConfigError(f"{where}: unknown metric {m!r}; valid: {', '.join(METRICS.names())}", path=path)
     return tuple(value)
 
 
@@ -151,19 +152,13 @@ def _paper(value: Any, splits: tuple[SplitSpec, ...], path: Path, row: str) -> d
     return out
 
 
-#: the row metrics (beside the registry's) that are rates, fractions in [0, 1]
-_ROW_RATES = ("trigger_precision", "trigger_recall")
-
-
 def _paper_value(metric: str, value: Any, path: Path, row: str) -> None:
     """A paper value: a finite number, a rate as a fraction in [0, 1], a distance or count >= 0."""
-    from evaltool.metrics.registry import METRICS
-
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         raise ConfigError(f"paper.{metric} = {value!r}: expected a number (rates as fractions, metres)", path=path, record=row)
     if not math.isfinite(value):
         raise ConfigError(f"paper.{metric} = {value!r}: expected a finite number", path=path, record=row)
-    rate = metric in _ROW_RATES or (metric in METRICS and METRICS.get(metric).is_rate)
+    rate = METRICS.get(metric).is_rate
     if rate and not 0.0 <= value <= 1.0:
         hint = f" ({value:g} % is {value / 100:g})" if 1.0 < value <= 100.0 else ""
         raise ConfigError(f"paper.{metric} = {value!r}: a rate must be a fraction in [0, 1]{hint}", path=path, record=row)
@@ -173,12 +168,8 @@ def _paper_value(metric: str, value: Any, path: Path, row: str) -> None:
 
 def load_table(path: str | Path) -> Table:
     """A table file, validated (unknown keys, metrics, duplicate rows, a default that is a row)."""
-    from evaltool.io.yamlfiles import load_yaml
-
     p = Path(path)
     if not p.is_file():
-        from evaltool.io.files import why_missing
-
         raise ConfigError(why_missing(p, "no such table file"), path=p)
     doc = load_yaml(p, "the ablation table")
     if not isinstance(doc, dict):
@@ -205,8 +196,6 @@ def load_table(path: str | Path) -> Table:
     splits_t = tuple(splits)
     base = doc.get("base") or {}
     if isinstance(base, str):
-        from evaltool.runs.config import _read_yaml
-
         base_path = (p.parent / base) if not Path(base).is_absolute() else Path(base)
         if not base_path.is_file():
             raise ConfigError(f"base: no such run config {base_path}", path=p)
@@ -247,8 +236,6 @@ def load_table(path: str | Path) -> Table:
 def _check_texts(doc: dict[str, Any], path: Path) -> None:
     """The table's text fields are text: a null or a boolean (``default: no`` in YAML 1.1, an empty
     ``name:``) is refused with the fix instead of becoming the name ``'None'`` or ``'True'``."""
-    from evaltool.agent.configs import text_value
-
     for key in ("table", "default", "title", "paper_source"):
         if key in doc and (key in ("table", "default") or doc[key] is not None):
             text_value(doc[key], key, path)
@@ -307,10 +294,6 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
                 manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None) -> RunSpec | Missing:
     """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name no
     registry holds, an unknown key) raises a ``ConfigError`` naming the file and the row."""
-    from evaltool.agent.configs import build_dataclass
-    from evaltool.agent.policy import POLICIES, make_policy
-    from evaltool.runs.config import RunConfig, _episode_ids
-
     mapping = row_mapping(table, row, split)
     explicit = copy.deepcopy(mapping)
     for k, v in (("datasets_root", datasets_root), ("manifest_dir", manifest_dir), ("limit", limit),
@@ -345,8 +328,6 @@ def resolve_table(table: Table, **options) -> Resolved:
 
 def packaged_tables() -> dict[str, tuple[Path, str]]:
     """Name -> (file, title) of every table shipped with the package (a YAML file with a ``table:`` key)."""
-    from evaltool.io.yamlfiles import load_yaml
-
     out = {}
     for path in sorted(PACKAGED_TABLES.glob("*.yaml")):
         doc = load_yaml(path, "the ablation table")

@@ -11,7 +11,7 @@ from evaltool.data.trajectory import Trajectory
 from evaltool.errors import DataError, MetricError
 from evaltool.metrics.distance import DistanceProvider
 from evaltool.metrics.dtw import DEFAULT_DTW
-from evaltool.metrics.registry import METRICS
+from evaltool.metrics.registry import METRICS, scorer_metrics
 
 #: the d0 source of an episode whose file gives its geodesic start-to-goal distance (R2R-CE, RxR-CE and
 #: our generated benchmarks carry ``info.geodesic_distance``; habitat-lab's SPL takes d0 from it)
@@ -64,20 +64,32 @@ class MetricContext:
         self.dtw = dtw
         self.success_distance = float(success_distance)
         self._values: dict[str, np.ndarray] = {}
-        self._in_progress: set[str] = set()
+        self._in_progress: list[str] = []  # the metrics being computed, innermost last
 
     def __len__(self) -> int:
         return len(self.episodes)
 
     def value(self, name: str) -> np.ndarray:
-        """Per-episode values of metric ``name`` (computed once)."""
+        """Per-episode values of metric ``name`` (computed once). A metric reads only the metrics its
+        ``needs`` declare, and each of them must be registered (checked before it is computed)."""
+        if self._in_progress and name not in METRICS.get(self._in_progress[-1]).needs:
+            raise MetricError(f"metric {self._in_progress[-1]!r} reads {name!r} without declaring it in its needs")
         if name not in self._values:
             if name in self._in_progress:
                 raise MetricError(f"metric {name!r} depends on itself")
-            self._in_progress.add(name)
             spec = METRICS.get(name)
-            self._values[name] = np.asarray(spec.fn(self), dtype=float)
-            self._in_progress.discard(name)
+            if spec.from_rows:
+                raise MetricError(f"metric {name!r} is read from a run's per-episode rows (evaltool ablate), not computed "
+                                  f"from trajectories; computed ones: {', '.join(scorer_metrics())}")
+            lacking = [n for n in spec.needs if n not in METRICS]
+            if lacking:
+                raise MetricError(f"metric {name!r} needs {', '.join(map(repr, lacking))}, not a registered metric "
+                                  f"(registered: {', '.join(METRICS.names())})")
+            self._in_progress.append(name)
+            try:
+                self._values[name] = np.asarray(spec.fn(self), dtype=float)
+            finally:
+                self._in_progress.pop()
         return self._values[name]
 
     @cached_property

@@ -15,7 +15,7 @@ def _with_gt(ctx: MetricContext) -> np.ndarray:
     return np.flatnonzero(ctx.has_gt)
 
 
-@metric("dtw", unit="m", higher_is_better=False, requires_gt=True, description="DTW(P, R) of the de-duplicated path P to the gt locations R")
+@metric("dtw", label="DTW", unit="m", higher_is_better=False, requires_gt=True, description="DTW(P, R) of the de-duplicated path P to the gt locations R")
 def dtw_distance(ctx: MetricContext) -> np.ndarray:
     if ctx.dtw == "exact":
         return ctx.path_reference[0]
@@ -26,13 +26,13 @@ def dtw_distance(ctx: MetricContext) -> np.ndarray:
     return out
 
 
-@metric("ndtw", unit="fraction", higher_is_better=True, needs=("dtw",), requires_gt=True, description="normalized DTW exp(-DTW / (|R| 3 m))")
+@metric("ndtw", label="nDTW", unit="fraction", higher_is_better=True, needs=("dtw",), requires_gt=True, description="normalized DTW exp(-DTW / (|R| 3 m))")
 def ndtw(ctx: MetricContext) -> np.ndarray:
     ref_len = np.array([len(e.gt_locations) if e.gt_locations is not None else np.nan for e in ctx.episodes], dtype=float)
     return normalized_dtw(ctx.value("dtw"), ref_len, ctx.success_distance)
 
 
-@metric("sdtw", unit="fraction", higher_is_better=True, needs=("sr", "ndtw"), requires_gt=True, description="success weighted by nDTW")
+@metric("sdtw", label="SDTW", unit="fraction", higher_is_better=True, needs=("sr", "ndtw"), requires_gt=True, description="success weighted by nDTW")
 def sdtw(ctx: MetricContext) -> np.ndarray:
     sr = ctx.value("sr")
     out = sr * ctx.value("ndtw")
@@ -57,7 +57,7 @@ def coverage_weighted_length_score(path: np.ndarray, ref: np.ndarray, threshold:
     return pc * ls
 
 
-@metric("cls", unit="fraction", higher_is_better=True, requires_gt=True, description="coverage weighted by length score")
+@metric("cls", label="CLS", unit="fraction", higher_is_better=True, requires_gt=True, description="coverage weighted by length score")
 def cls(ctx: MetricContext) -> np.ndarray:
     """CLS for every episode with gt, vectorized over episodes (see coverage_weighted_length_score)."""
     out = np.full(len(ctx), np.nan)

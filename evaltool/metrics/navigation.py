@@ -12,12 +12,12 @@ from evaltool.metrics.context import MetricContext
 from evaltool.metrics.registry import metric
 
 
-@metric("ne", unit="m", higher_is_better=False, description="navigation error d(p_T, g)")
+@metric("ne", label="NE", unit="m", higher_is_better=False, description="navigation error d(p_T, g)")
 def navigation_error(ctx: MetricContext) -> np.ndarray:
     return np.array([d[-1] for d in ctx.distances_to_goal])
 
 
-@metric("sr", unit="fraction", higher_is_better=True, needs=("ne",), description="success: STOP called and NE < 3 m (NE = inf: 0)")
+@metric("sr", label="SR", unit="fraction", higher_is_better=True, needs=("ne",), description="success: STOP called and NE < 3 m (NE = inf: 0)")
 def success(ctx: MetricContext) -> np.ndarray:
     ne = ctx.value("ne")
     stopped = np.array([t.stop_called for t in ctx.trajectories], dtype=bool)
@@ -27,14 +27,14 @@ def success(ctx: MetricContext) -> np.ndarray:
     return out
 
 
-@metric("oracle_ne", unit="m", higher_is_better=False, description="oracle navigation error min_t d(p_t, g)")
+@metric("oracle_ne", label="oracle NE", unit="m", higher_is_better=False, description="oracle navigation error min_t d(p_t, g)")
 def oracle_navigation_error(ctx: MetricContext) -> np.ndarray:
     dists = ctx.distances_to_goal
     counts = np.array([len(d) for d in dists])
     return np.minimum.reduceat(np.concatenate(dists), np.cumsum(counts) - counts)
 
 
-@metric("osr", unit="fraction", higher_is_better=True, needs=("oracle_ne",), description="oracle success: min_t d(p_t, g) < 3 m")
+@metric("osr", label="OSR", unit="fraction", higher_is_better=True, needs=("oracle_ne",), description="oracle success: min_t d(p_t, g) < 3 m")
 def oracle_success(ctx: MetricContext) -> np.ndarray:
     one = ctx.value("oracle_ne")
     with np.errstate(invalid="ignore"):
@@ -43,7 +43,7 @@ def oracle_success(ctx: MetricContext) -> np.ndarray:
     return out
 
 
-@metric("pl", unit="m", higher_is_better=False, description="path length: sum of 3-D step lengths")
+@metric("pl", label="PL", unit="m", higher_is_better=False, description="path length: sum of 3-D step lengths")
 def path_length(ctx: MetricContext) -> np.ndarray:
     return polyline_lengths([t.positions for t in ctx.trajectories])
 
@@ -66,7 +66,7 @@ def polyline_lengths(paths: list[np.ndarray]) -> np.ndarray:
     return np.add.reduceat(seg, starts)
 
 
-@metric("steps", unit="steps", higher_is_better=False, description="actions taken (unknown for a log of poses without actions)")
+@metric("steps", label="steps", unit="steps", higher_is_better=False, description="actions taken (unknown for a log of poses without actions)")
 def steps_taken(ctx: MetricContext) -> np.ndarray:
     return np.array([np.nan if actions_unknown(t) else t.steps for t in ctx.trajectories], dtype=float)
 
@@ -77,13 +77,13 @@ def actions_unknown(traj) -> bool:
     return logged is not None and len(logged) > 1 and not bool(np.any(logged[1:]))
 
 
-@metric("d0", unit="m", higher_is_better=False,
+@metric("d0", label="d0", unit="m", higher_is_better=False,
         description="start-to-goal distance: the episode's info.geodesic_distance, else d(p_0, g)")
 def start_distance(ctx: MetricContext) -> np.ndarray:
     return ctx.start_distances
 
 
-@metric("spl", unit="fraction", higher_is_better=True, needs=("sr", "d0", "pl"), description="success weighted by path length")
+@metric("spl", label="SPL", unit="fraction", higher_is_better=True, needs=("sr", "d0", "pl"), description="success weighted by path length")
 def spl(ctx: MetricContext) -> np.ndarray:
     sr, d0, pl = ctx.value("sr"), ctx.value("d0"), ctx.value("pl")
     denom = np.maximum(d0, pl)

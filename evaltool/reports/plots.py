@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from evaltool.metrics.registry import METRICS, metric_label
+from evaltool.reports.ablation import paper_ran
+
 
 def plot_table(report, path: str | Path) -> None:
     """One panel per (split, metric) of ``report`` (a :class:`~evaltool.reports.ablation.TableReport`)."""
@@ -11,8 +14,6 @@ def plot_table(report, path: str | Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from evaltool.reports.ablation import metric_info, metric_label, paper_ran
 
     legend = report.legend()
     ticks = [f"{r} [{legend.marks(report.row_stand_ins(r))}]" if legend else r for r in report.rows]
@@ -23,7 +24,7 @@ def plot_table(report, path: str | Path) -> None:
                                                       0.5 + 0.42 * len(report.rows) + 1.2 + 0.16 * len(foot)), squeeze=False)
     ys = list(range(len(report.rows)))[::-1]
     for ax, (split, m) in zip(axes[0], panels, strict=True):
-        _, rate, higher = metric_info(m)
+        rate, higher = METRICS.get(m).is_rate, METRICS.get(m).higher_is_better
         k = 100.0 if rate else 1.0
         for y, r in zip(ys, report.rows, strict=True):
             c = report.cells[(r, split)]

@@ -20,7 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import DataError
-from evaltool.reports.ablation import episode_value, fmt_value, load_run_data, metric_info, metric_label
+from evaltool.metrics.registry import METRICS, metric_label
+from evaltool.reports.episode_values import episode_value, fmt_value
+from evaltool.reports.run_data import load_run_data
 
 BASELINE_KIND = "evaltool.baseline"
 BASELINE_SCHEMA = 2
@@ -176,7 +178,7 @@ def _check_value(metric: str, v: Any, where: str, p: Path) -> None:
         return
     if not _is_number(v) or not math.isfinite(v):
         raise DataError(f"{where}.{metric} = {v!r}: expected a finite number or null", path=p)
-    _, rate, _ = metric_info(metric)
+    rate = METRICS.get(metric).is_rate
     if metric in ("sr", "osr") and v not in (0, 1):
         raise DataError(f"{where}.{metric} = {v!r}: expected 0 or 1 (an episode's success)", path=p)
     if rate and not 0 <= v <= 1:
@@ -218,7 +220,7 @@ def validate_baseline(doc: Any, p: Path) -> dict[str, Any]:
         v = tol[m]
         if not _is_number(v) or not math.isfinite(v) or v < 0:
             raise DataError(f"tolerances.{m} = {v!r}: expected a finite number >= 0", path=p)
-        if metric_info(m)[1] and v >= 1:
+        if METRICS.get(m).is_rate and v >= 1:
             raise DataError(f"tolerances.{m} = {v!r}: a rate's tolerance must be below 1 (a fraction; a lost "
                             "success must fail)", path=p)
     for m in tol:
@@ -323,7 +325,7 @@ def compare_episode(metrics: list[str], tol: dict[str, float], before: dict[str,
         delta = a - b
         if abs(delta) <= NOISE:
             continue
-        higher = metric_info(m)[2]
+        higher = METRICS.get(m).higher_is_better
         worsening = -delta if higher else delta
         if m in ("sr", "osr") and b >= 0.5 > a:
             lost = lost or m == "sr"

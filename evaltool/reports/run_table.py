@@ -23,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, DataError
-from evaltool.metrics.registry import METRICS
-from evaltool.reports.score_format import arrow, label, tex_escape
+from evaltool.metrics.registry import METRICS, metric_label, scorer_metric
+from evaltool.reports.latex import tex_escape
+from evaltool.reports.score_format import arrow
 from evaltool.reports.standins import StandInLegend
 from evaltool.reports.summary_file import read_summary
 
@@ -122,7 +123,7 @@ def _per_episode_intervals(d: Path, values: dict[str, Any], metrics: list[str], 
                            ) -> dict[str, tuple[float, float]]:
     """Bootstrap intervals of ``metrics`` from the folder's per-episode rows, for each metric whose
     rows reproduce the summary's value (mean of the finite per-episode values) and number >= 2."""
-    from evaltool.reports.ablation import row_value
+    from evaltool.reports.episode_values import row_value
     from evaltool.reports.stats import bootstrap_ci
     from evaltool.runs.folder import PER_EPISODE, _read_jsonl
 
@@ -189,7 +190,7 @@ def load_reference(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
         if not isinstance(values, dict):
             raise DataError(f"row {name!r}: expected {{metric: value}}", path=p)
         for metric_name, v in values.items():
-            METRICS.get(metric_name)
+            scorer_metric(metric_name)
             if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
                     or (METRICS.get(metric_name).is_rate and not 0 <= v <= 1)):
                 raise DataError(f"row {name!r}, {metric_name}: expected a number (rates as fractions in [0, 1]), found {v!r}", path=p)
@@ -229,7 +230,7 @@ def _cell(name: str, value: float | None, ci: tuple[float | None, float | None] 
 def table_rows(rows: Sequence[RunRow], metrics: Sequence[str], *, with_ci: bool = True) -> tuple[list[str], list[list[str]]]:
     refs = sorted({k for r in rows for k in r.reference})
     legend = StandInLegend(r.stand_ins for r in rows)
-    head = ["run", "episodes", "stand-ins"] + [f"{label(m)} {arrow(m)}" for m in metrics] + [f"{label(m)} (paper)" for m in refs]
+    head = ["run", "episodes", "stand-ins"] + [f"{metric_label(m)} {arrow(m)}" for m in metrics] + [f"{metric_label(m)} (paper)" for m in refs]
     body = []
     for r in rows:
         cells = [r.name, str(r.episodes), legend.marks(r.stand_ins)]
@@ -245,7 +246,7 @@ def format_run_table(
 ) -> str:
     """A comparison table of saved runs: rates in percent with 95% CIs, arrows for direction."""
     for m in metrics:
-        METRICS.get(m)
+        scorer_metric(m)  # the run table shows the summaries' metrics, the scorer's
     check_comparable(rows)
     head, body = table_rows(rows, metrics, with_ci=fmt != "csv")
     d = rows[0].definition

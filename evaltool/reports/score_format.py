@@ -14,7 +14,8 @@ import json
 
 from evaltool.data.results import EpisodeResult, ScoreResult, finite_or_none
 from evaltool.metrics.provenance import DISTANCE_METRICS, EUCLIDEAN_NOTE
-from evaltool.metrics.registry import METRICS
+from evaltool.metrics.registry import METRICS, metric_label
+from evaltool.reports.latex import tex_escape
 
 FORMATS = ("table", "json", "csv", "md", "tex")
 #: how each format writes a rate (docs/scoring.md says the same)
@@ -23,14 +24,6 @@ RATE_SCALE = {"table": "percent", "md": "percent", "tex": "percent", "json": "fr
 ROW_TEXT_KEYS = ("scene_id", "split", "language", "distance", "d0_source", "dtw", "note")
 #: the per-episode file's formats, by the file name's ending (``score --per-episode FILE``)
 PER_EPISODE_SUFFIXES = (".jsonl", ".csv")
-
-_LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "oracle_ne": "oracle NE", "ndtw": "nDTW",
-           "sdtw": "SDTW", "cls": "CLS", "pl": "PL", "steps": "steps", "dtw": "DTW", "d0": "d0"}
-
-
-def label(name: str) -> str:
-    return _LABELS.get(name, name)
-
 
 def arrow(name: str) -> str:
     return "↑" if METRICS.get(name).higher_is_better else "↓"
@@ -52,7 +45,7 @@ def _rows(result: ScoreResult) -> list[tuple[str, str, str, str, str]]:
         fmt = "{:.2f}"
         rows.append(
             (
-                f"{label(name)} {arrow(name)}",
+                f"{metric_label(name)} {arrow(name)}",
                 fmt.format(_scaled(name, value)),
                 f"[{fmt.format(_scaled(name, lo))}, {fmt.format(_scaled(name, hi))}]",
                 _unit(name),
@@ -107,17 +100,6 @@ def format_md(result: ScoreResult) -> str:
     if result.notes:
         lines += ["", *(f"- note: {n}" for n in result.notes)]
     return "\n".join(lines)
-
-
-_TEX = str.maketrans({"%": r"\%", "_": r"\_", "&": r"\&", "#": r"\#", "$": r"\$", "{": r"\{", "}": r"\}",
-                      "\\": r"\textbackslash{}", "^": r"\^{}", "~": r"\~{}",
-                      "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"})
-
-
-def tex_escape(s: str) -> str:
-    """Text for a LaTeX table cell: LaTeX's special characters escaped (one character at a time, so no
-    replacement is escaped again); the direction arrows and the missing-value dash as LaTeX."""
-    return s.translate(_TEX)
 
 
 def format_tex(result: ScoreResult) -> str:

@@ -9,14 +9,9 @@ import re
 import pytest
 
 from evaltool.errors import DataError
-from evaltool.reports.ablation import (
-    Cell,
-    build_table,
-    format_csv,
-    format_latex,
-    format_markdown,
-    load_run_data,
-)
+from evaltool.reports.ablation import Cell, build_table
+from evaltool.reports.ablation_formats import format_csv, format_latex, format_markdown
+from evaltool.reports.run_data import load_run_data
 from tests.reports.fake_runs import fake_run
 
 
@@ -118,7 +113,7 @@ def test_report_command_refuses_different_success_distances(tmp_path, capsys):
 
 
 def test_perception_metrics_pool_the_per_episode_counts():
-    from evaltool.reports.ablation import aggregate, failure_category
+    from evaltool.reports.episode_values import aggregate, failure_category
 
     rows = [{"episode_id": "1", "perception": {"triggers": 4, "correct_triggers": 3, "appearance_events": 3,
                                                "triggered_events": 3, "localization_error_mean": 0.1, "matched_entries": 1}},

@@ -7,16 +7,15 @@ import json
 import pytest
 
 from evaltool.ablate.suite import PACKAGED_TABLES, load_table
-from evaltool.reports.ablation import (
-    COST_METRICS,
-    Cell,
-    aggregate,
-    build_table,
-    format_markdown,
-    load_run_data,
-    row_value,
-)
+from evaltool.metrics.registry import METRICS
+from evaltool.reports.ablation import Cell, build_table
+from evaltool.reports.ablation_formats import format_markdown
+from evaltool.reports.episode_values import aggregate, row_value
+from evaltool.reports.run_data import load_run_data
 from tests.reports.fake_runs import fake_run
+
+#: the perception cost metrics: a mean per episode, 0 in a row without semantics
+COST_METRICS = tuple(n for n, spec in METRICS.items() if spec.absent == 0.0)
 
 
 def _with_cost(run, blocks):

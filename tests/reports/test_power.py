@@ -84,7 +84,7 @@ def test_impossible_rates_are_refused(psi, delta):
 
 
 def test_every_table_format_states_the_power(tmp_path):
-    from evaltool.reports.ablation import format_csv, format_latex, format_markdown
+    from evaltool.reports.ablation_formats import format_csv, format_latex, format_markdown
     from tests.reports.test_ablation import _table
 
     t = _table(tmp_path, [1, 1, 1, 0, 1, 1, 0, 0, 1, 1] * 4, [1, 0, 0, 0, 1, 0, 0, 1, 1, 1] * 4)
