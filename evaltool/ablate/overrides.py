@@ -14,6 +14,8 @@ from typing import Any
 
 import yaml
 
+from evaltool.ablate.suite import merge_mappings
+from evaltool.agent.policy import make_policy
 from evaltool.errors import ConfigError, RegistryError
 
 
@@ -45,13 +47,10 @@ def apply_sets(tables, overrides: dict[str, Any]):
     base's policy (an unknown field or name is an error before any run starts, never a MISSING row)."""
     if not overrides:
         return list(tables)
-    from evaltool.ablate.suite import _merge
-    from evaltool.agent.policy import make_policy
-
     out = []
     for t in tables:
         base = copy.deepcopy(t.base)
-        base["policy_config"] = _merge(base.get("policy_config") or {}, overrides)
+        base["policy_config"] = merge_mappings(base.get("policy_config") or {}, overrides)
         policy = str(base.get("policy", "reference"))
         try:
             make_policy(policy, base["policy_config"])

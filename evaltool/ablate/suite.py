@@ -207,7 +207,7 @@ def load_table(path: str | Path) -> Table:
     if not isinstance(base_set, dict):
         raise ConfigError("base_set: expected a mapping of policy_config overrides", path=p)
     if base_set:
-        base["policy_config"] = _merge(base.get("policy_config") or {}, base_set)
+        base["policy_config"] = merge_mappings(base.get("policy_config") or {}, base_set)
     if not isinstance(doc["rows"], list) or not doc["rows"]:
         raise ConfigError("rows: expected a non-empty list", path=p)
     rows, seen = [], set()
@@ -252,11 +252,11 @@ def _check_texts(doc: dict[str, Any], path: Path) -> None:
                     text_value(entry[key], f"{group}[{i}].{key}", path)
 
 
-def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+def merge_mappings(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     """``a`` with ``b`` merged in (nested mappings merged, everything else replaced)."""
     out = copy.deepcopy(a)
     for k, v in b.items():
-        out[k] = _merge(out[k], v) if isinstance(out.get(k), dict) and isinstance(v, dict) else copy.deepcopy(v)
+        out[k] = merge_mappings(out[k], v) if isinstance(out.get(k), dict) and isinstance(v, dict) else copy.deepcopy(v)
     return out
 
 
@@ -266,9 +266,9 @@ def row_mapping(table: Table, row: Row, split: SplitSpec) -> dict[str, Any]:
     if "policy" in row.run and row.run["policy"] != base.get("policy"):
         base.pop("policy_config", None)  # another policy: the base's policy config does not apply
         base.pop("candidates", None)
-    m = _merge(base, row.run)
+    m = merge_mappings(base, row.run)
     if row.set:
-        m["policy_config"] = _merge(m.get("policy_config") or {}, row.set)
+        m["policy_config"] = merge_mappings(m.get("policy_config") or {}, row.set)
     m["benchmark"], m["split"] = split.benchmark, split.split
     return m
 

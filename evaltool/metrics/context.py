@@ -10,7 +10,7 @@ from evaltool.data.episode import Episode
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import DataError, MetricError
 from evaltool.metrics.distance import DistanceProvider
-from evaltool.metrics.dtw import DEFAULT_DTW
+from evaltool.metrics.dtw import DEFAULT_DTW, path_reference_pass
 from evaltool.metrics.registry import METRICS, scorer_metrics
 
 #: the d0 source of an episode whose file gives its geodesic start-to-goal distance (R2R-CE, RxR-CE and
@@ -126,8 +126,6 @@ class MetricContext:
     def path_reference(self) -> tuple[np.ndarray, list[np.ndarray | None]]:
         """One pass over the (path, gt locations) cost matrices: exact DTW per episode (NaN without
         gt) and, per episode, each gt location's distance to its nearest path point (CLS coverage)."""
-        from evaltool.metrics.dtw import path_reference_pass
-
         idx = np.flatnonzero(self.has_gt)
         dtw = np.full(len(self), np.nan)
         coverage: list[np.ndarray | None] = [None] * len(self)
