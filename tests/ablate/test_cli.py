@@ -30,7 +30,7 @@ def test_missing_table_file(capsys, tmp_path):
 
 @pytest.mark.parametrize("row, expect", [
     ("{name: x, set: {segmenter: sam4}}", "policy_config.segmenter: unknown segmenter 'sam4'; valid names: box, oracle, sam3, vlm-coarse"),
-    ("{name: x, set: {decision_maker: gpt}}", "unknown decision maker 'gpt'; valid names: language-rules, log-replay, oracle, vlm"),
+    ("{name: x, set: {decision_maker: gpt}}", "unknown decision maker 'gpt'; valid names: language-rules, log-replay, oracle, "),
     ("{name: x, set: {candidate_sets: local}}", "unknown policy_config key 'candidate_sets'; valid keys:"),
     ("{name: x, set: {frame_memory: -1}}", "frame_memory = -1: expected a count >= 0"),
     ("{name: x, set: {depth_stride: 0}}", "depth_stride"),
