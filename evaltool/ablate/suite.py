@@ -16,7 +16,7 @@ default: frontier+front+sides         # the row every other row is compared agai
 paper_source: "SparseNav paper, ..."  # where the paper's values come from
 rows:
   - name: local
-    set: {candidate_set: local}       # policy_config overrides (the shared vocabulary)
+    set: {candidate_set: local}       # policy_config overrides (fields of the policy's config)
     run: {}                           # run-level overrides (RunConfig fields), rarely needed
     paper: {sr: 0.291}                # the paper's values (rates as fractions, metres); with several
                                       # splits keyed by benchmark: {gen-r2r: {sr: ...}, gen-rxr: {...}}
@@ -24,7 +24,9 @@ rows:
 
 A row whose ``run`` names another policy than the base does not inherit the base's
 ``policy_config``. :func:`resolve_table` turns each (row, split) into a :class:`RunSpec` or a
-:class:`Missing` (a field or component of the shared vocabulary the code does not have yet).
+:class:`Missing` (a registered component that cannot be built here, e.g. one needing an extra).
+Component names resolve through the registry their config field names (``evaltool.registry.component``):
+whatever is registered is accepted, anything else is a typo.
 """
 
 from __future__ import annotations
@@ -36,9 +38,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from evaltool.ablate import vocabulary
+from evaltool.agent.configs import build_dataclass, text_value
+from evaltool.agent.policy import POLICIES, make_policy
 from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
+from evaltool.io.files import why_missing
 from evaltool.io.outputs import check_plain_name
+from evaltool.io.yamlfiles import load_yaml
+from evaltool.metrics.registry import METRICS
+from evaltool.registry import field_registry
+from evaltool.runs.config import RunConfig, _episode_ids, _read_yaml
 
 #: the paper's tables, shipped with the package
 PACKAGED_TABLES = Path(__file__).resolve().parent / "tables"
@@ -46,9 +54,6 @@ PACKAGED_TABLES = Path(__file__).resolve().parent / "tables"
 _TABLE_KEYS = {"table", "title", "base", "base_set", "splits", "metrics", "default", "paper_source", "rows", "notes"}
 _ROW_KEYS = {"name", "set", "run", "paper", "note"}
 _SPLIT_KEYS = {"benchmark", "split", "metrics"}
-#: metrics read from per-episode rows beyond the scorer's (see reports.ablation.ROW_METRICS)
-ROW_METRIC_NAMES = ("loc_error", "trigger_precision", "trigger_recall", "segmentation_calls", "encoder_passes",
-                    "decoder_passes")
 
 
 @dataclass(frozen=True)
@@ -114,13 +119,11 @@ class Resolved:
 
 
 def _metrics(value: Any, path: Path, where: str) -> tuple[str, ...]:
-    from evaltool.metrics.registry import METRICS
-
     if not isinstance(value, list) or not value or not all(isinstance(m, str) for m in value):
         raise ConfigError(f"{where}: expected a non-empty list of metric names", path=path)
     for m in value:
-        if m not in METRICS and m not in ROW_METRIC_NAMES:
-            raise ConfigError(f"{where}: unknown metric {m!r}; valid: {', '.join([*METRICS.names(), *ROW_METRIC_NAMES])}", path=path)
+        if m not in METRICS:
+            raise ConfigError(f"{where}: unknown metric {m!r}; valid: {', '.join(METRICS.names())}", path=path)
     return tuple(value)
 
 
@@ -149,19 +152,13 @@ def _paper(value: Any, splits: tuple[SplitSpec, ...], path: Path, row: str) -> d
     return out
 
 
-#: the row metrics (beside the registry's) that are rates, fractions in [0, 1]
-_ROW_RATES = ("trigger_precision", "trigger_recall")
-
-
 def _paper_value(metric: str, value: Any, path: Path, row: str) -> None:
     """A paper value: a finite number, a rate as a fraction in [0, 1], a distance or count >= 0."""
-    from evaltool.metrics.registry import METRICS
-
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         raise ConfigError(f"paper.{metric} = {value!r}: expected a number (rates as fractions, metres)", path=path, record=row)
     if not math.isfinite(value):
         raise ConfigError(f"paper.{metric} = {value!r}: expected a finite number", path=path, record=row)
-    rate = metric in _ROW_RATES or (metric in METRICS and METRICS.get(metric).is_rate)
+    rate = METRICS.get(metric).is_rate
     if rate and not 0.0 <= value <= 1.0:
         hint = f" ({value:g} % is {value / 100:g})" if 1.0 < value <= 100.0 else ""
         raise ConfigError(f"paper.{metric} = {value!r}: a rate must be a fraction in [0, 1]{hint}", path=path, record=row)
@@ -171,12 +168,8 @@ def _paper_value(metric: str, value: Any, path: Path, row: str) -> None:
 
 def load_table(path: str | Path) -> Table:
     """A table file, validated (unknown keys, metrics, duplicate rows, a default that is a row)."""
-    from evaltool.io.yamlfiles import load_yaml
-
     p = Path(path)
     if not p.is_file():
-        from evaltool.io.files import why_missing
-
         raise ConfigError(why_missing(p, "no such table file"), path=p)
     doc = load_yaml(p, "the ablation table")
     if not isinstance(doc, dict):
@@ -203,8 +196,6 @@ def load_table(path: str | Path) -> Table:
     splits_t = tuple(splits)
     base = doc.get("base") or {}
     if isinstance(base, str):
-        from evaltool.runs.config import _read_yaml
-
         base_path = (p.parent / base) if not Path(base).is_absolute() else Path(base)
         if not base_path.is_file():
             raise ConfigError(f"base: no such run config {base_path}", path=p)
@@ -216,7 +207,7 @@ def load_table(path: str | Path) -> Table:
     if not isinstance(base_set, dict):
         raise ConfigError("base_set: expected a mapping of policy_config overrides", path=p)
     if base_set:
-        base["policy_config"] = _merge(base.get("policy_config") or {}, base_set)
+        base["policy_config"] = merge_mappings(base.get("policy_config") or {}, base_set)
     if not isinstance(doc["rows"], list) or not doc["rows"]:
         raise ConfigError("rows: expected a non-empty list", path=p)
     rows, seen = [], set()
@@ -245,8 +236,6 @@ def load_table(path: str | Path) -> Table:
 def _check_texts(doc: dict[str, Any], path: Path) -> None:
     """The table's text fields are text: a null or a boolean (``default: no`` in YAML 1.1, an empty
     ``name:``) is refused with the fix instead of becoming the name ``'None'`` or ``'True'``."""
-    from evaltool.agent.configs import text_value
-
     for key in ("table", "default", "title", "paper_source"):
         if key in doc and (key in ("table", "default") or doc[key] is not None):
             text_value(doc[key], key, path)
@@ -263,11 +252,11 @@ def _check_texts(doc: dict[str, Any], path: Path) -> None:
                     text_value(entry[key], f"{group}[{i}].{key}", path)
 
 
-def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+def merge_mappings(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     """``a`` with ``b`` merged in (nested mappings merged, everything else replaced)."""
     out = copy.deepcopy(a)
     for k, v in b.items():
-        out[k] = _merge(out[k], v) if isinstance(out.get(k), dict) and isinstance(v, dict) else copy.deepcopy(v)
+        out[k] = merge_mappings(out[k], v) if isinstance(out.get(k), dict) and isinstance(v, dict) else copy.deepcopy(v)
     return out
 
 
@@ -277,58 +266,34 @@ def row_mapping(table: Table, row: Row, split: SplitSpec) -> dict[str, Any]:
     if "policy" in row.run and row.run["policy"] != base.get("policy"):
         base.pop("policy_config", None)  # another policy: the base's policy config does not apply
         base.pop("candidates", None)
-    m = _merge(base, row.run)
+    m = merge_mappings(base, row.run)
     if row.set:
-        m["policy_config"] = _merge(m.get("policy_config") or {}, row.set)
+        m["policy_config"] = merge_mappings(m.get("policy_config") or {}, row.set)
     m["benchmark"], m["split"] = split.benchmark, split.split
     return m
 
 
-def _check_vocabulary(policy_cls, mapping: dict[str, Any], table: Table, row: Row) -> list[str]:
-    """Reasons the row is MISSING (vocabulary fields the config lacks); typos raise."""
+def _check_policy_config(policy_cls, mapping: dict[str, Any], table: Table, row: Row) -> None:
+    """The row's ``policy_config`` keys are fields of the policy's config and the components it names
+    are registered (resolved through the registry each component field names); a typo raises."""
     pc = mapping.get("policy_config") or {}
     if not isinstance(pc, dict):
         raise ConfigError("policy_config: expected a mapping", path=table.path, record=row.name)
-    fields = {f.name for f in dataclasses.fields(policy_cls.Config)} if dataclasses.is_dataclass(policy_cls.Config) else set()
-    missing: list[str] = []
-    names: list[str] = []
+    config_cls = policy_cls.Config
+    fields = {f.name for f in dataclasses.fields(config_cls)} if dataclasses.is_dataclass(config_cls) else set()
     for key, value in pc.items():
-        if key not in fields and key not in vocabulary.FIELDS:
-            raise ConfigError(f"unknown policy_config key {key!r}; valid keys: {', '.join(sorted(fields | set(vocabulary.FIELDS)))}",
-                              path=table.path, record=row.name)
-        why = vocabulary.check_value(key, value)
-        if why and not (key in vocabulary.ENUMERATED and key in fields and _registered(key, value)):
-            raise ConfigError(why, path=table.path, record=row.name)
         if key not in fields:
-            missing.append(key)
-        elif key in ("decision_maker", "candidate_set") and not _registered(key, value):
-            names.append(f"{key.replace('_', ' ')} {value!r} is not registered yet")
-    if missing:
-        names.append(f"not in {policy_cls.Config.__name__} yet: {', '.join(missing)}")
-    return names
-
-
-def _registered(key: str, value: Any) -> bool:
-    """Whether a name outside the vocabulary is registered anyway (e.g. a test's component)."""
-    if key == "decision_maker":
-        from evaltool.agent.decision import DECISION_MAKERS
-
-        return value in DECISION_MAKERS
-    if key == "candidate_set":
-        from evaltool.geometry.candidates import CANDIDATE_SETS
-
-        return value in CANDIDATE_SETS
-    return False
+            raise ConfigError(f"unknown policy_config key {key!r}; valid keys: {', '.join(sorted(fields))}",
+                              path=table.path, record=row.name)
+        registry = field_registry(config_cls, key)
+        if registry is not None and value not in registry:
+            raise ConfigError(f"policy_config.{key}: {registry.unknown_message(value)}", path=table.path, record=row.name)
 
 
 def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str | None = None,
                 manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None) -> RunSpec | Missing:
-    """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name outside
-    the shared vocabulary, an unknown key) raises a ``ConfigError`` naming the file and the row."""
-    from evaltool.agent.configs import build_dataclass
-    from evaltool.agent.policy import POLICIES, make_policy
-    from evaltool.runs.config import RunConfig, _episode_ids
-
+    """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name no
+    registry holds, an unknown key) raises a ``ConfigError`` naming the file and the row."""
     mapping = row_mapping(table, row, split)
     explicit = copy.deepcopy(mapping)
     for k, v in (("datasets_root", datasets_root), ("manifest_dir", manifest_dir), ("limit", limit),
@@ -340,16 +305,14 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
         policy_cls = POLICIES.get(str(mapping.get("policy", "reference")))
     except RegistryError as exc:
         raise ConfigError(exc.message, path=table.path, record=row.name) from None
-    missing = _check_vocabulary(policy_cls, mapping, table, row)
-    if missing:
-        return Missing(table.id, row.name, split, "; ".join(missing))
+    _check_policy_config(policy_cls, mapping, table, row)
     cfg = build_dataclass(RunConfig, _episode_ids(mapping, path=table.path), path=table.path, where=f"rows[{row.name}]")
     try:
         make_policy(cfg.policy, cfg.policy_mapping())
     except ConfigError as exc:  # a bad value (a nested config's range, settings refused together): a typo
         raise ConfigError(exc.message, path=table.path, record=row.name) from None
     except EvaltoolError as exc:
-        # every name the row uses is in the shared vocabulary (checked above): the code lacks it yet
+        # every name the row uses is registered (checked above): the component cannot run here
         return Missing(table.id, row.name, split, exc.message)
     return RunSpec(table.id, row.name, split, cfg, explicit)
 
@@ -365,8 +328,6 @@ def resolve_table(table: Table, **options) -> Resolved:
 
 def packaged_tables() -> dict[str, tuple[Path, str]]:
     """Name -> (file, title) of every table shipped with the package (a YAML file with a ``table:`` key)."""
-    from evaltool.io.yamlfiles import load_yaml
-
     out = {}
     for path in sorted(PACKAGED_TABLES.glob("*.yaml")):
         doc = load_yaml(path, "the ablation table")

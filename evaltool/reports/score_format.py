@@ -11,10 +11,14 @@ from __future__ import annotations
 import csv
 import io
 import json
+from pathlib import Path
 
 from evaltool.data.results import EpisodeResult, ScoreResult, finite_or_none
+from evaltool.errors import ConfigError
+from evaltool.io.outputs import is_per_episode_jsonl
 from evaltool.metrics.provenance import DISTANCE_METRICS, EUCLIDEAN_NOTE
-from evaltool.metrics.registry import METRICS
+from evaltool.metrics.registry import METRICS, metric_label
+from evaltool.reports.latex import tex_escape
 
 FORMATS = ("table", "json", "csv", "md", "tex")
 #: how each format writes a rate (docs/scoring.md says the same)
@@ -23,14 +27,6 @@ RATE_SCALE = {"table": "percent", "md": "percent", "tex": "percent", "json": "fr
 ROW_TEXT_KEYS = ("scene_id", "split", "language", "distance", "d0_source", "dtw", "note")
 #: the per-episode file's formats, by the file name's ending (``score --per-episode FILE``)
 PER_EPISODE_SUFFIXES = (".jsonl", ".csv")
-
-_LABELS = {"sr": "SR", "spl": "SPL", "ne": "NE", "osr": "OSR", "oracle_ne": "oracle NE", "ndtw": "nDTW",
-           "sdtw": "SDTW", "cls": "CLS", "pl": "PL", "steps": "steps", "dtw": "DTW", "d0": "d0"}
-
-
-def label(name: str) -> str:
-    return _LABELS.get(name, name)
-
 
 def arrow(name: str) -> str:
     return "↑" if METRICS.get(name).higher_is_better else "↓"
@@ -52,7 +48,7 @@ def _rows(result: ScoreResult) -> list[tuple[str, str, str, str, str]]:
         fmt = "{:.2f}"
         rows.append(
             (
-                f"{label(name)} {arrow(name)}",
+                f"{metric_label(name)} {arrow(name)}",
                 fmt.format(_scaled(name, value)),
                 f"[{fmt.format(_scaled(name, lo))}, {fmt.format(_scaled(name, hi))}]",
                 _unit(name),
@@ -109,17 +105,6 @@ def format_md(result: ScoreResult) -> str:
     return "\n".join(lines)
 
 
-_TEX = str.maketrans({"%": r"\%", "_": r"\_", "&": r"\&", "#": r"\#", "$": r"\$", "{": r"\{", "}": r"\}",
-                      "\\": r"\textbackslash{}", "^": r"\^{}", "~": r"\~{}",
-                      "↑": r"$\uparrow$", "↓": r"$\downarrow$", "–": "--"})
-
-
-def tex_escape(s: str) -> str:
-    """Text for a LaTeX table cell: LaTeX's special characters escaped (one character at a time, so no
-    replacement is escaped again); the direction arrows and the missing-value dash as LaTeX."""
-    return s.translate(_TEX)
-
-
 def format_tex(result: ScoreResult) -> str:
     lines = [
         r"\begin{tabular}{lrrl}",
@@ -167,10 +152,6 @@ def per_episode_text(rows: list[EpisodeResult], path) -> str:
 
 def check_per_episode_name(path) -> None:
     """A per-episode file name must say its format: ``.jsonl`` or ``.csv``."""
-    from pathlib import Path
-
-    from evaltool.errors import ConfigError
-
     if Path(path).suffix.lower() not in PER_EPISODE_SUFFIXES:
         raise ConfigError(f"--per-episode: {Path(path).name!r} names no format: end it in .jsonl (one JSON object "
                           "per episode) or .csv", path=path)
@@ -186,8 +167,6 @@ def _row(r: EpisodeResult) -> dict:
 def is_per_episode_rows(path) -> bool:
     """Whether ``path`` looks like :func:`per_episode_jsonl` or :func:`per_episode_csv` output (a file
     evaltool may replace)."""
-    from evaltool.io.outputs import is_per_episode_jsonl
-
     if str(path).lower().endswith(".csv"):
         try:
             with open(path, encoding="utf-8") as fh:
