@@ -20,32 +20,31 @@ idle, and after ``max_idle_decisions`` in a row the agent turns ``idle_turns`` t
 
 from __future__ import annotations
 
-from collections import Counter
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass
-from evaltool.agent.decision import DECISION_MAKERS, DecisionContext, DecisionMaker
+from evaltool.agent.configs import build_dataclass, to_plain
+from evaltool.agent.decision import DECISION_MAKERS
+from evaltool.agent.loop import EpisodeLoop, NoDecisions
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
-from evaltool.agent.state import AgentState, FrameBuffer
 from evaltool.agent.task import TaskView
 from evaltool.agent.truth import GroundTruth
+from evaltool.agent.vlm.config import VLMClientConfig
+from evaltool.agent.vlm.setup import preflight
+from evaltool.agent.vlm.visibility import VLMVisibilityJudge
 from evaltool.data.actions import Action
-from evaltool.errors import ConfigError, GeometryError
+from evaltool.errors import ConfigError
+from evaltool.geometry.candidates import CANDIDATE_SETS
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
-from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
+from evaltool.geometry.egocentric import BEV_VIEWS
+from evaltool.perception.instructions import INSTRUCTION_MANAGERS
 from evaltool.perception.memory import LandmarkMemory, MemoryConfig
 from evaltool.perception.segmenters import SEGMENTERS, make_segmenter
-from evaltool.perception.triggers import TRIGGERS, AlwaysTrigger
+from evaltool.perception.step import Grounding
+from evaltool.perception.triggers import SCHEDULES, TRIGGERS, make_trigger
 from evaltool.perception.visibility import VisibilityConfig, VisibilityModel
-from evaltool.scenes.generator.catalogue import CATALOGUE
-
-#: the dense scope's labels: every category of the generator's catalogue (a fixed vocabulary, like a
-#: detector's class list; not the scene's contents)
-DENSE_VOCABULARY: tuple[str, ...] = tuple(CATALOGUE)
 
 SEMANTIC_SCOPES = ("none", "dense", "instruction")
-SCHEDULES = ("continuous", "periodic", "on-demand")
 INSTRUCTION_MODES = ("subinstructions", "full")
 VISIBILITY_JUDGES = ("stand-in", "vlm")
 
@@ -134,9 +133,6 @@ class SparseNavConfig:
     idle_turns: int = 6
 
     def __post_init__(self):
-        from evaltool.geometry.candidates import CANDIDATE_SETS
-        from evaltool.geometry.egocentric import BEV_VIEWS
-
         CANDIDATE_SETS.get(self.candidate_set)
         DECISION_MAKERS.get(self.decision_maker)
         BEV_VIEWS.get(self.bev_view)
@@ -162,180 +158,9 @@ class SparseNavConfig:
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected a count >= {0 if name == 'initial_turns' else 1}")
 
 
-class NoDecisions:
-    """The maker slot of an episode started without decisions: never consulted, sees no truth."""
-
-    name = "none"
-    privileged = False
-
-    def reset(self, task) -> None:
-        """Nothing to reset."""
-
-
-def candidate_dicts(candidates) -> list[dict[str, Any]]:
-    """JSON-ready candidates for the log: id, kind, position (3, m), visited, projected."""
-    return [{"id": int(c.id), "kind": c.kind.value, "position": [float(v) for v in c.position],
-             "visited": bool(c.visited), "projected": bool(c.projected)} for c in candidates]
-
-
-class EpisodeLoop:
-    """The state of one episode of the loop (M_t, ids, follower, components) and its actions
-    (:meth:`SparseNavPolicy.start_episode` builds it; the open-loop replay drives it over a log).
-
-    ``env`` is the simulator (trusted infrastructure, never handed to a component); ``truth`` reaches
-    only the components whose class says ``privileged = True``.
-    """
-
-    def __init__(self, policy: SparseNavPolicy, env, maker: DecisionMaker, manager: InstructionManager,
-                 task: TaskView, truth: GroundTruth | None, grounding=None):
-        from evaltool.geometry.candidates import CandidateIds
-        from evaltool.geometry.follower import PathFollower
-        from evaltool.geometry.obstacle_map import ObstacleMap
-
-        cfg, preset = policy.config, env.preset
-        self.cfg, self.env, self.maker, self.manager, self.task = cfg, env, maker, manager, task
-        self.grounding = grounding
-        memory = grounding.memory if grounding is not None else None
-        self.state = AgentState(ObstacleMap(policy.map_config(preset)), memory, FrameBuffer(cfg.frame_memory),
-                                manager.start(task.sub_goals))
-        self.last_obs = None
-        self.omap = self.state.omap
-        self.ids = CandidateIds(cfg.candidates.id_match_radius)
-        base = cfg.follower or FollowerConfig()
-        self.follower = PathFollower(replace(base, forward_step=preset.forward_step, turn_angle_deg=preset.turn_angle_deg))
-        self.maker_truth = truth if maker.privileged else None
-        self.stats: Counter = Counter()
-
-    def observe(self, obs) -> None:
-        self.state.observe(obs)
-        self.last_obs = obs
-
-    def whole_frame(self):
-        """The last observation as a whole frame (a sparse frame of ``SimEnv(frame_stride=k)`` is
-        rendered in full for its pose): what perception reads at a decision."""
-        obs = self.last_obs
-        if obs is not None and obs.extras.get("sparse"):
-            obs = self.last_obs = self.env.full_observation()
-        return obs
-
-    def decision_frame(self, object_ids=None, pad: int = 0):
-        """What perception reads at a decision: the whole frame (:meth:`whole_frame`), or, given
-        ``object_ids`` (privileged: the ground-truth handle's, for a reader of those objects' pixels
-        and ``pad`` pixels around them only), the simulator's frame cast only there
-        (``SimEnv.observation_of``) where the last observation is a sparse frame: the same pixels
-        there, fewer rays."""
-        obs = self.last_obs
-        if object_ids is not None and obs is not None and obs.extras.get("sparse") and hasattr(self.env, "observation_of"):
-            return self.env.observation_of(object_ids, pad)
-        return self.whole_frame()
-
-    def act(self, action: Action) -> None:
-        self.observe(self.env.step(action))
-
-    def turn(self, n: int) -> None:
-        for _ in range(n):
-            if self.env.done:
-                return
-            self.act(Action.LEFT)
-
-    def query(self) -> tuple[str, ...]:
-        """Step 2: the active landmark query (every label without progress tracking); at a transition
-        (every active label reliably localized) the next sub-goal's labels join it, unless the manager
-        gives the paper's query alone (``joins_at_transition`` off: ``rules`` with ``lookahead: false``)."""
-        goals, progress = self.task.sub_goals, self.state.progress
-        if not self.cfg.progress_tracking:
-            return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
-        q = self.manager.query(goals, progress)
-        mem = self.state.memory
-        if q and self.manager.joins_at_transition and mem is not None and all(mem.reliable(lab) for lab in q):
-            q = self.manager.query(goals, progress, lookahead=True)
-        return q
-
-    def active_labels(self) -> tuple[str, ...]:
-        """The active sub-instruction's landmark labels without any look-ahead (every label without
-        progress tracking): what the record judges trigger relevance against."""
-        goals = self.task.sub_goals
-        if not self.cfg.progress_tracking:
-            return tuple(dict.fromkeys(lab for g in goals for lab in g.landmarks))
-        return self.manager.active_labels(goals, self.state.progress)
-
-    def perceive(self, index: int, instruction: tuple[str, ...], hooks: EpisodeHooks) -> None:
-        """Steps 3-4: the trigger and, when it fires, segmentation into M_S; the record goes to the hooks.
-        ``instruction``: the step-2 query (:meth:`query`, look-ahead labels included)."""
-        g = self.grounding
-        if g is None:
-            return
-        query = DENSE_VOCABULARY if self.cfg.semantic_scope == "dense" else instruction
-        active = self.active_labels()
-        # on-demand reads the view for something new of the instruction's query, whatever the scope asks
-        # the segmenter for (docs/perception.md, "Dense scope and the on-demand schedule")
-        watched = instruction if self.cfg.schedule == "on-demand" else query
-        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active, instruction, watched)
-        entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
-        hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
-
-    def apply(self, decision) -> None:
-        """Execution feedback on q_t: the maker's completion flag advances progress (never in ``full``
-        mode: its one sub-goal is the whole instruction, over only at the stop)."""
-        if self.cfg.instruction_mode == "full":
-            return
-        if self.cfg.progress_tracking and decision.subinstruction_complete:
-            self.state.progress = self.state.progress.advance()
-
-    def context(self, index: int, candidates: list) -> DecisionContext:
-        from evaltool.geometry.render import RenderConfig, render_bev
-
-        p, th, omap, cfg = self.env.plane_position, self.env.heading, self.omap, self.cfg
-        bev_cfg = RenderConfig(view=cfg.bev_view, size=cfg.bev_size)
-        view = self.state.view()
-        if not cfg.progress_tracking:
-            view = replace(view, progress=None)
-        from evaltool.geometry.render import MapLabel
-
-        labels = tuple(MapLabel(e.label, e.centre) for e in view.landmarks)
-        return DecisionContext(
-            task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
-            candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, labels, bev_cfg).image,
-            state=view, truth=self.maker_truth,
-        )
-
-    def outcome_stats(self) -> dict:
-        """The per-episode row's stats: the loop's counters and, with grounding, its ``perception`` block."""
-        out: dict = dict(self.stats)
-        if self.grounding is not None:
-            out["perception"] = self.grounding.summary()
-        out.update(self.maker.episode_stats())  # the maker's own counters (vlm_* requests, tokens, cost)
-        return out
-
-    def candidates(self) -> list:
-        from evaltool.geometry.candidates import generate_candidates
-
-        try:
-            return generate_candidates(self.omap, self.env.plane_position, self.env.heading, self.cfg.candidates,
-                                       self.cfg.candidate_set, self.ids)
-        except GeometryError:
-            self.stats["agent-off-map"] += 1  # no navigable cell of M_G near the agent
-            return []
-
-    def execute(self, candidate, index: int) -> tuple[int, str | None]:
-        """Follow A* to ``candidate``; (actions taken, stop reason if the maker asked to stop)."""
-        env, omap = self.env, self.omap
-        omap.mark_visited(candidate.plane)
-        self.follower.start(omap, env.plane_position, candidate.plane)
-        taken = 0
-        while not env.done:
-            st = self.follower.step(omap, env.plane_position, env.heading)
-            if st.action is None:
-                self.stats[f"follower-{st.status}"] += 1
-                return taken, None
-            self.act(st.action)
-            taken += 1
-            if env.done:
-                break
-            reason = self.maker.check_stop(self.context(index, []))
-            if reason:
-                return taken, reason
-        return taken, None
+def _config_of(cls: type, raw: Any, where: str):
+    """``raw`` when it is a ``cls`` already, else the mapping (or ``None``: defaults) validated against it."""
+    return raw if isinstance(raw, cls) else build_dataclass(cls, raw, where=where)
 
 
 @POLICIES.register("sparsenav")
@@ -347,32 +172,21 @@ class SparseNavPolicy(Policy):
 
     def __init__(self, config: SparseNavConfig | None = None):
         super().__init__(config)
-        maker_cls = DECISION_MAKERS.get(self.config.decision_maker)
-        raw = self.config.decision_maker_config
-        self.maker_config = raw if isinstance(raw, maker_cls.Config) else build_dataclass(
-            maker_cls.Config, raw, where="policy_config.decision_maker_config")
-        seg_cls = SEGMENTERS.get(self.config.segmenter)
-        raw = self.config.segmenter_config
-        self.segmenter_config = raw if isinstance(raw, seg_cls.Config) else build_dataclass(
-            seg_cls.Config, raw, where="policy_config.segmenter_config")
+        cfg = self.config
+        self.maker_config = _config_of(DECISION_MAKERS.get(cfg.decision_maker).Config, cfg.decision_maker_config,
+                                       "policy_config.decision_maker_config")
+        self.segmenter_config = _config_of(SEGMENTERS.get(cfg.segmenter).Config, cfg.segmenter_config,
+                                           "policy_config.segmenter_config")
         self.make_trigger()  # validates trigger_config now
-        man_cls = INSTRUCTION_MANAGERS.get(self.config.instruction_manager)
-        raw = self.config.instruction_manager_config
-        man_config_cls = getattr(man_cls, "Config", None)
-        if man_config_cls is None and raw is not None:
-            raise ConfigError(f"instruction manager {self.config.instruction_manager!r} takes no settings "
+        man_config_cls = getattr(INSTRUCTION_MANAGERS.get(cfg.instruction_manager), "Config", None)
+        if man_config_cls is None and cfg.instruction_manager_config is not None:
+            raise ConfigError(f"instruction manager {cfg.instruction_manager!r} takes no settings "
                               "(policy_config.instruction_manager_config)")
-        self.manager_config = None if man_config_cls is None else (raw if isinstance(raw, man_config_cls) else build_dataclass(
-            man_config_cls, raw, where="policy_config.instruction_manager_config"))
+        self.manager_config = None if man_config_cls is None else _config_of(
+            man_config_cls, cfg.instruction_manager_config, "policy_config.instruction_manager_config")
         self.judge_config = None
-        if self.config.visibility_judge == "vlm":
-            from evaltool.agent.vlm.config import VLMClientConfig
-
-            raw = self.config.visibility_judge_config
-            self.judge_config = raw if isinstance(raw, VLMClientConfig) else build_dataclass(
-                VLMClientConfig, raw, where="policy_config.visibility_judge_config")
-            from evaltool.agent.vlm.setup import preflight
-
+        if cfg.visibility_judge == "vlm":
+            self.judge_config = _config_of(VLMClientConfig, cfg.visibility_judge_config, "policy_config.visibility_judge_config")
             try:  # the key and the cache folder, now, before any request is billed
                 preflight(self.judge_config, sends=True)
             except ConfigError as exc:
@@ -395,13 +209,27 @@ class SparseNavPolicy(Policy):
         return tuple(out)
 
     def make_trigger(self):
-        """The schedule's trigger: every decision, the ``periodic`` trigger, or the named one."""
+        """The schedule's trigger (:func:`evaltool.perception.triggers.make_trigger`)."""
         cfg = self.config
-        if cfg.schedule == "continuous":
-            return AlwaysTrigger()
-        cls = TRIGGERS.get("periodic" if cfg.schedule == "periodic" else cfg.trigger)
-        raw = cfg.trigger_config
-        return cls(raw if isinstance(raw, cls.Config) else build_dataclass(cls.Config, raw, where="policy_config.trigger_config"))
+        return make_trigger(cfg.schedule, cfg.trigger, cfg.trigger_config)
+
+    def needs_truth(self, *, decisions: bool = True, segmenter=None) -> dict[str, list[str]]:
+        """The components that need the ground truth, by what of it they read: ``scene`` (a privileged
+        decision maker: the scene's objects and goal distance; none without ``decisions``),
+        ``instructions`` (a privileged instruction manager: the gold sub-instructions) and ``instances``
+        (a privileged segmenter, the visibility stand-in of a trigger that judges visibility: the
+        instance images). ``segmenter``: the episode's, where it is built already."""
+        cfg = self.config
+        out: dict[str, list[str]] = {"scene": [], "instructions": [], "instances": []}
+        if decisions and DECISION_MAKERS.get(cfg.decision_maker).privileged:
+            out["scene"].append(cfg.decision_maker)
+        if INSTRUCTION_MANAGERS.get(cfg.instruction_manager).privileged:
+            out["instructions"].append(cfg.instruction_manager)
+        if cfg.semantic_scope != "none":
+            seg = segmenter if segmenter is not None else make_segmenter(cfg.segmenter, self.segmenter_config)
+            out["instances"] += [n for n, need in ((cfg.segmenter, seg.privileged),
+                                                   ("visibility stand-in", self.make_trigger().needs_visibility)) if need]
+        return out
 
     @property
     def needs_rgb(self) -> bool:
@@ -418,8 +246,6 @@ class SparseNavPolicy(Policy):
         return cfg.segmenter == "sam3" or base == "sam3"
 
     def describe(self) -> dict:
-        from evaltool.agent.configs import to_plain
-
         d = super().describe()
         d["config"]["decision_maker_config"] = to_plain(self.maker_config)
         d["config"]["segmenter_config"] = to_plain(self.segmenter_config)
@@ -472,36 +298,27 @@ class SparseNavPolicy(Policy):
         """Build the episode's components: ground truth reaches only the privileged ones. Without
         ``decisions`` (an open-loop replay that only perceives) the maker is :class:`NoDecisions`."""
         cfg = self.config
-        maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config) if decisions else NoDecisions()
-        man_cls = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)
-        manager = man_cls() if self.manager_config is None else man_cls(self.manager_config)
         truth = truth if truth is not None else GroundTruth.from_env(env)
-        needing = [n for n, c in ((cfg.decision_maker, maker), (cfg.instruction_manager, manager)) if c.privileged]
+        segmenter = make_segmenter(cfg.segmenter, self.segmenter_config) if cfg.semantic_scope != "none" else None
+        needing = [n for names in self.needs_truth(decisions=decisions, segmenter=segmenter).values() for n in names]
         if needing and truth is None:
             raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
                               "which this environment does not have")
+        maker = DECISION_MAKERS.get(cfg.decision_maker)(self.maker_config) if decisions else NoDecisions()
+        man_cls = INSTRUCTION_MANAGERS.get(cfg.instruction_manager)
+        manager = man_cls() if self.manager_config is None else man_cls(self.manager_config)
         text = env.episode.instruction.text
         goals = manager.decompose(text, truth if manager.privileged else None)
         if cfg.instruction_mode == "full":
             goals = manager.full(text, goals)
         task = TaskView.of(env.episode, goals, cfg.instruction_mode)
         maker.reset(task)
-        return EpisodeLoop(self, env, maker, manager, task, truth, self.make_grounding(env, truth))
+        grounding = None if segmenter is None else self.make_grounding(env, truth, segmenter)
+        return EpisodeLoop(cfg, env, self.map_config(env.preset), maker, manager, task, truth, grounding)
 
-    def make_grounding(self, env, truth: GroundTruth | None):
-        """Steps 3-4 for one episode (``None`` with scope ``none``); truth only to privileged parts."""
-        from evaltool.perception.step import Grounding
-
+    def make_grounding(self, env, truth: GroundTruth | None, segmenter) -> Grounding:
+        """Steps 3-4 for one episode with ``segmenter``; truth only to privileged parts."""
         cfg = self.config
-        if cfg.semantic_scope == "none":
-            return None
-        trigger = self.make_trigger()
-        segmenter = make_segmenter(cfg.segmenter, self.segmenter_config)
-        needing = [n for n, need in ((cfg.segmenter, segmenter.privileged), ("visibility stand-in", trigger.needs_visibility))
-                   if need]
-        if needing and truth is None:
-            raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
-                              "which this environment does not have")
         episode_id = str(env.episode.episode_id)
         segmenter.reset(episode_id, truth if segmenter.privileged else None)
         visibility = None
@@ -509,49 +326,36 @@ class SparseNavPolicy(Policy):
             visibility = VisibilityModel(cfg.visibility)
             visibility.reset(episode_id, truth)
         if self.judge_config is not None:  # the chat model judges; the stand-in keeps the truth for P/R
-            from evaltool.agent.vlm.visibility import VLMVisibilityJudge
-
             visibility = VLMVisibilityJudge(self.judge_config, truth=visibility)
         preset = env.preset
-        return Grounding(trigger, segmenter, LandmarkMemory(cfg.memory), visibility, truth,
+        return Grounding(self.make_trigger(), segmenter, LandmarkMemory(cfg.memory), visibility, truth,
                          (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory)
 
     def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
-        """One episode; ``truth`` is the runner's ground-truth handle (built from ``env`` when omitted)."""
+        """One episode driven by the simulator: each decision's choice is executed with A* and the
+        follower (stopping where the maker's stop test says so); ``truth`` is the runner's ground-truth
+        handle (built from ``env`` when omitted)."""
         ep = self.start_episode(env, truth)
-        maker = ep.maker
         ep.observe(env.reset())
         ep.turn(self.config.initial_turns)
-        index, idle = 0, 0
+        idle = 0
         while not env.done:
-            ep.state.query = ep.query()
-            hooks.on_progress(index, ep.state.progress.active, ep.state.progress.completed_flags(), ep.state.query)
-            ep.perceive(index, ep.state.query, hooks)
-            cands = ep.candidates()
-            ctx = ep.context(index, cands)
-            d = maker.decide(ctx)
-            chosen = next((c for c in cands if c.id == d.candidate_id), None)
-            hooks.on_decision(index, candidates=candidate_dicts(cands), candidate_id=d.candidate_id, rationale=d.rationale,
-                              target=None if chosen is None else chosen.position, stop=d.stop,
-                              decision_maker=maker.name, bev=ctx.bev, subinstruction_complete=d.subinstruction_complete,
-                              cache_key=d.cache_key)
-            index += 1
-            ep.apply(d)
-            if d.stop:
+            s = ep.decide(hooks)
+            if s.decision.stop:
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index, ep.outcome_stats())
-            taken, reason = ep.execute(chosen, index) if chosen is not None else (0, None)
+                return EpisodeOutcome("stop", ep.index, ep.outcome_stats())
+            taken, reason = ep.execute(s.chosen) if s.chosen is not None else (0, None)
             if reason:
-                hooks.on_decision(index, candidates=[], candidate_id=None, rationale=reason, stop=True,
-                                  decision_maker=maker.name)
+                hooks.on_decision(ep.index, candidates=[], candidate_id=None, rationale=reason, stop=True,
+                                  decision_maker=ep.maker.name)
                 env.act(Action.STOP)
-                return EpisodeOutcome("stop", index + 1, ep.outcome_stats())
+                return EpisodeOutcome("stop", ep.index + 1, ep.outcome_stats())
             idle = idle + 1 if taken == 0 else 0
             if idle >= self.config.max_idle_decisions:
                 ep.stats["idle-turns"] += 1
                 ep.turn(self.config.idle_turns)
                 idle = 0
-        return EpisodeOutcome("step-limit", index, ep.outcome_stats())
+        return EpisodeOutcome("step-limit", ep.index, ep.outcome_stats())
 
 
 @dataclass(frozen=True)

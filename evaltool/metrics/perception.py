@@ -167,6 +167,47 @@ def pr(counts: dict[str, Any]) -> dict[str, float | None]:
             "trigger_recall_per_decision": r("correct_triggers_per_decision", "possible_triggers_per_decision")}
 
 
+#: one episode's trigger counts (:func:`trigger_counts`), in its order
+TRIGGER_COUNTS = ("decisions", "triggers", "correct_triggers", "appearance_events", "triggered_events",
+                  "correct_triggers_per_decision", "possible_triggers_per_decision")
+
+
+def record_sets(decisions: Sequence[dict]) -> tuple[np.ndarray, tuple[Keys, ...] | None, tuple[Keys, ...] | None,
+                                                    tuple[Keys, ...] | None]:
+    """(fired, relevant, prompted, unlocalized) of per-decision records (``DecisionRecord.as_dict`` or
+    :func:`track_record`): what :func:`trigger_counts` reads."""
+    return (np.array([bool(d["fired"]) for d in decisions], dtype=bool), key_sets([d.get("relevant") for d in decisions]),
+            recorded(decisions, "prompted"), recorded(decisions, "relevant_unlocalized"))
+
+
+def record_counts(decisions: Sequence[dict], *, with_truth: bool = True, per_decision: bool = True) -> dict[str, int | None]:
+    """One episode's trigger counts from its per-decision records (``None`` where the truth is missing;
+    without ``with_truth`` the records' truth is not read, without ``per_decision`` no per-decision variant)."""
+    fired, relevant, prompted, unlocalized = record_sets(decisions)
+    if not with_truth:
+        return trigger_counts(fired, None)
+    return trigger_counts(fired, relevant, prompted, unlocalized if per_decision else None)
+
+
+def track_record(frame, fired: bool, query: Sequence[str], min_pixels: int) -> dict[str, Any]:
+    """A decision's trigger record from an annotated truth track's frame (``FrameTruth``: a log or sidecar
+    without instance images): relevant are the visible (>= ``min_pixels``) objects the active
+    sub-instruction refers to (by key, else by label), prompted those of a ``query`` label."""
+    visible = frame.visible(min_pixels)
+    relevant = {k for k in frame.relevant if k in visible} or {k for k in visible if visible[k] in frame.relevant}
+    return {"fired": bool(fired), "relevant": sorted(relevant), "prompted": sorted(k for k in relevant if visible[k] in query)}
+
+
+def trigger_row(counts: dict[str, Any]) -> dict[str, Any]:
+    """Trigger counts (:data:`TRIGGER_COUNTS`) with ``precision`` / ``recall`` (the paper's) and the
+    per-decision variant's (``None`` without truth or for a 0 denominator): a replay row's ``triggers``."""
+    c = {k: counts[k] for k in TRIGGER_COUNTS}
+    p = pr(c)
+    return {**c, "precision": p["trigger_precision"], "recall": p["trigger_recall"],
+            "precision_per_decision": p["trigger_precision_per_decision"],
+            "recall_per_decision": p["trigger_recall_per_decision"]}
+
+
 def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
     """A per-episode row's ``perception`` block (``Grounding.summary``)."""
     decisions = block.get("decisions") or []
@@ -178,9 +219,7 @@ def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
     labels = sum(len(d.get("query") or ()) for d in fired)
     enc = sum(int(d.get("encoder_passes", call_passes(len(d.get("query") or ()))[0])) for d in fired)
     dec = sum(int(d.get("decoder_passes", call_passes(len(d.get("query") or ()))[1])) for d in fired)
-    return PerceptionEpisode(str(episode_id), np.array([bool(d["fired"]) for d in decisions], dtype=bool),
-                             key_sets([d.get("relevant") for d in decisions]), recorded(decisions, "prompted"),
-                             recorded(decisions, "relevant_unlocalized"),
+    return PerceptionEpisode(str(episode_id), *record_sets(decisions),
                              int(block.get("segmentation_calls", 0)), int(block.get("segmentation_pixels", 0)),
                              float(block.get("segmentation_seconds", 0.0)), labels, enc, dec, entries, gold, queried,
                              str(block.get("relevance", "landmark ids")))

@@ -8,6 +8,7 @@
   A new query (the next sub-goal's landmark) starts without a cooldown.
 
 The ``continuous`` schedule fires at every decision (:class:`AlwaysTrigger`, not registered).
+:func:`make_trigger` is the one place a schedule's trigger is built.
 
 A trigger's query is the labels it watches: under the on-demand schedule the instruction's landmark
 query, whatever the scope asks the segmenter for (the dense scope prompts every category, but fires only
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from evaltool.errors import ConfigError
 from evaltool.registry import Registry
@@ -161,3 +162,21 @@ class SubinstructionTrigger(Trigger):
 
     def feedback(self, unreliable: bool) -> None:
         self._lifted = bool(unreliable)
+
+
+#: the grounding schedules (SparseNav's ``schedule``): when :func:`make_trigger`'s trigger is consulted
+SCHEDULES = ("continuous", "periodic", "on-demand")
+
+
+def make_trigger(schedule: str, name: str, config: Any = None, *, where: str = "policy_config.trigger_config") -> Trigger:
+    """The trigger of ``schedule``: :class:`AlwaysTrigger` (``continuous``), the ``periodic`` trigger
+    (``periodic``) or the trigger ``name`` of :data:`TRIGGERS` (``on-demand``); ``config`` is its
+    ``Config`` or a mapping validated against it (``None``: its defaults; ``continuous`` reads none)."""
+    from evaltool.agent.configs import build_dataclass  # a cycle: the agent package imports perception
+
+    if schedule not in SCHEDULES:
+        raise ConfigError(f"schedule = {schedule!r}: expected one of {', '.join(SCHEDULES)}")
+    if schedule == "continuous":
+        return AlwaysTrigger()
+    cls = TRIGGERS.get("periodic" if schedule == "periodic" else name)
+    return cls(config if isinstance(config, cls.Config) else build_dataclass(cls.Config, config, where=where))

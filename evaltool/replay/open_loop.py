@@ -24,10 +24,26 @@ from typing import Any
 
 import numpy as np
 
+from evaltool.agent.loop import EpisodeLoop, LoopStep
+from evaltool.agent.policy import EpisodeHooks
 from evaltool.errors import ConfigError
+from evaltool.logs import schemas as S
+from evaltool.logs.reader import EpisodeLogReader
+from evaltool.logs.truth import log_ground_truth
+from evaltool.metrics import perception as PM
 from evaltool.replay.env import CostMeter
+from evaltool.replay.logged import (
+    LoggedAgent,
+    LoggedFrames,
+    frame_cutoff,
+    logged_candidates,
+    plane,
+    scene_truth,
+    truth_track,
+)
 from evaltool.replay.sources import ReplaySource
 from evaltool.replay.strategy import Strategy
+from evaltool.sim.presets import get_preset
 
 #: what every replay table says about its numbers
 OPEN_LOOP_NOTE = ("open loop: the path, frames and decision steps are the logged run's; agreement, triggers, "
@@ -61,158 +77,7 @@ class ReplayOptions:
         if self.min_pixels < 1:
             raise ConfigError(f"min_pixels = {self.min_pixels!r}: expected >= 1 pixels")
         if self.preset is not None:
-            from evaltool.sim.presets import get_preset
-
             get_preset(self.preset)
-
-
-def scene_truth(episode, preset, scenes_root: str, cache: dict | None = None):
-    """Privileged: the :class:`~evaltool.agent.truth.GroundTruth` handle of a logged episode, from its
-    scene (objects, categories, centres) and the geodesic distance to its goal on the scene's navigable
-    map; what a privileged component (the oracle) needs. The replay itself never steps a simulator."""
-    from evaltool.agent.truth import GroundTruth
-    from evaltool.scenes.resolve import open_scene
-    from evaltool.sim.geodesic import distances_to_goal
-    from evaltool.sim.navigable import compute_navigable_map
-
-    start = np.asarray(episode.start_position, dtype=float)
-    key = (episode.scene_id, str(scenes_root), preset.name)
-    cache = {} if cache is None else cache
-    item = cache.get(key)
-    if item is None or not bool(item[1].is_navigable(start)):
-        scene = item[0] if item is not None else open_scene(episode.scene_id, scenes_root)
-        item = (scene, compute_navigable_map(scene, preset.agent_radius, preset.agent_height, start=start))
-        cache[key] = item
-    scene, navmap = item
-    goals = episode.goal_positions if episode.goals else None
-
-    def goal_distance(points) -> np.ndarray:
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        return np.min(np.stack([distances_to_goal(navmap, pts, g) for g in goals]), axis=0)
-
-    return GroundTruth(scene.objects, tuple(episode.sub_instructions), goal_distance if goals is not None else None,
-                       str(episode.episode_id))
-
-
-class LoggedAgent:
-    """The env-like view of the logged agent that SparseNav's episode state reads (pose, step count,
-    preset, episode): open loop, it only moves to the logged pose of the step it is set to."""
-
-    done = False
-
-    def __init__(self, episode, preset, steps: dict[int, dict]):
-        self.episode, self.preset, self._steps = episode, preset, steps
-        self.num_actions = min(steps) if steps else 0
-
-    def at(self, step: int) -> LoggedAgent:
-        self.num_actions = int(step)
-        return self
-
-    @property
-    def plane_position(self) -> np.ndarray:
-        return _plane(self._steps[self.num_actions]["position"])
-
-    @property
-    def heading(self) -> float:
-        h = self._steps[self.num_actions].get("heading")
-        return 0.0 if h is None else float(h)
-
-    def step(self, action):  # pragma: no cover - the loop's execution is never run in a replay
-        raise ConfigError("open-loop replay: the logged agent does not act")
-
-
-class _Records:
-    """Hooks that keep what the loop's perception step reports at each decision."""
-
-    def __init__(self):
-        self.records: dict[int, dict] = {}
-
-    def on_perception(self, index, record, *, trigger, segmenter, landmarks=None) -> None:
-        self.records[index] = record
-
-
-def _plane(position) -> np.ndarray:
-    from evaltool.data.pose import habitat_to_plane
-
-    return habitat_to_plane(np.asarray(position, dtype=float).reshape(3))
-
-
-def _preset(src: ReplaySource, options: ReplayOptions):
-    from evaltool.sim.presets import get_preset
-
-    name = options.preset or src.preset
-    return get_preset(name or "r2r"), ("" if name else "map settings: preset r2r (the log names no preset)")
-
-
-def _truth(reader, src: ReplaySource, frame_steps: dict[int, int]):
-    from evaltool.logs.truth import load_sidecar
-
-    track = reader.visibility_truth()
-    if track is None and src.sidecar is not None:
-        track = load_sidecar(src.sidecar, steps=frame_steps)
-    return track
-
-
-class _Frames:
-    """The log's frames in order; :meth:`upto` integrates every frame at or before a step into M_G.
-
-    Frames logged after ``cutoff_ns`` (a damaged log's last pose) are not used: their pose would be a
-    stale one; they are counted in ``dropped``.
-    """
-
-    def __init__(self, it, observe, meter: CostMeter, cutoff_ns: int | None = None):
-        self._it, self._observe, self._meter = it, observe, meter
-        self._cutoff = cutoff_ns
-        self.count = self.dropped = 0
-        self.last = None
-        self._next = self._pull()
-
-    def _pull(self):
-        for obs in self._it:
-            if self._cutoff is not None and obs.timestamp_ns > self._cutoff:
-                self.dropped += 1
-                continue
-            return obs
-        return None
-
-    def upto(self, step: int) -> None:
-        while self._next is not None and self._next.extras.get("step_index", -1) <= step:
-            obs = self._next
-            with self._meter.measure("geometry.map_update", pixels=int(obs.depth.size)):
-                self._observe(obs)
-            self.last = obs
-            self.count += 1
-            self._next = self._pull()
-
-    def rest(self) -> None:
-        self.upto(1 << 62)
-
-
-def _agrees(logged: dict, chosen, stop: bool, radius: float) -> tuple[bool, bool]:
-    """(agrees by candidate, agrees by target) of one replayed decision with the logged one."""
-    if logged.get("stop"):
-        return stop, stop
-    if stop:
-        return False, False
-    target, cid = logged.get("target"), logged.get("candidate_id")
-    if cid is None:
-        return chosen is None, chosen is None
-    if chosen is None:
-        return False, False
-    if target is None:  # a log without targets: only the id can be compared
-        return chosen.id == cid, chosen.id == cid
-    d = float(np.linalg.norm(_plane(chosen.position) - _plane(target)))
-    by_target = d <= radius
-    return by_target and chosen.id == logged["candidate_id"], by_target
-
-
-def _logged_candidates(reader) -> dict[int, list[list[dict]]]:
-    from evaltool.logs import schemas as S
-
-    out: dict[int, list[list[dict]]] = {}
-    for _, m in reader.messages(S.CANDIDATES.topic):
-        out.setdefault(int(m["step_index"]), []).append(m["candidates"])
-    return out
 
 
 #: a replayed candidate set is "close" to the logged one when ids match and positions lie within this (m)
@@ -231,14 +96,189 @@ def _same_set(replayed: list, logged: list[dict]) -> tuple[bool, bool]:
     return d <= 1e-6, d <= CLOSE_CANDIDATES_M
 
 
+def _agrees(logged: dict, chosen, stop: bool, radius: float) -> tuple[bool, bool]:
+    """(agrees by candidate, agrees by target) of one replayed decision with the logged one."""
+    if logged.get("stop"):
+        return stop, stop
+    if stop:
+        return False, False
+    target, cid = logged.get("target"), logged.get("candidate_id")
+    if cid is None:
+        return chosen is None, chosen is None
+    if chosen is None:
+        return False, False
+    if target is None:  # a log without targets: only the id can be compared
+        return chosen.id == cid, chosen.id == cid
+    d = float(np.linalg.norm(plane(chosen.position) - plane(target)))
+    by_target = d <= radius
+    return by_target and chosen.id == logged["candidate_id"], by_target
+
+
+class _Driver:
+    """Drives the strategy's episode loop over the logged frames (module docstring) and keeps what the
+    replay compares: agreement with the logged decisions, candidate sets and trigger evaluations, and
+    the per-decision trigger records the P/R is computed from."""
+
+    def __init__(self, ep: EpisodeLoop, agent: LoggedAgent, frames: LoggedFrames, reader, steps: dict[int, dict],
+                 truth, options: ReplayOptions, meter: CostMeter):
+        self.ep, self.agent, self.frames, self.steps = ep, agent, frames, steps
+        self.truth, self.options, self.meter = truth, options, meter
+        self.hooks = EpisodeHooks()  # the loop's records come back in its LoopStep
+        self.logged_trig = {int(m["decision"]): m for _, m in reader.messages(S.TRIGGER.topic) if m.get("decision") is not None}
+        self.logged_cands = logged_candidates(reader)
+        self.records: dict[int, dict] = {}
+        #: per evaluated decision with truth: its trigger record (fired, relevant, prompted), the loop's or
+        #: the truth track's, scored by evaltool.metrics.perception
+        self.scored: list[dict] = []
+        self.trig = {"compared": 0, "same": 0}
+        self.cands = {"compared": 0, "same": 0, "close": 0}
+        self.evaluated = self.decided = self.agree_c = self.agree_t = 0
+        self.first_div: dict[str, Any] | None = None
+        self.early_stop: int | None = None
+
+    def run(self, logged: list[dict], notes: list[str]) -> None:
+        """Every logged decision (or, without any, every logged frame) as a decision point, in order."""
+        points = [(i, int(d["step_index"]), d) for i, d in enumerate(logged)]
+        if not points:
+            notes.append("the log has no decisions: every frame is a decision point, no agreement")
+            for step in sorted(self.steps):
+                self.point(step, step, None, None)
+        last_step, prev_step = (max(self.steps) if self.steps else -1), None
+        for index, step, d in points:
+            if step > last_step:
+                notes.append(f"decision {index} at step {step} is past the last logged step {last_step}: not replayed")
+                break
+            self.point(index, step, d, prev_step)
+            prev_step = step
+        self.frames.rest()
+
+    def point(self, index: int, step: int, logged_d: dict | None, prev_step: int | None) -> None:
+        """One decision point: the stop test after each logged action since the last one, then the
+        loop's decision on the frames up to ``step``; the logged choice is marked visited."""
+        ep = self.ep
+        stop_here = None
+        if ep.decides and logged_d is not None and prev_step is not None:
+            stop_here = self._stop_test(index, prev_step, step)
+        self.frames.upto(step)
+        if step not in self.steps:
+            return
+        self.evaluated += 1
+        self.agent.at(step)
+        chosen, stop = None, False
+        if stop_here is not None:  # the strategy stops here (or earlier): no perception, no decision
+            stop = True
+            if stop_here < step and self.early_stop is None:
+                self.early_stop = stop_here
+        else:
+            s = ep.decide(self.hooks, index=index, meter=self.meter)
+            self._perceived(s, step)
+            if logged_d is not None and self.logged_cands.get(step):
+                same, close = _same_set(s.candidates, self.logged_cands[step].pop(0))
+                self.cands["compared"] += 1
+                self.cands["same"] += same
+                self.cands["close"] += close
+            if s.decision is not None:
+                stop, chosen = bool(s.decision.stop), s.chosen
+        if ep.decides and logged_d is not None:
+            self._agreement(index, step, logged_d, chosen, stop, stop_here)
+        if logged_d is not None and logged_d.get("target") is not None:
+            ep.omap.mark_visited(plane(logged_d["target"]))  # the logged run went there
+
+    def _stop_test(self, index: int, prev_step: int, step: int) -> int | None:
+        """The first logged step after ``prev_step`` (up to ``step``) where the maker's stop test stops."""
+        for s in range(prev_step + 1, step + 1):  # the execution feedback after each logged action
+            if s not in self.steps:
+                continue
+            self.frames.upto(s)
+            self.agent.at(s)
+            with self.meter.measure("decision_maker.check_stop"):
+                reason = self.ep.check_stop(index)
+            if reason:
+                return s
+        return None
+
+    def _perceived(self, s: LoopStep, step: int) -> None:
+        """Keep the loop's perception record, its trigger record for P/R (from the truth track where the
+        record has no instance truth) and its comparison with the logged trigger evaluation."""
+        rec = s.record
+        if rec is not None and rec["relevant"] is not None:
+            self.scored.append(rec)
+        else:
+            f = self.truth.at(step) if self.truth is not None else None
+            if f is not None:
+                fired, query = (False, s.query) if rec is None else (rec["fired"], tuple(rec["query"]))
+                self.scored.append(PM.track_record(f, fired, query, self.options.min_pixels))
+        if rec is None:
+            return
+        self.records[s.index] = rec
+        lt = self.logged_trig.get(s.index)
+        if lt is not None:
+            self.trig["compared"] += 1
+            self.trig["same"] += (bool(lt["fired"]) == rec["fired"] and list(lt["query"]) == list(rec["query"])
+                                  and lt.get("relevant") == rec["relevant"])
+
+    def _agreement(self, index: int, step: int, logged_d: dict, chosen, stop: bool, stop_here: int | None) -> None:
+        self.decided += 1
+        by_c, by_t = _agrees(logged_d, chosen, stop, self.options.agreement_radius)
+        self.agree_c += by_c
+        self.agree_t += by_t
+        if not by_t and self.first_div is None:
+            self.first_div = {"index": index, "step": step,
+                              "logged": "stop" if logged_d.get("stop") else logged_d.get("candidate_id"),
+                              "replayed": "stop" if stop else (None if chosen is None else chosen.id),
+                              **({"early_stop_step": stop_here} if stop_here is not None and stop_here < step else {})}
+
+    def agreement(self, any_logged: bool) -> dict[str, Any] | None:
+        """The row's ``agreement`` (``None`` without decisions or without logged ones)."""
+        if not self.ep.decides or not any_logged:
+            return None
+        n = self.decided
+        return {"by_candidate": self.agree_c, "by_target": self.agree_t, "decisions": n,
+                "share_by_candidate": self.agree_c / n if n else None, "share_by_target": self.agree_t / n if n else None,
+                "first_divergence": self.first_div, "early_stop_step": self.early_stop}
+
+    def triggers(self, block: dict | None) -> dict[str, Any]:
+        """The row's ``triggers``: from the loop's records (``block``, its ``perception`` block) where every
+        decision has instance truth (both definitions), else from the scored records (the paper's
+        definition; the truth track's where the record has no instance truth)."""
+        truth = self.truth
+        if block is not None and all(d.get("relevant") is not None for d in block["decisions"]):
+            return {**PM.trigger_row(PM.record_counts(block["decisions"])), "definition": "loop record (instance images)"}
+        counts = PM.record_counts(self.scored, with_truth=truth is not None, per_decision=False)
+        definition = None if truth is None else ("loop record (instance images)" if any(
+            r["relevant"] is not None for r in self.records.values()) else f"truth track ({truth.source}), >= {self.options.min_pixels} px")
+        return {**PM.trigger_row(counts), "definition": definition}
+
+
+def _truth_handle(policy, strategy: Strategy, reader, src: ReplaySource, options: ReplayOptions, episode, preset,
+                  truth, cache: dict | None, row: dict[str, Any]):
+    """Privileged: the ground-truth handle the strategy's privileged components get (the scene's for a
+    privileged decision maker, else the log's own truth), after checking that the log has what each
+    needs (:meth:`~evaltool.agent.sparsenav.SparseNavPolicy.needs_truth`); ``None`` where none needs it
+    and the log has no truth."""
+    needs = policy.needs_truth(decisions=strategy.config.decisions)
+    log_needs = needs["instructions"] + needs["instances"]
+    handle = None
+    if needs["scene"]:
+        root = options.scenes_root or src.scenes_root
+        if not root:
+            raise ConfigError(f"privileged component(s) {', '.join(needs['scene'])} need the episode's ground truth (the scene): "
+                              "replay a run folder whose manifest names dataset.scenes_root, or give --scenes-root")
+        handle = scene_truth(episode, preset, root, cache)
+        row["privileged_truth"] = f"scene {episode.scene_id} under {root} (objects, geodesic goal distance)"
+    elif truth is not None and truth.source == "log":
+        handle = log_ground_truth(truth, episode)  # the objects the log saw, the gold sub-instructions
+    if log_needs and handle is None or needs["instances"] and S.TRUTH_INSTANCES.topic not in reader.topics():
+        raise ConfigError(f"privileged component(s) {', '.join(log_needs)} need the log's ground truth (a --record log "
+                          "with /truth/objects and /truth/instances); this log has none")
+    return handle
+
+
 def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions, cache: dict | None = None) -> dict[str, Any]:
     """One (log, strategy) replay as a JSON-ready row (see docs/replay.md for the fields); ``cache`` keeps
     scenes and navigable maps across episodes of one scene (privileged components only)."""
-    from evaltool.logs import schemas as S
-    from evaltool.logs.reader import EpisodeLogReader
-
     t0 = time.perf_counter()
-    policy, cfg = strategy.policy, strategy.sparsenav
+    policy = strategy.policy
     row: dict[str, Any] = {"log": str(src.log), "strategy": strategy.label, "status": "ok", "error": None, "notes": []}
     meter = CostMeter()
     with EpisodeLogReader(src.log, recover=options.recover) as reader:
@@ -250,185 +290,20 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         if note:
             row["notes"].append(note)
         frame_steps = {S.from_foxglove_time(s["timestamp"]): k for k, s in steps.items()}  # a sidecar may give t_ns
-        truth = _truth(reader, src, frame_steps)
+        truth = truth_track(reader, src, frame_steps)
         row["truth"] = None if truth is None else truth.source
         if truth is None:
             row["notes"].append("no truth: the log has no /truth/visibility and no <log>.truth.json sidecar; "
                                 "trigger P/R needs annotated truth (docs/replay.md)")
-
-        # the strategy's components, built as the closed loop builds them (SparseNavPolicy.start_episode)
-        from evaltool.agent.decision import DECISION_MAKERS
-        from evaltool.logs.truth import log_ground_truth
-        from evaltool.perception.instructions import INSTRUCTION_MANAGERS
-        from evaltool.perception.segmenters import SEGMENTERS
-
-        maker_cls = DECISION_MAKERS.get(cfg.decision_maker) if strategy.config.decisions else None
-        grounding_on = cfg.semantic_scope != "none"
-        has_instances = S.TRUTH_INSTANCES.topic in reader.topics()
-        scene_needs = [n for n, c in ((cfg.decision_maker, maker_cls),) if c is not None and c.privileged]
-        log_needs = [n for n, need in ((cfg.instruction_manager, INSTRUCTION_MANAGERS.get(cfg.instruction_manager).privileged),
-                                       (cfg.segmenter, grounding_on and SEGMENTERS.get(cfg.segmenter).privileged),
-                                       ("visibility stand-in", grounding_on and policy.make_trigger().needs_visibility)) if need]
-        handle = None
-        if scene_needs:
-            root = options.scenes_root or src.scenes_root
-            if not root:
-                raise ConfigError(f"privileged component(s) {', '.join(scene_needs)} need the episode's ground truth (the scene): "
-                                  "replay a run folder whose manifest names dataset.scenes_root, or give --scenes-root")
-            handle = scene_truth(episode, preset, root, cache)
-            row["privileged_truth"] = f"scene {episode.scene_id} under {root} (objects, geodesic goal distance)"
-        elif truth is not None and truth.source == "log":
-            handle = log_ground_truth(truth, episode)  # the objects the log saw, the gold sub-instructions
-        needs_instances = [n for n in log_needs if n != cfg.instruction_manager]
-        if log_needs and handle is None or needs_instances and not has_instances:
-            raise ConfigError(f"privileged component(s) {', '.join(log_needs)} need the log's ground truth (a --record log "
-                              "with /truth/objects and /truth/instances); this log has none")
+        handle = _truth_handle(policy, strategy, reader, src, options, episode, preset, truth, cache, row)
         agent = LoggedAgent(episode, preset, steps)
         ep = policy.start_episode(agent, handle, decisions=strategy.config.decisions)  # as the closed loop builds it
-        maker = ep.maker if strategy.config.decisions else None
-        cutoff = None
-        if reader.damage:  # frames past the last surviving pose would get a stale one
-            cam_t = [t for t, m in reader.messages(S.TF.topic) if m.get("child_frame_id") == S.CAMERA_FRAME]
-            cutoff = min(max(cam_t, default=-1), max(frame_steps, default=-1))
-        decode_rgb = bool(policy.needs_rgb)
-        frames = _Frames(reader.observations(decode_rgb=decode_rgb, instances=grounding_on and has_instances),
-                         ep.observe, meter, cutoff)
-        hooks = _Records()
-        logged_trig = {int(m["decision"]): m for _, m in reader.messages(S.TRIGGER.topic) if m.get("decision") is not None}
-        logged_seg = len(reader.messages(S.SEGMENTATION.topic))
-        trig_cmp = {"compared": 0, "same": 0}
-        logged_cands = _logged_candidates(reader)
-        cand_stats = {"compared": 0, "same": 0, "close": 0}
-        points = [(i, int(d["step_index"]), d) for i, d in enumerate(logged)]
-        if not points:
-            row["notes"].append("the log has no decisions: every frame is a decision point, no agreement")
-        last_step = max(steps) if steps else -1
-        evaluated = decided = agree_c = agree_t = 0
-        first_div: dict[str, Any] | None = None
-        early_stop: int | None = None
-        prev_step: int | None = None
-        # per evaluated decision: (fired, relevant keys, relevant keys the query asks for), scored by
-        # evaltool.metrics.perception (the paper's per-appearance-event definition)
-        scored: list[tuple[bool, frozenset, frozenset]] = []
-
-        def score_truth(step: int, fired: bool, query: tuple[str, ...]) -> None:
-            f = truth.at(step) if truth is not None else None
-            if f is None:
-                return
-            visible = f.visible(options.min_pixels)
-            relevant = {k for k in f.relevant if k in visible} or {k for k in visible if visible[k] in f.relevant}
-            scored.append((bool(fired), frozenset(relevant), frozenset(k for k in relevant if visible[k] in query)))
-
-        def perceive(index: int, step: int) -> None:
-            """Steps 2-4 as the loop runs them; P/R from the loop's own record where it has truth."""
-            ep.state.query = ep.query()
-            if ep.grounding is None:
-                score_truth(step, False, ep.state.query)
-                return
-            with meter.measure("perception.step"):
-                ep.perceive(index, ep.state.query, hooks)
-            rec = hooks.records[index]
-            if rec["relevant"] is None:
-                score_truth(step, rec["fired"], tuple(rec["query"]))
-            else:
-                keys = frozenset(str(k) for k in rec["relevant"])
-                scored.append((bool(rec["fired"]), keys, frozenset(str(k) for k in rec["prompted"])))
-            lt = logged_trig.get(index)
-            if lt is not None:
-                trig_cmp["compared"] += 1
-                trig_cmp["same"] += (bool(lt["fired"]) == rec["fired"] and list(lt["query"]) == list(rec["query"])
-                                     and lt.get("relevant") == rec["relevant"])
-
-        def run_point(index: int, step: int, logged_d: dict | None) -> None:
-            nonlocal evaluated, decided, agree_c, agree_t, first_div, early_stop
-            stop_here = None
-            if maker is not None and logged_d is not None and prev_step is not None:
-                for s in range(prev_step + 1, step + 1):  # the execution feedback after each logged action
-                    if s not in steps:
-                        continue
-                    frames.upto(s)
-                    agent.at(s)
-                    with meter.measure("decision_maker.check_stop"):
-                        reason = maker.check_stop(ep.context(index, []))
-                    if reason:
-                        stop_here = s
-                        break
-            frames.upto(step)
-            if step not in steps:
-                return
-            evaluated += 1
-            agent.at(step)
-            chosen, stop = None, False
-            if stop_here is not None:  # the strategy stops here (or earlier): no perception, no decision
-                stop = True
-                if stop_here < step:
-                    early_stop = stop_here if early_stop is None else early_stop
-            else:
-                perceive(index, step)
-                with meter.measure("geometry.candidates"):
-                    cands = ep.candidates()
-                if logged_d is not None and logged_cands.get(step):
-                    same, close = _same_set(cands, logged_cands[step].pop(0))
-                    cand_stats["compared"] += 1
-                    cand_stats["same"] += same
-                    cand_stats["close"] += close
-                if maker is not None:
-                    with meter.measure("decision_maker.decide"):
-                        d = maker.decide(ep.context(index, cands))
-                    ep.apply(d)
-                    stop = bool(d.stop)
-                    chosen = next((c for c in cands if c.id == d.candidate_id), None)
-            if maker is None or logged_d is None:
-                if logged_d is not None and logged_d.get("target") is not None:
-                    ep.omap.mark_visited(_plane(logged_d["target"]))
-                return
-            decided += 1
-            by_c, by_t = _agrees(logged_d, chosen, stop, options.agreement_radius)
-            agree_c += by_c
-            agree_t += by_t
-            if not by_t and first_div is None:
-                first_div = {"index": index, "step": step,
-                             "logged": "stop" if logged_d.get("stop") else logged_d.get("candidate_id"),
-                             "replayed": "stop" if stop else (None if chosen is None else chosen.id),
-                             **({"early_stop_step": stop_here} if stop_here is not None and stop_here < step else {})}
-            if logged_d.get("target") is not None:
-                ep.omap.mark_visited(_plane(logged_d["target"]))  # the logged run went there
-
-        if points:
-            for index, step, d in points:
-                if step > last_step:
-                    row["notes"].append(f"decision {index} at step {step} is past the last logged step {last_step}: not replayed")
-                    break
-                run_point(index, step, d)
-                prev_step = step
-        else:
-            for step in sorted(steps):
-                run_point(step, step, None)
-        frames.rest()
-        row.update({
-            "frames": frames.count, "steps": len(steps), "decisions_logged": len(logged), "decisions_replayed": evaluated,
-            "candidate_sets": dict(cand_stats),
-            "agreement": None if maker is None or not points else {
-                "by_candidate": agree_c, "by_target": agree_t, "decisions": decided,
-                "share_by_candidate": agree_c / decided if decided else None,
-                "share_by_target": agree_t / decided if decided else None,
-                "first_divergence": first_div, "early_stop_step": early_stop},
-            "triggers": {**_trigger_row(scored, truth is not None),
-                         "definition": None if truth is None else (
-                             "loop record (instance images)" if any(r["relevant"] is not None for r in hooks.records.values())
-                             else f"truth track ({truth.source}), >= {options.min_pixels} px")},
-            "segmentation": ({"calls": 0, "pixels": 0, "seconds": 0.0} if ep.grounding is None else
-                             {"calls": ep.grounding.calls, "pixels": ep.grounding.pixels, "seconds": ep.grounding.seconds}),
-            "logged": {"triggers_compared": trig_cmp["compared"], "triggers_same": trig_cmp["same"],
-                       "triggers_fired": sum(bool(m.get("fired")) for m in logged_trig.values()),
-                       "segmentation_calls": logged_seg},
-            "perception": [{k: r[k] for k in ("decision", "step", "fired", "reason", "query", "active", "visible", "relevant",
-                                              "segments", "updated", "pixels")} for r in hooks.records.values()],
-            "perception_block": None if ep.grounding is None else ep.grounding.summary(),
-            "progress": {"active": ep.state.progress.active, "sub_goals": len(ep.task.sub_goals)},
-            "loop_stats": dict(ep.stats),
-            "cost": meter.summary(),
-        })
+        instances = ep.grounding is not None and S.TRUTH_INSTANCES.topic in reader.topics()
+        frames = LoggedFrames(reader.observations(decode_rgb=bool(policy.needs_rgb), instances=instances),
+                              ep.observe, meter, frame_cutoff(reader, frame_steps))
+        driver = _Driver(ep, agent, frames, reader, steps, truth, options, meter)
+        driver.run(logged, row["notes"])
+        row.update(_row(driver, reader, steps, logged, meter))
         if reader.damage:
             last = max(steps) if steps else None
             row["truncated"] = {"damage": reader.damage, "last_step": last, "frames": frames.count,
@@ -437,34 +312,45 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
                                 f"{frames.dropped} frames past the last pose unused); {reader.damage}")
         block = row["perception_block"]
         if block is not None:  # the closed loop's perception metrics, from the loop's own records
-            from evaltool.metrics.perception import episode_metrics, from_block
-
-            pe = from_block(episode.episode_id, block)
-            m = episode_metrics(pe)
-            row["memory"] = {k: m[k] for k in ("localization_error_mean", "localization_error_median", "matched_entries",
-                                               "unmatched_entries", "queried_landmarks", "never_localized_share")}
-            row["memory"].update(entries=len(block["landmarks"]), skips=block["skips"])
-            if pe.relevant is not None:
-                row["triggers"] = {**_trigger_row(m, True), "definition": "loop record (instance images)"}
+            row["memory"] = _memory(episode.episode_id, block)
+        row["triggers"] = driver.triggers(block)
     row["seconds"] = time.perf_counter() - t0
     row["frames_per_s"] = row["frames"] / row["seconds"] if row["seconds"] > 0 else None
     return row
 
 
-def _trigger_row(scored, with_truth: bool) -> dict[str, Any]:
-    """A row's ``triggers``: the counts of :func:`evaltool.metrics.perception.trigger_counts` (from the
-    scored decisions, or already counted) with ``precision`` / ``recall`` (the paper's) and the
-    per-decision variant's (``None`` without truth or for a 0 denominator)."""
-    from evaltool.metrics.perception import pr, trigger_counts
+def _row(driver: _Driver, reader, steps: dict, logged: list, meter: CostMeter) -> dict[str, Any]:
+    """The row's replay fields (docs/replay.md); ``triggers`` is filled in last (:meth:`_Driver.triggers`)."""
+    ep, g = driver.ep, driver.ep.grounding
+    logged_trig = driver.logged_trig
+    return {
+        "frames": driver.frames.count, "steps": len(steps), "decisions_logged": len(logged),
+        "decisions_replayed": driver.evaluated, "candidate_sets": dict(driver.cands),
+        "agreement": driver.agreement(bool(logged)),
+        "triggers": None,
+        "segmentation": ({"calls": 0, "pixels": 0, "seconds": 0.0} if g is None else
+                         {"calls": g.calls, "pixels": g.pixels, "seconds": g.seconds}),
+        "logged": {"triggers_compared": driver.trig["compared"], "triggers_same": driver.trig["same"],
+                   "triggers_fired": sum(bool(m.get("fired")) for m in logged_trig.values()),
+                   "segmentation_calls": len(reader.messages(S.SEGMENTATION.topic))},
+        "perception": [{k: r[k] for k in ("decision", "step", "fired", "reason", "query", "active", "visible", "relevant",
+                                          "segments", "updated", "pixels")} for r in driver.records.values()],
+        "perception_block": None if g is None else g.summary(),
+        "progress": {"active": ep.state.progress.active, "sub_goals": len(ep.task.sub_goals)},
+        "loop_stats": dict(ep.stats),
+        "cost": meter.summary(),
+    }
 
-    if isinstance(scored, dict):
-        counts = {k: scored[k] for k in ("decisions", "triggers", "correct_triggers", "appearance_events", "triggered_events",
-                                         "correct_triggers_per_decision", "possible_triggers_per_decision")}
-    else:
-        fired = [f for f, _, _ in scored]
-        counts = trigger_counts(fired, [r for _, r, _ in scored] if with_truth else None,
-                                [q for _, _, q in scored] if with_truth else None)
-    p = pr(counts)
-    return {**counts, "precision": p["trigger_precision"], "recall": p["trigger_recall"],
-            "precision_per_decision": p["trigger_precision_per_decision"],
-            "recall_per_decision": p["trigger_recall_per_decision"]}
+
+def _memory(episode_id, block: dict) -> dict[str, Any]:
+    """The row's ``memory``: the localization metrics of the loop's own records and M_S's size."""
+    m = PM.episode_metrics(PM.from_block(episode_id, block))
+    out = {k: m[k] for k in ("localization_error_mean", "localization_error_median", "matched_entries",
+                             "unmatched_entries", "queried_landmarks", "never_localized_share")}
+    out.update(entries=len(block["landmarks"]), skips=block["skips"])
+    return out
+
+
+def _preset(src: ReplaySource, options: ReplayOptions):
+    name = options.preset or src.preset
+    return get_preset(name or "r2r"), ("" if name else "map settings: preset r2r (the log names no preset)")
