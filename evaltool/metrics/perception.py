@@ -29,11 +29,15 @@ Numpy and stdlib only (and the category names of :mod:`evaltool.scenes.categorie
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from evaltool.scenes.categories import canonical_category as canon  # "sofa" names a couch on real scans
+from evaltool.scenes.lookup import RELEVANCE_CAVEAT
 
 #: an entry farther than this from every gold landmark of its label matches none (m)
 MATCH_RADIUS = 3.0
@@ -227,8 +231,6 @@ def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
 
 def match_entries(ep: PerceptionEpisode, match_radius: float = MATCH_RADIUS) -> tuple[np.ndarray, int, int, int]:
     """(errors of matched entries (m), unmatched entries, queried gold landmarks, never localized)."""
-    from evaltool.scenes.categories import canonical_category as canon  # "sofa" names a couch on real scans
-
     errors, unmatched, hit = [], 0, set()
     for label, centre in ep.entries:
         c = canon(label)
@@ -373,14 +375,10 @@ def format_summary(s: dict[str, Any], *, relevance_caveat: str | None = None) ->
 def with_summary(text: str, summary: dict[str, Any] | None, fmt: str) -> str:
     """``evaltool score`` output with the perception block: a ``perception`` key of the JSON, or the
     :func:`format_summary` lines after any other format; unchanged when ``summary`` is ``None``."""
-    import json
-
     if summary is None:
         return text
     if fmt == "json":
         d = json.loads(text)
         d["perception"] = summary
         return json.dumps(d, indent=2)
-    from evaltool.scenes.lookup import RELEVANCE_CAVEAT
-
     return f"{text}\n\n{format_summary(summary, relevance_caveat=RELEVANCE_CAVEAT)}"

@@ -22,6 +22,7 @@ from typing import Any
 from evaltool.errors import ConfigError
 from evaltool.io.files import write_atomic
 from evaltool.runs.folder import _read_jsonl, canonical_hash
+from evaltool.runs.runner import interrupted
 
 KIND = "evaltool.replay"
 UNFINISHED = ("running", "interrupted")
@@ -113,8 +114,6 @@ class ReplayFolder:
     def close(self, stopped: BaseException | None):
         """End the session; stopped by ``stopped`` before it completed, the state says ``interrupted``
         and the Interrupted to raise for a signal is returned."""
-        from evaltool.runs.runner import interrupted
-
         self._rows.close()
         if self.state["status"] == "complete" or stopped is None:
             return None

@@ -11,6 +11,7 @@ import json
 
 from evaltool.errors import ConfigError
 from evaltool.replay.run import ReplayResult, _plain
+from evaltool.reports.score_format import tex_escape
 
 FORMATS = ("table", "md", "csv", "tex", "json")
 
@@ -76,8 +77,6 @@ def format_replay(result: ReplayResult, fmt: str = "table", *, title: str = "") 
             w.writerow([label, *[_values(agg).get(k) for k, _, _ in COLUMNS]])
         return buf.getvalue().rstrip("\n")
     if fmt == "tex":
-        from evaltool.reports.score_format import tex_escape
-
         lines = [r"\begin{tabular}{l" + "r" * (len(head) - 1) + "}", r"\toprule", " & ".join(tex_escape(h) for h in head) + r" \\",
                  r"\midrule"]
         lines += [" & ".join(tex_escape(c) for c in row) + r" \\" for row in body]

@@ -14,10 +14,14 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, EvaltoolError
-from evaltool.metrics.perception import pr
+from evaltool.io.outputs import check_folder_outputs, check_output_dir
+from evaltool.metrics.perception import TRIGGER_COUNTS, from_block, pr, summarize
+from evaltool.replay.folder import ReplayFolder, read_state, replay_hash
 from evaltool.replay.open_loop import OPEN_LOOP_NOTE, ReplayOptions, replay_episode
 from evaltool.replay.sources import find_sources
 from evaltool.replay.strategy import Strategy, check_labels
+from evaltool.runs.folder import MANIFEST
+from evaltool.runs.interrupts import checkpoint, critical, interruptible
 
 REPLAY_SCHEMA_VERSION = 1
 RESULT_FILE = "replay.json"
@@ -76,10 +80,8 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 def _trigger_sums(rows: list[dict[str, Any]]) -> dict[str, int | None]:
     """The rows' trigger counts summed (a count no row has stays ``None``)."""
-    from evaltool.metrics.perception import trigger_counts
-
     out: dict[str, int | None] = {}
-    for k in trigger_counts([], None):
+    for k in TRIGGER_COUNTS:
         vals = [r[k] for r in rows if r.get(k) is not None]
         out[k] = sum(vals) if vals else None
     return out
@@ -88,8 +90,6 @@ def _trigger_sums(rows: list[dict[str, Any]]) -> dict[str, int | None]:
 def _perception(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Localization error, never-localized share and, where every row has the loop's truth records, pooled
     trigger P/R with an episode-bootstrap 95 % interval (:func:`evaltool.metrics.perception.summarize`)."""
-    from evaltool.metrics.perception import from_block, summarize
-
     blocks = [from_block(r["episode_id"], r["perception_block"]) for r in rows if r.get("perception_block")]
     if not blocks:
         return {"localization_error_median": None, "never_localized_share": None}
@@ -107,17 +107,12 @@ def replay_logs(paths: list[str | Path], strategies: list[Strategy], options: Re
     """Replay every log under ``paths`` with every strategy; write a replay folder when ``out`` is given
     (row by row; ``resume``: continue an interrupted replay there). SIGINT / SIGTERM: the folder's
     ``replay.json`` says ``interrupted`` and its finished rows are kept."""
-    from evaltool.runs.interrupts import interruptible
-
     with interruptible():
         return _replay_logs(paths, strategies, options, out, overwrite, resume)
 
 
 def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | None, out, overwrite: bool,
                  resume: bool) -> ReplayResult:
-    from evaltool.replay.folder import ReplayFolder, replay_hash
-    from evaltool.runs.interrupts import checkpoint, critical
-
     options = options or ReplayOptions()
     if not strategies:
         raise ConfigError("no strategy given (--strategy FILE.yaml)")
@@ -175,8 +170,6 @@ def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | Non
 def _inputs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions) -> list[Path]:
     """What a replay reads: the logs and folders given, the run folder of a log given inside one
     (``RUN/episodes/<id>.mcap``), the strategy files and the scenes root."""
-    from evaltool.runs.folder import MANIFEST
-
     out = [Path(p) for p in paths]
     out += [p.parent.parent for p in out if p.parent.name == "episodes" and (p.parent.parent / MANIFEST).is_file()]
     out += [Path(s.path) for s in strategies if s.path]
@@ -187,10 +180,6 @@ def check_out(out_dir: Path, paths: list[str | Path], strategies: list[Strategy]
               overwrite: bool = False) -> None:
     """Before any work: ``--out`` is no input, holds no run, and its files are replaced only with
     ``overwrite`` (a user's ``per_episode.jsonl``, an earlier replay)."""
-    from evaltool.io.outputs import check_folder_outputs, check_output_dir
-    from evaltool.replay.folder import read_state
-    from evaltool.runs.folder import MANIFEST
-
     check_output_dir(out_dir, inputs=_inputs(paths, strategies, options), what="--out")
     if (out_dir / MANIFEST).is_file():
         raise ConfigError(f"holds a run ({MANIFEST}): a replay never replaces a run's files; choose another --out",

@@ -13,7 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.agent.configs import build_dataclass
+from evaltool.agent.policy import make_policy  # the agent package registers every policy and maker
 from evaltool.errors import ConfigError, EvaltoolError
+from evaltool.io.files import why_missing
+from evaltool.io.yamlfiles import load_yaml_mapping
 
 #: the policies whose config a strategy may use (SparseNav's loop; the reference policy has no decisions)
 STRATEGY_POLICIES = ("sparsenav", "sparsenav-oracle")
@@ -69,8 +72,6 @@ class Strategy:
 
 def strategy_from_mapping(doc: Any, *, path: str | Path | None = None, label: str = "") -> Strategy:
     """A strategy from a mapping (a parsed YAML file); errors name ``path``."""
-    from evaltool.agent.policy import make_policy  # the package registers every policy and maker
-
     cfg = build_dataclass(StrategyConfig, doc, path=path)
     try:
         policy = make_policy(cfg.policy, cfg.policy_config, path=path)
@@ -84,12 +85,8 @@ def strategy_from_mapping(doc: Any, *, path: str | Path | None = None, label: st
 
 def load_strategy(path: str | Path) -> Strategy:
     """Read and validate one strategy YAML file."""
-    from evaltool.io.yamlfiles import load_yaml_mapping
-
     p = Path(path)
     if not p.is_file():
-        from evaltool.io.files import why_missing
-
         raise ConfigError(why_missing(p, "no such strategy file"), path=p)
     return strategy_from_mapping(load_yaml_mapping(p, "the strategy"), path=p)
 
