@@ -25,6 +25,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from typing import Any
 
+import evaltool.geometry.candidates as candidate_sets
 from evaltool.agent.decision import Decision, DecisionContext, DecisionMaker
 from evaltool.agent.policy import EpisodeHooks
 from evaltool.agent.state import AgentState, FrameBuffer
@@ -32,7 +33,7 @@ from evaltool.agent.task import TaskView
 from evaltool.agent.truth import GroundTruth
 from evaltool.data.actions import Action
 from evaltool.errors import GeometryError
-from evaltool.geometry.candidates import CandidateIds, generate_candidates
+from evaltool.geometry.candidates import CandidateIds
 from evaltool.geometry.config import FollowerConfig, MapConfig
 from evaltool.geometry.follower import PathFollower
 from evaltool.geometry.obstacle_map import ObstacleMap
@@ -209,7 +210,8 @@ class EpisodeLoop:
     def candidates(self) -> list:
         """Step 5: C_t on M_G at the agent's pose (none where the agent is off the map)."""
         try:
-            return generate_candidates(self.omap, self.env.plane_position, self.env.heading, self.cfg.candidates,
+            # through the module: benchmarks/bench_loop.py times it by wrapping the module's function
+            return candidate_sets.generate_candidates(self.omap, self.env.plane_position, self.env.heading, self.cfg.candidates,
                                        self.cfg.candidate_set, self.ids)
         except GeometryError:
             self.stats["agent-off-map"] += 1  # no navigable cell of M_G near the agent
