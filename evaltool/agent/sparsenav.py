@@ -1,17 +1,16 @@
-"""``sparsenav-<maker>``: SparseNav's geometric loop (the paper's loop, steps 1, 5 and 6).
+"""``sparsenav-<maker>``: SparseNav's loop (the paper's loop) as a closed-loop policy.
 
-Each action's depth updates the obstacle map M_G (step 1). At each decision the configured candidate
-set C_t is built (step 5) and the decision maker named in the config picks one (or stops); A* and
-the :class:`~evaltool.geometry.follower.PathFollower` execute it with discrete actions and the
-candidate is marked visited (step 6). The instruction manager named in the config decomposes the
-instruction into sub-goals and tracks progress q_t (step 2); the agent state M_t lives in one
-:class:`~evaltool.agent.state.AgentState`. The loop does not know which maker it runs: every maker
-sees the goal-free :class:`~evaltool.agent.task.TaskView`; a privileged one (``privileged = True``)
-also gets the :class:`~evaltool.agent.truth.GroundTruth` handle through the decision context, every
-other component gets ``None`` there. With a semantic scope other than ``none`` each decision runs,
-in the paper's order, the query (step 2), the schedule's trigger (step 3) and, when it fires, the
-segmenter and the landmark memory M_S (step 4, :class:`~evaltool.perception.step.Grounding`) before
-the candidates and the maker (steps 5-6); landmarks appear on the BEV with their labels.
+:class:`SparseNavConfig` names the components; :class:`SparseNavPolicy` builds them for an episode
+(:meth:`~SparseNavPolicy.start_episode`: ground truth reaches only the components whose class says
+``privileged = True``, :meth:`~SparseNavPolicy.needs_truth` lists them) into the
+:class:`~evaltool.agent.loop.EpisodeLoop`, which holds the step order (query, trigger, segmenter and
+M_S, candidates, decision maker, progress; ``evaltool/agent/loop.py``), and drives it with the
+simulator (:meth:`~SparseNavPolicy.run_episode`): each action's depth updates the obstacle map M_G;
+A* and the :class:`~evaltool.geometry.follower.PathFollower` execute each chosen candidate with
+discrete actions, the maker's stop test runs after every action. The open-loop replay drives the same
+loop with logged frames (:mod:`evaltool.replay.open_loop`). Every maker sees the goal-free
+:class:`~evaltool.agent.task.TaskView`; a privileged one also gets the
+:class:`~evaltool.agent.truth.GroundTruth` handle through the decision context.
 
 Choices where the paper is silent (ours, config fields): the map is updated after every action, not
 only at decisions; a decision whose candidate yields no action (unreachable, already there) counts as

@@ -1,8 +1,9 @@
-"""Open-loop replay of one episode log with one strategy: the planner re-run on the logged frames.
+"""Open-loop replay of one episode log with one strategy: the strategy's episode loop
+(:class:`~evaltool.agent.loop.EpisodeLoop`, as ``evaltool run`` builds it) driven by the logged frames.
 
 The agent's path is the logged one. Every logged frame (depth + pose) updates a fresh obstacle map M_G;
-at each logged decision (step s) the strategy's candidate set is built on the map as it stood at s, its
-decision maker chooses, and the choice is compared with the logged one; the logged choice (not the
+at each logged decision (step s) the loop's decision step runs on the map as it stood at s (query,
+trigger, segmenter and M_S, candidate set, decision maker), and the choice is compared with the logged one; the logged choice (not the
 replayed one) is then marked visited, as the original run did, so the next decision sees the same map.
 Between two decisions the maker's execution-feedback stop test runs after every logged step, as in the
 closed loop. A log with no decisions (an imported robot log) is replayed with every frame as a decision
