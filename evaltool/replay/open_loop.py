@@ -3,13 +3,14 @@
 
 The agent's path is the logged one. Every logged frame (depth + pose) updates a fresh obstacle map M_G;
 at each logged decision (step s) the loop's decision step runs on the map as it stood at s (query,
-trigger, segmenter and M_S, candidate set, decision maker), and the choice is compared with the logged one; the logged choice (not the
-replayed one) is then marked visited, as the original run did, so the next decision sees the same map.
+trigger, segmenter and M_S, candidate set, decision maker), and the choice is compared with the logged
+one; the logged choice (not the replayed one) is then marked visited, as the original run did, so the
+next decision sees the same map.
 Between two decisions the maker's execution-feedback stop test runs after every logged step, as in the
 closed loop. A log with no decisions (an imported robot log) is replayed with every frame as a decision
 point and no agreement.
 
-Choices where the issue is silent (ours): a decision *agrees by candidate* when the replayed candidate has
+Choices of ours: a decision *agrees by candidate* when the replayed candidate has
 the logged id and lies within ``agreement_radius`` of the logged target (ids are only meaningful when the
 candidate sets match), and *agrees by target* when the replayed target is within ``agreement_radius`` of
 the logged one whatever its id; a logged stop agrees with a replayed stop (by the decision or by the
