@@ -29,11 +29,15 @@ Numpy and stdlib only (and the category names of :mod:`evaltool.scenes.categorie
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from evaltool.scenes.categories import canonical_category as canon  # "sofa" names a couch on real scans
+from evaltool.scenes.lookup import RELEVANCE_CAVEAT
 
 #: an entry farther than this from every gold landmark of its label matches none (m)
 MATCH_RADIUS = 3.0
@@ -167,6 +171,47 @@ def pr(counts: dict[str, Any]) -> dict[str, float | None]:
             "trigger_recall_per_decision": r("correct_triggers_per_decision", "possible_triggers_per_decision")}
 
 
+#: one episode's trigger counts (:func:`trigger_counts`), in its order
+TRIGGER_COUNTS = ("decisions", "triggers", "correct_triggers", "appearance_events", "triggered_events",
+                  "correct_triggers_per_decision", "possible_triggers_per_decision")
+
+
+def record_sets(decisions: Sequence[dict]) -> tuple[np.ndarray, tuple[Keys, ...] | None, tuple[Keys, ...] | None,
+                                                    tuple[Keys, ...] | None]:
+    """(fired, relevant, prompted, unlocalized) of per-decision records (``DecisionRecord.as_dict`` or
+    :func:`track_record`): what :func:`trigger_counts` reads."""
+    return (np.array([bool(d["fired"]) for d in decisions], dtype=bool), key_sets([d.get("relevant") for d in decisions]),
+            recorded(decisions, "prompted"), recorded(decisions, "relevant_unlocalized"))
+
+
+def record_counts(decisions: Sequence[dict], *, with_truth: bool = True, per_decision: bool = True) -> dict[str, int | None]:
+    """One episode's trigger counts from its per-decision records (``None`` where the truth is missing;
+    without ``with_truth`` the records' truth is not read, without ``per_decision`` no per-decision variant)."""
+    fired, relevant, prompted, unlocalized = record_sets(decisions)
+    if not with_truth:
+        return trigger_counts(fired, None)
+    return trigger_counts(fired, relevant, prompted, unlocalized if per_decision else None)
+
+
+def track_record(frame, fired: bool, query: Sequence[str], min_pixels: int) -> dict[str, Any]:
+    """A decision's trigger record from an annotated truth track's frame (``FrameTruth``: a log or sidecar
+    without instance images): relevant are the visible (>= ``min_pixels``) objects the active
+    sub-instruction refers to (by key, else by label), prompted those of a ``query`` label."""
+    visible = frame.visible(min_pixels)
+    relevant = {k for k in frame.relevant if k in visible} or {k for k in visible if visible[k] in frame.relevant}
+    return {"fired": bool(fired), "relevant": sorted(relevant), "prompted": sorted(k for k in relevant if visible[k] in query)}
+
+
+def trigger_row(counts: dict[str, Any]) -> dict[str, Any]:
+    """Trigger counts (:data:`TRIGGER_COUNTS`) with ``precision`` / ``recall`` (the paper's) and the
+    per-decision variant's (``None`` without truth or for a 0 denominator): a replay row's ``triggers``."""
+    c = {k: counts[k] for k in TRIGGER_COUNTS}
+    p = pr(c)
+    return {**c, "precision": p["trigger_precision"], "recall": p["trigger_recall"],
+            "precision_per_decision": p["trigger_precision_per_decision"],
+            "recall_per_decision": p["trigger_recall_per_decision"]}
+
+
 def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
     """A per-episode row's ``perception`` block (``Grounding.summary``)."""
     decisions = block.get("decisions") or []
@@ -178,9 +223,7 @@ def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
     labels = sum(len(d.get("query") or ()) for d in fired)
     enc = sum(int(d.get("encoder_passes", call_passes(len(d.get("query") or ()))[0])) for d in fired)
     dec = sum(int(d.get("decoder_passes", call_passes(len(d.get("query") or ()))[1])) for d in fired)
-    return PerceptionEpisode(str(episode_id), np.array([bool(d["fired"]) for d in decisions], dtype=bool),
-                             key_sets([d.get("relevant") for d in decisions]), recorded(decisions, "prompted"),
-                             recorded(decisions, "relevant_unlocalized"),
+    return PerceptionEpisode(str(episode_id), *record_sets(decisions),
                              int(block.get("segmentation_calls", 0)), int(block.get("segmentation_pixels", 0)),
                              float(block.get("segmentation_seconds", 0.0)), labels, enc, dec, entries, gold, queried,
                              str(block.get("relevance", "landmark ids")))
@@ -188,8 +231,6 @@ def from_block(episode_id: str, block: dict[str, Any]) -> PerceptionEpisode:
 
 def match_entries(ep: PerceptionEpisode, match_radius: float = MATCH_RADIUS) -> tuple[np.ndarray, int, int, int]:
     """(errors of matched entries (m), unmatched entries, queried gold landmarks, never localized)."""
-    from evaltool.scenes.categories import canonical_category as canon  # "sofa" names a couch on real scans
-
     errors, unmatched, hit = [], 0, set()
     for label, centre in ep.entries:
         c = canon(label)
@@ -334,14 +375,10 @@ def format_summary(s: dict[str, Any], *, relevance_caveat: str | None = None) ->
 def with_summary(text: str, summary: dict[str, Any] | None, fmt: str) -> str:
     """``evaltool score`` output with the perception block: a ``perception`` key of the JSON, or the
     :func:`format_summary` lines after any other format; unchanged when ``summary`` is ``None``."""
-    import json
-
     if summary is None:
         return text
     if fmt == "json":
         d = json.loads(text)
         d["perception"] = summary
         return json.dumps(d, indent=2)
-    from evaltool.scenes.lookup import RELEVANCE_CAVEAT
-
     return f"{text}\n\n{format_summary(summary, relevance_caveat=RELEVANCE_CAVEAT)}"
