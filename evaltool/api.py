@@ -25,10 +25,10 @@ from typing import Any
 
 from evaltool import scoring
 from evaltool.errors import ConfigError
+from evaltool.io.run_files import read_manifest, read_per_episode
 from evaltool.reports.run_table import RESULT_FILE, format_run_table
 from evaltool.reports.run_table import load_run as load_row
 from evaltool.reports.summary_file import read_summary
-from evaltool.runs.folder import read_manifest, read_per_episode
 from evaltool.scoring import ScoreOptions
 
 

@@ -189,7 +189,8 @@ def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, Run
 
 
 def _open(st: RunState, options: AblateOptions) -> None:
-    from evaltool.runs.folder import RunFolder, read_manifest
+    from evaltool.io.run_files import read_manifest
+    from evaltool.runs.folder import RunFolder
     from evaltool.runs.runner import build_manifest
 
     before = read_manifest(st.out) if st.out.is_dir() else None
@@ -212,8 +213,8 @@ def _count(st: RunState) -> None:
 
 
 def _finalize(st: RunState) -> None:
+    from evaltool.io.run_files import PER_EPISODE
     from evaltool.reports.score_format import format_json
-    from evaltool.runs.folder import PER_EPISODE
     from evaltool.runs.recording import with_perception
     from evaltool.runs.runner import summarize
 

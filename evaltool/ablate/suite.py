@@ -245,7 +245,7 @@ def load_table(path: str | Path) -> Table:
 def _check_texts(doc: dict[str, Any], path: Path) -> None:
     """The table's text fields are text: a null or a boolean (``default: no`` in YAML 1.1, an empty
     ``name:``) is refused with the fix instead of becoming the name ``'None'`` or ``'True'``."""
-    from evaltool.agent.configs import text_value
+    from evaltool.configs import text_value
 
     for key in ("table", "default", "title", "paper_source"):
         if key in doc and (key in ("table", "default") or doc[key] is not None):
@@ -325,8 +325,8 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
                 manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None) -> RunSpec | Missing:
     """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name outside
     the shared vocabulary, an unknown key) raises a ``ConfigError`` naming the file and the row."""
-    from evaltool.agent.configs import build_dataclass
     from evaltool.agent.policy import POLICIES, make_policy
+    from evaltool.configs import build_dataclass
     from evaltool.runs.config import RunConfig, _episode_ids
 
     mapping = row_mapping(table, row, split)

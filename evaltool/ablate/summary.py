@@ -99,13 +99,13 @@ SCALING_SETTINGS = (("", "defaults: --jobs 1 casts on every core, a worker on it
 def _episode_seconds(session) -> float:
     """The summed ``seconds`` of a session's per-episode rows (every run folder under ``runs/``)."""
     from evaltool.errors import ConfigError
-    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
+    from evaltool.io.run_files import PER_EPISODE, read_jsonl
 
     total, files = 0.0, sorted(session.glob(f"runs/*/*/{PER_EPISODE}"))
     if not files:
         raise ConfigError(f"{session}: no {PER_EPISODE} under runs/; run make ablations-scaling")
     for path in files:
-        for n, row in enumerate(_read_jsonl(path), start=1):
+        for n, row in enumerate(read_jsonl(path), start=1):
             try:
                 total += float(row["seconds"])
             except (ValueError, KeyError, TypeError) as e:

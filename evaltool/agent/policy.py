@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from evaltool.agent.configs import build_dataclass, to_plain
+from evaltool.configs import build_dataclass, to_plain
 from evaltool.registry import Registry
 
 

@@ -24,12 +24,12 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS, DecisionContext, DecisionMaker
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
 from evaltool.agent.state import AgentState, FrameBuffer
 from evaltool.agent.task import TaskView
 from evaltool.agent.truth import GroundTruth
+from evaltool.configs import build_dataclass
 from evaltool.data.actions import Action
 from evaltool.errors import ConfigError, GeometryError
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
@@ -418,7 +418,7 @@ class SparseNavPolicy(Policy):
         return cfg.segmenter == "sam3" or base == "sam3"
 
     def describe(self) -> dict:
-        from evaltool.agent.configs import to_plain
+        from evaltool.configs import to_plain
 
         d = super().describe()
         d["config"]["decision_maker_config"] = to_plain(self.maker_config)

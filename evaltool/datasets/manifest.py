@@ -192,7 +192,7 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
     bad = set(layout) - set(LayoutConfig.__dataclass_fields__)
     if bad:
         raise ConfigError(f"unknown layout fields {sorted(bad)}", path=path)
-    from evaltool.agent.configs import build_dataclass
+    from evaltool.configs import build_dataclass
 
     build_dataclass(LayoutConfig, layout, path=path, where="layout")  # types and ranges, before any scene is generated
     return BenchmarkManifest(

@@ -95,7 +95,7 @@ def load_profile(spec: str | Path | None, overrides: dict[str, Any] | None = Non
     """A shipped profile by name, a YAML file by path, or the defaults (``None``), with overrides applied.
 
     The file's fields are type-checked (a wrong type is one ConfigError naming the file and the key)."""
-    from evaltool.agent.configs import build_dataclass
+    from evaltool.configs import build_dataclass
     from evaltool.io.yamlfiles import load_yaml
 
     values: dict[str, Any] = {}

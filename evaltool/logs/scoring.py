@@ -17,13 +17,13 @@ from evaltool.errors import LogError
 def _run_folder_logs(root: Path, notes: list[str]) -> list[Path] | None:
     """The logs a run folder's manifest lists whose episode finished (has a row); ``None`` when
     ``root`` (or its parent, for ``RUN/episodes``) is not a run folder with a file list."""
-    from evaltool.runs.folder import PER_EPISODE, _read_jsonl, listed_files
+    from evaltool.io.run_files import PER_EPISODE, listed_files, read_jsonl
 
     for folder in (root, root.parent):
         listed = listed_files(folder) if (folder / "manifest.json").is_file() else None
         if listed is None:
             continue
-        status = {str(r["episode_id"]): r.get("status") for r in _read_jsonl(folder / PER_EPISODE)}
+        status = {str(r["episode_id"]): r.get("status") for r in read_jsonl(folder / PER_EPISODE)}
         finished = set(status)
         logs = [folder / f for f in listed if f.endswith(".mcap")]
         unfinished = [p for p in logs if p.stem not in finished]

@@ -21,7 +21,8 @@ from typing import Any
 
 from evaltool.errors import ConfigError
 from evaltool.io.files import write_atomic
-from evaltool.runs.folder import _read_jsonl, canonical_hash
+from evaltool.io.run_files import read_jsonl
+from evaltool.runs.folder import canonical_hash
 
 KIND = "evaltool.replay"
 UNFINISHED = ("running", "interrupted")
@@ -75,11 +76,11 @@ class ReplayFolder:
             if before.get("replay_hash") != key:
                 raise ConfigError("holds a replay of other strategies, options or logs: --resume continues only "
                                   "the same replay; choose another --out or --overwrite", path=self.root)
-            self.rows = {(str(r["strategy"]), str(r["log"])): r for r in _read_jsonl(self.rows_path, key="strategy")}
+            self.rows = {(str(r["strategy"]), str(r["log"])): r for r in read_jsonl(self.rows_path, key="strategy")}
         elif before is not None and not overwrite:
             if before.get("status") in UNFINISHED:
                 raise ConfigError(f"holds an unfinished replay (status {before.get('status')}, "
-                                  f"{len(_read_jsonl(self.rows_path, key='strategy'))} rows): --resume continues it, "
+                                  f"{len(read_jsonl(self.rows_path, key='strategy'))} rows): --resume continues it, "
                                   "--overwrite starts over", path=self.root)
             raise ConfigError(f"already holds a replay ({result_file}); pass --overwrite to replace it", path=self.root)
         self.root.mkdir(parents=True, exist_ok=True)

@@ -175,7 +175,7 @@ def _replay_logs(paths, strategies: list[Strategy], options: ReplayOptions | Non
 def _inputs(paths: list[str | Path], strategies: list[Strategy], options: ReplayOptions) -> list[Path]:
     """What a replay reads: the logs and folders given, the run folder of a log given inside one
     (``RUN/episodes/<id>.mcap``), the strategy files and the scenes root."""
-    from evaltool.runs.folder import MANIFEST
+    from evaltool.io.run_files import MANIFEST
 
     out = [Path(p) for p in paths]
     out += [p.parent.parent for p in out if p.parent.name == "episodes" and (p.parent.parent / MANIFEST).is_file()]
@@ -188,8 +188,8 @@ def check_out(out_dir: Path, paths: list[str | Path], strategies: list[Strategy]
     """Before any work: ``--out`` is no input, holds no run, and its files are replaced only with
     ``overwrite`` (a user's ``per_episode.jsonl``, an earlier replay)."""
     from evaltool.io.outputs import check_folder_outputs, check_output_dir
+    from evaltool.io.run_files import MANIFEST
     from evaltool.replay.folder import read_state
-    from evaltool.runs.folder import MANIFEST
 
     check_output_dir(out_dir, inputs=_inputs(paths, strategies, options), what="--out")
     if (out_dir / MANIFEST).is_file():

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import LogError
+from evaltool.io.run_files import read_manifest
 from evaltool.logs.truth import sidecar_path
-from evaltool.runs.folder import read_manifest
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError, EvaltoolError
 
 #: the policies whose config a strategy may use (SparseNav's loop; the reference policy has no decisions)

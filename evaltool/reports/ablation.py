@@ -158,13 +158,13 @@ class RunData:
 def load_run_data(run_dir: str | Path, episodes: Sequence[str] | None = None) -> RunData:
     """Rows of a run folder (``per_episode.jsonl``), restricted to ``episodes`` when given (all of
     which must be there), with the definition its metrics were computed under."""
-    from evaltool.runs.folder import PER_EPISODE, SUMMARY, _read_jsonl, require_manifest
+    from evaltool.io.run_files import PER_EPISODE, SUMMARY, read_jsonl, require_manifest
 
     d = Path(run_dir)
     manifest = require_manifest(d)
     if not (d / PER_EPISODE).is_file():
         raise DataError(f"no {PER_EPISODE}: the run has no finished episode", path=d)
-    rows = {str(r["episode_id"]): r for r in _read_jsonl(d / PER_EPISODE)}
+    rows = {str(r["episode_id"]): r for r in read_jsonl(d / PER_EPISODE)}
     if episodes is not None:
         lacking = [e for e in episodes if e not in rows]
         if lacking:

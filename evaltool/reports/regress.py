@@ -69,7 +69,7 @@ def _id_order(eid: str):
 
 
 def _results_version() -> int:
-    from evaltool.runs.folder import RESULTS_VERSION
+    from evaltool.io.run_files import RESULTS_VERSION
 
     return RESULTS_VERSION
 

@@ -122,13 +122,13 @@ def _per_episode_intervals(d: Path, values: dict[str, Any], metrics: list[str], 
                            ) -> dict[str, tuple[float, float]]:
     """Bootstrap intervals of ``metrics`` from the folder's per-episode rows, for each metric whose
     rows reproduce the summary's value (mean of the finite per-episode values) and number >= 2."""
+    from evaltool.io.run_files import PER_EPISODE, read_jsonl
     from evaltool.reports.ablation import row_value
     from evaltool.reports.stats import bootstrap_ci
-    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
 
     if not (d / PER_EPISODE).is_file():
         return {}
-    rows = _read_jsonl(d / PER_EPISODE)
+    rows = read_jsonl(d / PER_EPISODE)
     out = {}
     for k in metrics:
         finite = [v for v in (row_value(r, k) for r in rows) if v is not None]
@@ -160,11 +160,11 @@ def interval_note(rows: Sequence[RunRow], metrics: Sequence[str], n_boot: int) -
 
 def _episode_set(d: Path) -> str | None:
     """The run's episode ids (from per_episode.jsonl) as one comparable string; ``None`` without rows."""
-    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
+    from evaltool.io.run_files import PER_EPISODE, read_jsonl
 
     if not (d / PER_EPISODE).is_file():
         return None
-    ids = sorted(str(r["episode_id"]) for r in _read_jsonl(d / PER_EPISODE))
+    ids = sorted(str(r["episode_id"]) for r in read_jsonl(d / PER_EPISODE))
     return f"{len(ids)} episodes, sha1 {hashlib.sha1(','.join(ids).encode()).hexdigest()[:10]}"
 
 

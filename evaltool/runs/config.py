@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError
 
 

@@ -37,25 +37,23 @@ from typing import Any
 
 import numpy as np
 
-from evaltool.errors import ConfigError, DataError
+from evaltool.errors import ConfigError
 from evaltool.io.files import write_atomic
-from evaltool.io.jsonfiles import load_json, loads
+from evaltool.io.jsonfiles import loads
 from evaltool.io.outputs import check_plain_name, is_episode_log
-
-#: bump when the run folder's files change meaning
-RUN_SCHEMA_VERSION = 1
-#: part of every config hash: bumped when a change of the loop's algorithms changes the results of an
-#: unchanged config, so a folder run before it is never resumed with rows from after it
-#: (2: the obstacle map's automatic depth stride, 2 on RxR-CE's camera; 3: the scorer's VLN-CE defaults,
-#: nDTW / SDTW with fastdtw and SPL's d0 from the episode's info.geodesic_distance)
-RESULTS_VERSION = 3
-MANIFEST = "manifest.json"
-PREDICTIONS = "predictions.json"
-TRAJECTORIES = "trajectories.jsonl"
-PER_EPISODE = "per_episode.jsonl"
-SUMMARY = "summary.json"
-EPISODES_DIR = "episodes"
-_RUN_FILES = (PREDICTIONS, TRAJECTORIES, PER_EPISODE, SUMMARY)
+from evaltool.io.run_files import (
+    EPISODES_DIR,
+    MANIFEST,
+    PER_EPISODE,
+    PREDICTIONS,
+    RESULTS_VERSION,
+    RUN_FILES,
+    RUN_SCHEMA_VERSION,
+    SUMMARY,
+    TRAJECTORIES,
+    read_jsonl,
+    read_manifest,
+)
 
 
 def canonical_hash(obj: Any) -> str:
@@ -112,66 +110,16 @@ def trajectory_from_record(rec: dict[str, Any]):
     )
 
 
-def _read_jsonl(path: Path, key: str = "episode_id") -> list[dict[str, Any]]:
-    """The complete lines (objects with ``key``) of a JSON-lines file; a torn last line (no newline,
-    bad JSON) is dropped, a bad line elsewhere is an error naming the line."""
-    if not path.is_file():
-        return []
-    text = path.read_text()
-    lines = text.split("\n")
-    out = []
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        last = i == len(lines) - 1  # no newline after it: the write was cut short
-        try:
-            rec = loads(line)
-        except json.JSONDecodeError as exc:
-            if last:
-                break
-            raise DataError(f"line {i + 1}: invalid JSON ({exc.msg})", path=path) from None
-        if last:
-            break
-        if not isinstance(rec, dict) or key not in rec:
-            raise DataError(f"line {i + 1}: expected an object with {key}", path=path)
-        out.append(rec)
-    return out
-
-
-def read_per_episode(root: str | Path) -> list[dict[str, Any]]:
-    """A run folder's per-episode records (``per_episode.jsonl``; a torn last line is dropped)."""
-    return _read_jsonl(Path(root) / PER_EPISODE)
-
-
 def read_trajectories(root: str | Path) -> list:
     """A run folder's trajectories (``trajectories.jsonl``), as :class:`~evaltool.data.trajectory.Trajectory`."""
-    return [trajectory_from_record(rec) for rec in _read_jsonl(Path(root) / TRAJECTORIES)]
-
-
-def require_manifest(root: str | Path) -> dict[str, Any]:
-    """The run folder's manifest; a folder without one is a ``DataError``: not a run folder."""
-    manifest = read_manifest(Path(root))
-    if manifest is None:
-        raise DataError(f"no {MANIFEST}: not a run folder", path=root)
-    return manifest
-
-
-def read_manifest(root: Path) -> dict[str, Any] | None:
-    """The run folder's manifest, ``None`` when it has none; a malformed one is a ``DataError``."""
-    path = Path(root) / MANIFEST
-    if not path.is_file():
-        return None
-    doc = load_json(path)
-    if not isinstance(doc, dict):
-        raise DataError("expected a JSON object", path=path)
-    return doc
+    return [trajectory_from_record(rec) for rec in read_jsonl(Path(root) / TRAJECTORIES)]
 
 
 def run_files_present(root: Path) -> list[str]:
     """Files of a run (by name) that exist in ``root``: what a folder without a manifest must not lose
     (the standard names, and episode logs evaltool wrote: an MCAP of another kind is not a run file)."""
     root = Path(root)
-    found = [n for n in _RUN_FILES if (root / n).exists()]
+    found = [n for n in RUN_FILES if (root / n).exists()]
     logs = root / EPISODES_DIR
     if logs.is_dir():
         found += sorted(f"{EPISODES_DIR}/{p.name}" for p in logs.glob("*.mcap") if is_episode_log(p))
@@ -260,7 +208,7 @@ class RunFolder:
         if not self.root.is_dir():
             return
         owned = _owned(self.root, manifest)
-        for name in (*_RUN_FILES, *(log_name(e) for e in logs)):
+        for name in (*RUN_FILES, *(log_name(e) for e in logs)):
             p = self.root / name
             if p.is_symlink() or p.is_dir():
                 kind = "a link" if p.is_symlink() else "a folder"
@@ -275,7 +223,7 @@ class RunFolder:
         does not list; without a list, only logs with evaltool's profile), nothing else."""
         root = self.root.resolve()
         has_list = isinstance((manifest or {}).get("files"), list)
-        for name in (_listed(manifest) if has_list else set(run_files_present(self.root))) | set(_RUN_FILES):
+        for name in (_listed(manifest) if has_list else set(run_files_present(self.root))) | set(RUN_FILES):
             p = self.root / name
             if p.is_symlink() or not p.is_file() or p.name == MANIFEST:
                 continue  # a link is never followed out of the folder, nor removed
@@ -284,8 +232,8 @@ class RunFolder:
 
     def _load(self, manifest: dict[str, Any]) -> None:
         """Keep the finished episodes: rows, and their trajectories and predictions."""
-        rows = _read_jsonl(self.root / PER_EPISODE)
-        trajs = {str(r["episode_id"]): r for r in _read_jsonl(self.root / TRAJECTORIES)}
+        rows = read_jsonl(self.root / PER_EPISODE)
+        trajs = {str(r["episode_id"]): r for r in read_jsonl(self.root / TRAJECTORIES)}
         preds: dict[str, Any] = {}
         if (self.root / PREDICTIONS).is_file():
             try:
@@ -387,15 +335,6 @@ class RunFolder:
     def close(self) -> None:
         self._rows.close()
         self._traj_file.close()
-
-
-def listed_files(root: str | Path) -> list[str] | None:
-    """The files a run folder's manifest lists (relative), ``None`` for a folder without a manifest
-    or a manifest from before the list existed."""
-    manifest = read_manifest(Path(root))
-    if manifest is None or not isinstance(manifest.get("files"), list):
-        return None
-    return [str(f) for f in manifest["files"]]
 
 
 def git_state(start: Path | None = None) -> dict[str, Any]:

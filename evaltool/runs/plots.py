@@ -16,13 +16,14 @@ import numpy as np
 from evaltool.data.pose import quaternion_to_heading
 from evaltool.errors import ConfigError, DataError, EvaltoolError
 from evaltool.io.outputs import check_output_dir, check_plain_name
+from evaltool.io.run_files import TRAJECTORIES, read_per_episode, require_manifest
 from evaltool.reports.trajectory_plot import (
     EpisodePicture,
     TopDownMap,
     draw_episode,
     is_episode_picture,
 )
-from evaltool.runs.folder import TRAJECTORIES, read_per_episode, read_trajectories, require_manifest
+from evaltool.runs.folder import read_trajectories
 
 
 def _run_config(root: Path, manifest: dict):

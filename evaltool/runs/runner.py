@@ -21,14 +21,15 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from evaltool.agent.configs import to_plain
 from evaltool.agent.policy import EpisodeHooks, make_policy
 from evaltool.agent.vlm.setup import fallback_warning
+from evaltool.configs import to_plain
 from evaltool.data.results import ScoreResult
 from evaltool.errors import ConfigError
+from evaltool.io.run_files import PER_EPISODE, RUN_SCHEMA_VERSION
 from evaltool.paths import datasets_root, source_checkout
 from evaltool.runs.config import RunConfig
-from evaltool.runs.folder import PER_EPISODE, RUN_SCHEMA_VERSION, RunFolder, check_log_names, git_state
+from evaltool.runs.folder import RunFolder, check_log_names, git_state
 from evaltool.secrets import redact
 
 #: the source checkout evaltool runs from (for the manifest's git state), None for an installed wheel
@@ -279,7 +280,7 @@ def run_benchmark(config: RunConfig, progress: Callable[[EpisodeReport], None] |
 def check_resume(out: Path, config_hash: str, *, resume: bool, overwrite: bool) -> dict[str, Any] | None:
     """Before a run folder is opened: ``resume`` needs a run of the same config in ``out``; without
     it, an unfinished run there is refused with the flag that continues it. Returns the manifest there."""
-    from evaltool.runs.folder import read_manifest
+    from evaltool.io.run_files import read_manifest
 
     manifest = read_manifest(out) if out.is_dir() else None
     if resume and overwrite:

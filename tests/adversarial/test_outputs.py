@@ -179,7 +179,8 @@ def test_run_folder_files_are_listed_before_they_are_written(tmp_path):
     import numpy as np
 
     from evaltool.data.trajectory import Trajectory
-    from evaltool.runs.folder import RunFolder, listed_files
+    from evaltool.io.run_files import listed_files
+    from evaltool.runs.folder import RunFolder
 
     root = tmp_path / "run"
     f = RunFolder.open(root, config_hash="h1")

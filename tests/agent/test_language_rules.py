@@ -5,9 +5,9 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS
 from evaltool.agent.language_rules import Landmark, LanguageRulesConfig, RuleFollower, intent
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError
 from evaltool.geometry.candidates import Candidate, CandidateKind
 

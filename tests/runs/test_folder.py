@@ -9,7 +9,8 @@ import pytest
 
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import ConfigError
-from evaltool.runs.folder import RunFolder, listed_files
+from evaltool.io.run_files import listed_files
+from evaltool.runs.folder import RunFolder
 
 
 def _traj(eid: str) -> Trajectory:

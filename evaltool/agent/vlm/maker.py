@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, DecisionMaker
 from evaltool.agent.language_rules import landmarks_of
 from evaltool.agent.vlm.client import ChatClient, Usage, user_message
@@ -33,6 +32,7 @@ from evaltool.agent.vlm.config import VLMClientConfig, price_of
 from evaltool.agent.vlm.prompts import load_prompt
 from evaltool.agent.vlm.reply import ReplyError, parse_decision
 from evaltool.agent.vlm.setup import VLMSetupError, preflight
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError, VLMError
 from evaltool.geometry.egocentric import to_egocentric
 

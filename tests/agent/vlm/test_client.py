@@ -6,10 +6,10 @@ import os
 import numpy as np
 import pytest
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.vlm.cache import ResponseCache, request_key
 from evaltool.agent.vlm.client import ChatClient, user_message
 from evaltool.agent.vlm.config import VLMClientConfig
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError, VLMError
 from tests.agent.vlm.server import ScriptedServer, completion
 

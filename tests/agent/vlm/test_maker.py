@@ -6,9 +6,9 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.decision import DECISION_MAKERS
 from evaltool.agent.vlm.maker import VLMMakerConfig
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError, RegistryError, VLMError
 from tests.agent.test_language_rules import JUNCTION, sub
 from tests.agent.vlm.server import ScriptedServer, completion
