@@ -23,11 +23,23 @@ from typing import Any
 
 import numpy as np
 
+from evaltool.datasets.episodes import scene_episodes
+from evaltool.datasets.instructions import WORDING_VERSION
 from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
 from evaltool.errors import ConfigError, DataError
+from evaltool.io.files import write_atomic
+from evaltool.io.jsonfiles import load_json, loads
 from evaltool.io.outputs import check_output_dir
+from evaltool.io.vlnce import write_episodes, write_gt
 from evaltool.paths import PACKAGED_MANIFESTS, datasets_root
 from evaltool.paths import manifest_dir as resolve_manifest_dir
+from evaltool.scenes.export import export_scene
+from evaltool.scenes.generator import GENERATOR_VERSION, GeneratorConfig, generate_scene
+from evaltool.scenes.generator.layout import LayoutConfig
+from evaltool.scenes.loaders import load_scene
+from evaltool.sim import SIM_VERSION
+from evaltool.sim.navigable import compute_navigable_map
+from evaltool.sim.presets import get_preset
 
 #: bump when the builder's output for an unchanged manifest changes
 BUILDER_VERSION = 1
@@ -57,16 +69,10 @@ def scene_id_of(benchmark: str, seed: int) -> str:
 
 
 def cache_key(manifest: BenchmarkManifest, split: str) -> str:
-    from evaltool.datasets.instructions import WORDING_VERSION
-    from evaltool.scenes.generator import GENERATOR_VERSION
-    from evaltool.sim import SIM_VERSION
-
     return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}:sim{SIM_VERSION}:w{WORDING_VERSION}"
 
 
 def _check_version(manifest: BenchmarkManifest) -> None:
-    from evaltool.scenes.generator import GENERATOR_VERSION
-
     if manifest.generator_version != GENERATOR_VERSION:
         raise ConfigError(
             f"manifest is for generator version {manifest.generator_version}, this evaltool has {GENERATOR_VERSION}: "
@@ -77,8 +83,6 @@ def _check_version(manifest: BenchmarkManifest) -> None:
 
 def read_build_report(path: Path) -> dict[str, Any]:
     """A split's ``build_report.json``; unreadable, invalid JSON or not a report is one DataError."""
-    from evaltool.io.jsonfiles import load_json
-
     rep = load_json(path)
     if not isinstance(rep, dict) or not isinstance(rep.get("episodes"), int) or isinstance(rep.get("episodes"), bool):
         raise DataError("not a build report (expected an object with an integer 'episodes'); "
@@ -88,8 +92,6 @@ def read_build_report(path: Path) -> dict[str, Any]:
 
 def _read_sidecar_stamp(side: Path) -> Any:
     try:
-        from evaltool.io.jsonfiles import loads
-
         doc = loads(side.read_text())
     except (OSError, ValueError):
         return None  # unreadable: regenerate the scene (the builder wrote it)
@@ -100,11 +102,6 @@ def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path, *, fo
     """The scene of ``seed``, generated and exported once, then loaded back from its GLB. A GLB there
     whose sidecar carries no generator stamp was not written by the builder: it is refused (never
     overwritten) unless ``force``."""
-    from evaltool.scenes.export import export_scene
-    from evaltool.scenes.generator import GENERATOR_VERSION, GeneratorConfig, generate_scene
-    from evaltool.scenes.generator.layout import LayoutConfig
-    from evaltool.scenes.loaders import load_scene
-
     sid = scene_id_of(manifest.name, seed)
     glb = scenes_dir / f"{scene_name(seed)}.glb"
     config = GeneratorConfig(layout=replace(LayoutConfig(), **manifest.layout))
@@ -123,10 +120,6 @@ def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path, *, fo
 
 def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *, force: bool = False) -> SplitBuild:
     """Build (or reuse) one split."""
-    from evaltool.datasets.episodes import scene_episodes
-    from evaltool.sim.navigable import compute_navigable_map
-    from evaltool.sim.presets import get_preset
-
     _check_version(manifest)
     bench_dir = out_root / manifest.name
     split_dir = bench_dir / spec.name
@@ -167,8 +160,6 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
                           "objects": len(scene.objects), "seconds": round(time.perf_counter() - ts, 2)})
     geo = np.array([e.info["geodesic_distance"] for e in episodes]) if episodes else np.zeros(0)
     subs = np.array([len(e.sub_instructions) for e in episodes]) if episodes else np.zeros(0)
-    from evaltool.scenes.generator import GENERATOR_VERSION
-
     report = {
         "benchmark": manifest.name,
         "split": spec.name,
@@ -201,8 +192,6 @@ def _write_split(ep_path: Path, gt_path: Path, report_path: Path, episodes: list
     that the rerun builds the split again instead of finding files without a report."""
     import contextlib
 
-    from evaltool.io.files import write_atomic
-    from evaltool.io.vlnce import write_episodes, write_gt
 
     try:
         write_episodes(ep_path, episodes)

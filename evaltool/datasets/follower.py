@@ -13,9 +13,12 @@ import numpy as np
 
 from evaltool.data.actions import Action
 from evaltool.data.episode import Episode, Goal, Instruction
-from evaltool.data.pose import heading_to_quaternion
+from evaltool.data.pose import heading_to_quaternion, plane_to_habitat
 from evaltool.datasets.routes import Rejection, Route
 from evaltool.scenes.scene import Scene
+from evaltool.sim.env import SimEnv
+from evaltool.sim.geodesic import distances_to_goal
+from evaltool.sim.motion import try_move
 from evaltool.sim.navigable import NavigableMap
 
 
@@ -47,8 +50,6 @@ def follow_route(
     blocked forward steps, often without sliding), :func:`_unstick` turns to the free heading that
     gains most geodesic progress and steps once, then driving resumes (``max_recoveries`` times).
     """
-    from evaltool.sim.env import SimEnv
-
     probe = Episode(
         episode_id="follower",
         scene_id=scene.scene_id,
@@ -92,9 +93,6 @@ def _unstick(env, waypoint) -> bool:
     ``waypoint`` and take that step; False when no heading makes progress."""
     import math
 
-    from evaltool.data.pose import plane_to_habitat
-    from evaltool.sim.geodesic import distances_to_goal
-    from evaltool.sim.motion import try_move
 
     preset, here = env.preset, env.plane_position
     n = int(round(2 * math.pi / preset.turn_angle))

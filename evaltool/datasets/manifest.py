@@ -16,8 +16,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from evaltool.configs import build_dataclass
+from evaltool.datasets.instructions import TEMPLATE_BANKS
 from evaltool.errors import ConfigError
 from evaltool.io.outputs import check_plain_name
+from evaltool.io.yamlfiles import load_yaml
+from evaltool.scenes.generator.layout import LayoutConfig
 
 STYLES = ("r2r", "rxr")
 
@@ -166,8 +170,6 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
                                              name="max_attempts_per_episode"),
             wording=_word(raw.get("wording", "dev"), path=path, record=rec),
         )
-        from evaltool.datasets.instructions import TEMPLATE_BANKS
-
         if spec.wording not in TEMPLATE_BANKS:
             raise ConfigError(f"wording {spec.wording!r}: expected one of {', '.join(TEMPLATE_BANKS)}", path=path, record=rec)
         if spec.episodes_per_scene < 1 or spec.sub_instructions[0] < 1:
@@ -187,13 +189,9 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
     layout = doc.get("layout") or {}
     if not isinstance(layout, dict):
         raise ConfigError("layout must be a mapping of LayoutConfig fields", path=path)
-    from evaltool.scenes.generator.layout import LayoutConfig
-
     bad = set(layout) - set(LayoutConfig.__dataclass_fields__)
     if bad:
         raise ConfigError(f"unknown layout fields {sorted(bad)}", path=path)
-    from evaltool.configs import build_dataclass
-
     build_dataclass(LayoutConfig, layout, path=path, where="layout")  # types and ranges, before any scene is generated
     return BenchmarkManifest(
         name=str(doc["name"]),
@@ -209,8 +207,6 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
 
 def load_manifest(path: str | Path) -> BenchmarkManifest:
     """Read and validate ``datasets/<benchmark>.yaml``."""
-    from evaltool.io.yamlfiles import load_yaml
-
     path = Path(path)
     return parse_manifest(load_yaml(path, "manifest"), path=path)
 

@@ -26,7 +26,12 @@ from typing import Any
 import numpy as np
 
 from evaltool.data.episode import Episode
-from evaltool.errors import ConfigError, EvaltoolError
+from evaltool.errors import ConfigError, EvaltoolError, SceneError
+from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
+from evaltool.scenes.lookup import RELEVANCE_CAVEAT
+from evaltool.scenes.real import navmesh_note
+from evaltool.scenes.resolve import open_scene, resolve_scene_path
+from evaltool.sim.navigable import NavigableConfig, compute_navigable_map, floor_of
 
 
 @dataclass(frozen=True)
@@ -67,9 +72,6 @@ def default_episodes_dir(bench: RealBenchmark) -> Path:
 
 def scan_available(scene_id: str, roots) -> bool:
     """Whether the scene id resolves to a file under the roots (nothing is loaded)."""
-    from evaltool.errors import SceneError
-    from evaltool.scenes.resolve import resolve_scene_path
-
     try:
         resolve_scene_path(scene_id, roots)
     except SceneError:
@@ -139,8 +141,6 @@ def open_real_benchmark(benchmark: str, split: str, scenes_dir: str | Path | Non
         ConfigError: no scenes dir, or it is not a directory; episode/gt files missing.
         DataError: malformed episode or gt files (from :mod:`evaltool.io.vlnce`).
     """
-    from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
-
     bench = REAL_BENCHMARKS[benchmark]
     if not scenes_dir:
         raise ConfigError(f"benchmark {benchmark} runs on your scans: give --scenes-dir DIR (habitat's "
@@ -176,9 +176,6 @@ def navmap_coverage(episodes: list[Episode], roots, preset) -> dict[str, Any]:
     ``goals_reachable``: the goal lies in the start's connected component. A scan that cannot be
     loaded is listed under ``errors`` (its episodes then fail at run time with the same line).
     """
-    from evaltool.scenes.resolve import open_scene
-    from evaltool.sim.navigable import NavigableConfig, compute_navigable_map, floor_of
-
     cfg = NavigableConfig(agent_radius=preset.agent_radius, agent_height=preset.agent_height)
     totals: Counter = Counter()
     per_scan: dict[str, Counter] = {}
@@ -232,10 +229,6 @@ DISTANCE_NOTE = ("distance to goal: geodesic on evaltool's navigable map of the 
 
 def real_manifest_entry(source: RealSource, episodes: list[Episode], episode_ids: tuple[str, ...], preset) -> dict[str, Any]:
     """The manifest's ``real_scenes`` block: skipped episodes by scan, map coverage, notes for the summary."""
-    from evaltool.scenes.lookup import RELEVANCE_CAVEAT
-    from evaltool.scenes.real import navmesh_note
-    from evaltool.scenes.resolve import resolve_scene_path
-
     skipped = source.skipped_in(episode_ids)
     n_skipped = sum(len(v) for v in skipped.values())
     coverage = navmap_coverage(episodes, source.scenes_root, preset)

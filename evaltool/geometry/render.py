@@ -17,7 +17,7 @@ import numpy as np
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import GeometryError
 from evaltool.geometry.candidates import Candidate, CandidateKind
-from evaltool.geometry.egocentric import DEFAULT_VIEW, BEVTransform, make_view
+from evaltool.geometry.egocentric import DEFAULT_VIEW, BEVTransform, make_view, to_egocentric
 from evaltool.geometry.obstacle_map import ObstacleMap
 
 #: RGB of the layer codes 0 unknown, 1 free, 2 inflation margin, 3 obstacle
@@ -185,8 +185,6 @@ def image_scale(cfg: RenderConfig, omap: ObstacleMap, agent_plane, heading: floa
     if box is not None:
         corners = np.array([[box[0, 0], box[0, 1]], [box[0, 0], box[1, 1]], [box[1, 0], box[0, 1]], [box[1, 0], box[1, 1]]])
         theta = heading if cfg.view == "agent_heading_up" else 0.0
-        from evaltool.geometry.egocentric import to_egocentric
-
         ego = to_egocentric(corners, np.asarray(agent_plane, dtype=float), theta)
         fx, fy = np.abs(ego[:, 0]).max() / ((h - 1) / 2.0), np.abs(ego[:, 1]).max() / ((w - 1) / 2.0)
         return max(float(max(fx, fy)) * 1.05, cfg.radius / 4.0 / half)

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import DataError
+from evaltool.io.files import why_missing, write_atomic
 
 
 def _is_gzip(path: Path) -> bool:
@@ -20,8 +21,6 @@ def read_bytes(path: str | Path) -> bytes:
     """The file's bytes, decompressed when it is gzip (by content, not by name)."""
     p = Path(path)
     if not p.exists():
-        from evaltool.io.files import why_missing
-
         raise DataError(why_missing(p, "file not found"), path=p)
     if p.is_dir():
         raise DataError("is a directory, expected a file", path=p)
@@ -162,7 +161,6 @@ def write_json(path: str | Path, obj: Any, *, indent: int | None = None) -> Path
     ``.gz`` (deterministic: mtime 0)."""
     import io
 
-    from evaltool.io.files import write_atomic
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import LogError
+from evaltool.io.files import why_missing
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,6 @@ def open_bag(path: str | Path) -> Iterator[Any]:
 
     p = Path(path)
     if not p.exists():
-        from evaltool.io.files import why_missing
-
         raise LogError(why_missing(p, "no such bag or log"), path=p)
     kind = bag_kind(p)
     store = get_typestore(Stores.ROS1_NOETIC if kind == "ros1 bag" else Stores.ROS2_HUMBLE)

@@ -21,7 +21,7 @@ from evaltool.data.pose import heading_to_quaternion
 from evaltool.errors import LogError
 from evaltool.logs import ros_msgs
 from evaltool.logs.bags import connections_for, iter_decoded, open_bag, stamp_ns
-from evaltool.logs.profiles import ImportProfile
+from evaltool.logs.profiles import ImportProfile, load_profile
 from evaltool.logs.tf import TfBuffer
 from evaltool.logs.transforms import R_BODY_OPTICAL, T_HABITAT_FROM_ROS, make_T, yaw_of_ros_pose
 from evaltool.logs.writer import EpisodeLogWriter, LogConfig
@@ -130,8 +130,6 @@ def import_log(
     ``None`` (defaults); ``overrides`` (profile field -> value, ``None`` ignored) take precedence.
     ``goal`` is a Habitat-frame position (m) recorded as the episode's goal (radius 3 m).
     """
-    from evaltool.logs.profiles import load_profile
-
     if not isinstance(profile, ImportProfile):
         profile = load_profile(profile, overrides)
     elif overrides:

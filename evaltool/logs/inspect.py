@@ -6,7 +6,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from evaltool.errors import LogError
+from evaltool.io.files import why_missing
 from evaltool.logs.bags import TopicInfo, bag_kind, bag_topics, open_bag
+from evaltool.logs.reader import EpisodeLogReader
 
 
 @dataclass(frozen=True)
@@ -28,8 +30,6 @@ class LogInfo:
 
 
 def _inspect_mcap(path: Path, recover: bool) -> LogInfo:
-    from evaltool.logs.reader import EpisodeLogReader
-
     with EpisodeLogReader(path, recover=recover) as r:
         damage = r.verify()  # every chunk decompressed and checked: an intact summary is not an intact log
         if damage is not None and r.damage is None:
@@ -45,8 +45,6 @@ def inspect_log(path: str | Path, recover: bool = False) -> LogInfo:
     """Summary of a ROS1 .bag, a ROS2 bag folder, a ROS2 .mcap or an episode log."""
     p = Path(path)
     if not p.exists():
-        from evaltool.io.files import why_missing
-
         raise LogError(why_missing(p), path=p)
     kind = bag_kind(p)
     if kind == "mcap":

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError
+from evaltool.io.yamlfiles import load_yaml
 
 PROFILE_DIR = Path(__file__).with_name("profiles")
 POSE_SOURCES = ("tf", "odom", "pose", "static")
@@ -95,9 +97,6 @@ def load_profile(spec: str | Path | None, overrides: dict[str, Any] | None = Non
     """A shipped profile by name, a YAML file by path, or the defaults (``None``), with overrides applied.
 
     The file's fields are type-checked (a wrong type is one ConfigError naming the file and the key)."""
-    from evaltool.configs import build_dataclass
-    from evaltool.io.yamlfiles import load_yaml
-
     values: dict[str, Any] = {}
     source = "defaults"
     if spec:

@@ -26,6 +26,7 @@ from evaltool.logs import schemas as S
 from evaltool.logs.protobuf import ImageDecoders
 from evaltool.logs.records import episode_from_record
 from evaltool.logs.transforms import make_T, quat_to_matrix
+from evaltool.logs.truth import decode_instances, read_truth
 
 
 def _damage_errors() -> tuple[type[BaseException], ...]:
@@ -329,8 +330,6 @@ class EpisodeLogReader:
 
     def visibility_truth(self):
         """The privileged per-frame visibility truth (:class:`evaltool.logs.truth.TruthTrack`), or ``None``."""
-        from evaltool.logs.truth import read_truth
-
         return read_truth(self)
 
     def trajectory(self, episode_id: str | None = None) -> Trajectory:
@@ -395,8 +394,6 @@ class EpisodeLogReader:
                 decode = decoders[topic] = self._image_decoder(topic)
             where = f"{topic} at t={t} ns: "
             if topic == S.TRUTH_INSTANCES.topic:
-                from evaltool.logs.truth import decode_instances
-
                 pending_ids = (t, decode_instances(decode(data, where)))
                 self.stats.images_decoded += 1
                 continue

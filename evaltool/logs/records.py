@@ -15,12 +15,11 @@ import numpy as np
 
 from evaltool.data.episode import Episode
 from evaltool.errors import DataError, LogError
+from evaltool.io.vlnce import episode_to_dict, parse_episode
 from evaltool.logs.schemas import LOG_SCHEMA_VERSION
 
 
 def episode_record(episode: Episode) -> dict[str, Any]:
-    from evaltool.io.vlnce import episode_to_dict
-
     rec = episode_to_dict(episode)
     rec["schema_version"] = LOG_SCHEMA_VERSION
     # the log's schema types ids as text (VLN-CE files write digits as integers)
@@ -33,8 +32,6 @@ def episode_record(episode: Episode) -> dict[str, Any]:
 
 
 def episode_from_record(raw: dict[str, Any], *, path: str | Path) -> Episode:
-    from evaltool.io.vlnce import parse_episode
-
     if not isinstance(raw, dict):
         raise LogError("/episode: expected a JSON object", path=path)
     raw = dict(raw)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from evaltool.logs.protobuf import message_class
+
 #: version of the log layout; the reader refuses logs with a newer major version
 LOG_SCHEMA_VERSION = 1
 #: the MCAP profile string of an episode log
@@ -393,7 +395,6 @@ def schema_bytes(channel: Channel) -> bytes:
     if channel.encoding == "protobuf":
         from mcap_protobuf.schema import build_file_descriptor_set
 
-        from evaltool.logs.protobuf import message_class
 
         return build_file_descriptor_set(message_class(channel.schema)).SerializeToString()
     return json.dumps(JSON_SCHEMAS[channel.schema], separators=(",", ":")).encode()

@@ -12,13 +12,22 @@ from pathlib import Path
 from evaltool.data.episode import Episode
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import LogError
+from evaltool.io.run_files import PER_EPISODE, listed_files, read_jsonl
+from evaltool.logs import schemas as S
+from evaltool.logs.reader import EpisodeLogReader
+from evaltool.metrics.perception import (
+    GoldLandmark,
+    PerceptionEpisode,
+    call_passes,
+    key_sets,
+    recorded,
+    summarize,
+)
 
 
 def _run_folder_logs(root: Path, notes: list[str]) -> list[Path] | None:
     """The logs a run folder's manifest lists whose episode finished (has a row); ``None`` when
     ``root`` (or its parent, for ``RUN/episodes``) is not a run folder with a file list."""
-    from evaltool.io.run_files import PER_EPISODE, listed_files, read_jsonl
-
     for folder in (root, root.parent):
         listed = listed_files(folder) if (folder / "manifest.json").is_file() else None
         if listed is None:
@@ -56,8 +65,6 @@ def load_run_dir(path: str | Path, recover: bool = False, notes: list[str] | Non
     In a run folder whose manifest lists its files, only the listed logs of finished episodes are
     read (an unfinished episode's log and logs of earlier runs are skipped, with a line in ``notes``);
     elsewhere every ``*.mcap`` below ``path``; ``path`` may also be one episode log."""
-    from evaltool.logs.reader import EpisodeLogReader
-
     root = Path(path)
     if root.is_file() and root.suffix == ".mcap":  # one episode log
         files = [root]
@@ -88,8 +95,6 @@ def perception_from_log(reader):
     trigger records (a run with semantic scope ``none``)."""
     import numpy as np
 
-    from evaltool.logs import schemas as S
-    from evaltool.metrics.perception import GoldLandmark, PerceptionEpisode, call_passes, key_sets, recorded
 
     reader.load([S.TRIGGER.topic, S.SEGMENTATION.topic, S.TRUTH_OBJECTS.topic])
     triggers = [m for _, m in reader.messages(S.TRIGGER.topic)]
@@ -136,7 +141,6 @@ def _truth_objects(reader) -> dict:
     """Object key -> (category, centre) from the log's ``/truth/objects`` (empty without one)."""
     import numpy as np
 
-    from evaltool.logs import schemas as S
 
     out = {}
     for _, m in reader.messages(S.TRUTH_OBJECTS.topic):
@@ -147,8 +151,6 @@ def _truth_objects(reader) -> dict:
 
 def load_perception(path: str | Path, recover: bool = False) -> list:
     """The perception records of every episode log of a run folder (logs without any are left out)."""
-    from evaltool.logs.reader import EpisodeLogReader
-
     out = []
     for f in [Path(path)] if Path(path).is_file() else sorted(Path(path).rglob("*.mcap")):
         with EpisodeLogReader(f, recover=recover) as r:
@@ -160,7 +162,5 @@ def load_perception(path: str | Path, recover: bool = False) -> list:
 
 def perception_summary(path: str | Path, *, n_boot: int = 1000, seed: int = 0) -> dict | None:
     """The pooled perception metrics of a run folder's logs (``None`` when no log has trigger records)."""
-    from evaltool.metrics.perception import summarize
-
     eps = load_perception(path)
     return summarize(eps, n_boot=n_boot, seed=seed) if eps else None

@@ -30,6 +30,7 @@ import numpy as np
 from evaltool.errors import DataError, LogError
 from evaltool.io.jsonfiles import loads
 from evaltool.logs import schemas as S
+from evaltool.logs.protobuf import encode_raw_image
 
 #: how the active sub-instruction of the truth is defined (logged in the log's records)
 ACTIVE_DEFINITION = "reference-path progress (nearest gt location, monotone) vs sub-instruction landmark boundaries"
@@ -38,8 +39,6 @@ SIDECAR_VERSION = 1
 
 def encode_instances(t_ns: int, instance_ids) -> bytes:
     """A ``foxglove.RawImage`` (16UC1, object id + 1, 0 = no object) of an instance image."""
-    from evaltool.logs.protobuf import encode_raw_image
-
     ids = np.asarray(instance_ids)
     if ids.size and int(ids.max()) >= 65535:
         raise LogError(f"{S.TRUTH_INSTANCES.topic}: object id {int(ids.max())} does not fit 16UC1 (max 65534)")
@@ -63,6 +62,7 @@ def log_ground_truth(track: TruthTrack, episode, goal_distance=None):
     goal distance. Privileged."""
     from types import SimpleNamespace
 
+    # the layer contract's one ignored import (pyproject.toml): the handle lives in agent until it moves below logs
     from evaltool.agent.truth import GroundTruth
 
     objects = {int(lm.object_id): SimpleNamespace(category=lm.category, center=np.asarray(lm.center, dtype=float))

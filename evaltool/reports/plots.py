@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from evaltool.reports.ablation import metric_info, metric_label, paper_ran
+
 
 def plot_table(report, path: str | Path) -> None:
     """One panel per (split, metric) of ``report`` (a :class:`~evaltool.reports.ablation.TableReport`)."""
@@ -12,7 +14,6 @@ def plot_table(report, path: str | Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from evaltool.reports.ablation import metric_info, metric_label, paper_ran
 
     legend = report.legend()
     ticks = [f"{r} [{legend.marks(report.row_stand_ins(r))}]" if legend else r for r in report.rows]

@@ -20,6 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import DataError
+from evaltool.io.files import write_atomic
+from evaltool.io.jsonfiles import loads
+from evaltool.io.run_files import RESULTS_VERSION
 from evaltool.reports.ablation import episode_value, fmt_value, load_run_data, metric_info, metric_label
 
 BASELINE_KIND = "evaltool.baseline"
@@ -69,8 +72,6 @@ def _id_order(eid: str):
 
 
 def _results_version() -> int:
-    from evaltool.io.run_files import RESULTS_VERSION
-
     return RESULTS_VERSION
 
 
@@ -153,8 +154,6 @@ def write_baseline(path: str | Path, run_dirs: list[str | Path], tolerances: dic
            "tables": tables, "metrics": list(GATED), "tolerances": dict(tolerances or DEFAULT_TOLERANCES),
            "tolerance": TOLERANCE_TEXT, "runs": dict(sorted(runs.items()))}
     validate_baseline(doc, p)
-    from evaltool.io.files import write_atomic
-
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(p, json.dumps(doc, indent=1, allow_nan=False) + "\n")
@@ -267,8 +266,6 @@ def read_baseline(path: str | Path) -> dict[str, Any]:
         raise DataError("is a folder, expected the baseline file", path=p)
     if not p.is_file():
         raise DataError("no baseline file: write one with `evaltool regress --update --baseline FILE RUN...`", path=p)
-    from evaltool.io.jsonfiles import loads
-
     try:
         doc = loads(p.read_text())  # a key given twice is an error here too
     except json.JSONDecodeError as exc:

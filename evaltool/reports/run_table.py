@@ -23,9 +23,14 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, DataError
+from evaltool.io.jsonfiles import load_json
+from evaltool.io.run_files import PER_EPISODE, read_jsonl
+from evaltool.io.yamlfiles import load_yaml
 from evaltool.metrics.registry import METRICS
+from evaltool.reports.ablation import row_value
 from evaltool.reports.score_format import arrow, label, tex_escape
 from evaltool.reports.standins import StandInLegend
+from evaltool.reports.stats import bootstrap_ci
 from evaltool.reports.summary_file import read_summary
 
 RESULT_FILE = "summary.json"
@@ -66,8 +71,6 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None, n_boot: int =
     summary = read_summary(path)
     manifest: dict[str, Any] = {}
     if (d / MANIFEST_FILE).is_file():
-        from evaltool.io.jsonfiles import load_json
-
         manifest = load_json(d / MANIFEST_FILE)
         if not isinstance(manifest, dict):
             raise DataError("not a run manifest: expected a JSON object", path=d / MANIFEST_FILE)
@@ -122,10 +125,6 @@ def _per_episode_intervals(d: Path, values: dict[str, Any], metrics: list[str], 
                            ) -> dict[str, tuple[float, float]]:
     """Bootstrap intervals of ``metrics`` from the folder's per-episode rows, for each metric whose
     rows reproduce the summary's value (mean of the finite per-episode values) and number >= 2."""
-    from evaltool.io.run_files import PER_EPISODE, read_jsonl
-    from evaltool.reports.ablation import row_value
-    from evaltool.reports.stats import bootstrap_ci
-
     if not (d / PER_EPISODE).is_file():
         return {}
     rows = read_jsonl(d / PER_EPISODE)
@@ -160,8 +159,6 @@ def interval_note(rows: Sequence[RunRow], metrics: Sequence[str], n_boot: int) -
 
 def _episode_set(d: Path) -> str | None:
     """The run's episode ids (from per_episode.jsonl) as one comparable string; ``None`` without rows."""
-    from evaltool.io.run_files import PER_EPISODE, read_jsonl
-
     if not (d / PER_EPISODE).is_file():
         return None
     ids = sorted(str(r["episode_id"]) for r in read_jsonl(d / PER_EPISODE))
@@ -178,8 +175,6 @@ def _distance_kind(spec: str | None) -> str | None:
 def load_reference(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
     """Reference values to show beside measured rows: a YAML file ``{source: str, rows: {row label:
     {metric: value}}}`` with rates as fractions and distances in metres (e.g. the paper's table)."""
-    from evaltool.io.yamlfiles import load_yaml
-
     p = Path(path)
     data = load_yaml(p, "reference values")
     if not isinstance(data, dict) or not isinstance(data.get("rows"), dict) or not isinstance(data.get("source"), str):

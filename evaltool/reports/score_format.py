@@ -13,6 +13,8 @@ import io
 import json
 
 from evaltool.data.results import EpisodeResult, ScoreResult, finite_or_none
+from evaltool.errors import ConfigError
+from evaltool.io.outputs import is_per_episode_jsonl
 from evaltool.metrics.provenance import DISTANCE_METRICS, EUCLIDEAN_NOTE
 from evaltool.metrics.registry import METRICS
 
@@ -169,7 +171,6 @@ def check_per_episode_name(path) -> None:
     """A per-episode file name must say its format: ``.jsonl`` or ``.csv``."""
     from pathlib import Path
 
-    from evaltool.errors import ConfigError
 
     if Path(path).suffix.lower() not in PER_EPISODE_SUFFIXES:
         raise ConfigError(f"--per-episode: {Path(path).name!r} names no format: end it in .jsonl (one JSON object "
@@ -186,8 +187,6 @@ def _row(r: EpisodeResult) -> dict:
 def is_per_episode_rows(path) -> bool:
     """Whether ``path`` looks like :func:`per_episode_jsonl` or :func:`per_episode_csv` output (a file
     evaltool may replace)."""
-    from evaltool.io.outputs import is_per_episode_jsonl
-
     if str(path).lower().endswith(".csv"):
         try:
             with open(path, encoding="utf-8") as fh:

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from evaltool.io.files import write_atomic
 from evaltool.scenes.scene import NO_OBJECT, Scene
 from evaltool.scenes.sidecar import sidecar_dict, sidecar_path
 
@@ -50,8 +51,6 @@ def export_scene(scene: Scene, path: str | Path, *, extra: dict[str, Any] | None
     """Write ``path`` (GLB) and its sidecar; return both paths. ``extra`` goes into the sidecar."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    from evaltool.io.files import write_atomic
-
     write_atomic(path, scene_to_glb_bytes(scene))
     side = sidecar_path(path)
     try:

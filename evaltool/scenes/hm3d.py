@@ -28,7 +28,7 @@ from evaltool.errors import SceneError
 from evaltool.scenes.categories import canonical_category, is_structure
 from evaltool.scenes.floor import FloorConfig
 from evaltool.scenes.labels import face_boxes
-from evaltool.scenes.loaders import z_up_to_habitat
+from evaltool.scenes.meshfiles import z_up_to_habitat
 from evaltool.scenes.scene import NO_OBJECT, Scene, SceneObject
 from evaltool.scenes.semantic import assemble_scene, face_ids_from_vertex_ids, plane_box, require_file
 

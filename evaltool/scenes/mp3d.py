@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from evaltool.errors import SceneError
+from evaltool.errors import ConfigError, SceneError
 from evaltool.scenes.categories import canonical_category, is_structure, normalise_category
 from evaltool.scenes.floor import FloorConfig
-from evaltool.scenes.loaders import z_up_to_habitat
+from evaltool.scenes.meshfiles import read_ply, z_up_to_habitat
 from evaltool.scenes.scene import NO_OBJECT, Scene, SceneObject
 from evaltool.scenes.semantic import (
     assemble_scene,
@@ -50,7 +50,7 @@ REGION_LABELS: dict[str, str] = {
     "z": "other room", "B": "bar", "C": "classroom", "D": "dining booth", "S": "spa",
 }
 
-#: z-up -> Habitat (:func:`~evaltool.scenes.loaders.z_up_to_habitat`) as a matrix on column vectors
+#: z-up -> Habitat (:func:`~evaltool.scenes.meshfiles.z_up_to_habitat`) as a matrix on column vectors
 Z_UP_TO_HABITAT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
@@ -73,8 +73,6 @@ class Mp3dConfig:
 
     def __post_init__(self):
         if self.category not in ("raw", "mpcat40"):
-            from evaltool.errors import ConfigError
-
             raise ConfigError(f"mp3d category must be 'raw' or 'mpcat40', got {self.category!r}")
 
 
@@ -195,8 +193,6 @@ def read_house(path: str | Path) -> House:
 
 def _ply_ids(path: Path):
     """(vertices z-up, faces, face ids, vertex colours) of a semantic PLY (trimesh reads it)."""
-    from evaltool.scenes.loaders import read_ply
-
     raw = read_ply(path)
     face_ids = raw.face_ids
     if face_ids is None:

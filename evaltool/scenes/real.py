@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from evaltool.scenes.hm3d import load_hm3d_scene
+from evaltool.scenes.mp3d import load_mp3d_scene
 from evaltool.scenes.scene import Scene
 
 MP3D, HM3D = "mp3d", "hm3d"
@@ -56,11 +58,7 @@ def twins(mesh_path: str | Path) -> list[Path]:
 def load_real_scene(kind: str, path: Path, scene_id: str | None = None) -> Scene:
     """Load a real scan's semantic mesh and annotations (MP3D or HM3D)."""
     if kind == MP3D:
-        from evaltool.scenes.mp3d import load_mp3d_scene
-
         return load_mp3d_scene(path, scene_id=scene_id)
-    from evaltool.scenes.hm3d import load_hm3d_scene
-
     return load_hm3d_scene(path, scene_id=scene_id)
 
 

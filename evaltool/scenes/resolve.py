@@ -19,7 +19,9 @@ from pathlib import Path
 
 from evaltool.errors import SceneError
 from evaltool.scenes.loaders import LoadConfig, load_scene
+from evaltool.scenes.real import twins
 from evaltool.scenes.scene import Scene
+from evaltool.scenes.sidecar import find_sidecar
 
 
 def candidate_paths(scene_id: str, root: str | Path) -> list[Path]:
@@ -52,8 +54,6 @@ def resolve_scene_path(scene_id: str, roots: Sequence[str | Path] | str | Path) 
     if direct.is_absolute() and direct.is_file():
         return direct
     tried: list[Path] = []
-    from evaltool.scenes.real import twins
-
     for root in roots:
         for c in candidate_paths(scene_id, root):
             if c.is_file():
@@ -79,8 +79,6 @@ def open_scene(scene_id: str, roots: Sequence[str | Path] | str | Path, config: 
     A plain ``.glb`` of an ``mp3d/``, ``hm3d/`` or ``gibson/`` id without a sidecar is read z-up, as
     habitat reads it (its default glb stage frame: up ``+Z``, front ``+Y``).
     """
-    from evaltool.scenes.sidecar import find_sidecar
-
     path = resolve_scene_path(scene_id, roots)
     config = config or LoadConfig()
     first = scene_id.replace("\\", "/").lstrip("/").split("/", 1)[0]

@@ -25,10 +25,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from evaltool.data.pose import habitat_to_plane, plane_to_habitat
-from evaltool.errors import SceneError, SimulationError
+from evaltool.errors import ConfigError, SceneError, SimulationError
 from evaltool.geometry.grid import GridFrame
 from evaltool.scenes.scene import Scene
 from evaltool.sim.meshcheck import scene_label
+from evaltool.sim.raycast import RayCaster
 
 
 @dataclass(frozen=True)
@@ -59,8 +60,6 @@ class NavigableConfig:
     connectivity: int = 16
 
     def __post_init__(self):
-        from evaltool.errors import ConfigError
-
         if self.resolution <= 0 or self.agent_radius < 0 or self.agent_height <= self.step_height:
             raise ConfigError(f"invalid navigable-map config {self}")
         if self.connectivity not in (8, 16):
@@ -189,8 +188,6 @@ def compute_floor_map(scene: Scene, floor: float, config: NavigableConfig, *, ca
     :mod:`evaltool.sim.scene_cache` keeps)."""
     where = scene_label(scene)
     if caster is None:
-        from evaltool.sim.raycast import RayCaster
-
         caster = RayCaster(scene)
     frame = _frame_of(scene, config.resolution)
     floor_mask = _floor_cells(caster, frame, floor, config)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from evaltool.errors import SceneError
-from evaltool.scenes.loaders import load_scene, z_up_to_habitat
+from evaltool.scenes.loaders import load_scene
+from evaltool.scenes.meshfiles import z_up_to_habitat
 from evaltool.scenes.mp3d import Z_UP_TO_HABITAT, Mp3dConfig, load_mp3d_scene, read_house
 from evaltool.scenes.resolve import open_scene, resolve_scene_path
 from evaltool.scenes.scene import NO_OBJECT
