@@ -121,6 +121,7 @@ baseline: setup
 
 test: setup
 	$(VENV)/bin/ruff check evaltool tests benchmarks
+	$(VENV)/bin/lint-imports --no-logo --no-cache
 	$(PY) -m pytest -q
 	$(MAKE) --no-print-directory gate
 

@@ -1,13 +1,7 @@
 """evaltool: offline evaluation and ablation toolkit for vision-language navigation.
 
-Layers (imports only go downwards):
-
-- ``evaltool.data``     typed records (Episode, Trajectory, results); numpy + stdlib only
-- ``evaltool.metrics``  VLN-CE metrics, DTW, distance providers, aggregation; numpy + stdlib only
-- ``evaltool.io``       readers and writers of episode / prediction files
-- ``evaltool.scoring``  the ``score(...)`` library function behind ``evaltool score``
-- ``evaltool.api``      the top-level API (``evaltool.score_files``, ``load_run``, ``compare``)
-- ``evaltool.cli``      argument parsing only; nothing imports it
+Layers: imports only go downwards, in the order of the import-linter contract in pyproject.toml
+(``make test`` checks it); docs/architecture.md describes each layer.
 """
 
 __version__ = "0.1.0"
