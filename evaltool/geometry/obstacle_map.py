@@ -20,15 +20,10 @@ from evaltool.data.observation import CameraIntrinsics, Observation
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import GeometryError
 from evaltool.geometry.config import MapConfig
+from evaltool.geometry.depth_points import classify_depth
+from evaltool.geometry.free_space import frame_free_space
 from evaltool.geometry.grid import GridFrame
-from evaltool.geometry.projection import (
-    DepthCounts,
-    camera_plane_forward,
-    check_depth,
-    check_pose,
-    classify_depth,
-    frame_free_space,
-)
+from evaltool.geometry.projection import DepthCounts, camera_plane_forward, check_depth, check_pose
 
 
 @dataclass(frozen=True)

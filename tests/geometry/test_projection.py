@@ -6,11 +6,11 @@ import pytest
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.data.pose import camera_pose_habitat, heading_to_quaternion
 from evaltool.errors import GeometryError
+from evaltool.geometry.free_space import free_space_polygon
 from evaltool.geometry.projection import (
     backproject,
     check_depth,
     check_pose,
-    free_space_polygon,
     pose_matrix,
     quaternion_to_matrix,
 )
@@ -89,7 +89,7 @@ def test_classify_depth_of_a_frame_without_its_top_rows_is_backproject_and_the_h
     # a sparse frame leaves its top rows out (0) and every pixel below valid: the points come from that
     # block without gathers, and must be backproject's, bit for bit and in order
     from evaltool.data.pose import habitat_to_plane
-    from evaltool.geometry.projection import classify_depth
+    from evaltool.geometry.depth_points import classify_depth
 
     intr = CameraIntrinsics.from_hfov(90.0, 64, 48)
     depth = np.random.default_rng(3).uniform(0.3, 4.0, size=(48, 64)).astype(np.float32)
@@ -113,7 +113,7 @@ def test_classify_depth_leaves_out_zero_terms_without_changing_a_bit(position, h
     # nonzero; translations with zero components and axis-aligned headings take the other path: both
     # must be backproject's points, bit for bit (odd width: a column looks straight ahead)
     from evaltool.data.pose import habitat_to_plane
-    from evaltool.geometry.projection import classify_depth
+    from evaltool.geometry.depth_points import classify_depth
 
     intr = CameraIntrinsics.from_hfov(90.0, 65, 47)
     depth = np.random.default_rng(5).uniform(0.3, 4.0, size=(47, 65)).astype(np.float32)
@@ -143,14 +143,14 @@ def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfo
     from dataclasses import replace
 
     from evaltool.data.pose import habitat_to_plane
-    from evaltool.geometry.projection import (
+    from evaltool.geometry.depth_points import classify_depth
+    from evaltool.geometry.free_space import (
         _bearing_bins,
         _column_bins,
-        camera_plane_forward,
-        classify_depth,
         frame_free_space,
         free_space_polygon_split,
     )
+    from evaltool.geometry.projection import camera_plane_forward
 
     intr = CameraIntrinsics.from_hfov(hfov, width, height)
     rng = np.random.default_rng(width + stride)
@@ -198,12 +198,9 @@ def test_a_level_camera_bins_its_points_by_their_columns_as_each_point_alone(hfo
 
 def test_column_extremes_need_float32_depths_and_a_small_bound_and_the_floor_is_computed_when_asked():
     from evaltool.data.pose import habitat_to_plane
-    from evaltool.geometry.projection import (
-        camera_plane_forward,
-        classify_depth,
-        frame_free_space,
-        free_space_polygon_split,
-    )
+    from evaltool.geometry.depth_points import classify_depth
+    from evaltool.geometry.free_space import frame_free_space, free_space_polygon_split
+    from evaltool.geometry.projection import camera_plane_forward
 
     intr = CameraIntrinsics.from_hfov(90.0, 40, 30)
     depth = np.random.default_rng(2).uniform(0.3, 5.0, size=(30, 40)).astype(np.float32)
@@ -222,7 +219,7 @@ def test_column_extremes_need_float32_depths_and_a_small_bound_and_the_floor_is_
 
 
 def test_only_a_level_camera_with_a_positive_min_depth_gets_column_bearings():
-    from evaltool.geometry.projection import classify_depth
+    from evaltool.geometry.depth_points import classify_depth
 
     intr = CameraIntrinsics.from_hfov(90.0, 32, 32)
     depth = np.full((32, 32), 2.0, dtype=np.float32)
@@ -241,14 +238,10 @@ def test_a_level_camera_projects_each_run_of_equal_depth_wall_pixels_once(stride
     # distinct position of backproject's obstacle points, with their count, and the same polygon;
     # a tilted camera's points are all kept (their positions depend on the row)
     from evaltool.data.pose import habitat_to_plane
+    from evaltool.geometry.depth_points import _pixel_columns, classify_depth
+    from evaltool.geometry.free_space import frame_free_space, free_space_polygon_split
     from evaltool.geometry.grid import GridFrame
-    from evaltool.geometry.projection import (
-        _pixel_columns,
-        camera_plane_forward,
-        classify_depth,
-        frame_free_space,
-        free_space_polygon_split,
-    )
+    from evaltool.geometry.projection import camera_plane_forward
 
     from .synthetic import box_walls, depth_image
 
