@@ -1,10 +1,10 @@
 """Write one episode log (``.mcap``): Foxglove well-known schemas where one exists, ours otherwise.
 
-Chunk layout: image messages (depth, RGB, BEV) go into image chunks; all small messages are buffered and
-written in chunks of their own (``LogConfig.small_batch_bytes``), so the chunk index lets a trajectory
-pass skip every image chunk without decompressing it. Every ``LogConfig.flush_every_steps`` steps the
-pending chunks are written and handed to the operating system, so a writer killed with ``kill -9``
-leaves a log whose first part (all but the last few steps) ``--recover`` reads.
+The records of an episode (steps, transforms, camera frames, decisions, triggers, ...) as messages; how
+they are chunked and flushed so a killed writer leaves a readable log is :mod:`evaltool.logs.chunks`.
+Every ``LogConfig.flush_every_steps`` steps the pending chunks are written and handed to the operating
+system, so a writer killed with ``kill -9`` leaves a log whose first part (all but the last few steps)
+``--recover`` reads.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ from evaltool.data.observation import CameraIntrinsics, Observation
 from evaltool.data.pose import heading_to_quaternion
 from evaltool.errors import ConfigError, LogError
 from evaltool.logs import schemas as S
-from evaltool.logs.protobuf import encode_compressed_image, encode_raw_image, register_schema
+from evaltool.logs.chunks import ChunkedLogWriter
+from evaltool.logs.protobuf import encode_compressed_image, encode_raw_image
 from evaltool.logs.records import episode_record
 from evaltool.logs.transforms import T_HABITAT_FROM_ROS, matrix_to_quat
 
@@ -109,87 +110,24 @@ def calibration_message(t_ns: int, intr: CameraIntrinsics, frame_id: str) -> dic
 PATH_POSES = 256
 
 
-class EpisodeLogWriter:
+class EpisodeLogWriter(ChunkedLogWriter):
     """Writes one episode to an MCAP file; use as a context manager or call :meth:`close`.
 
     Times are integer nanoseconds (``t_ns``); positions metres in the Habitat world frame (y up).
     """
 
     def __init__(self, path: str | Path, config: LogConfig | None = None, *, compression: str | None = None):
-        from mcap.writer import CompressionType, Writer
-
         cfg = config or LogConfig()
         if compression is not None:
             cfg = LogConfig(**{**cfg.__dict__, "compression": compression})
         self.config = cfg
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[cfg.compression]
-        self._mcap = Writer(self._file, chunk_size=cfg.chunk_size_bytes, compression=comp)
-        self._mcap.start(profile=S.LOG_PROFILE, library="evaltool")
-        self._channel_ids: dict[str, int] = {}
-        self._small: list[tuple[int, int, bytes]] = []
-        self._small_bytes = 0
+        meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), "depth_encoding": cfg.depth_encoding, **cfg.metadata}
+        super().__init__(path, compression=cfg.compression, chunk_size_bytes=cfg.chunk_size_bytes,
+                         small_batch_bytes=cfg.small_batch_bytes, metadata=meta)
         self._last_calibration: dict[str, CameraIntrinsics] = {}
         self._path_poses: list[str] = []  # JSON of every _path_stride-th step's pose, for /agent/path
         self._path_stride = 1
-        self._closed = False
         self._steps = 0
-        self.counts: dict[str, int] = {}
-        meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), "depth_encoding": cfg.depth_encoding, **cfg.metadata}
-        self._mcap.add_metadata(S.METADATA_NAME, {str(k): str(v) for k, v in meta.items()})
-
-    # --- plumbing ---------------------------------------------------------------------------------
-    def _channel(self, ch: S.Channel) -> int:
-        cid = self._channel_ids.get(ch.topic)
-        if cid is None:
-            if ch.encoding == "protobuf":  # the official Foxglove FileDescriptorSet (mcap_protobuf)
-                sid = register_schema(self._mcap, ch.schema)
-            else:
-                sid = self._mcap.register_schema(name=ch.schema, encoding=ch.schema_encoding, data=S.schema_bytes(ch))
-            cid = self._mcap.register_channel(topic=ch.topic, message_encoding=ch.encoding, schema_id=sid)
-            self._channel_ids[ch.topic] = cid
-        return cid
-
-    def _check_open(self):
-        if self._closed:
-            raise LogError("log is closed", path=self.path)
-
-    def _write_small(self, ch: S.Channel, t_ns: int, msg: dict[str, Any]) -> None:
-        self._check_open()
-        data = json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
-        self._small.append((self._channel(ch), int(t_ns), data))
-        self._small_bytes += len(data)
-        self.counts[ch.topic] = self.counts.get(ch.topic, 0) + 1
-        if self._small_bytes >= self.config.small_batch_bytes:
-            self.flush_small()
-
-    def _write_image(self, ch: S.Channel, t_ns: int, data: bytes) -> None:
-        self._check_open()
-        cid = self._channel(ch)
-        # the pending chunk must hold images only: small messages wait in their buffer
-        self._mcap.add_message(cid, log_time=int(t_ns), publish_time=int(t_ns), data=data)
-        self.counts[ch.topic] = self.counts.get(ch.topic, 0) + 1
-
-    def flush_small(self) -> None:
-        """Close the pending image chunk and write the buffered small messages as chunk(s) of their own."""
-        if not self._small:
-            return
-        self._mcap.flush()
-        for cid, t, data in self._small:
-            self._mcap.add_message(cid, log_time=t, publish_time=t, data=data)
-        self._mcap.flush()
-        self._small.clear()
-        self._small_bytes = 0
-
-    def checkpoint(self) -> None:
-        """Write every pending message (small ones, the open image chunk) and flush the file to the
-        operating system: what a killed process leaves is readable with ``--recover`` up to here."""
-        self._check_open()
-        self.flush_small()
-        self._mcap.flush()
-        self._file.flush()
 
     # --- records ----------------------------------------------------------------------------------
     def write_episode(self, episode: Episode, t_ns: int = 0) -> None:
@@ -439,25 +377,3 @@ class EpisodeLogWriter:
                         for e in entries or ()],
         }
         self._write_small(S.SEGMENTATION, t_ns, msg)
-
-    # --- lifetime ---------------------------------------------------------------------------------
-    def close(self) -> None:
-        if self._closed:
-            return
-        self.flush_small()
-        self._mcap.finish()
-        self._file.close()
-        self._closed = True
-
-    def __enter__(self) -> EpisodeLogWriter:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if isinstance(exc, OSError) and exc.filename is None:  # a write that failed (a full disk) names the log
-            exc.filename = str(self.path)
-        try:
-            self.close()
-        except OSError as err:
-            if err.filename is None:
-                err.filename = str(self.path)
-            raise
