@@ -8,12 +8,8 @@ from evaltool.agent.state import Progress
 from evaltool.agent.truth import GroundTruth
 from evaltool.data.episode import SubInstruction
 from evaltool.errors import PerceptionError
-from evaltool.perception.instructions import (
-    INSTRUCTION_MANAGERS,
-    InstructionManager,
-    parse_clause,
-    split_clauses,
-)
+from evaltool.perception.instruction_parser import parse_clause, split_clauses
+from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
 
 RULES = INSTRUCTION_MANAGERS.get("rules")()
 
