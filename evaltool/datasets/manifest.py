@@ -145,54 +145,10 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         raise ConfigError("splits must be a non-empty mapping", path=path)
     splits: dict[str, SplitSpec] = {}
     for name, raw in doc["splits"].items():
-        rec = f"split {name}"
-        check_plain_name(name, key="split name", path=path, record=rec)  # the split's folder
-        if not isinstance(raw, dict):
-            raise ConfigError("split must be a mapping", path=path, record=rec)
-        bad = set(raw) - _SPLIT_KEYS
-        if bad:
-            raise ConfigError(f"unknown split keys {sorted(bad)}; valid: {sorted(_SPLIT_KEYS)}", path=path, record=rec)
-        for key in ("seeds", "episodes_per_scene", "geodesic_range", "sub_instructions"):
-            if key not in raw:
-                raise ConfigError(f"missing split key {key!r}", path=path, record=rec)
-        seeds = _pair(raw["seeds"], int, path=path, record=rec, name="seeds")
-        if seeds[1] <= seeds[0]:
-            raise ConfigError(f"seeds [{seeds[0]}, {seeds[1]}) is empty", path=path, record=rec)
-        spec = SplitSpec(
-            name=str(name),
-            seeds=seeds,
-            episodes_per_scene=_number(raw["episodes_per_scene"], int, path=path, record=rec, name="episodes_per_scene"),
-            geodesic_range=_pair(raw["geodesic_range"], float, path=path, record=rec, name="geodesic_range"),
-            sub_instructions=_pair(raw["sub_instructions"], int, path=path, record=rec, name="sub_instructions"),
-            via_landmarks=_pair(raw.get("via_landmarks", [0, 0]), int, path=path, record=rec, name="via_landmarks"),
-            default=_flag(raw.get("default", True), path=path, record=rec, name="default"),
-            max_attempts_per_episode=_number(raw.get("max_attempts_per_episode", 30), int, path=path, record=rec,
-                                             name="max_attempts_per_episode"),
-            wording=_word(raw.get("wording", "dev"), path=path, record=rec),
-        )
-        if spec.wording not in TEMPLATE_BANKS:
-            raise ConfigError(f"wording {spec.wording!r}: expected one of {', '.join(TEMPLATE_BANKS)}", path=path, record=rec)
-        if spec.episodes_per_scene < 1 or spec.sub_instructions[0] < 1:
-            raise ConfigError("episodes_per_scene and sub_instructions must be >= 1", path=path, record=rec)
-        if spec.max_attempts_per_episode < 1 or spec.geodesic_range[0] < 0 or spec.via_landmarks[0] < 0:
-            raise ConfigError("max_attempts_per_episode must be >= 1, geodesic_range and via_landmarks >= 0",
-                              path=path, record=rec)
-        for other in splits.values():
-            if spec.seeds[0] < other.seeds[1] and other.seeds[0] < spec.seeds[1]:
-                raise ConfigError(
-                    f"seed range {list(spec.seeds)} overlaps split {other.name}'s {list(other.seeds)}: held-out "
-                    "splits must use disjoint scenes",
-                    path=path,
-                    record=rec,
-                )
+        spec = _parse_split(name, raw, path=path)
+        _check_disjoint(spec, splits.values(), path=path)
         splits[spec.name] = spec
-    layout = doc.get("layout") or {}
-    if not isinstance(layout, dict):
-        raise ConfigError("layout must be a mapping of LayoutConfig fields", path=path)
-    bad = set(layout) - set(LayoutConfig.__dataclass_fields__)
-    if bad:
-        raise ConfigError(f"unknown layout fields {sorted(bad)}", path=path)
-    build_dataclass(LayoutConfig, layout, path=path, where="layout")  # types and ranges, before any scene is generated
+    layout = _parse_layout(doc.get("layout") or {}, path=path)
     return BenchmarkManifest(
         name=str(doc["name"]),
         generator_version=str(doc["generator_version"]),
@@ -203,6 +159,66 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         description=str(doc.get("description", "")),
         source=None if path is None else str(path),
     )
+
+
+def _parse_split(name: Any, raw: Any, *, path: str | Path | None) -> SplitSpec:
+    """One split of the manifest, its keys, types and ranges checked."""
+    rec = f"split {name}"
+    check_plain_name(name, key="split name", path=path, record=rec)  # the split's folder
+    if not isinstance(raw, dict):
+        raise ConfigError("split must be a mapping", path=path, record=rec)
+    bad = set(raw) - _SPLIT_KEYS
+    if bad:
+        raise ConfigError(f"unknown split keys {sorted(bad)}; valid: {sorted(_SPLIT_KEYS)}", path=path, record=rec)
+    for key in ("seeds", "episodes_per_scene", "geodesic_range", "sub_instructions"):
+        if key not in raw:
+            raise ConfigError(f"missing split key {key!r}", path=path, record=rec)
+    seeds = _pair(raw["seeds"], int, path=path, record=rec, name="seeds")
+    if seeds[1] <= seeds[0]:
+        raise ConfigError(f"seeds [{seeds[0]}, {seeds[1]}) is empty", path=path, record=rec)
+    spec = SplitSpec(
+        name=str(name),
+        seeds=seeds,
+        episodes_per_scene=_number(raw["episodes_per_scene"], int, path=path, record=rec, name="episodes_per_scene"),
+        geodesic_range=_pair(raw["geodesic_range"], float, path=path, record=rec, name="geodesic_range"),
+        sub_instructions=_pair(raw["sub_instructions"], int, path=path, record=rec, name="sub_instructions"),
+        via_landmarks=_pair(raw.get("via_landmarks", [0, 0]), int, path=path, record=rec, name="via_landmarks"),
+        default=_flag(raw.get("default", True), path=path, record=rec, name="default"),
+        max_attempts_per_episode=_number(raw.get("max_attempts_per_episode", 30), int, path=path, record=rec,
+                                         name="max_attempts_per_episode"),
+        wording=_word(raw.get("wording", "dev"), path=path, record=rec),
+    )
+    if spec.wording not in TEMPLATE_BANKS:
+        raise ConfigError(f"wording {spec.wording!r}: expected one of {', '.join(TEMPLATE_BANKS)}", path=path, record=rec)
+    if spec.episodes_per_scene < 1 or spec.sub_instructions[0] < 1:
+        raise ConfigError("episodes_per_scene and sub_instructions must be >= 1", path=path, record=rec)
+    if spec.max_attempts_per_episode < 1 or spec.geodesic_range[0] < 0 or spec.via_landmarks[0] < 0:
+        raise ConfigError("max_attempts_per_episode must be >= 1, geodesic_range and via_landmarks >= 0",
+                          path=path, record=rec)
+    return spec
+
+
+def _check_disjoint(spec: SplitSpec, others, *, path: str | Path | None) -> None:
+    """Held-out splits use disjoint scenes: ``spec``'s seed range overlaps no earlier split's."""
+    for other in others:
+        if spec.seeds[0] < other.seeds[1] and other.seeds[0] < spec.seeds[1]:
+            raise ConfigError(
+                f"seed range {list(spec.seeds)} overlaps split {other.name}'s {list(other.seeds)}: held-out "
+                "splits must use disjoint scenes",
+                path=path,
+                record=f"split {spec.name}",
+            )
+
+
+def _parse_layout(layout: Any, *, path: str | Path | None) -> dict[str, Any]:
+    """The manifest's ``layout`` (LayoutConfig fields), checked before any scene is generated."""
+    if not isinstance(layout, dict):
+        raise ConfigError("layout must be a mapping of LayoutConfig fields", path=path)
+    bad = set(layout) - set(LayoutConfig.__dataclass_fields__)
+    if bad:
+        raise ConfigError(f"unknown layout fields {sorted(bad)}", path=path)
+    build_dataclass(LayoutConfig, layout, path=path, where="layout")  # types and ranges
+    return layout
 
 
 def load_manifest(path: str | Path) -> BenchmarkManifest:
