@@ -13,6 +13,7 @@ import numpy as np
 
 from evaltool.errors import SceneError
 from evaltool.scenes.generator.catalogue import ROOM_AREAS
+from evaltool.scenes.semantic import unique_room_names
 
 CORE_ROOMS = ("living room", "kitchen", "bedroom", "bathroom")
 EXTRA_ROOMS = ("hallway", "office", "dining room", "bedroom")
@@ -122,15 +123,6 @@ def _room_types(rng: np.random.Generator, n: int) -> list[str]:
     return types
 
 
-def _name_rooms(types: list[str]) -> list[str]:
-    seen: dict[str, int] = {}
-    names = []
-    for t in types:
-        seen[t] = seen.get(t, 0) + 1
-        names.append(t if seen[t] == 1 else f"{t} {seen[t]}")
-    return names
-
-
 def _doors(rng, rooms: list[Room], cfg: LayoutConfig) -> list[Door] | None:
     need = cfg.door_width[1] + 2 * cfg.door_margin
     edges = []
@@ -170,7 +162,7 @@ def layout_apartment(rng: np.random.Generator, cfg: LayoutConfig = LayoutConfig(
     """
     n = int(rng.integers(cfg.min_rooms, cfg.max_rooms + 1))
     types = _room_types(rng, n)
-    names = _name_rooms(types)
+    names = unique_room_names(types)
     for _ in range(cfg.max_attempts):
         areas = [float(rng.uniform(*ROOM_AREAS[t])) for t in types]
         order = rng.permutation(n)
