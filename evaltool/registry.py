@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError, RegistryError
 
 T = TypeVar("T")
@@ -124,10 +125,6 @@ class ComponentSpec:
 def coerce_config(config_cls: type, config: Any, *, where: str) -> Any:
     """``config`` as a ``config_cls`` instance: itself when it is one, else built from the mapping
     (``None``: the defaults), every key and type checked (errors name ``where``)."""
-    # build_dataclass lives in agent.configs until it moves below this module: importing it at the top
-    # would load the agent package (which registers into registries defined here) first, a cycle
-    from evaltool.agent.configs import build_dataclass
-
     return config if isinstance(config, config_cls) else build_dataclass(config_cls, config, where=where)
 
 

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass, text_value
 from evaltool.agent.policy import POLICIES, make_policy
+from evaltool.configs import build_dataclass, text_value
 from evaltool.errors import ConfigError, DataError, EvaltoolError, RegistryError
 from evaltool.io.files import why_missing
 from evaltool.io.outputs import check_plain_name

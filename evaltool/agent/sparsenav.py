@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from evaltool.agent.configs import to_plain
 from evaltool.agent.decision import DECISION_MAKERS
 from evaltool.agent.loop import EpisodeLoop, NoDecisions
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
@@ -31,6 +30,7 @@ from evaltool.agent.truth import GroundTruth
 from evaltool.agent.vlm.config import VLMClientConfig
 from evaltool.agent.vlm.setup import preflight
 from evaltool.agent.vlm.visibility import VLMVisibilityJudge
+from evaltool.configs import to_plain
 from evaltool.data.actions import Action
 from evaltool.errors import ConfigError
 from evaltool.geometry.candidates import CANDIDATE_SETS

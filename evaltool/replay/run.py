@@ -15,12 +15,12 @@ from typing import Any
 
 from evaltool.errors import ConfigError, EvaltoolError
 from evaltool.io.outputs import check_folder_outputs, check_output_dir
+from evaltool.io.run_files import MANIFEST
 from evaltool.metrics.perception import TRIGGER_COUNTS, from_block, pr, summarize
 from evaltool.replay.folder import ReplayFolder, read_state, replay_hash
 from evaltool.replay.open_loop import OPEN_LOOP_NOTE, ReplayOptions, replay_episode
 from evaltool.replay.sources import find_sources
 from evaltool.replay.strategy import Strategy, check_labels
-from evaltool.runs.folder import MANIFEST
 from evaltool.runs.interrupts import checkpoint, critical, interruptible
 
 REPLAY_SCHEMA_VERSION = 1

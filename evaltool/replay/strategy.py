@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from evaltool.agent.configs import build_dataclass
 from evaltool.agent.policy import make_policy  # the agent package registers every policy and maker
+from evaltool.configs import build_dataclass
 from evaltool.errors import ConfigError, EvaltoolError
 from evaltool.io.files import why_missing
 from evaltool.io.yamlfiles import load_yaml_mapping

@@ -12,7 +12,7 @@ from typing import Any
 
 from evaltool.errors import DataError
 from evaltool.io.jsonfiles import load_json
-from evaltool.runs.folder import PER_EPISODE, SUMMARY, read_per_episode, require_manifest
+from evaltool.io.run_files import PER_EPISODE, SUMMARY, read_per_episode, require_manifest
 
 
 @dataclass(frozen=True)

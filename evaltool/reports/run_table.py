@@ -23,10 +23,15 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.errors import ConfigError, DataError
+from evaltool.io.jsonfiles import load_json
+from evaltool.io.run_files import PER_EPISODE, read_jsonl
+from evaltool.io.yamlfiles import load_yaml
 from evaltool.metrics.registry import METRICS, metric_label, scorer_metric
+from evaltool.reports.episode_values import row_value
 from evaltool.reports.latex import tex_escape
 from evaltool.reports.score_format import arrow
 from evaltool.reports.standins import StandInLegend
+from evaltool.reports.stats import bootstrap_ci
 from evaltool.reports.summary_file import read_summary
 
 RESULT_FILE = "summary.json"
@@ -67,8 +72,6 @@ def load_run(run_dir: str | Path, *, label_key: str | None = None, n_boot: int =
     summary = read_summary(path)
     manifest: dict[str, Any] = {}
     if (d / MANIFEST_FILE).is_file():
-        from evaltool.io.jsonfiles import load_json
-
         manifest = load_json(d / MANIFEST_FILE)
         if not isinstance(manifest, dict):
             raise DataError("not a run manifest: expected a JSON object", path=d / MANIFEST_FILE)
@@ -123,13 +126,9 @@ def _per_episode_intervals(d: Path, values: dict[str, Any], metrics: list[str], 
                            ) -> dict[str, tuple[float, float]]:
     """Bootstrap intervals of ``metrics`` from the folder's per-episode rows, for each metric whose
     rows reproduce the summary's value (mean of the finite per-episode values) and number >= 2."""
-    from evaltool.reports.episode_values import row_value
-    from evaltool.reports.stats import bootstrap_ci
-    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
-
     if not (d / PER_EPISODE).is_file():
         return {}
-    rows = _read_jsonl(d / PER_EPISODE)
+    rows = read_jsonl(d / PER_EPISODE)
     out = {}
     for k in metrics:
         finite = [v for v in (row_value(r, k) for r in rows) if v is not None]
@@ -161,11 +160,9 @@ def interval_note(rows: Sequence[RunRow], metrics: Sequence[str], n_boot: int) -
 
 def _episode_set(d: Path) -> str | None:
     """The run's episode ids (from per_episode.jsonl) as one comparable string; ``None`` without rows."""
-    from evaltool.runs.folder import PER_EPISODE, _read_jsonl
-
     if not (d / PER_EPISODE).is_file():
         return None
-    ids = sorted(str(r["episode_id"]) for r in _read_jsonl(d / PER_EPISODE))
+    ids = sorted(str(r["episode_id"]) for r in read_jsonl(d / PER_EPISODE))
     return f"{len(ids)} episodes, sha1 {hashlib.sha1(','.join(ids).encode()).hexdigest()[:10]}"
 
 
@@ -179,8 +176,6 @@ def _distance_kind(spec: str | None) -> str | None:
 def load_reference(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
     """Reference values to show beside measured rows: a YAML file ``{source: str, rows: {row label:
     {metric: value}}}`` with rates as fractions and distances in metres (e.g. the paper's table)."""
-    from evaltool.io.yamlfiles import load_yaml
-
     p = Path(path)
     data = load_yaml(p, "reference values")
     if not isinstance(data, dict) or not isinstance(data.get("rows"), dict) or not isinstance(data.get("source"), str):
