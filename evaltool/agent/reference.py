@@ -1,9 +1,10 @@
 """``reference``: a stand-in that knows the goal and drives the shortest geodesic path to it.
 
-It takes the simulator's shortest path (:func:`evaltool.sim.geodesic.shortest_path`), drops every
-corner that a straight navigable segment can skip, drives through the remaining waypoints with
-``SimEnv.goto`` and calls STOP on arrival. It is the upper bound of the executor on a scene, not an
-agent: it never looks at an observation.
+Privileged: it reads the ground truth through the :class:`~evaltool.agent.truth.GroundTruth` handle
+only. It takes the simulator's shortest path to the nearest goal (:meth:`GroundTruth.goal_path`),
+drops every corner that a straight navigable segment can skip (:meth:`GroundTruth.is_navigable_plane`),
+drives through the remaining waypoints with ``SimEnv.goto`` and calls STOP on arrival. It is the
+upper bound of the executor on a scene, not an agent: it never looks at an observation.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evaltool.agent.policy import POLICIES, EpisodeHooks, EpisodeOutcome, Policy
+from evaltool.agent.truth import GroundTruth
 from evaltool.data.actions import Action
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import ConfigError
@@ -37,7 +39,8 @@ class ReferenceConfig:
 
 
 def segment_clear(navmap, a_plane: np.ndarray, b_plane: np.ndarray, step: float) -> bool:
-    """Whether the straight plane segment a-b stays on navigable cells (sampled every ``step`` m)."""
+    """Whether the straight plane segment a-b stays on navigable cells (sampled every ``step`` m);
+    ``navmap``: anything with ``is_navigable_plane`` (the truth handle, a ``NavigableMap``)."""
     n = max(2, math.ceil(float(np.linalg.norm(b_plane - a_plane)) / step) + 1)
     t = np.linspace(0.0, 1.0, n)[:, None]
     return bool(navmap.is_navigable_plane(a_plane + t * (b_plane - a_plane)).all())
@@ -62,6 +65,7 @@ def simplify_waypoints(navmap, path_habitat: np.ndarray, step: float = 0.02) -> 
 class ReferencePolicy(Policy):
     name = "reference"
     Config = ReferenceConfig
+    privileged = True
 
     @property
     def stand_ins(self) -> tuple[str, ...]:
@@ -71,13 +75,14 @@ class ReferencePolicy(Policy):
     def describe(self) -> dict:
         return {**super().describe(), "semantic_scope": "none"}
 
-    def run_episode(self, env, hooks: EpisodeHooks, truth=None) -> EpisodeOutcome:
-        from evaltool.sim.geodesic import shortest_path
-
+    def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
+        """``truth``: the episode's handle (built from ``env`` when omitted); its path and distances."""
+        truth = truth if truth is not None else GroundTruth.from_env(env)
+        if truth is None:
+            raise ConfigError("policy reference needs the simulator's ground truth, which this environment does not have")
         env.reset()
         here = env.position
-        goal = min(env.episode.goal_positions, key=lambda g: _one_goal_distance(env, here, g))
-        waypoints = simplify_waypoints(env.navmap, shortest_path(env.navmap, env.position, goal), self.config.sample_step)
+        waypoints = simplify_waypoints(truth, truth.goal_path(here), self.config.sample_step)
         missed = 0
         for k, wp in enumerate(waypoints):
             last = k == len(waypoints) - 1
@@ -86,14 +91,8 @@ class ReferencePolicy(Policy):
             missed += int(not result.reached)
             if env.done:
                 break
-        stats = {"waypoints": len(waypoints), "missed_waypoints": missed, "start_distance": float(env.distance_to_goal(here)[0])}
+        stats = {"waypoints": len(waypoints), "missed_waypoints": missed, "start_distance": float(truth.goal_distance(here)[0])}
         if env.done:
             return EpisodeOutcome("step-limit", 0, stats)
         env.act(Action.STOP)
         return EpisodeOutcome("stop", 0, stats)
-
-
-def _one_goal_distance(env, point, goal) -> float:
-    from evaltool.sim.geodesic import distances_to_goal
-
-    return float(distances_to_goal(env.navmap, point, goal)[0])

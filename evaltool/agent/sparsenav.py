@@ -212,22 +212,12 @@ class EpisodeLoop:
 
     def whole_frame(self):
         """The last observation as a whole frame (a sparse frame of ``SimEnv(frame_stride=k)`` is
-        rendered in full for its pose): what perception reads at a decision."""
+        rendered in full for its pose): what perception reads at a decision, without instance image
+        (the privileged parts read that frame's through the handle, ``truth.frame``)."""
         obs = self.last_obs
         if obs is not None and obs.extras.get("sparse"):
             obs = self.last_obs = self.env.full_observation()
         return obs
-
-    def decision_frame(self, object_ids=None, pad: int = 0):
-        """What perception reads at a decision: the whole frame (:meth:`whole_frame`), or, given
-        ``object_ids`` (privileged: the ground-truth handle's, for a reader of those objects' pixels
-        and ``pad`` pixels around them only), the simulator's frame cast only there
-        (``SimEnv.observation_of``) where the last observation is a sparse frame: the same pixels
-        there, fewer rays."""
-        obs = self.last_obs
-        if object_ids is not None and obs is not None and obs.extras.get("sparse") and hasattr(self.env, "observation_of"):
-            return self.env.observation_of(object_ids, pad)
-        return self.whole_frame()
 
     def act(self, action: Action) -> None:
         self.observe(self.env.step(action))
@@ -270,7 +260,7 @@ class EpisodeLoop:
         # on-demand reads the view for something new of the instruction's query, whatever the scope asks
         # the segmenter for (docs/perception.md, "Dense scope and the on-demand schedule")
         watched = instruction if self.cfg.schedule == "on-demand" else query
-        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active, instruction, watched)
+        rec = g.step(index, self.env.num_actions, self.whole_frame, query, active, instruction, watched)
         entries = [e.as_dict() for e in g.memory.snapshot()] if rec.updated else None
         hooks.on_perception(index, rec.as_dict(), trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
 
@@ -497,24 +487,24 @@ class SparseNavPolicy(Policy):
             return None
         trigger = self.make_trigger()
         segmenter = make_segmenter(cfg.segmenter, self.segmenter_config)
-        needing = [n for n, need in ((cfg.segmenter, segmenter.privileged), ("visibility stand-in", trigger.needs_visibility))
-                   if need]
+        stand_in = trigger.needs_visibility and cfg.visibility_judge == "stand-in"
+        needing = [n for n, need in ((cfg.segmenter, segmenter.privileged), ("visibility stand-in", stand_in)) if need]
         if needing and truth is None:
             raise ConfigError(f"privileged component(s) {', '.join(needing)} need the simulator's ground truth, "
                               "which this environment does not have")
         episode_id = str(env.episode.episode_id)
         segmenter.reset(episode_id, truth if segmenter.privileged else None)
-        visibility = None
-        if truth is not None:
+        visibility = judge = None
+        if truth is not None:  # the privileged stand-in: the record's truth (and the judge without vlm)
             visibility = VisibilityModel(cfg.visibility)
             visibility.reset(episode_id, truth)
-        if self.judge_config is not None:  # the chat model judges; the stand-in keeps the truth for P/R
+        if self.judge_config is not None:  # the chat model judges, from the frame without instance image
             from evaltool.agent.vlm.visibility import VLMVisibilityJudge
 
-            visibility = VLMVisibilityJudge(self.judge_config, truth=visibility)
+            judge = VLMVisibilityJudge(self.judge_config)
         preset = env.preset
         return Grounding(trigger, segmenter, LandmarkMemory(cfg.memory), visibility, truth,
-                         (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory)
+                         (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory, judge=judge)
 
     def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
         """One episode; ``truth`` is the runner's ground-truth handle (built from ``env`` when omitted)."""

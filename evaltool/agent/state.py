@@ -9,9 +9,10 @@ owns one :class:`AgentState`; a decision sees :meth:`AgentState.view`, a read-on
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
+from evaltool.data.observation import TruthFrame
 from evaltool.errors import ConfigError
 from evaltool.perception.progress import Progress
 
@@ -19,8 +20,9 @@ __all__ = ["AgentState", "AgentStateView", "FrameBuffer", "Progress"]
 
 
 class FrameBuffer:
-    """E_t: the last ``k`` observations (``k = 0`` keeps none). Instance images are dropped on push:
-    they are the simulator's ground truth, never part of what a non-privileged component sees."""
+    """E_t: the last ``k`` observations (``k = 0`` keeps none). A privileged frame (``TruthFrame``)
+    is kept without its instance image: that is the simulator's ground truth, never part of what a
+    non-privileged component sees."""
 
     def __init__(self, k: int):
         if k < 0:
@@ -31,8 +33,8 @@ class FrameBuffer:
     def push(self, obs) -> None:
         if self.k == 0 or obs is None:
             return
-        if getattr(obs, "instance_ids", None) is not None:
-            obs = replace(obs, instance_ids=None)
+        if isinstance(obs, TruthFrame):
+            obs = obs.public()
         self._frames.append(obs)
 
     def frames(self) -> tuple:

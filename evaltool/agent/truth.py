@@ -1,11 +1,20 @@
 """``GroundTruth``: the one handle through which privileged components read what the simulator knows.
 
 The runner builds it from the :class:`~evaltool.sim.env.SimEnv` of an episode (scene objects, the
-episode's goals and gold sub-instructions, the navigable map's geodesic distance field) and the
-SparseNav loop hands it only to components whose class declares ``privileged = True`` (the oracle
-decision maker, the annotated instruction manager, the oracle segmenter, the visibility stand-in).
-Every other component gets ``None`` in its place and a goal-free :class:`~evaltool.agent.task.TaskView`;
-each privileged component names itself as a stand-in in the run manifest.
+episode's goals and gold sub-instructions, the navigable map's geodesic distance field and shortest
+paths, the instance image of the current frame) and the SparseNav loop hands it only to components
+whose class declares ``privileged = True`` (the oracle decision maker, the annotated instruction
+manager, the oracle segmenter, the visibility stand-in); the ``reference`` policy reads its path
+through it too. Every other component gets ``None`` in its place, a goal-free
+:class:`~evaltool.agent.task.TaskView` and frames without an instance image
+(:class:`~evaltool.data.observation.Observation`); each privileged component names itself as a
+stand-in in the run manifest.
+
+The instance image is served per frame: :meth:`GroundTruth.frame` gives the current frame (the one
+the loop perceives at this decision) as a :class:`~evaltool.data.observation.TruthFrame`, and
+:meth:`GroundTruth.instance_image` its instance image. A simulator's handle renders it for the current
+pose (``SimEnv.truth_frame``); an open-loop replay feeds the logged frames to a :class:`LoggedFrames`
+source as it goes.
 """
 
 from __future__ import annotations
@@ -15,7 +24,31 @@ from collections.abc import Callable
 import numpy as np
 
 from evaltool.data.episode import SubInstruction
+from evaltool.data.observation import Observation, TruthFrame
 from evaltool.errors import PerceptionError
+
+#: ``frames(object_ids=None, pad=0)``: the current frame with its instance image (``SimEnv.truth_frame``)
+FrameSource = Callable[..., TruthFrame]
+
+
+class LoggedFrames:
+    """The frame source of an open-loop replay: :meth:`feed` takes each logged frame as the loop
+    observes it and returns its public part; the handle then serves the last one (whole: a log has
+    no partial frames). Before the first frame there is none."""
+
+    def __init__(self):
+        self.current: TruthFrame | None = None
+
+    def feed(self, frame: Observation) -> Observation:
+        """Keep ``frame`` (a :class:`TruthFrame`, or an observation without instance image) as the
+        current one; what the loop may see of it."""
+        self.current = frame if isinstance(frame, TruthFrame) else TruthFrame.of(frame, None)
+        return self.current.public()
+
+    def __call__(self, object_ids=None, pad: int = 0) -> TruthFrame:
+        if self.current is None:
+            raise PerceptionError("no logged frame has been replayed yet: there is no current frame")
+        return self.current
 
 
 class GroundTruth:
@@ -26,15 +59,24 @@ class GroundTruth:
         sub_instructions: the benchmark's gold decomposition (text, labels, landmark object ids).
         goal_distance: (N, 3) Habitat points -> (N,) geodesic distance to the nearest goal (m).
         episode_id: for error messages.
+        frames: the source of the current frame with its instance image (:data:`FrameSource`), or
+            ``None`` (:meth:`set_frames` may give it later).
+        goal_path: (3,) Habitat start -> (N, 3) shortest geodesic path to the nearest goal, or ``None``.
+        navigable: (N, 2) plane points -> (N,) bool on the navigable map, or ``None``.
     """
 
     privileged = True
 
     def __init__(self, objects: dict, sub_instructions: tuple[SubInstruction, ...],
-                 goal_distance: Callable[[np.ndarray], np.ndarray] | None, episode_id: str = ""):
+                 goal_distance: Callable[[np.ndarray], np.ndarray] | None, episode_id: str = "", *,
+                 frames: FrameSource | None = None, goal_path: Callable[[np.ndarray], np.ndarray] | None = None,
+                 navigable: Callable[[np.ndarray], np.ndarray] | None = None):
         self._objects = dict(objects)
         self._subs = tuple(sub_instructions)
         self._goal_distance = goal_distance
+        self._frames = frames
+        self._goal_path = goal_path
+        self._navigable = navigable
         self.episode_id = str(episode_id)
         ids = np.array(sorted(self._objects), dtype=np.int64)
         self._ids = ids
@@ -58,7 +100,10 @@ class GroundTruth:
         def goal_distance(points) -> np.ndarray:
             return np.asarray(distance(np.asarray(points, dtype=float).reshape(-1, 3)), dtype=float)
 
-        return cls(scene.objects, tuple(episode.sub_instructions), goal_distance, str(episode.episode_id))
+        navmap = getattr(env, "navmap", None)
+        return cls(scene.objects, tuple(episode.sub_instructions), goal_distance, str(episode.episode_id),
+                   frames=getattr(env, "truth_frame", None), goal_path=getattr(env, "path_to_goal", None),
+                   navigable=None if navmap is None else navmap.is_navigable_plane)
 
     # --- goal -------------------------------------------------------------------------------------
     def goal_distance(self, points) -> np.ndarray:
@@ -66,6 +111,44 @@ class GroundTruth:
         if self._goal_distance is None:
             raise PerceptionError("this episode's ground truth has no goal distance", record=self.episode_id)
         return self._goal_distance(points)
+
+    def goal_path(self, start) -> np.ndarray:
+        """(N, 3) Habitat points of the shortest geodesic path from ``start`` to the nearest goal."""
+        if self._goal_path is None:
+            raise PerceptionError("this episode's ground truth has no geodesic paths", record=self.episode_id)
+        return self._goal_path(np.asarray(start, dtype=float))
+
+    def is_navigable_plane(self, points) -> np.ndarray:
+        """(N, 2) plane points -> (N,) bool: on the simulator's navigable map."""
+        if self._navigable is None:
+            raise PerceptionError("this episode's ground truth has no navigable map", record=self.episode_id)
+        return self._navigable(points)
+
+    # --- frames -----------------------------------------------------------------------------------
+    def set_frames(self, frames: FrameSource) -> None:
+        """The source of the current frame (an open-loop replay's :class:`LoggedFrames`)."""
+        self._frames = frames
+
+    def frame(self, object_ids=None, pad: int = 0) -> TruthFrame:
+        """The current frame with its instance image (``instance_ids`` ``None`` where the source has
+        none). With ``object_ids``, a frame that may be cast only where those objects can show and
+        ``pad`` pixels around (``SimEnv.observation_of``), for a reader of those pixels only."""
+        if self._frames is None:
+            raise PerceptionError("this episode's ground truth has no frames", record=self.episode_id)
+        return self._frames(object_ids, pad)
+
+    def instance_image(self, step: int | None = None) -> np.ndarray:
+        """(H, W) int32 object id per pixel (-1 none) of the current frame; with ``step``, an error
+        unless the current frame is that step's (``extras`` ``step``, or ``step_index`` of a log)."""
+        f = self.frame()
+        if step is not None:
+            at = f.extras.get("step", f.extras.get("step_index"))
+            if at != step:
+                raise PerceptionError(f"the current frame is of step {at}, not {step}: only the current frame's "
+                                      "instance image is known", record=self.episode_id)
+        if f.instance_ids is None:
+            raise PerceptionError("this frame has no instance image", record=self.episode_id)
+        return f.instance_ids
 
     # --- objects ----------------------------------------------------------------------------------
     @property

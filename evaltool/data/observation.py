@@ -1,9 +1,15 @@
 """One RGB-D observation with its camera model and pose: what the simulator renders and what an
-open-loop replay of a log yields. The geometry and perception code read only this."""
+open-loop replay of a log yields. The geometry and perception code read only this.
+
+An :class:`Observation` has no instance image: which object each pixel shows is the simulator's
+ground truth. The privileged :class:`TruthFrame` (an observation with its instance image) is handed
+out only by the :class:`~evaltool.agent.truth.GroundTruth` handle, and by the simulator and log
+reader to the infrastructure that builds that handle and records the truth.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -42,7 +48,6 @@ class Observation:
         rgb: (H, W, 3) uint8, or ``None``.
         agent_position: (3,) agent base position (Habitat frame), floor level.
         agent_heading: radians, Habitat convention.
-        instance_ids: (H, W) int32 object instance per pixel (-1 none), where a simulator knows it.
         extras: anything else a source provides (e.g. ``"source": "replay:file.mcap"``).
     """
 
@@ -53,5 +58,30 @@ class Observation:
     rgb: np.ndarray | None = None
     agent_position: np.ndarray | None = None
     agent_heading: float | None = None
-    instance_ids: np.ndarray | None = None
     extras: dict = field(default_factory=dict)
+
+
+#: the fields every observation has (a :class:`TruthFrame`'s public part)
+_PUBLIC = tuple(f.name for f in fields(Observation))
+
+
+@dataclass(frozen=True)
+class TruthFrame(Observation):
+    """Privileged: an observation with the simulator's instance image. Only the ground-truth handle
+    hands one to a component (a privileged one); :meth:`public` is what every other component sees.
+
+    Attributes (besides :class:`Observation`'s):
+        instance_ids: (H, W) int32 object instance per pixel at depth resolution (-1 none), or
+            ``None`` where the source has none (a sparse frame, a log without ``/truth/instances``).
+    """
+
+    instance_ids: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, obs: Observation, instance_ids) -> TruthFrame:
+        """``obs`` with its instance image (the arrays are shared, not copied)."""
+        return cls(**{name: getattr(obs, name) for name in _PUBLIC}, instance_ids=instance_ids)
+
+    def public(self) -> Observation:
+        """The same frame without its instance image (the arrays are shared, not copied)."""
+        return Observation(**{name: getattr(self, name) for name in _PUBLIC})

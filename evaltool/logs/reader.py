@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.data.episode import Episode
-from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.observation import CameraIntrinsics, Observation, TruthFrame
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import LogError
 from evaltool.io.values import as_points
@@ -373,7 +373,8 @@ class EpisodeLogReader:
 
     def observations(self, decode_rgb: bool = True, instances: bool = False) -> Iterator[Observation]:
         """Every logged frame as an Observation (depth float32 metres, read-only views where possible);
-        ``instances``: attach the privileged instance image of ``/truth/instances`` where logged."""
+        ``instances``: privileged frames (:class:`~evaltool.data.observation.TruthFrame`) with the
+        instance image of ``/truth/instances`` where logged (``None`` where not)."""
         if decode_rgb:
             import cv2
 
@@ -444,7 +445,7 @@ class EpisodeLogReader:
                 pos = np.asarray(step["position"], dtype=float)
                 heading = step.get("heading")
                 extras["step_index"] = step["step_index"]
-            yield Observation(
+            obs = Observation(
                 depth=depth,
                 intrinsics=intr,
                 T_world_camera=cam_T[k],
@@ -452,9 +453,9 @@ class EpisodeLogReader:
                 rgb=rgb,
                 agent_position=pos,
                 agent_heading=heading,
-                instance_ids=ids,
                 extras=extras,
             )
+            yield TruthFrame.of(obs, ids) if instances else obs
 
     def close(self) -> None:
         self._file.close()

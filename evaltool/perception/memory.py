@@ -5,11 +5,13 @@ and distance."""
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
 
 from evaltool.errors import ConfigError, PerceptionError
+from evaltool.geometry.projection import backproject_mask
 
 CENTRE_ESTIMATORS = ("bbox", "median", "mean")
 
@@ -131,8 +133,6 @@ class LandmarkMemory:
     """
 
     def __init__(self, config: MemoryConfig | None = None):
-        from collections import Counter
-
         self.config = config or MemoryConfig()
         self._entries: list[_Entry] = []
         self.retired: list[LandmarkEntry] = []
@@ -143,8 +143,6 @@ class LandmarkMemory:
     def cluster(self, mask, depth, intrinsics, T_world_camera, min_depth: float, max_depth: float) -> Cluster | str:
         """The cleaned cluster of one mask, or the reason it gives none (``mask-size``, ``no-valid-depth``,
         ``too-few-points``). A mask must have the depth image's size (resample it first)."""
-        from evaltool.geometry.projection import backproject_mask
-
         cfg = self.config
         m = np.asarray(mask)
         d = np.asarray(depth)
@@ -200,7 +198,8 @@ class LandmarkMemory:
         return self.add(label, Cluster(p, np.zeros(3), 1, 1), decision)
 
     def ground(self, label: str, mask, obs, min_depth: float, max_depth: float, decision: int) -> LandmarkEntry | None:
-        """:meth:`cluster` then :meth:`add`; a skip is counted by reason and gives ``None``."""
+        """:meth:`cluster` then :meth:`add`; a skip is counted by reason and gives ``None``. ``obs``:
+        the frame the mask is of (its depth, intrinsics and pose are read, nothing else)."""
         c = self.cluster(mask, obs.depth, obs.intrinsics, obs.T_world_camera, min_depth, max_depth)
         if isinstance(c, str):
             self.skips[c] += 1

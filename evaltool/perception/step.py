@@ -2,21 +2,27 @@
 each decision that trigger precision / recall and perception cost are computed from.
 
 :class:`Grounding` is built by the SparseNav loop per episode with the configured components; it
-never decides what to query (the instruction manager does) nor acts. Its ``judge`` half (which
+never decides what to query (the instruction manager does) nor acts. Its truth half (which
 objects are truly visible, which of them are relevant) reads the ground truth when there is one and
 only writes the record: no component's behaviour depends on it.
+
+Privilege: the non-privileged components (a segmenter, the VLM visibility judge, the landmark memory)
+get the decision's frame as an :class:`~evaltool.data.observation.Observation`, which has no instance
+image; the instance image reaches only the privileged ones (the oracle segmenter, the visibility
+stand-in), through the ground-truth handle (``truth.frame``).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from evaltool.metrics.perception import COST_MODEL, call_passes
 from evaltool.perception.memory import LandmarkEntry, LandmarkMemory
 from evaltool.perception.triggers import Trigger, TriggerInput
+from evaltool.scenes.lookup import relevant_ids
 
 
 @dataclass(frozen=True)
@@ -85,15 +91,19 @@ class Grounding:
 
     Args:
         trigger: the schedule's trigger. segmenter: the segmenter (reset for this episode).
-        memory: M_S. visibility: the visibility stand-in (reset), ``None`` when no trigger needs it
-            and there is no truth. truth: the ground-truth handle for the record, or ``None``.
+        memory: M_S. visibility: the privileged visibility stand-in (reset), the record's truth and,
+            without ``judge``, the trigger's judgement; ``None`` without truth.
+        truth: the ground-truth handle (the record's truth, the instance image of the frame), or ``None``.
         depth_range: (min, max) valid depth (m). keep_memory: entries persist after their query.
+        judge: who judges visibility for the trigger when not the stand-in (the VLM judge: not
+            privileged, it gets the frame without its instance image).
     """
 
     def __init__(self, trigger: Trigger, segmenter, memory: LandmarkMemory, visibility, truth,
-                 depth_range: tuple[float, float], keep_memory: bool = True):
+                 depth_range: tuple[float, float], keep_memory: bool = True, judge=None):
         self.trigger, self.segmenter, self.memory = trigger, segmenter, memory
         self.visibility, self.truth = visibility, truth
+        self.judge = judge if judge is not None else visibility
         self.depth_range = depth_range
         self.keep_memory = keep_memory
         self.records: list[DecisionRecord] = []
@@ -109,7 +119,7 @@ class Grounding:
         self._seen_relevant: set[int] = set()
         self._relevant_cache: dict[tuple[str, ...], frozenset[int]] = {}
         # the visibility stand-in reads only the asked categories' pixels: its frame may leave out the rest
-        self._targeted = truth is not None and bool(getattr(visibility, "reads_asked_objects_only", False))
+        self._targeted = truth is not None and bool(getattr(self.judge, "reads_asked_objects_only", False))
         if truth is not None:
             self._gold = {i for k in range(len(truth.sub_instructions)) for i in truth.landmark_ids(k) if truth.has(i)}
         #: how relevance is decided: the benchmark's landmark ids, or (real scans, which have none) any
@@ -130,8 +140,6 @@ class Grounding:
         out = self._relevant_cache.get(key)
         if out is None:
             if self.relevance == "category":
-                from evaltool.scenes.lookup import relevant_ids
-
                 out = relevant_ids(self.truth, key)
             else:
                 want = set(key)
@@ -149,13 +157,14 @@ class Grounding:
         visibility and localization of, and whose cooldown it keeps (``None``: ``query``); the dense
         scope's on-demand schedule passes the instruction's query while it asks the segmenter for
         every category.
-        ``frame``: the decision's observation, or a callable ``frame(object_ids=None, pad=0)``
-        giving it: the whole frame, or with object ids one that may be cast only where those objects
-        can show and ``pad`` pixels around (``SimEnv.observation_of``). The visibility stand-in
-        reads only the asked categories' pixels, so it gets the latter (with the truth handle's ids);
-        so does the oracle segmenter (``segment_frames``); any other segmenter gets the whole frame.
+        ``frame``: the decision's whole observation (no instance image), or a callable ``frame()``
+        giving it: what the non-privileged segmenters, the VLM judge and the memory read. The
+        privileged parts take the frame with its instance image from the handle, ``truth.frame``:
+        the visibility stand-in reads only the asked categories' pixels, so it asks for a frame that
+        may be cast only where those objects can show (``SimEnv.observation_of``), with the handle's
+        ids; so does the oracle segmenter (``segment_frames``).
         """
-        frames = frame if callable(frame) else (lambda object_ids=None, pad=0: frame)
+        public = frame if callable(frame) else (lambda: frame)
         instruction = tuple(active) if instruction is None else tuple(instruction)
         watched = tuple(query) if trigger_labels is None else tuple(trigger_labels)
         self.queried.update(instruction)
@@ -164,19 +173,19 @@ class Grounding:
         labels = tuple(dict.fromkeys((*query, *instruction, *active, *watched)))
         judge = bool(self.trigger.needs_visibility and watched)
         record_truth = self.truth is not None and self.visibility is not None
-        obs = None
+        obs = None  # the frame with its instance image (privileged)
         rel_active = rel_instr = frozenset()
         if record_truth:
             rel_active, rel_instr = self.relevant_to(tuple(active)), self.relevant_to(instruction)
-        if judge or record_truth:
+        if judge and self.judge.privileged or record_truth:
             ids = None
             if self._targeted:  # privileged ids: the asked categories' objects and the relevant ones
                 extra = np.array(sorted(rel_active | rel_instr), dtype=np.int64)
                 ids = np.union1d(self.truth.objects_in(labels), extra)
-            obs = frames(ids)
+            obs = self.truth.frame(ids)
         judged: dict[str, bool] = {}
         if judge:
-            judged = self.visibility.judge(obs, watched)
+            judged = self.judge.judge(obs if self.judge.privileged else public(), watched)
         visible = relevant = unlocalized = prompted = None
         if record_truth and obs.instance_ids is not None:
             vis = self.visibility.visible(obs, labels)
@@ -196,16 +205,17 @@ class Grounding:
         rec = DecisionRecord(index, step, query, tuple(active), fired, reason, tuple(k for k, v in judged.items() if v),
                              visible, relevant, unlocalized, tuple(lab for lab in instruction if lab not in active), prompted)
         if fired:
-            rec = self._ground(rec, frames, index, watched)
+            rec = self._ground(rec, public, index, watched)
         self.records.append(rec)
         return rec
 
-    def _segment(self, frames, query: tuple[str, ...]) -> tuple[list, object, float]:
-        """The segmenter's segments, the frame their masks are of, and its wall time (s) without
-        the time spent rendering frames. A segmenter with ``segment_frames`` (the oracle) asks for
-        the pixels it reads; any other gets the whole frame."""
+    def _segment(self, public, query: tuple[str, ...]) -> tuple[list, object, float]:
+        """The segmenter's segments, the frame their masks are of (without instance image), and its
+        wall time (s) without the time spent rendering frames. A segmenter with ``segment_frames``
+        (the privileged oracle) asks the handle for the pixels it reads; any other gets the whole
+        frame."""
         if not hasattr(self.segmenter, "segment_frames"):
-            obs = frames(None)
+            obs = public()
             t0 = time.perf_counter()
             segments = self.segmenter.segment(obs, query)
             return segments, obs, time.perf_counter() - t0
@@ -214,7 +224,7 @@ class Grounding:
         def timed(object_ids=None, pad: int = 0):
             t = time.perf_counter()
             try:
-                return frames(object_ids, pad)
+                return self.truth.frame(object_ids, pad)
             finally:
                 rendering[0] += time.perf_counter() - t
 
@@ -222,10 +232,8 @@ class Grounding:
         segments, obs = self.segmenter.segment_frames(timed, query)
         return segments, obs, time.perf_counter() - t0 - rendering[0]
 
-    def _ground(self, rec: DecisionRecord, frames, index: int, watched: tuple[str, ...]) -> DecisionRecord:
-        from dataclasses import replace
-
-        segments, obs, secs = self._segment(frames, rec.query)
+    def _ground(self, rec: DecisionRecord, public, index: int, watched: tuple[str, ...]) -> DecisionRecord:
+        segments, obs, secs = self._segment(public, rec.query)
         image = self.segmenter.input_image(obs)
         px = int(image.shape[0] * image.shape[1])
         enc, dec = call_passes(len(rec.query))

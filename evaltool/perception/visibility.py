@@ -1,5 +1,7 @@
 """The privileged visibility stand-in (in the paper the decision model judges visibility) and its
-settings. Its truth half (:meth:`VisibilityModel.visible`) also decides which triggers were correct."""
+settings. Its truth half (:meth:`VisibilityModel.visible`) also decides which triggers were correct.
+It reads the instance image of a :class:`~evaltool.data.observation.TruthFrame`, which only the
+ground-truth handle hands out (``truth.frame``)."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evaltool.errors import ConfigError, PerceptionError
+from evaltool.scenes.lookup import scene_category
 
 
 @dataclass(frozen=True)
@@ -73,13 +76,11 @@ class VisibilityModel:
         scan's ``couch`` for "sofa"; :func:`~evaltool.scenes.lookup.scene_category`), else the label."""
         cat = self._named.get(label)
         if cat is None:
-            from evaltool.scenes.lookup import scene_category
-
             cat = self._named[label] = scene_category(self._categories, label) or label
         return cat
 
     def visible(self, obs, labels) -> dict[str, tuple[int, ...]]:
-        """Label -> visible object ids of the category it names (truth)."""
+        """Label -> visible object ids of the category it names (truth); ``obs``: a ``TruthFrame``."""
         seen = self.truth.visible_objects(obs.instance_ids)
         by_cat: dict[str, list[str]] = {}
         for lab in labels:

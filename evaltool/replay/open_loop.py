@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from evaltool.agent.truth import LoggedFrames
 from evaltool.errors import ConfigError
 from evaltool.replay.env import CostMeter
 from evaltool.replay.sources import ReplaySource
@@ -268,7 +269,8 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         scene_needs = [n for n, c in ((cfg.decision_maker, maker_cls),) if c is not None and c.privileged]
         log_needs = [n for n, need in ((cfg.instruction_manager, INSTRUCTION_MANAGERS.get(cfg.instruction_manager).privileged),
                                        (cfg.segmenter, grounding_on and SEGMENTERS.get(cfg.segmenter).privileged),
-                                       ("visibility stand-in", grounding_on and policy.make_trigger().needs_visibility)) if need]
+                                       ("visibility stand-in", grounding_on and policy.make_trigger().needs_visibility
+                                        and cfg.visibility_judge == "stand-in")) if need]
         handle = None
         if scene_needs:
             root = options.scenes_root or src.scenes_root
@@ -291,8 +293,11 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             cam_t = [t for t, m in reader.messages(S.TF.topic) if m.get("child_frame_id") == S.CAMERA_FRAME]
             cutoff = min(max(cam_t, default=-1), max(frame_steps, default=-1))
         decode_rgb = bool(policy.needs_rgb)
+        logged_frames = LoggedFrames()  # the instance images reach the loop only through the handle
+        if handle is not None:
+            handle.set_frames(logged_frames)
         frames = _Frames(reader.observations(decode_rgb=decode_rgb, instances=grounding_on and has_instances),
-                         ep.observe, meter, cutoff)
+                         lambda f: ep.observe(logged_frames.feed(f)), meter, cutoff)
         hooks = _Records()
         logged_trig = {int(m["decision"]): m for _, m in reader.messages(S.TRIGGER.topic) if m.get("decision") is not None}
         logged_seg = len(reader.messages(S.SEGMENTATION.topic))

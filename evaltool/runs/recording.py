@@ -51,8 +51,9 @@ class RecordingEnv:
         k = self._env.num_actions
         if self._every and k % self._every == 0 and k != self._last_obs_step:
             obs = obs if obs is not None else self._env.observe()
-            if self._truth is not None:  # before the frame: the reader pairs an instance image with the next depth
-                self._truth.on_frame(obs, k, self._env.position)
+            frame = self._env.rendered_truth() if self._truth is not None else None  # obs with its instance image
+            if frame is not None:  # before the frame: the reader pairs an instance image with the next depth
+                self._truth.on_frame(frame, k, self._env.position)
             self._recorder.on_observation(obs, k)
             self._last_obs_step = k
         return obs

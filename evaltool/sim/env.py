@@ -17,12 +17,12 @@ import numpy as np
 
 from evaltool.data.actions import Action
 from evaltool.data.episode import Episode
-from evaltool.data.observation import Observation
+from evaltool.data.observation import Observation, TruthFrame
 from evaltool.data.pose import camera_pose_habitat, quaternion_to_heading, wrap_angle
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import SimulationError
 from evaltool.scenes.scene import Scene
-from evaltool.sim.geodesic import distances_to_goal
+from evaltool.sim.geodesic import distances_to_goal, shortest_path
 from evaltool.sim.motion import try_move
 from evaltool.sim.navigable import NavigableMap, compute_navigable_map
 from evaltool.sim.presets import SimPreset, get_preset
@@ -112,7 +112,8 @@ class SimEnv:
         self._rng = None
         self._started = False
         self._resets = 0
-        self._last: tuple | None = None  # (pose key, observation, noise generator before its draws)
+        # (pose key, truth frame, noise generator before its draws, its public observation)
+        self._last: tuple | None = None
         self._window: tuple | None = None  # (pose key, cast (flat bool), raw depth, ids) of observation_of
 
     def _build_navmap(self) -> NavigableMap:
@@ -226,46 +227,73 @@ class SimEnv:
         return camera_pose_habitat(eye, self._heading, self._pitch)
 
     def observe(self) -> Observation:
-        """Render the current view: depth and instance ids at the depth camera, RGB at the RGB camera
-        (with ``frame_stride`` > 1: a sparse frame, see the class doc)."""
+        """Render the current view: depth at the depth camera, RGB at the RGB camera (with
+        ``frame_stride`` > 1: a sparse frame, see the class doc); the instance image stays here
+        (:meth:`truth_frame`)."""
         if self.frame_stride > 1 or self.frame_ceiling is not None:
-            return self._observe_sparse()
-        return self._observe_full(self._rng)
+            self._observe_sparse()
+        else:
+            self._observe_full(self._rng)
+        return self._last[3]
 
     def full_observation(self) -> Observation:
         """The whole frame of the current pose: the last :meth:`observe`'s observation when it was
         full, else that pose rendered in full with the same depth noise draws (nothing advances).
         Pixels :meth:`observation_of` cast for this pose are not cast again."""
+        self._whole()
+        return self._last[3]
+
+    def _whole(self) -> None:
+        """Make ``_last`` the whole frame of the current pose (:meth:`full_observation`)."""
         import copy
 
         if self._last is not None and self._last[0] == self._pose_key():
-            obs, rng = self._last[1], self._last[2]
-            if not obs.extras.get("sparse"):
-                return obs
+            frame, rng = self._last[1], self._last[2]
+            if not frame.extras.get("sparse"):
+                return
             if self._window is not None and self._window[0] == self._pose_key():
-                return self._whole_from_window(rng)
-            return self._observe_full(None if rng is None else copy.deepcopy(rng))  # kept in _last
-        return self._observe_full(self._rng)  # acted since the last observe: what observe() gives
+                self._whole_from_window(rng)
+                return
+            self._observe_full(None if rng is None else copy.deepcopy(rng))
+            return
+        self._observe_full(self._rng)  # acted since the last observe: what observe() gives
 
-    def observation_of(self, object_ids, pad: int = 0) -> Observation:
+    # --- privileged frames (the GroundTruth handle's source) --------------------------------------
+    def truth_frame(self, object_ids=None, pad: int = 0) -> TruthFrame:
+        """Privileged: the current pose's frame with its instance image: the whole frame
+        (:meth:`full_observation`'s pixels), or with ``object_ids`` :meth:`observation_of`."""
+        if object_ids is not None:
+            return self.observation_of(object_ids, pad)
+        self._whole()
+        return self._last[1]
+
+    def rendered_truth(self) -> TruthFrame | None:
+        """Privileged: the last frame :meth:`observe` (or a whole frame) rendered at the current pose,
+        with its instance image (``None`` on a sparse frame), rendering nothing; ``None`` after an
+        action not observed yet. What a recorder of the truth reads beside :meth:`observe`."""
+        if self._last is None or self._last[0] != self._pose_key():
+            return None
+        return self._last[1]
+
+    def observation_of(self, object_ids, pad: int = 0) -> TruthFrame:
         """Privileged (the ids come from the ground-truth handle): the current pose's frame cast only
         where ``object_ids`` may show, and ``pad`` pixels around (:func:`evaltool.sim.footprint.pixel_window`). At each cast
         pixel the depth (noise included) and the instance id equal the whole frame's; elsewhere depth
         is 0 and the id -1, and ``extras["partial"]`` is true. For a reader of those objects' pixels
         only (the visibility stand-in at a decision): a pixel left out cannot show one of them. The
-        whole frame (:meth:`full_observation`) when the last observation is not a sparse frame of
+        whole frame (:meth:`truth_frame`) when the last observation is not a sparse frame of
         this pose, or when the window holds more than :data:`WHOLE_SHARE` of the image."""
         last = self._last
         if last is None or last[0] != self._pose_key() or not last[1].extras.get("sparse") or self.render_rgb:
-            return self.full_observation()
+            return self.truth_frame()
         intr, T = self.preset.depth_intrinsics, last[1].T_world_camera
         want = self.renderer.window(intr, T, object_ids, pad).ravel()
         if want.mean() > WHOLE_SHARE:
-            return self.full_observation()
+            return self.truth_frame()
         cast, depth, ids = self._cast_window(want, T)
         return self._frame_of(depth.copy(), ids.copy(), T, last[2], {"partial": True, "cast_pixels": int(cast.sum())})
 
-    def _frame_of(self, depth: np.ndarray, ids: np.ndarray, T: np.ndarray, rng, extra: dict) -> Observation:
+    def _frame_of(self, depth: np.ndarray, ids: np.ndarray, T: np.ndarray, rng, extra: dict) -> TruthFrame:
         """The observation of flat raw depth and ids of this pose, with the depth noise drawn from a
         copy of ``rng`` (the generator's state before this pose's draws; ``None``: clean depth)."""
         import copy
@@ -294,22 +322,24 @@ class SimEnv:
             cast[todo] = True
         return cast, depth, ids
 
-    def _whole_from_window(self, rng) -> Observation:
+    def _whole_from_window(self, rng) -> None:
         """The whole frame of a pose whose window :meth:`observation_of` cast: the rest of its pixels,
         then the same noise draws as :meth:`_observe_full` (from ``rng``, the state before them)."""
         intr = self.preset.depth_intrinsics
         T = self._last[1].T_world_camera
         _, depth, ids = self._cast_window(np.ones(intr.width * intr.height, dtype=bool), T)
         self._window = None  # its buffers are the whole frame's now
-        obs = self._frame_of(depth, ids, T, rng, {})
-        self._last = (self._pose_key(), obs, None)
-        return obs
+        self._remember(self._frame_of(depth, ids, T, rng, {}), None)
+
+    def _remember(self, frame: TruthFrame, rng) -> None:
+        """``frame`` is the last one rendered at this pose (``rng``: the noise generator before its draws)."""
+        self._last = (self._pose_key(), frame, rng, frame.public())
 
     def _pose_key(self) -> tuple[int, int]:
         """Which pose the last observation is of: (resets, records) change with every reset and action."""
         return self._resets, len(self._actions)
 
-    def _observe_sparse(self) -> Observation:
+    def _observe_sparse(self) -> None:
         import copy
 
         p, k = self.preset, self.frame_stride
@@ -327,9 +357,7 @@ class SimEnv:
             depth = self.noise.apply(depth, self._rng)
         else:  # noiseless: the depth is a function of the render's key (the map's frame cache reads it)
             extra["frame_key"] = self.renderer.frame_key(d_intr, T, k, r0, p.min_depth, p.max_depth)
-        obs = self._observation(depth, T, None, None, extra)
-        self._last = (self._pose_key(), obs, before)
-        return obs
+        self._remember(self._observation(depth, T, None, None, extra), before)
 
     def _first_needed_row(self, T: np.ndarray) -> int:
         """The first strided pixel row a sparse frame casts: the rows above it are those whose every
@@ -350,7 +378,7 @@ class SimEnv:
             return len(y) - 1
         return int(np.argmin(ignored))  # the rows before the first needed one
 
-    def _observe_full(self, rng) -> Observation:
+    def _observe_full(self, rng) -> None:
         p = self.preset
         T = self.camera_pose()
         d_intr, c_intr = p.depth_intrinsics, p.rgb_intrinsics
@@ -360,14 +388,12 @@ class SimEnv:
             _, _, rgb = self.renderer.render(c_intr, T, p.min_depth, p.max_depth)
         if rng is not None:
             depth = self.noise.apply(depth, rng)
-        obs = self._observation(depth, T, rgb, ids, {})
-        self._last = (self._pose_key(), obs, None)
-        return obs
+        self._remember(self._observation(depth, T, rgb, ids, {}), None)
 
-    def _observation(self, depth, T, rgb, ids, extra: dict) -> Observation:
+    def _observation(self, depth, T, rgb, ids, extra: dict) -> TruthFrame:
         p = self.preset
         d_intr, c_intr = p.depth_intrinsics, p.rgb_intrinsics
-        return Observation(
+        return TruthFrame(
             depth=depth,
             intrinsics=d_intr,
             T_world_camera=T,
@@ -392,6 +418,13 @@ class SimEnv:
         pts = np.asarray(self._positions if points is None else points, dtype=float).reshape(-1, 3)
         dists = [distances_to_goal(self.navmap, pts, g) for g in self.episode.goal_positions]
         return np.min(np.stack(dists), axis=0)
+
+    def path_to_goal(self, start) -> np.ndarray:
+        """Privileged: (N, 3) the shortest geodesic path from ``start`` to the goal nearest to it
+        (the first of equally near ones; :func:`evaltool.sim.geodesic.shortest_path`)."""
+        start = np.asarray(start, dtype=float).reshape(3)
+        goal = min(self.episode.goal_positions, key=lambda g: float(distances_to_goal(self.navmap, start, g)[0]))
+        return shortest_path(self.navmap, start, goal)
 
     def trajectory(self) -> Trajectory:
         """The recorded run: positions and headings (start + one per action), STOP flag, geodesic

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from evaltool.agent.state import AgentState, FrameBuffer, Progress
-from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.observation import CameraIntrinsics, Observation, TruthFrame
 from evaltool.errors import ConfigError
 
 
 def _obs(k):
     intr = CameraIntrinsics.from_hfov(90, 4, 4)
-    return Observation(np.full((4, 4), 1.0, np.float32), intr, np.eye(4), timestamp_ns=k,
-                       instance_ids=np.zeros((4, 4), np.int32))
+    return TruthFrame(np.full((4, 4), 1.0, np.float32), intr, np.eye(4), timestamp_ns=k,
+                      instance_ids=np.zeros((4, 4), np.int32))
 
 
 def test_progress_advances_to_done_and_flags_completed():
@@ -32,7 +32,7 @@ def test_frame_buffer_keeps_the_last_k_without_instance_images():
     for k in range(5):
         buf.push(_obs(k))
     assert [f.timestamp_ns for f in buf.frames()] == [3, 4]
-    assert all(f.instance_ids is None for f in buf.frames())
+    assert all(type(f) is Observation and not hasattr(f, "instance_ids") for f in buf.frames())
     none = FrameBuffer(0)
     none.push(_obs(0))
     assert none.frames() == () and len(none) == 0

@@ -104,3 +104,4 @@ def test_record_truth_settings_are_validated_and_can_be_turned_off(tmp_path):
         topics = r.topics()
         assert "/truth/visibility" in topics and "/truth/instances" not in topics
         assert all(o.instance_ids is None for o in r.observations(decode_rgb=False, instances=True))
+        assert not any(hasattr(o, "instance_ids") for o in r.observations(decode_rgb=False))  # not asked: none

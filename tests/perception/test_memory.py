@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.observation import CameraIntrinsics, Observation, TruthFrame
 from evaltool.data.pose import camera_pose_habitat
 from evaltool.errors import PerceptionError
 from evaltool.perception.memory import Cluster, LandmarkMemory, MemoryConfig
@@ -38,13 +38,13 @@ def _box_scene() -> Scene:
     return Scene("test/box", np.vstack(verts), np.vstack(faces), np.concatenate(ids), {7: obj}, (0.0,))
 
 
-def _view(eye, target) -> Observation:
+def _view(eye, target) -> TruthFrame:
     d = np.asarray(target, float) - np.asarray(eye, float)
     heading = math.atan2(-d[0], -d[2])  # heading 0 faces -Z, left turns positive
     pitch = math.atan2(d[1], math.hypot(d[0], d[2]))
     T = camera_pose_habitat(np.asarray(eye, float), heading, pitch)
     depth, ids, _ = Renderer(_box_scene()).render(K, T, 0.1, 10.0, with_rgb=False)
-    return Observation(depth=depth, intrinsics=K, T_world_camera=T, instance_ids=ids)
+    return TruthFrame(depth=depth, intrinsics=K, T_world_camera=T, instance_ids=ids)
 
 
 def test_a_box_back_projects_to_its_true_centre_within_2cm():

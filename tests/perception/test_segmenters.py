@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from evaltool.agent.truth import GroundTruth
-from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.observation import CameraIntrinsics, Observation, TruthFrame
 from evaltool.errors import ConfigError, PerceptionError
 from evaltool.perception.segmenters import SEGMENTERS, make_segmenter, resample_mask
 from evaltool.perception.segmenters.box import box_mask
@@ -23,7 +23,8 @@ def _scene():
     ids[40:60, 40:60] = 3
     objs = {i: SceneObject(i, c, np.zeros(3), np.ones(3)) for i, c in ((1, "couch"), (2, "armchair"), (3, "lamp"))}
     depth = np.full((64, 64), 2.0, np.float32)
-    return Observation(depth, K, np.eye(4), instance_ids=ids), GroundTruth(objs, (), None, "e1")
+    frame = TruthFrame(depth, K, np.eye(4), instance_ids=ids)  # the handle serves it as the current frame
+    return frame, GroundTruth(objs, (), None, "e1", frames=lambda object_ids=None, pad=0: frame)
 
 
 def _oracle(**cfg):
@@ -36,7 +37,7 @@ def _oracle(**cfg):
 
 def test_noiseless_oracle_returns_the_asked_instances_exactly():
     s, obs = _oracle()
-    (seg,) = s.segment(obs, ("couch",))
+    (seg,) = s.segment(obs.public(), ("couch",))  # the frame it is given has no instance image: the handle's
     assert seg.label == "couch" and np.array_equal(seg.mask, obs.instance_ids == 1)
     assert s.segment(obs, ("bed",)) == []  # a category the scene lacks: nothing, no error
     assert s.privileged and "oracle" in s.stand_ins[0]
@@ -64,7 +65,14 @@ def test_oracle_without_truth_or_instance_image_is_one_clear_error():
     obs, _ = _scene()
     s.reset("e1", None)
     with pytest.raises(PerceptionError, match="needs the simulator's ground truth"):
-        s.segment(obs, ("couch",))
+        s.segment(obs.public(), ("couch",))
+    blind = GroundTruth({}, (), None, "e1", frames=lambda object_ids=None, pad=0: TruthFrame.of(obs.public(), None))
+    s.reset("e1", blind)
+    with pytest.raises(PerceptionError, match="needs the frame's instance image"):
+        s.segment(obs.public(), ("couch",))
+    s.reset("e1", GroundTruth({}, (), None, "e1"))
+    with pytest.raises(PerceptionError, match="ground truth has no frames"):
+        s.segment(obs.public(), ("couch",))
     with pytest.raises(ConfigError, match="miss_rate = 2"):
         make_segmenter("oracle", {"miss_rate": 2})
 
@@ -125,7 +133,7 @@ def test_oracle_asks_for_the_pixels_it_reads_and_the_whole_frame_only_for_a_fals
     got, used = s.segment_frames(frames, ("couch",))
     assert asked[0] == ([1, 2], 2)  # the couch and its look-alike armchair, padded by boundary_px
     assert asked[1:] == ([None] if fp else [])
-    assert used is obs if fp else used.extras["partial"]
+    assert type(used) is Observation and (used.depth is obs.depth if fp else used.extras["partial"])
     assert [(g.label, g.score) for g in got] == [(w.label, w.score) for w in want]
     for g, w in zip(got, want, strict=True):
         np.testing.assert_array_equal(g.mask, w.mask)

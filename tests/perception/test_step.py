@@ -6,9 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from evaltool.agent.truth import GroundTruth
+from evaltool.agent.truth import GroundTruth, LoggedFrames
 from evaltool.data.episode import SubInstruction
-from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.observation import CameraIntrinsics, TruthFrame
 from evaltool.data.pose import camera_pose_habitat
 from evaltool.perception.memory import LandmarkMemory, MemoryConfig
 from evaltool.perception.segmenters import make_segmenter
@@ -21,23 +21,24 @@ K = CameraIntrinsics.from_hfov(90.0, 64, 64)
 
 
 def _grounding(second: tuple[int, str], subs, *, trigger="subinstruction", reliable_count=2, depth_value=2.0):
-    """A grounding over a 64 x 64 frame showing couch 1 (top left) and ``second`` (id, category) bottom right."""
+    """A grounding over a 64 x 64 frame showing couch 1 (top left) and ``second`` (id, category) bottom
+    right, and that frame without its instance image (what the loop passes; the handle serves the rest)."""
     oid, cat = second
     ids = np.full((64, 64), -1, np.int32)
     ids[10:30, 5:25] = 1
     ids[40:60, 40:60] = oid
     objs = {1: SceneObject(1, "couch", np.array([0.0, 1.0, -2.0]), np.ones(3)),
             oid: SceneObject(oid, cat, np.array([1.0, 0.5, -2.0]), np.ones(3))}
-    truth = GroundTruth(objs, subs, None, "e1")
     T = camera_pose_habitat(np.array([0.0, 1.5, 0.0]), 0.0)
-    obs = Observation(np.full((64, 64), depth_value, np.float32), K, T, instance_ids=ids)
+    frame = TruthFrame(np.full((64, 64), depth_value, np.float32), K, T, instance_ids=ids)
+    truth = GroundTruth(objs, subs, None, "e1", frames=lambda object_ids=None, pad=0: frame)
     seg = make_segmenter("oracle", {"miss_rate": 0.0, "boundary_rate": 0.0, "confusion_rate": 0.0, "false_positive_rate": 0.0})
     seg.reset("e1", truth)
     vis = VisibilityModel(VisibilityConfig(min_pixels=50, miss_rate=0.0, false_alarm_rate=0.0))
     vis.reset("e1", truth)
     g = Grounding(TRIGGERS.get(trigger)(), seg, LandmarkMemory(MemoryConfig(reliable_count=reliable_count)), vis, truth,
                   (0.1, 10.0))
-    return g, obs
+    return g, frame.public()
 
 
 def _setup(depth_value=2.0):
@@ -118,18 +119,21 @@ DENSE = ("couch", "lamp", "bed", "plant")  # a stand-in for the dense vocabulary
 
 
 def test_dense_on_demand_fires_for_the_instruction_query_not_for_any_category():
-    g, obs = _setup()
-    ids = obs.instance_ids.copy()
+    g, _ = _setup()
+    frame, frames = g.truth.frame(), LoggedFrames()  # the handle serves the frame the loop is given
+    g.truth.set_frames(frames)
+    ids = frame.instance_ids.copy()
     ids[ids == 1] = -1  # only the lamp (no landmark) in view
-    lamp_only = replace(obs, instance_ids=ids)
-    r = g.step(0, 0, lamp_only, DENSE, ("couch",), ("couch",), ("couch",))
+    lamp_only = replace(frame, instance_ids=ids)
+    r = g.step(0, 0, frames.feed(lamp_only), DENSE, ("couch",), ("couch",), ("couch",))
     assert not r.fired and r.reason == "active landmark not judged visible" and r.visible == (3,)
-    r = g.step(1, 1, obs, DENSE, ("couch",), ("couch",), ("couch",))
+    r = g.step(1, 1, frames.feed(frame), DENSE, ("couch",), ("couch",), ("couch",))
     # fired for the couch; the call prompts every category and grounds the lamp too
     assert r.fired and r.relevant == (1,) and r.segments == 2 and (r.labels, r.decoder_passes) == (4, 4)
     # the old reading (the trigger judged every dense label) fires on the lamp alone
     g_old, _ = _setup()
-    assert g_old.step(0, 0, lamp_only, DENSE, ("couch",), ("couch",)).fired
+    g_old.truth.set_frames(frames)
+    assert g_old.step(0, 0, frames.feed(lamp_only), DENSE, ("couch",), ("couch",)).fired
 
 
 def test_dense_on_demand_cooldown_is_per_instruction_query_and_restarts_with_a_new_one():

@@ -94,8 +94,9 @@ def test_instance_image_shows_house_object_ids(scene):
 
     # identity start rotation faces -Z: from z = -1.5 towards the sofa at z = -3.3, 1.8 m ahead
     ep = make_episode(start=(1.2, 0.0, -1.5), goal=(5.3, 0.0, -1.0), scene_id=scene.scene_id)
-    obs = SimEnv(scene, ep, "r2r").reset()
-    ids, counts = np.unique(obs.instance_ids, return_counts=True)
+    env = SimEnv(scene, ep, "r2r")
+    env.reset()
+    ids, counts = np.unique(env.truth_frame().instance_ids, return_counts=True)
     assert 2 in ids.tolist() and counts[ids.tolist().index(2)] > 100
 
 

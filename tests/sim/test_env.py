@@ -5,6 +5,7 @@ import pytest
 
 import evaltool.metrics.navigation  # noqa: F401  (registers the navigation metrics)
 from evaltool.data.actions import Action
+from evaltool.data.observation import Observation
 from evaltool.errors import SimulationError
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.distance import EuclideanDistance
@@ -31,7 +32,10 @@ def room_map(room):
 def test_observation_follows_the_preset_and_the_pose(room, room_map):
     env = SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map)
     obs = env.reset()
-    assert obs.depth.shape == (256, 256) and obs.rgb.shape == (224, 224, 3) and obs.instance_ids.shape == (256, 256)
+    assert obs.depth.shape == (256, 256) and obs.rgb.shape == (224, 224, 3) and type(obs) is Observation
+    truth = env.truth_frame()  # privileged: the same frame with its instance image
+    assert truth.instance_ids.shape == (256, 256) and truth.public().depth is obs.depth
+    assert env.rendered_truth() is truth
     np.testing.assert_allclose(obs.T_world_camera[:3, 3], [0.0, 1.5, 2.0])
     assert obs.depth[128, 128] == pytest.approx(6.01, abs=1e-4)  # the z = -4.01 wall, 6.01 m ahead
     assert obs.agent_heading == 0.0 and obs.extras["rgb_intrinsics"].width == 224
@@ -155,11 +159,11 @@ def test_goto_reaches_random_waypoints_in_a_generated_apartment():
 
 def test_observe_without_rgb_keeps_depth_and_ids(room, room_map):
     ep = episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0])
-    full = SimEnv(room, ep, "r2r", navmap=room_map).reset()
-    bare = SimEnv(room, ep, "r2r", navmap=room_map, render_rgb=False).reset()
+    full_env, bare_env = SimEnv(room, ep, "r2r", navmap=room_map), SimEnv(room, ep, "r2r", navmap=room_map, render_rgb=False)
+    full, bare = full_env.reset(), bare_env.reset()
     assert bare.rgb is None
     np.testing.assert_array_equal(bare.depth, full.depth)
-    np.testing.assert_array_equal(bare.instance_ids, full.instance_ids)
+    np.testing.assert_array_equal(bare_env.truth_frame().instance_ids, full_env.truth_frame().instance_ids)
 
 
 def _noisy_pair(seed: int, stride: int) -> tuple[SimEnv, SimEnv]:
@@ -179,10 +183,12 @@ def _noisy_pair(seed: int, stride: int) -> tuple[SimEnv, SimEnv]:
 def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included():
     full, sparse = _noisy_pair(1, 3)
     frames = [(full.reset(), sparse.reset())]
+    assert sparse.rendered_truth().instance_ids is None  # a sparse frame casts no instance ids
     for action in (Action.LEFT, Action.FORWARD, Action.LOOK_DOWN, Action.RIGHT, Action.FORWARD):
         frames.append((full.step(action), sparse.step(action)))
+    last_ids = full.truth_frame().instance_ids
     for f, s in frames:
-        assert s.extras["frame_stride"] == 3 and s.instance_ids is None and s.rgb is None
+        assert s.extras["frame_stride"] == 3 and s.rgb is None
         np.testing.assert_array_equal(s.depth[::3, ::3], f.depth[::3, ::3])
         mask = np.ones(s.depth.shape, bool)
         mask[::3, ::3] = False
@@ -191,8 +197,8 @@ def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included():
     # the whole frame of the last pose, with the same noise draws, and nothing advanced
     whole = sparse.full_observation()
     np.testing.assert_array_equal(whole.depth, frames[-1][0].depth)
-    np.testing.assert_array_equal(whole.instance_ids, frames[-1][0].instance_ids)
-    assert sparse.full_observation() is whole
+    np.testing.assert_array_equal(sparse.truth_frame().instance_ids, last_ids)
+    assert sparse.full_observation() is whole and sparse.rendered_truth().public().depth is whole.depth
     np.testing.assert_array_equal(sparse.step(Action.LEFT).depth[::3, ::3], full.step(Action.LEFT).depth[::3, ::3])
     # after an action without observe, the whole frame is that pose's
     sparse.act(Action.LEFT)
@@ -210,7 +216,7 @@ def test_a_frame_of_some_objects_is_the_whole_frame_where_it_was_cast():
     pairs = [(ref.reset(), env.reset())]
     for action in (Action.LEFT, Action.FORWARD, Action.LEFT, Action.LEFT, Action.FORWARD, Action.RIGHT):
         pairs.append((ref.step(action), env.step(action)))
-        whole = pairs[-1][0]
+        whole = ref.truth_frame()
         some = objects[len(pairs) % len(objects) :][:3]
         part = env.observation_of(some)
         if part.extras.get("partial"):
@@ -226,14 +232,15 @@ def test_a_frame_of_some_objects_is_the_whole_frame_where_it_was_cast():
         else:
             np.testing.assert_array_equal(part.depth, whole.depth)
         if len(pairs) % 2:  # the whole frame after a partial one is the whole frame
-            w = env.full_observation()
+            w = env.truth_frame()
             np.testing.assert_array_equal(w.depth, whole.depth)
             np.testing.assert_array_equal(w.instance_ids, whole.instance_ids)
             assert not w.extras.get("partial") and env.observation_of(some) is w
+            assert env.full_observation().depth is w.depth
     assert partial_seen >= 3
     np.testing.assert_array_equal(env.step(Action.FORWARD).depth[::2, ::2], ref.step(Action.FORWARD).depth[::2, ::2])
     # a full-frame env has nothing to leave out
-    assert ref.observation_of(objects[:1]) is ref.full_observation()
+    assert ref.observation_of(objects[:1]) is ref.truth_frame()
 
 
 @pytest.mark.parametrize("preset, stride", [("r2r", 1), ("r2r", 2), ("rxr", 2)])

@@ -3,9 +3,10 @@
 :class:`VLMVisibilityJudge` has the ``judge(obs, labels) -> {label: bool}`` of the privileged
 visibility stand-in (:class:`evaltool.perception.visibility.VisibilityModel`) and asks the chat
 model instead (the ``trigger`` prompt, JSON ``{"labels", "visible", "ground"}``) with the frame's
-RGB, through the same client and record/replay cache as the ``vlm`` maker. The truth a trigger's
-precision/recall is scored against (``visible``) still comes from the stand-in it wraps, when given.
-A reply that stays invalid after one repair, or a failed request, judges nothing visible and is
+RGB, through the same client and record/replay cache as the ``vlm`` maker. It is not privileged:
+it gets the frame without its instance image and never the ground truth; the truth a trigger's
+precision/recall is scored against comes from the privileged stand-in, which the grounding step
+holds apart from it (:class:`~evaltool.perception.step.Grounding`). A reply that stays invalid after one repair, or a failed request, judges nothing visible and is
 counted in :attr:`VLMVisibilityJudge.failures`; a set-up no request can get past (a ``replay-only``
 miss, a refused key, ...) is an error.
 """
@@ -21,14 +22,12 @@ from evaltool.errors import PerceptionError, VLMError
 
 
 class VLMVisibilityJudge:
-    """The chat model's visibility judgement (see the module); ``truth``: an optional stand-in whose
-    ``visible`` gives the truth for trigger precision/recall."""
+    """The chat model's visibility judgement (see the module)."""
 
     privileged = False
 
-    def __init__(self, client: VLMClientConfig, truth=None):
+    def __init__(self, client: VLMClientConfig):
         self.client = ChatClient(client)
-        self.truth_model = truth
         self.prompt = load_prompt("trigger")
         self.failures = 0
         self.last_ground = False
@@ -37,14 +36,8 @@ class VLMVisibilityJudge:
     def stand_ins(self) -> tuple[str, ...]:
         return ()
 
-    def reset(self, episode_id: str, truth) -> None:
-        if self.truth_model is not None:
-            self.truth_model.reset(episode_id, truth)
-
-    def visible(self, obs, labels):
-        if self.truth_model is None:
-            raise PerceptionError("the VLM visibility judge has no truth model to score triggers against")
-        return self.truth_model.visible(obs, labels)
+    def reset(self, episode_id: str) -> None:
+        """A new episode (the judge keeps no per-episode state besides its counters)."""
 
     def judge(self, obs, labels) -> dict[str, bool]:
         labels = [str(lab) for lab in labels]

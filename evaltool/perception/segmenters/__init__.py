@@ -3,8 +3,10 @@
 Every mask a segmenter returns has the depth image's pixels (:func:`resample_mask` maps a mask from
 the RGB camera's pixels through the two intrinsics), so the landmark memory back-projects it with
 the depth frame's K and pose. A segment may carry a point ``position`` instead of a mask (the
-``vlm-coarse`` localization). A segmenter whose ``privileged`` is true reads the simulator's instance
-image and the :class:`~evaltool.agent.truth.GroundTruth` handle, given to it in :meth:`Segmenter.reset`.
+``vlm-coarse`` localization). A segmenter gets the frame as an
+:class:`~evaltool.data.observation.Observation`, which has no instance image; one whose ``privileged``
+is true reads the simulator's instance image through the :class:`~evaltool.agent.truth.GroundTruth`
+handle, given to it in :meth:`Segmenter.reset` (``truth.frame()``: the current frame's).
 """
 
 from __future__ import annotations
@@ -62,8 +64,9 @@ class Segmenter(ABC):
         """The instances of ``labels`` in ``obs`` (masks at depth resolution)."""
 
     def input_image(self, obs) -> np.ndarray:
-        """The image a call reads (its pixels are the call's cost): the instance / depth frame here."""
-        return obs.instance_ids if obs.instance_ids is not None else obs.depth
+        """The image a call reads (its pixels are the call's cost): the depth frame here (the
+        instance image a privileged segmenter reads has the depth image's pixels)."""
+        return obs.depth
 
 
 #: segmenters by name (classes)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.errors import ConfigError
-from evaltool.perception.segmenters import SEGMENTERS, Segment, Segmenter
+from evaltool.perception.segmenters import SEGMENTERS, Segment, Segmenter, make_segmenter
 
 
 @dataclass(frozen=True)
@@ -44,8 +44,6 @@ class _Wrapper(Segmenter):
     """A segmenter built on a base segmenter's masks."""
 
     def __init__(self, config: Any = None):
-        from evaltool.perception.segmenters import make_segmenter
-
         super().__init__(config)
         self.base = make_segmenter(self.config.base, self.config.base_config, where="policy_config.segmenter_config.base_config")
         self.privileged = self.base.privileged

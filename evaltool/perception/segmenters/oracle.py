@@ -1,5 +1,8 @@
 """``oracle``: masks from the simulator's instance image through a seeded noise model (a stand-in).
 
+Privileged: the instance image is the current frame's, read through the ground-truth handle
+(``truth.frame``); the observation it is given has none.
+
 For each asked label, every visible object of that category (at least ``min_pixels`` pixels) gives a
 mask, unless it is missed (``miss_rate``). A visible object of a look-alike category
 (:data:`~evaltool.scenes.generator.catalogue.LOOKALIKE_PAIRS`) is returned under the asked label with
@@ -18,6 +21,7 @@ import numpy as np
 from evaltool.errors import ConfigError, PerceptionError
 from evaltool.perception.segmenters import SEGMENTERS, Segment, Segmenter
 from evaltool.scenes.generator.catalogue import LOOKALIKE_PAIRS
+from evaltool.scenes.lookup import scene_category
 
 LOOKALIKES: dict[str, tuple[str, ...]] = {}
 for _a, _b in LOOKALIKE_PAIRS:
@@ -80,16 +84,17 @@ class OracleSegmenter(Segmenter):
         return op(mask.astype(np.uint8), k).astype(bool)
 
     def segment(self, obs, labels: tuple[str, ...]) -> list[Segment]:
-        return self.segment_frames(lambda object_ids=None, pad=0: obs, labels)[0]
+        """The masks of the current frame (``obs``; its instance image is the handle's whole frame)."""
+        truth = self._truth()
+        return self.segment_frames(lambda object_ids=None, pad=0: truth.frame(), labels)[0]
 
     def segment_frames(self, frames, labels: tuple[str, ...]) -> tuple[list[Segment], object]:
-        """:meth:`segment` of the frame ``frames(object_ids=None, pad=0)`` gives (see
-        ``Grounding.step``), and the frame the masks are of. It reads only the pixels of the asked
-        labels' and their look-alikes' objects, and ``boundary_px`` around them, so it first asks for
-        those; the whole frame only when a false positive is drawn (its pool is every visible object)."""
-        truth, c = self.truth, self.config
-        if truth is None:
-            raise PerceptionError("segmenter 'oracle' needs the simulator's ground truth (none given)")
+        """:meth:`segment` of the current frame, and the frame the masks are of (without its instance
+        image). ``frames(object_ids=None, pad=0)`` gives it with its instance image (the handle's
+        ``truth.frame``, see ``Grounding.step``). It reads only the pixels of the asked labels' and
+        their look-alikes' objects, and ``boundary_px`` around them, so it first asks for those; the
+        whole frame only when a false positive is drawn (its pool is every visible object)."""
+        truth, c = self._truth(), self.config
         named = self._named(labels)  # a label -> the scene's category it names ("sofa" -> couch on MP3D)
         cats = tuple(dict.fromkeys(cat for lab in labels for cat in (named[lab], *LOOKALIKES.get(lab, ()))))
         obs = frames(truth.objects_in(cats), c.boundary_px)
@@ -116,19 +121,22 @@ class OracleSegmenter(Segmenter):
             ids = np.asarray(obs.instance_ids)  # a partial frame's masks equal the whole frame's
             for oid, score in picks:
                 out.append(Segment(label, score, self._boundary(ids == oid)))
-        return out, obs
+        return out, obs.public()
+
+    def _truth(self):
+        if self.truth is None:
+            raise PerceptionError("segmenter 'oracle' needs the simulator's ground truth (none given)")
+        return self.truth
 
     def _named(self, labels: tuple[str, ...]) -> dict[str, str]:
         """Each label -> the scene category it names (:func:`~evaltool.scenes.lookup.scene_category`;
         the label itself where the scene has none), as an open-vocabulary segmenter reads a prompt."""
-        from evaltool.scenes.lookup import scene_category
-
         cats = set(self.truth.categories)
         return {lab: scene_category(cats, lab) or lab for lab in labels}
 
     def _visible_by_category(self, obs) -> dict[str, list[int]]:
-        if obs.instance_ids is None:
-            raise PerceptionError("segmenter 'oracle' needs the observation's instance image (none rendered)")
+        if getattr(obs, "instance_ids", None) is None:
+            raise PerceptionError("segmenter 'oracle' needs the frame's instance image (none rendered)")
         truth = self.truth
         visible = {oid: n for oid, n in truth.visible_objects(np.asarray(obs.instance_ids)).items()
                    if n >= self.config.min_pixels}

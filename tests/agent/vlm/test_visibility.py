@@ -37,11 +37,10 @@ def test_invalid_twice_or_a_failed_request_judges_nothing_visible():
     assert j.failures == 2
 
 
-def test_needs_rgb_and_a_truth_model_for_scoring():
+def test_needs_rgb_and_holds_no_truth():
     with ScriptedServer() as srv:
         j = _judge(srv)
         with pytest.raises(PerceptionError, match="RGB"):
             j.judge(NS(rgb=None), ["couch"])
-        with pytest.raises(PerceptionError, match="no truth model"):
-            j.visible(OBS, ["couch"])
         assert j.judge(OBS, []) == {} and not srv.requests
+        assert not j.privileged and not hasattr(j, "visible")  # the truth for P/R is the stand-in's, held apart
