@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, DecisionMaker
+from evaltool.data.pose import habitat_to_plane, plane_to_habitat
 from evaltool.errors import ConfigError
 
 
@@ -56,8 +57,6 @@ def landmark_targets(truth, labels) -> np.ndarray:
 
 def subgoal_complete(ctx: DecisionContext, radius: float) -> bool:
     """The truth's judgement of the active sub-goal (module docstring)."""
-    from evaltool.data.pose import habitat_to_plane
-
     state = ctx.state
     if state is None or state.progress is None or state.progress.done or not ctx.task.sub_goals:
         return False
@@ -69,8 +68,6 @@ def subgoal_complete(ctx: DecisionContext, radius: float) -> bool:
 
 
 def _agent_distance(ctx: DecisionContext) -> float:
-    from evaltool.data.pose import plane_to_habitat
-
     here = plane_to_habitat(ctx.agent_plane, ctx.omap.habitat_height())
     return float(ctx.truth.goal_distance(here.reshape(1, 3))[0])
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from evaltool.data.observation import Observation
 from evaltool.errors import SimulationError
+from evaltool.logs.reader import EpisodeLogReader
 
 
 @dataclass
@@ -62,8 +63,6 @@ class ReplayEnv:
     """reset() -> first Observation; step(action) -> next Observation; ``done`` after the last frame."""
 
     def __init__(self, log_path: str | Path, recover: bool = False, decode_rgb: bool = True):
-        from evaltool.logs.reader import EpisodeLogReader
-
         self.path = Path(log_path)
         self.reader = EpisodeLogReader(self.path, recover=recover)
         self.episode = self.reader.episode()

@@ -11,6 +11,7 @@ the Trajectory the metrics score, with the simulator's geodesic distance to the 
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -21,7 +22,8 @@ from evaltool.data.observation import Observation, TruthFrame
 from evaltool.data.pose import camera_pose_habitat, quaternion_to_heading, wrap_angle
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import SimulationError
-from evaltool.scenes.scene import Scene
+from evaltool.scenes.scene import NO_OBJECT, Scene
+from evaltool.sim.driver import drive_to
 from evaltool.sim.geodesic import distances_to_goal, shortest_path
 from evaltool.sim.motion import try_move
 from evaltool.sim.navigable import NavigableMap, compute_navigable_map
@@ -217,8 +219,6 @@ class SimEnv:
     def goto(self, waypoint_habitat, tolerance: float | None = None, max_actions: int | None = None):
         """Drive to a waypoint with discrete actions along the geodesic path (see
         :func:`evaltool.sim.driver.drive_to`); every action is recorded."""
-        from evaltool.sim.driver import drive_to
-
         return drive_to(self, waypoint_habitat, tolerance=tolerance, max_actions=max_actions)
 
     # --- sensing --------------------------------------------------------------------------------
@@ -245,8 +245,6 @@ class SimEnv:
 
     def _whole(self) -> None:
         """Make ``_last`` the whole frame of the current pose (:meth:`full_observation`)."""
-        import copy
-
         if self._last is not None and self._last[0] == self._pose_key():
             frame, rng = self._last[1], self._last[2]
             if not frame.extras.get("sparse"):
@@ -296,8 +294,6 @@ class SimEnv:
     def _frame_of(self, depth: np.ndarray, ids: np.ndarray, T: np.ndarray, rng, extra: dict) -> TruthFrame:
         """The observation of flat raw depth and ids of this pose, with the depth noise drawn from a
         copy of ``rng`` (the generator's state before this pose's draws; ``None``: clean depth)."""
-        import copy
-
         shape = (self.preset.depth_intrinsics.height, self.preset.depth_intrinsics.width)
         depth = depth.reshape(shape)
         if rng is not None:
@@ -307,8 +303,6 @@ class SimEnv:
     def _cast_window(self, want: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cast the pixels of ``want`` (flat bool) not cast yet at this pose; (cast, raw depth, ids),
         flat: this pose's buffers, which later casts fill further."""
-        from evaltool.scenes.scene import NO_OBJECT
-
         key, p = self._pose_key(), self.preset
         intr = p.depth_intrinsics
         if self._window is None or self._window[0] != key:
@@ -340,8 +334,6 @@ class SimEnv:
         return self._resets, len(self._actions)
 
     def _observe_sparse(self) -> None:
-        import copy
-
         p, k = self.preset, self.frame_stride
         T = self.camera_pose()
         d_intr = p.depth_intrinsics

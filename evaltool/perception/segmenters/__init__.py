@@ -94,7 +94,7 @@ def resample_mask(mask, src, dst) -> np.ndarray:
 
 def make_segmenter(name: str, config: Any = None, *, where: str = "policy_config.segmenter_config") -> Segmenter:
     """A segmenter by name; ``config`` is its ``Config`` or a mapping validated against it."""
-    from evaltool.agent.configs import build_dataclass
+    from evaltool.agent.configs import build_dataclass  # here: the evaltool.agent package imports this one
 
     cls = SEGMENTERS.get(name)
     cfg = config if isinstance(config, cls.Config) else build_dataclass(cls.Config, config, where=where)
