@@ -159,8 +159,9 @@ class _Seen:
         return [c for c in self.calls if c[0].startswith(prefix)]
 
 
-SCOPED = [(scope, seg, judge) for scope in ("dense", "instruction") for seg in sorted(SEGMENTERS.names())
-          for judge in sparsenav.VISIBILITY_JUDGES]
+#: every semantic scope with grounding x every registered segmenter x every visibility judge
+SCOPED = [(scope, seg, judge) for scope in sparsenav.SEMANTIC_SCOPES if scope != "none"
+          for seg in sorted(SEGMENTERS.names()) for judge in sparsenav.VISIBILITY_JUDGES]
 
 
 @pytest.mark.parametrize("scope, segmenter, judge", [("none", "oracle", "stand-in"), *SCOPED])
