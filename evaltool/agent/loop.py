@@ -125,22 +125,12 @@ class EpisodeLoop:
 
     def whole_frame(self):
         """The last observation as a whole frame (a sparse frame of ``SimEnv(frame_stride=k)`` is
-        rendered in full for its pose): what perception reads at a decision."""
+        rendered in full for its pose): what perception reads at a decision, without instance image
+        (the privileged parts read that frame's through the handle, ``truth.frame``)."""
         obs = self.last_obs
         if obs is not None and obs.extras.get("sparse"):
             obs = self.last_obs = self.env.full_observation()
         return obs
-
-    def decision_frame(self, object_ids=None, pad: int = 0):
-        """What perception reads at a decision: the whole frame (:meth:`whole_frame`), or, given
-        ``object_ids`` (privileged: the ground-truth handle's, for a reader of those objects' pixels
-        and ``pad`` pixels around them only), the simulator's frame cast only there
-        (``SimEnv.observation_of``) where the last observation is a sparse frame: the same pixels
-        there, fewer rays."""
-        obs = self.last_obs
-        if object_ids is not None and obs is not None and obs.extras.get("sparse") and hasattr(self.env, "observation_of"):
-            return self.env.observation_of(object_ids, pad)
-        return self.whole_frame()
 
     # -- a decision (steps 2-6) ----------------------------------------------------------------------
     def decide(self, hooks: EpisodeHooks, *, index: int | None = None, meter=None) -> LoopStep:
@@ -202,7 +192,7 @@ class EpisodeLoop:
         # on-demand reads the view for something new of the instruction's query, whatever the scope asks
         # the segmenter for (docs/perception.md, "Dense scope and the on-demand schedule")
         watched = instruction if self.cfg.schedule == "on-demand" else query
-        rec = g.step(index, self.env.num_actions, self.decision_frame, query, active, instruction, watched).as_dict()
+        rec = g.step(index, self.env.num_actions, self.whole_frame, query, active, instruction, watched).as_dict()
         entries = [e.as_dict() for e in g.memory.snapshot()] if rec["updated"] else None
         hooks.on_perception(index, rec, trigger=g.trigger.name, segmenter=g.segmenter.name, landmarks=entries)
         return rec

@@ -203,8 +203,8 @@ class SparseNavPolicy(Policy):
         """The components that need the ground truth, by what of it they read: ``scene`` (a privileged
         decision maker: the scene's objects and goal distance; none without ``decisions``),
         ``instructions`` (a privileged instruction manager: the gold sub-instructions) and ``instances``
-        (a privileged segmenter, the visibility stand-in of a trigger that judges visibility: the
-        instance images). ``segmenter``: the episode's, where it is built already."""
+        (a privileged segmenter, the visibility stand-in of a trigger that judges visibility unless the
+        chat model judges it, ``visibility_judge: vlm``: the instance images). ``segmenter``: the episode's, where it is built already."""
         cfg = self.config
         out: dict[str, list[str]] = {"scene": [], "instructions": [], "instances": []}
         if decisions and DECISION_MAKERS.get(cfg.decision_maker).privileged:
@@ -214,7 +214,8 @@ class SparseNavPolicy(Policy):
         if cfg.semantic_scope != "none":
             seg = segmenter if segmenter is not None else make_segmenter(cfg.segmenter, self.segmenter_config)
             out["instances"] += [n for n, need in ((cfg.segmenter, seg.privileged),
-                                                   ("visibility stand-in", self.make_trigger().needs_visibility)) if need]
+                                                   ("visibility stand-in", self.make_trigger().needs_visibility
+                                                    and cfg.visibility_judge == "stand-in")) if need]
         return out
 
     @property
@@ -307,15 +308,15 @@ class SparseNavPolicy(Policy):
         cfg = self.config
         episode_id = str(env.episode.episode_id)
         segmenter.reset(episode_id, truth if segmenter.privileged else None)
-        visibility = None
-        if truth is not None:
+        visibility = judge = None
+        if truth is not None:  # the privileged stand-in: the record's truth (and the judge without vlm)
             visibility = VisibilityModel(cfg.visibility)
             visibility.reset(episode_id, truth)
-        if self.judge_config is not None:  # the chat model judges; the stand-in keeps the truth for P/R
-            visibility = VLMVisibilityJudge(self.judge_config, truth=visibility)
+        if self.judge_config is not None:  # the chat model judges, from the frame without instance image
+            judge = VLMVisibilityJudge(self.judge_config)
         preset = env.preset
         return Grounding(self.make_trigger(), segmenter, LandmarkMemory(cfg.memory), visibility, truth,
-                         (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory)
+                         (max(0.05, preset.min_depth), preset.max_depth), keep_memory=cfg.landmark_memory, judge=judge)
 
     def run_episode(self, env, hooks: EpisodeHooks, truth: GroundTruth | None = None) -> EpisodeOutcome:
         """One episode driven by the simulator: each decision's choice is executed with A* and the

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.data.episode import Episode
-from evaltool.data.observation import CameraIntrinsics, Observation
+from evaltool.data.observation import CameraIntrinsics, Observation, TruthFrame
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import LogError
 from evaltool.io.values import as_points
@@ -167,7 +167,8 @@ class EpisodeLogReader(ChunkedLogReader):
     # --- observations -----------------------------------------------------------------------------
     def observations(self, decode_rgb: bool = True, instances: bool = False) -> Iterator[Observation]:
         """Every logged frame as an Observation (depth float32 metres, read-only views where possible);
-        ``instances``: attach the privileged instance image of ``/truth/instances`` where logged."""
+        ``instances``: privileged frames (:class:`~evaltool.data.observation.TruthFrame`) with the
+        instance image of ``/truth/instances`` where logged (``None`` where not)."""
         if decode_rgb:
             import cv2  # noqa: F401 - the logs extra: missing, it fails before the first frame
 
@@ -191,7 +192,8 @@ class EpisodeLogReader(ChunkedLogReader):
                 rgb = pending_rgb[1] if pending_rgb is not None and pending_rgb[0] == t else None
                 ids = pending_ids[1] if pending_ids is not None and pending_ids[0] == t else None
                 pending_rgb = pending_ids = None
-                yield frames.observation(t, depth, rgb, ids, where)
+                obs = frames.observation(t, depth, rgb, where)
+                yield TruthFrame.of(obs, ids) if instances else obs
 
     def _decode_rgb(self, img, topic: str, t: int) -> np.ndarray:
         """(H, W, 3) RGB of a decoded CompressedImage."""
@@ -234,8 +236,7 @@ class _FrameContext:
         self.cal_t = np.array([t for t, _ in self.cal], dtype=np.int64)
         self.rgb_t = np.array([t for t, _ in self.rgb_cal], dtype=np.int64)
 
-    def observation(self, t: int, depth: np.ndarray, rgb: np.ndarray | None, ids: np.ndarray | None,
-                    where: str) -> Observation:
+    def observation(self, t: int, depth: np.ndarray, rgb: np.ndarray | None, where: str) -> Observation:
         k = int(np.searchsorted(self.cam_t, t, side="right")) - 1
         if k < 0:
             raise LogError(f"{where}no camera pose ({S.TF.topic} {S.WORLD_FRAME}->{S.CAMERA_FRAME}) at or before this frame", path=self.path)
@@ -253,7 +254,7 @@ class _FrameContext:
             heading = step.get("heading")
             extras["step_index"] = step["step_index"]
         return Observation(depth=depth, intrinsics=intr, T_world_camera=self.cam_T[k], timestamp_ns=int(t), rgb=rgb,
-                           agent_position=pos, agent_heading=heading, instance_ids=ids, extras=extras)
+                           agent_position=pos, agent_heading=heading, extras=extras)
 
 
 def _camera_poses(tf: list[tuple[int, dict]]) -> tuple[np.ndarray, np.ndarray]:

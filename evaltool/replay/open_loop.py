@@ -28,6 +28,7 @@ import numpy as np
 
 from evaltool.agent.loop import EpisodeLoop, LoopStep
 from evaltool.agent.policy import EpisodeHooks
+from evaltool.agent.truth import LoggedFrames as TruthFeed
 from evaltool.errors import ConfigError
 from evaltool.logs import schemas as S
 from evaltool.logs.reader import EpisodeLogReader
@@ -301,8 +302,11 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         agent = LoggedAgent(episode, preset, steps)
         ep = policy.start_episode(agent, handle, decisions=strategy.config.decisions)  # as the closed loop builds it
         instances = ep.grounding is not None and S.TRUTH_INSTANCES.topic in reader.topics()
+        feed = TruthFeed()  # the instance images reach the loop's privileged parts only through the handle
+        if handle is not None:
+            handle.set_frames(feed)
         frames = LoggedFrames(reader.observations(decode_rgb=bool(policy.needs_rgb), instances=instances),
-                              ep.observe, meter, frame_cutoff(reader, frame_steps))
+                              lambda f: ep.observe(feed.feed(f)), meter, frame_cutoff(reader, frame_steps))
         driver = _Driver(ep, agent, frames, reader, steps, truth, options, meter)
         driver.run(logged, row["notes"])
         row.update(_row(driver, reader, steps, logged, meter))
