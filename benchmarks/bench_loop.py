@@ -9,11 +9,11 @@
    then the same with ``MapConfig.depth_stride=2`` (opt-in on R2R-CE's camera: a quarter of the
    pixels, another map, and sparse frames: the simulator casts only those rays between decisions),
    and on gen-rxr (640x480 depth; the automatic stride is 2 there) with sparse frames and with whole
-   frames (``sparse_frames: false``; the same run), so the render column shows what each costs. With
+   frames (``speed: {sparse_frames: false}``; the same run), so the render column shows what each costs. With
    sparse frames, the whole frame of each sparse frame's pose is rendered beside it (timed apart, not
    part of the loop), and the loop is printed as a ratio of that render too: the bare render of the
    same frame, measured in the same run.
-2. Scene start: ``_Scenes.get`` for a scene's first episode with the scene cache warm, beside loading the
+2. Scene start: ``Scenes.get`` for a scene's first episode with the scene cache warm, beside loading the
    mesh, ray casting the navigable map and solving the goal field directly (issue 14: within 0.3 s).
 3. Episodes/s of ``evaltool run --policy sparsenav-oracle`` beside the same run of the algorithms
    of commit :data:`REFERENCE` (extracted with ``git archive``, the slow reference), alternated in
@@ -92,6 +92,7 @@ def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", spar
     from evaltool.geometry import candidates, follower, obstacle_map
     from evaltool.runs.config import RunConfig
     from evaltool.runs.runner import run_benchmark
+    from evaltool.runs.speed import SpeedConfig
     from evaltool.sim import render
 
     saved = {(owner, attr): getattr(owner, attr) for owner, attr in (
@@ -129,7 +130,8 @@ def per_action(depth_stride: int | None = None, benchmark: str = "gen-r2r", spar
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             res = run_benchmark(RunConfig(benchmark=benchmark, policy="sparsenav-oracle", limit=LOOP_EPISODES,
-                                          out=str(Path(tmp) / "run"), overwrite=True, sparse_frames=sparse_frames))
+                                          out=str(Path(tmp) / "run"), overwrite=True,
+                                          speed=SpeedConfig(sparse_frames=sparse_frames)))
             wall = time.perf_counter() - t0
             steps = sum(json.loads(line)["steps"] for line in (Path(tmp) / "run" / "per_episode.jsonl").read_text().splitlines())
     finally:
@@ -170,7 +172,7 @@ def run_measured(cmd: list[str], cwd: Path, env: dict) -> tuple[float, float]:
 
 
 def scene_start() -> None:
-    """Seconds from ``_Scenes.get`` being called for a scene's first episode to it returning: the cache warm
+    """Seconds from ``Scenes.get`` being called for a scene's first episode to it returning: the cache warm
     (this tree) beside the direct path (load the mesh with trimesh, ray cast the map, solve the goal field)."""
     import numpy as np
     import open3d  # noqa: F401 - per-process imports, paid once whatever the cache
@@ -179,7 +181,7 @@ def scene_start() -> None:
 
     from evaltool.datasets.builder import build_datasets
     from evaltool.paths import datasets_root
-    from evaltool.runs.runner import _Scenes
+    from evaltool.runs.runner import Scenes
     from evaltool.scenes.resolve import open_scene
     from evaltool.sim.env import SimEnv
     from evaltool.sim.navigable import compute_navigable_map
@@ -195,12 +197,12 @@ def scene_start() -> None:
     for e in eps:
         first.setdefault(e.scene_id, e)
     preset = get_preset("r2r")
-    _Scenes(root, preset).get(next(iter(first.values())))  # fills the cache for the first scene, warms imports
+    Scenes(root, preset).get(next(iter(first.values())))  # fills the cache for the first scene, warms imports
     warm, cold = [], []
     for e in list(first.values())[:5]:
-        _Scenes(root, preset).get(e)  # make sure this scene is cached
+        Scenes(root, preset).get(e)  # make sure this scene is cached
         t0 = time.perf_counter()
-        scene, navmap, renderer = _Scenes(root, preset).get(e)
+        scene, navmap, renderer = Scenes(root, preset).get(e)
         SimEnv(scene, e, preset, navmap=navmap, renderer=renderer).distance_to_goal([e.start_position])
         warm.append(time.perf_counter() - t0)
         t0 = time.perf_counter()

@@ -1,10 +1,10 @@
-"""A process-wide cache of what one sparse depth frame gives: the same pose of a scene is cast, and
-its points classified, once.
+"""A cache of what one sparse depth frame gives: the same pose of a scene is cast, and its points
+classified, once.
 
 The rows of an ablation table run the same episodes from the same start, and until their decisions
 part they take the same actions, so they pass through the same poses: on the embedded suite 47 % of
 gen-r2r's and 39 % of gen-rxr's poses repeat another row's pose of the same episode exactly
-(docs/performance.md, "Ninth round"). Two kinds of entry:
+(docs/performance.md). Two kinds of entry:
 
 - a sparse frame (:meth:`~evaltool.sim.render.Renderer.render` without ids and RGB), a function of
   the scene, the camera, the stride, the first row, the depth range and the camera pose alone: its
@@ -15,49 +15,28 @@ gen-r2r's and 39 % of gen-rxr's poses repeat another row's pose of the same epis
 - what the obstacle map takes from such a frame before it touches the grid (its obstacle points, its
   free-space polygon and its counts: :meth:`~evaltool.geometry.obstacle_map.ObstacleMap.integrate`),
   a function of the frame, the floor height and the map's settings. The simulator marks a noiseless
-  sparse frame's observation with its key (``extras["frame_key"]``); a frame without one (noise, a
-  log, a whole frame) is computed as always.
+  sparse frame's observation with a :class:`FrameKey` (``extras["frame_key"]``: the key and the cache
+  its renderer keeps frames in); a frame without one (noise, a log, a whole frame) is computed as always.
 
 Both are held read-only, and both are what computing them again gives, so no result depends on the
-cache. It is one least-recently-used store per process, bounded in bytes (:data:`SIZE_ENV`, default
-:data:`DEFAULT_MB`); ``0`` turns it off. It is per process, so a pool's workers share nothing (the
-ablation runner keeps an episode's rows together in a unit so that one worker sees them,
-:func:`evaltool.ablate.work.make_units`).
+cache. A :class:`FrameCache` is one least-recently-used store bounded in bytes; whoever runs episodes
+makes one and hands it to the renderers (``speed.frame_cache_mb``, :mod:`evaltool.runs.speed`): a run
+one for its episodes, an ablation worker one for every unit it runs (the ablation runner keeps an
+episode's rows together in a unit so that one worker sees them, :func:`evaltool.ablate.work.make_units`).
 """
 
 from __future__ import annotations
 
 import itertools
-import os
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from evaltool.errors import ConfigError
-
-#: environment variable: the frame cache's size per process in MiB (0: no cache)
-SIZE_ENV = "EVALTOOL_FRAME_CACHE_MB"
-#: its default: more than one episode's distinct sparse frames and their map products on RxR-CE's
-#: camera (about 110 MiB of frames)
-DEFAULT_MB = 256
 #: the kind of entry a rendered depth frame is counted under (``FrameCache.get``'s default)
 FRAME = "frame"
-
-
-def cache_bytes() -> int:
-    """The cache's bound in bytes, from :data:`SIZE_ENV` (unset or empty: :data:`DEFAULT_MB` MiB)."""
-    raw = os.environ.get(SIZE_ENV, "").strip()
-    if not raw:
-        return DEFAULT_MB << 20
-    try:
-        mb = float(raw)
-    except ValueError:
-        mb = -1.0
-    if not (mb >= 0 and np.isfinite(mb)):
-        raise ConfigError(f"${SIZE_ENV} = {raw!r}: expected a size in MiB >= 0 (0: no frame cache)")
-    return int(mb * (1 << 20))
 
 
 class FrameCache:
@@ -71,6 +50,11 @@ class FrameCache:
         self.bytes = 0
         #: per kind of entry (``get``'s ``kind``): [misses, hits]
         self.counts: dict[str, list[int]] = {}
+        self._owners = itertools.count()
+
+    def new_owner(self) -> int:
+        """A key part for one renderer's frames (its scene and mesh), never given twice by this cache."""
+        return next(self._owners)
 
     def __len__(self) -> int:
         return len(self._items)
@@ -115,25 +99,10 @@ class FrameCache:
         self.bytes = 0
 
 
-_CACHE: FrameCache | None = None
-#: one number per renderer made in this process: part of each key, never reused (unlike ``id()``)
-_OWNERS = itertools.count()
+@dataclass(frozen=True)
+class FrameKey:
+    """What a noiseless sparse frame is a function of (:meth:`~evaltool.sim.render.Renderer.frame_key`),
+    and the cache its renderer keeps frames in, where what is made from the frame may be kept too."""
 
-
-def frame_cache() -> FrameCache:
-    """This process's cache, made on first use with the bound :data:`SIZE_ENV` gives."""
-    global _CACHE
-    if _CACHE is None:
-        _CACHE = FrameCache(cache_bytes())
-    return _CACHE
-
-
-def reset_frame_cache() -> None:
-    """Forget the cache (its next use reads :data:`SIZE_ENV` again): for tests and benchmarks."""
-    global _CACHE
-    _CACHE = None
-
-
-def new_owner() -> int:
-    """A key part for one renderer's frames (its scene and mesh), never given twice in a process."""
-    return next(_OWNERS)
+    key: tuple
+    cache: FrameCache = field(compare=False, repr=False)

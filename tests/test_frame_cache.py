@@ -6,7 +6,7 @@ import pytest
 from evaltool import frame_cache as fc
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.data.pose import camera_pose_habitat
-from evaltool.errors import ConfigError
+from evaltool.runs.speed import SpeedConfig
 from evaltool.sim.render import Renderer
 from tests.sim.factories import box, room_parts, scene_from_parts
 
@@ -14,12 +14,9 @@ INTR = CameraIntrinsics.from_hfov(96, 72, 90.0)
 
 
 @pytest.fixture
-def fresh_cache(monkeypatch):
-    """The process's cache made anew from the environment, and forgotten after the test."""
-    monkeypatch.delenv(fc.SIZE_ENV, raising=False)
-    fc.reset_frame_cache()
-    yield
-    fc.reset_frame_cache()
+def cache():
+    """A cache of the default size, as a run makes one for its renderers."""
+    return fc.FrameCache(SpeedConfig().frame_cache_bytes)
 
 
 def _scene():
@@ -37,18 +34,6 @@ def _counting(renderer: Renderer) -> list:
 
     renderer.caster.cast = counted
     return calls
-
-
-def test_the_size_comes_from_the_environment(monkeypatch):
-    monkeypatch.delenv(fc.SIZE_ENV, raising=False)
-    assert fc.cache_bytes() == fc.DEFAULT_MB << 20
-    for raw, expect in (("0", 0), ("64", 64 << 20), ("0.5", 1 << 19), (" ", fc.DEFAULT_MB << 20)):
-        monkeypatch.setenv(fc.SIZE_ENV, raw)
-        assert fc.cache_bytes() == expect
-    for bad in ("-1", "lots", "nan", "inf"):
-        monkeypatch.setenv(fc.SIZE_ENV, bad)
-        with pytest.raises(ConfigError, match=f"EVALTOOL_FRAME_CACHE_MB = '{bad}': expected a size in MiB >= 0"):
-            fc.cache_bytes()
 
 
 def test_least_recently_used_frames_go_first_within_the_bound():
@@ -91,27 +76,26 @@ def test_an_array_over_the_bound_or_a_zero_bound_stores_nothing():
     assert len(made) == 3 and len(off) == 0 and (off.hits, off.misses) == (0, 3) and off.counts == {"frame": [3, 0]}
 
 
-def test_a_sparse_frame_cast_again_comes_from_the_cache_bit_for_bit(fresh_cache, monkeypatch):
+def test_a_sparse_frame_cast_again_comes_from_the_cache_bit_for_bit(cache):
     scene = _scene()
-    r = Renderer(scene)
+    r = Renderer(scene, cache=cache)
     calls = _counting(r)
     T = camera_pose_habitat([0.2, 1.2, 0.4], 0.6, pitch=0.1)
     first, ids, rgb = r.render(INTR, T, 0.0, 10.0, with_rgb=False, stride=2, row_start=3, with_ids=False)
     assert ids is None and rgb is None and not first.flags.writeable
     again, _, _ = r.render(INTR, T.copy(), 0.0, 10.0, with_rgb=False, stride=2, row_start=3, with_ids=False)
     assert again is first and len(calls) == 1
-    # without the cache: the same bits
-    monkeypatch.setenv(fc.SIZE_ENV, "0")
-    fc.reset_frame_cache()
+    assert cache.kind_counts() == (1, 1)  # the renderer's own cache, nothing process-wide
+    # without a cache: the same bits
     plain = Renderer(scene)
     fresh, _, _ = plain.render(INTR, T, 0.0, 10.0, with_rgb=False, stride=2, row_start=3, with_ids=False)
     assert fresh.flags.writeable
     np.testing.assert_array_equal(fresh.view(np.uint32), first.view(np.uint32))
 
 
-def test_any_other_pose_stride_row_range_or_renderer_is_cast_anew(fresh_cache):
+def test_any_other_pose_stride_row_range_or_renderer_is_cast_anew(cache):
     scene = _scene()
-    r = Renderer(scene)
+    r = Renderer(scene, cache=cache)
     calls = _counting(r)
     T = camera_pose_habitat([0.2, 1.2, 0.4], 0.6)
     base = dict(with_rgb=False, with_ids=False)
@@ -130,7 +114,7 @@ def test_any_other_pose_stride_row_range_or_renderer_is_cast_anew(fresh_cache):
         want, _, _ = r.render(intr, pose, lo, hi, stride=k, row_start=r0, with_rgb=False)  # ids: never cached
         np.testing.assert_array_equal(got, want)
     assert len(calls) == 1 + 2 * len(variants)
-    other = Renderer(scene)  # another renderer (another mesh, as far as the cache knows): its own frames
+    other = Renderer(scene, cache=cache)  # another renderer (another mesh, as far as the cache knows): its own frames
     other_calls = _counting(other)
     other.render(INTR, T, 0.0, 10.0, stride=2, **base)
     assert len(other_calls) == 1
@@ -148,7 +132,7 @@ def _walk(env, actions):
     return frames
 
 
-def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_from_the_cache(fresh_cache):
+def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_from_the_cache(cache):
     """Maps fed the same sparse frames with their keys (the second from the cache) and without (always
     computed) hold the same cells and give the same counts; a noisy frame has no key."""
     from evaltool.data.actions import Action
@@ -162,12 +146,14 @@ def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_f
     scene = _scene()
     navmap = compute_navigable_map(scene, agent_radius=0.1, agent_height=1.5)
     ep = episode([-1.5, 0.0, 1.5], [1.5, 0.0, -1.5], heading=0.3)
-    env = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frame_stride=2, frame_ceiling=(1.5, 0.1))
+    renderer = Renderer(scene, cache=cache)
+    env = SimEnv(scene, ep, "r2r", navmap=navmap, renderer=renderer, render_rgb=False, frame_stride=2,
+                 frame_ceiling=(1.5, 0.1))
     actions = [Action.LEFT, Action.FORWARD, Action.FORWARD, Action.RIGHT, Action.RIGHT, Action.FORWARD, Action.LEFT]
     frames = _walk(env, actions)
     keys = [f.extras["frame_key"] for f in frames]
     assert len(set(keys)) == len(keys)  # every action changed the pose
-    cache = fc.frame_cache()
+    assert all(k.cache is cache for k in keys)  # the map keeps its products where the renderer keeps frames
     hits = cache.hits
     again = _walk(env, actions)  # the same poses: the same keys, the frames from the cache
     assert cache.hits - hits == len(frames)
@@ -195,5 +181,8 @@ def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_f
     ObstacleMap(cfg).update(frames[0], floor_height=0.05)
     assert cache.misses == before + 1
 
-    noisy = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frame_stride=2, noise=DepthNoise(seed=3))
+    noisy = SimEnv(scene, ep, "r2r", navmap=navmap, renderer=renderer, render_rgb=False, frame_stride=2,
+                   noise=DepthNoise(seed=3))
     assert "frame_key" not in noisy.reset().extras
+    uncached = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frame_stride=2)  # a renderer of no cache
+    assert "frame_key" not in uncached.reset().extras

@@ -34,13 +34,13 @@ def rerun_first_episode(state):
     from dataclasses import replace
 
     from evaltool.agent.truth import GroundTruth
-    from evaltool.runs.runner import _Scenes, episode_env, seed_episode
+    from evaltool.runs.runner import Scenes, episode_env, seed_episode
 
     if not state.episodes:
         return None
     ep, cfg = state.episodes[0], state.spec.config
     # the simulator the run drove (its depth noise, sparse frames), recording nothing
-    env = episode_env(state.policy, ep, _Scenes(state.root, state.preset), replace(cfg, record=replace(cfg.record, enabled=False)))
+    env = episode_env(state.policy, ep, Scenes(state.root, state.preset), replace(cfg, record=replace(cfg.record, enabled=False)))
     hooks = _Capture()
     seed_episode(cfg, ep.episode_id)
     state.policy.run_episode(env, hooks, truth=GroundTruth.from_env(env))  # privileged parts get it, as in the run

@@ -35,14 +35,8 @@ def _warm_up() -> None:
 def _process_main(start, tasks, results) -> None:
     """A local worker process: import what units need, then wait on ``start`` for the work's
     ``(runs, workers)`` (EOF or ``None``: no work, exit); run units from ``tasks`` until ``None``,
-    results to ``results``; ray casting on its share of the cores (one of ``workers``) unless
-    $EVALTOOL_CAST_THREADS is set."""
-    import os
-
-    from evaltool.runs.allocator import keep_freed_memory
-    from evaltool.sim.raycast import default_threads
-
-    keep_freed_memory()
+    results to ``results``; ray casting on its share of the cores (one of ``workers``) unless the
+    session's speed settings say otherwise (:class:`~evaltool.ablate.work.Worker`)."""
     try:
         _warm_up()
         try:
@@ -52,8 +46,7 @@ def _process_main(start, tasks, results) -> None:
         if message is None:
             return
         runs, workers = message
-        default_threads(os.environ, workers)
-        worker = Worker(runs)
+        worker = Worker(runs, workers)
         while True:
             unit = tasks.get()
             if unit is None:
@@ -172,15 +165,11 @@ def _check_address(address: str) -> None:
 
 
 def _ray_unit(session: str, runs: dict[str, RunWork], unit: Unit) -> list[EpisodeDone]:
-    """A Ray task (one CPU): the unit's results, ray casting on one thread unless $EVALTOOL_CAST_THREADS is set."""
+    """A Ray task (one CPU): the unit's results, ray casting on one thread unless the session's speed
+    settings say otherwise."""
     import os
 
-    from evaltool.runs.allocator import keep_freed_memory
-    from evaltool.sim.raycast import default_threads
-
-    default_threads(os.environ, os.cpu_count() or 1)  # one CPU per task: one of as many workers as cores
-    keep_freed_memory()
-    return run_unit_list(session, runs, unit)
+    return run_unit_list(session, runs, unit, os.cpu_count() or 1)  # one CPU per task: one of as many workers as cores
 
 
 @EXECUTORS.register("ray")

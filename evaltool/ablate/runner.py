@@ -15,15 +15,23 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from evaltool.ablate.executors import EXECUTORS
 from evaltool.ablate.overrides import apply_sets
 from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
 from evaltool.ablate.work import RunWork, make_units
+from evaltool.agent.policy import make_policy
 from evaltool.errors import ConfigError
 from evaltool.reports.power import DISCORDANT, detect_episodes
+from evaltool.runs.folder import RunFolder, read_manifest
+from evaltool.runs.interrupts import checkpoint, critical, interruptible
+from evaltool.runs.runner import load_split, run_identity
+from evaltool.runs.session import CHECKOUT, RunSession, build_manifest, interrupted, start_process
+from evaltool.runs.speed import SpeedConfig
+from evaltool.sim.presets import get_preset
 
 
 @dataclass(frozen=True)
@@ -47,6 +55,8 @@ class AblateOptions:
         which the tables' exact McNemar test detects it with power 0.8 (:func:`evaltool.reports.power.
         episodes_to_detect`; every episode when a split has fewer, said at the end), replacing ``episodes``.
     discordant: the share of discordant pairs ``detect`` assumes (in (0, 1), at least ``detect``).
+    speed: the session's speed settings (:class:`~evaltool.runs.speed.SpeedConfig`, overridden by the
+        environment variables it names), the same for every run: they change no result.
     """
 
     out: str = "reports/out"
@@ -66,6 +76,7 @@ class AblateOptions:
     base_set: dict[str, Any] | None = None
     detect: float | None = None
     discordant: float = DISCORDANT
+    speed: SpeedConfig = field(default_factory=SpeedConfig)
 
     def __post_init__(self):
         if self.detect is not None:
@@ -92,10 +103,13 @@ class RunState:
     episodes: list
     preset: Any
     out: Path
-    folder: Any = None
-    manifest: dict[str, Any] = field(default_factory=dict)
-    results: dict[str, dict[str, Any]] = field(default_factory=dict)
+    session: RunSession | None = None  # its run folder, once opened
     stale_from: str | None = None  # the commit of resumed rows made by other code
+
+    @property
+    def results(self) -> dict[str, dict[str, Any]]:
+        """The rows of its finished episodes by id (none before the folder is opened)."""
+        return {} if self.session is None else self.session.rows
 
 
 @dataclass
@@ -128,8 +142,6 @@ class AblateResult:
 
 
 def _split_loader(options: AblateOptions):
-    from evaltool.runs.runner import load_split
-
     cache: dict[tuple, Any] = {}
 
     def load(cfg):
@@ -144,8 +156,6 @@ def _split_loader(options: AblateOptions):
 
 
 def _require_built(cfg) -> None:
-    from evaltool.runs.runner import CHECKOUT
-
     root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
     if not (root / cfg.benchmark / cfg.split / "build_report.json").is_file():
         raise ConfigError(f"split {cfg.benchmark}/{cfg.split} is not built under {root}: build it with "
@@ -153,12 +163,11 @@ def _require_built(cfg) -> None:
                           f"{' --out ' + str(root) if cfg.datasets_root else ''}` (or drop --no-build)")
 
 
-def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, RunState], dict[tuple[str, str, str], str]]:
-    """Resolve every cell and dedupe the runs: (cells by table, runs by config hash, cell -> run key)."""
-    from evaltool.agent.policy import make_policy
-    from evaltool.runs.runner import run_identity
-    from evaltool.sim.presets import get_preset
-
+def plan(tables, options: AblateOptions, speed: SpeedConfig | None = None
+         ) -> tuple[dict[str, list], dict[str, RunState], dict[tuple[str, str, str], str]]:
+    """Resolve every cell and dedupe the runs: (cells by table, runs by config hash, cell -> run key);
+    every run's config goes by ``speed`` (default: ``options.speed``), which is in no config hash."""
+    speed = speed or options.speed
     load = _split_loader(options)
     cells: dict[str, list] = {}
     runs: dict[str, RunState] = {}
@@ -170,7 +179,7 @@ def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, Run
         for c in resolved.cells:
             if isinstance(c, Missing):
                 continue
-            cfg = c.config
+            cfg = replace(c.config, speed=speed)
             if cfg.record.enabled:
                 raise ConfigError("record: episode logs are not written by ablation runs (use evaltool run --record)",
                                   path=t.path, record=c.row)
@@ -182,52 +191,23 @@ def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, Run
                 runs[key].labels.append(label)
             else:
                 out = Path(options.out) / "runs" / f"{cfg.benchmark}.{cfg.split}" / key[:12]
-                runs[key] = RunState(key, c, [label], policy, build, root, all_eps, eps,
+                runs[key] = RunState(key, replace(c, config=cfg), [label], policy, build, root, all_eps, eps,
                                      get_preset(cfg.preset or build.report["preset"]), out)
             cell_run[(t.id, c.row, c.split.key)] = key
     return cells, runs, cell_run
 
 
 def _open(st: RunState, options: AblateOptions) -> None:
-    from evaltool.runs.folder import RunFolder, read_manifest
-    from evaltool.runs.runner import build_manifest
-
+    """The run's folder opened (resumed when it holds the same config) with its manifest written."""
     before = read_manifest(st.out) if st.out.is_dir() else None
-    st.folder = RunFolder.open(st.out, config_hash=st.key, resume=True, overwrite=options.force)
-    st.results = dict(st.folder.resumed)
-    st.manifest = build_manifest(st.spec.config, st.policy, st.build, st.root, st.all_eps, st.episodes, st.preset)
+    folder = RunFolder.open(st.out, config_hash=st.key, resume=True, overwrite=options.force)
+    manifest = build_manifest(st.spec.config, st.policy, st.build, st.root, st.all_eps, st.episodes, st.preset)
     old_commit = ((before or {}).get("git") or {}).get("commit")
-    if st.results and old_commit and old_commit != st.manifest["git"]["commit"]:
+    if folder.resumed and old_commit and old_commit != manifest["git"]["commit"]:
         st.stale_from = old_commit  # rows made by other code: resumed, but said
-        st.manifest["resumed_from_commit"] = old_commit
-    st.manifest["ablation"] = {"rows": st.labels, "explicit_config": st.spec.explicit}
-    _count(st)
-    st.folder.write_manifest(st.manifest)
-
-
-def _count(st: RunState) -> None:
-    from evaltool.runs.runner import count_rows
-
-    count_rows(st.manifest, st.results.values())
-
-
-def _finalize(st: RunState) -> None:
-    from evaltool.reports.score_format import format_json
-    from evaltool.runs.folder import PER_EPISODE
-    from evaltool.runs.recording import with_perception
-    from evaltool.runs.runner import summarize
-
-    order = [e.episode_id for e in st.all_eps]
-    st.folder.reorder(st.results.values(), order)
-    selected = [e for e in st.all_eps if e.episode_id in st.results]
-    try:
-        summary = summarize(st.spec.config, st.root, selected, st.folder.trajectories(), st.manifest)
-        st.folder.write_summary(with_perception(format_json(summary), st.folder.root / PER_EPISODE,
-                                                n_boot=st.spec.config.bootstrap))
-    except ConfigError as exc:  # no episode started: the rows (with their errors) are the record
-        st.manifest["summary_error"] = exc.message
-    st.manifest["status"] = "complete"
-    st.manifest["dataset"]["episodes_selected"] = len(selected)
+        manifest["resumed_from_commit"] = old_commit
+    manifest["ablation"] = {"rows": st.labels, "explicit_config": st.spec.explicit}
+    st.session = RunSession(folder, manifest)
 
 
 def _check_out(out: Path, tables, options: AblateOptions) -> None:
@@ -247,95 +227,96 @@ def run_ablations(table_paths: list[str | Path], options: AblateOptions | None =
     """Run every runnable row of the tables (resuming), write the run folders and the reports.
     SIGINT / SIGTERM: every unfinished run's manifest says ``interrupted``, the workers are stopped,
     and rerunning the same command resumes."""
-    from evaltool.runs.interrupts import interruptible
-
     with interruptible():
-        return _run_ablations(table_paths, options)
+        return _run_ablations(table_paths, options or AblateOptions())
 
 
-def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None) -> AblateResult:
-    from evaltool.ablate.executors import EXECUTORS
-    from evaltool.frame_cache import cache_bytes
-    from evaltool.runs.allocator import keep_freed_memory
-    from evaltool.runs.interrupts import checkpoint, critical
-    from evaltool.runs.runner import _now, interrupted
-    from evaltool.sim.raycast import cast_threads
-
-    options = options or AblateOptions()
-    cast_threads()  # a bad $EVALTOOL_CAST_THREADS is one line before any work, not an error per episode
-    cache_bytes()  # likewise a bad $EVALTOOL_FRAME_CACHE_MB
-    keep_freed_memory()  # likewise a bad $EVALTOOL_MALLOC_TUNING; the spawned workers apply it themselves
-    run_exec = EXECUTORS.get(options.executor)
-    jobs = options.jobs or os.cpu_count() or 1
+def _prepare(table_paths: list[str | Path], options: AblateOptions) -> tuple[SpeedConfig, list, Path]:
+    """What is checked before any worker starts or any file is written: (the session's speed settings,
+    the tables with the base's ``--set`` applied, the output root)."""
+    speed = start_process(options.speed)  # a bad override is one line before any work; the workers apply it
     out = Path(options.out)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out exists and is not a folder: give a folder for run folders and reports", path=out)
     tables = apply_sets(load_tables(list(table_paths)), options.base_set or {})
-    _check_out(out, tables, options)  # before any worker starts or any file is written
+    _check_out(out, tables, options)
+    return speed, tables, out
+
+
+def _run_ablations(table_paths: list[str | Path], options: AblateOptions) -> AblateResult:
+    run_exec = EXECUTORS.get(options.executor)
+    jobs = options.jobs or os.cpu_count() or 1
+    speed, tables, out = _prepare(table_paths, options)
     t0 = time.perf_counter()
     # the executor checks --address now, before any work (the local one refuses it, Ray's must answer);
     # the local executor's workers start now: they import the loop and open3d while the parent plans
     with run_exec(jobs=jobs, address=options.address) as executor:
-        cells, runs, cell_run = plan(tables, options)
+        cells, runs, cell_run = plan(tables, options, speed)
         with critical(hold=True):  # every folder opened and its manifest written, or a signal waits for the try
             for st in runs.values():
                 _open(st, options)
         resumed = sum(len(st.results) for st in runs.values())
-        pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
-        units = make_units(pending, jobs)
-        works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
-        bar = None
-        if options.progress and pending:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
-        done = 0
-        frames = [0, 0]
+        progress = [0, 0, 0]  # episodes done, frames cast, frames from a worker's cache
         try:
             checkpoint()
-            for res in executor.run(f"{os.getpid()}-{t0}", works, units):
-                st = runs[res.run]
-                frames[0] += res.frames[0]
-                frames[1] += res.frames[1]
-                with critical():  # the episode wholly on disk (prediction, row, counts) or not at all
-                    if res.trajectory is not None:
-                        st.folder.add_prediction(res.episode_id, res.trajectory)
-                    st.folder.add_row(res.row)
-                    st.results[res.episode_id] = res.row
-                    _count(st)
-                    st.folder.write_manifest(st.manifest)
-                done += 1
-                if bar is not None:
-                    bar.set_postfix_str(f"{done / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
-                    bar.update(1)
+            _run_pending(executor, runs, jobs, f"{os.getpid()}-{t0}", options.progress, progress)
             for st in runs.values():
-                with critical():
-                    _finalize(st)
+                st.session.finish(st.spec.config, st.root, st.all_eps, summary_required=False)
         except BaseException as exc:
-            stop = None
-            kept = (f"{resumed + done} finished episodes kept under {out / 'runs'}: rerun the same command to resume")
-            for st in runs.values():
-                if st.manifest.get("status") == "running":
-                    stop = interrupted(st.manifest, exc, kept)
-            if stop is not None:
-                raise stop from None
-            raise
+            _stop(runs, exc, f"{resumed + progress[0]} finished episodes kept under {out / 'runs'}: rerun the same "
+                             "command to resume")
         finally:
-            with critical(hold=True):
-                if bar is not None:
-                    bar.close()
+            with critical(hold=True):  # every folder closed, a signal waiting until then
                 for st in runs.values():
-                    if st.folder is not None:
-                        st.manifest["end_time"] = _now()
-                        st.folder.write_manifest(st.manifest)
-                        st.folder.close()
-    seconds = time.perf_counter() - t0
+                    if st.session is not None:
+                        st.session.close()
+    done, cast, cached = progress
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
-    result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs,
-                          options.executor, frames_cast=frames[0], frames_cached=frames[1],
+    result = AblateResult(out, tables, cells, runs, run_dirs, cell_run, done, resumed, time.perf_counter() - t0, jobs,
+                          options.executor, frames_cast=cast, frames_cached=cached,
                           detect=None if options.detect is None else (options.detect, options.discordant, options.episodes))
     if options.reports:
-        from evaltool.ablate.outputs import write_reports
+        from evaltool.ablate.outputs import (
+            write_reports,  # the reports' modules load only when reports are written
+        )
 
         result.reports = write_reports(result, n_boot=options.n_boot, examples=options.examples)
     return result
+
+
+def _run_pending(executor, runs: dict[str, RunState], jobs: int, session: str, show: bool, progress: list[int]) -> None:
+    """Every pending (run, episode) through ``executor``, each result written to its run as it arrives;
+    ``progress``: [episodes done, frames cast, frames from a cache], counted as they come."""
+    pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
+    works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
+    bar = None
+    if show and pending:
+        from tqdm import tqdm  # the progress bar's import only where one is shown
+
+        bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
+    t0 = time.perf_counter()
+    try:
+        for res in executor.run(session, works, make_units(pending, jobs)):
+            progress[1] += res.frames[0]
+            progress[2] += res.frames[1]
+            runs[res.run].session.add(res.episode_id, res.trajectory, res.row)
+            progress[0] += 1
+            if bar is not None:
+                bar.set_postfix_str(f"{progress[0] / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
+                bar.update(1)
+    finally:
+        if bar is not None:
+            with critical(hold=True):
+                bar.close()
+
+
+def _stop(runs: dict[str, RunState], exc: BaseException, kept: str):
+    """Every unfinished run's manifest marked interrupted by ``exc``; raises the signal's
+    :class:`~evaltool.runs.interrupts.Interrupted` (saying what was ``kept``) or ``exc`` itself."""
+    stop = None
+    for st in runs.values():
+        if st.session is not None and st.session.running:
+            stop = interrupted(st.session.manifest, exc, kept)
+    if stop is not None:
+        raise stop from None
+    raise exc

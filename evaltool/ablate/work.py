@@ -13,10 +13,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from evaltool.agent.policy import make_policy
+from evaltool.frame_cache import FrameCache
+from evaltool.runs.allocator import keep_freed_memory
+from evaltool.runs.runner import Scenes, episode_row, run_one, seed_episode
+from evaltool.runs.speed import SpeedConfig
+from evaltool.scoring import ScoreOptions, score
+from evaltool.sim.presets import get_preset
+
 
 @dataclass(frozen=True)
 class RunWork:
-    """What a worker needs to run episodes of one run: its config, datasets root and preset name."""
+    """What a worker needs to run episodes of one run: its config (with the session's speed settings),
+    datasets root and preset name."""
 
     config: Any  # RunConfig (record disabled)
     root: str
@@ -46,47 +55,44 @@ class EpisodeDone:
 
 
 class Worker:
-    """Per-process state: policies by run, scenes by (root, preset); built lazily, kept across units."""
+    """Per-process state: policies by run, scenes by (root, preset); built lazily, kept across units.
+    One of ``workers`` processes on this machine: it casts rays on its share of the cores and keeps
+    every scene's frames in one cache, by the session's speed settings (the same in every run's config)."""
 
-    def __init__(self, runs: dict[str, RunWork]):
+    def __init__(self, runs: dict[str, RunWork], workers: int = 1):
         self.runs = runs
+        speed = next((w.config.speed for w in runs.values()), SpeedConfig())
+        keep_freed_memory(speed.malloc_tuning)
+        self.frame_cache = FrameCache(speed.frame_cache_bytes)
+        self.threads = speed.threads_for(workers)
         self._policies: dict[str, Any] = {}
-        self._scenes: dict[tuple[str, str], Any] = {}
+        self._scenes: dict[tuple[str, str], Scenes] = {}
 
     def _policy(self, key: str):
-        from evaltool.agent.policy import make_policy
-
         if key not in self._policies:
             cfg = self.runs[key].config
             self._policies[key] = make_policy(cfg.policy, cfg.policy_mapping())
         return self._policies[key]
 
-    def _scene_cache(self, work: RunWork):
-        from evaltool.runs.runner import _Scenes
-        from evaltool.sim.presets import get_preset
-
+    def _scene_cache(self, work: RunWork) -> Scenes:
         k = (work.root, work.preset)
         if k not in self._scenes:
-            self._scenes[k] = _Scenes(Path(work.root), get_preset(work.preset))
+            self._scenes[k] = Scenes(Path(work.root), get_preset(work.preset), cache=self.frame_cache, threads=self.threads)
         return self._scenes[k]
 
     def run_unit(self, unit: Unit):
         """Yield an :class:`EpisodeDone` per item of ``unit``, as each finishes."""
-        from evaltool.frame_cache import frame_cache
-        from evaltool.runs.runner import _row, _run_one, seed_episode
-        from evaltool.scoring import ScoreOptions, score
-
         for key, episode in unit.items:
             work = self.runs[key]
             cfg = work.config
             policy = self._policy(key)
             seed_episode(cfg, episode.episode_id)
-            cast0, cached0 = frame_cache().kind_counts()
-            traj, outcome, error, secs = _run_one(policy, episode, self._scene_cache(work), cfg, None, {})
-            cast1, cached1 = frame_cache().kind_counts()
+            cast0, cached0 = self.frame_cache.kind_counts()
+            traj, outcome, error, secs = run_one(policy, episode, self._scene_cache(work), cfg, None, {})
+            cast1, cached1 = self.frame_cache.kind_counts()
             frames = (cast1 - cast0, cached1 - cached0)
             options = ScoreOptions(distance=f"geodesic:{work.root}", success_distance=cfg.success_distance, n_boot=0)
-            row = _row(episode, traj, outcome, error, secs, lambda e, t, o=options: score(e, t, o))
+            row = episode_row(episode, traj, outcome, error, secs, lambda e, t, o=options: score(e, t, o))
             yield EpisodeDone(key, str(episode.episode_id), traj, row, frames)
 
 
@@ -95,17 +101,17 @@ _WORKER: Worker | None = None
 _WORKER_ID: str | None = None
 
 
-def worker_for(session: str, runs: dict[str, RunWork]) -> Worker:
-    """This process's worker for ``session`` (a new one when the session changes)."""
+def worker_for(session: str, runs: dict[str, RunWork], workers: int = 1) -> Worker:
+    """This process's worker for ``session`` (a new one when the session changes), one of ``workers``."""
     global _WORKER, _WORKER_ID
     if _WORKER is None or _WORKER_ID != session:
-        _WORKER, _WORKER_ID = Worker(runs), session
+        _WORKER, _WORKER_ID = Worker(runs, workers), session
     return _WORKER
 
 
-def run_unit_list(session: str, runs: dict[str, RunWork], unit: Unit) -> list[EpisodeDone]:
-    """A whole unit's results (what a Ray task returns)."""
-    return list(worker_for(session, runs).run_unit(unit))
+def run_unit_list(session: str, runs: dict[str, RunWork], unit: Unit, workers: int = 1) -> list[EpisodeDone]:
+    """A whole unit's results (what a Ray task returns), in one of ``workers`` processes on its machine."""
+    return list(worker_for(session, runs, workers).run_unit(unit))
 
 
 def make_units(pending: list[tuple[str, Any]], jobs: int) -> list[Unit]:

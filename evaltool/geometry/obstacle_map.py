@@ -257,10 +257,10 @@ class ObstacleMap:
         """Integrate one depth frame taken by a camera at ``T_world_camera`` (Habitat frame).
 
         ``agent_plane`` (2,), when given, is appended to the trajectory and its footprint marked free.
-        ``frame_key``: what the depth is a function of (the simulator's key of a noiseless sparse frame,
-        whose ``T_world_camera`` is in it): the frame's points and polygon then come from the process's
-        frame cache when a map with these settings took this frame at this floor height before
-        (:mod:`evaltool.frame_cache`; the same values).
+        ``frame_key``: what the depth is a function of (the simulator's
+        :class:`~evaltool.frame_cache.FrameKey` of a noiseless sparse frame, whose ``T_world_camera``
+        is in it): the frame's points and polygon then come from the key's cache when a map with these
+        settings took this frame at this floor height before (the same values).
         """
         cfg = self.config
         d = check_depth(depth, intrinsics)
@@ -279,12 +279,10 @@ class ObstacleMap:
         if frame_key is None:
             fp = product()
         else:
-            from evaltool.frame_cache import frame_cache
-
-            key = ("map frame", frame_key, float(floor_height), float(cfg.min_depth), float(cfg.max_depth),
+            key = ("map frame", frame_key.key, float(floor_height), float(cfg.min_depth), float(cfg.max_depth),
                    float(cfg.z_min), float(cfg.z_max), cfg.stride_for(intrinsics), float(cfg.ray_angle_step_deg),
                    float(cfg.rotation_tolerance))
-            fp = frame_cache().get(key, product, kind="map frame")
+            fp = frame_key.cache.get(key, product, kind="map frame")
         poly, obst = fp.polygon, fp.obstacles
         # the extent of what this frame adds (per-axis minima and maxima of 1-D columns)
         extent = [cam[None]]

@@ -9,9 +9,9 @@ and within the noise of another (12 rule-based episodes), for 3 MB more peak RSS
 (docs/performance.md). Raising both thresholds keeps that memory in the process for reuse;
 allocation never changes a result.
 
-:func:`keep_freed_memory` applies it in the process it runs in (``run_benchmark``, ``evaltool
-ablate`` and each worker process call it); ``$EVALTOOL_MALLOC_TUNING=0`` keeps glibc's defaults.
-Other C libraries (macOS, musl) are left as they are.
+:func:`keep_freed_memory` applies it in the process it runs in (a run session, ``evaltool ablate``'s
+and each worker process call it); ``speed.malloc_tuning: false`` (or ``$EVALTOOL_MALLOC_TUNING=0``,
+:mod:`evaltool.runs.speed`) keeps glibc's defaults. Other C libraries (macOS, musl) are left as they are.
 """
 
 from __future__ import annotations
@@ -19,10 +19,6 @@ from __future__ import annotations
 import ctypes
 import os
 
-from evaltool.errors import ConfigError
-
-#: environment variable: ``0`` keeps glibc's allocator defaults, ``1`` (or unset) tunes it
-ENV = "EVALTOOL_MALLOC_TUNING"
 #: glibc's ``mallopt`` parameters (malloc.h)
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 #: blocks below this come from the heap (glibc's own dynamic threshold caps at 32 MiB on 64-bit)
@@ -40,20 +36,10 @@ def _glibc() -> bool:
         return False
 
 
-def tuning_enabled() -> bool:
-    """Whether :data:`ENV` asks for the tuning (unset, ``1``: yes; ``0``: no; anything else is an error)."""
-    raw = os.environ.get(ENV, "").strip()
-    if raw in ("", "1"):
-        return True
-    if raw == "0":
-        return False
-    raise ConfigError(f"${ENV} = {raw!r}: expected 1 (tune glibc's allocator, the default) or 0 (its defaults)")
-
-
-def keep_freed_memory() -> bool:
-    """Raise glibc's mmap and trim thresholds in this process (once); True when they are raised."""
+def keep_freed_memory(enabled: bool = True) -> bool:
+    """Raise glibc's mmap and trim thresholds in this process (once) when ``enabled``; True when they are raised."""
     global _applied
-    if not tuning_enabled():
+    if not enabled:
         return False
     if _applied is None:
         _applied = False

@@ -13,6 +13,7 @@ from typing import Any
 
 from evaltool.agent.configs import build_dataclass
 from evaltool.errors import ConfigError
+from evaltool.runs.speed import SpeedConfig
 
 
 @dataclass(frozen=True)
@@ -99,10 +100,9 @@ class RunConfig:
             ``scene_datasets`` folder or its ``mp3d/`` folder); see docs/real-scenes.md.
         episodes_dir: real benchmarks only: the folder holding ``<split>/<split>.json.gz`` and its gt
             file; ``None``: the shared data's ``r2r_ce`` / ``rxr_ce``.
-        sparse_frames: render only the depth pixels a policy reads between decisions
-            (``Policy.frame_stride``; SparseNav: its map's depth stride, 2 on RxR-CE's camera) and
-            whole frames where it needs them; the results are the same as with ``false`` (every
-            frame whole), which only costs more rendering. Off while recording episode logs.
+        speed: how fast the run goes, never what it gives (sparse frames, the frame cache, casting
+            threads, allocator tuning: :class:`~evaltool.runs.speed.SpeedConfig`); not part of the
+            config hash, and overridden by the environment variables :mod:`evaltool.runs.speed` names.
     """
 
     benchmark: str = "gen-r2r"
@@ -125,11 +125,11 @@ class RunConfig:
     bootstrap: int = 1000
     scenes_dir: str | None = None
     episodes_dir: str | None = None
-    sparse_frames: bool = True
+    speed: SpeedConfig = field(default_factory=SpeedConfig)
 
     def __post_init__(self):
-        if not isinstance(self.sparse_frames, bool):
-            raise ConfigError(f"sparse_frames = {self.sparse_frames!r}: expected true or false")
+        if not isinstance(self.speed, SpeedConfig):
+            raise ConfigError(f"speed = {self.speed!r}: expected a mapping of speed settings")
         if self.limit is not None and self.limit < 1:
             raise ConfigError(f"limit = {self.limit}: expected >= 1 episodes")
         if self.max_steps is not None and self.max_steps < 1:

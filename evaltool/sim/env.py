@@ -325,8 +325,10 @@ class SimEnv:
         if self._rng is not None:  # the full frame's draws (per pixel of the whole image), kept for it
             before = copy.deepcopy(self._rng)
             depth = self.noise.apply(depth, self._rng)
-        else:  # noiseless: the depth is a function of the render's key (the map's frame cache reads it)
-            extra["frame_key"] = self.renderer.frame_key(d_intr, T, k, r0, p.min_depth, p.max_depth)
+        else:  # noiseless: the depth is a function of the render's key (the map keeps its products by it)
+            key = self.renderer.cached_key(d_intr, T, k, r0, p.min_depth, p.max_depth)
+            if key is not None:
+                extra["frame_key"] = key
         obs = self._observation(depth, T, None, None, extra)
         self._last = (self._pose_key(), obs, before)
         return obs

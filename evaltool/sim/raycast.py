@@ -3,44 +3,13 @@
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 import types
 
 import numpy as np
 
-from evaltool.errors import ConfigError
 from evaltool.scenes.scene import Scene
 from evaltool.sim.meshcheck import check_scene
-
-#: environment variable: threads per ``cast_rays`` call (0 or unset: open3d's default, every core;
-#: a pool's workers default to their share of the cores, :func:`default_threads`); ``1`` keeps each
-#: process on one core (docs/performance.md)
-THREADS_ENV = "EVALTOOL_CAST_THREADS"
-
-
-def default_threads(env: dict, workers: int) -> None:
-    """In a worker process of a pool of ``workers`` on this machine: open3d's casting threads become
-    the worker's share of the cores (``cores // workers``, at least 1) unless :data:`THREADS_ENV` says
-    otherwise. With every worker casting on every core the workers only contend (docs/performance.md);
-    the frames are the same either way."""
-    if not env.get(THREADS_ENV, "").strip():
-        env[THREADS_ENV] = str(max(1, (os.cpu_count() or 1) // max(1, workers)))
-
-
-def cast_threads() -> int:
-    """The ``nthreads`` of every ``cast_rays`` call, from :data:`THREADS_ENV` (0: open3d's default)."""
-    raw = os.environ.get(THREADS_ENV, "").strip()
-    if not raw:
-        return 0
-    try:
-        n = int(raw)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise ConfigError(f"${THREADS_ENV} = {raw!r}: expected a thread count >= 0 (0: every core)")
-    return n
-
 
 #: open3d's plotly viewer: ``import open3d`` imports it, and with it dash, plotly and flask
 PLOTLY_VIEWER = "open3d.visualization.draw_plotly"
@@ -92,13 +61,15 @@ def import_open3d() -> types.ModuleType:
 
 
 class RayCaster:
-    """All triangles of a scene in one open3d ``RaycastingScene`` (geometry 0; primitive id = face index)."""
+    """All triangles of a scene in one open3d ``RaycastingScene`` (geometry 0; primitive id = face index);
+    ``threads``: the ``nthreads`` of every ``cast_rays`` call (0: open3d's default, every core; the
+    frames are the same either way, ``speed.cast_threads`` in :mod:`evaltool.runs.speed`)."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, threads: int = 0):
         o3d = import_open3d()
         check_scene(scene)
         self._o3d = o3d
-        self.threads = cast_threads()
+        self.threads = int(threads)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor(np.ascontiguousarray(scene.vertices, dtype=np.float32)),

@@ -16,7 +16,7 @@ import numpy as np
 
 from evaltool.data.observation import CameraIntrinsics
 from evaltool.errors import ConfigError
-from evaltool.frame_cache import frame_cache, new_owner
+from evaltool.frame_cache import FrameCache, FrameKey
 from evaltool.scenes.scene import NO_OBJECT, Scene
 from evaltool.sim.raycast import RayCaster
 
@@ -91,11 +91,15 @@ class _RayBuffer:
 
 
 class Renderer:
-    """Renders a :class:`~evaltool.scenes.scene.Scene` from OpenCV-convention camera poses."""
+    """Renders a :class:`~evaltool.scenes.scene.Scene` from OpenCV-convention camera poses.
 
-    def __init__(self, scene: Scene):
+    ``cache``: where depth-only frames are kept and found again (:mod:`evaltool.frame_cache`; ``None``:
+    every frame is cast); ``threads``: the ray caster's threads per cast (0: every core).
+    """
+
+    def __init__(self, scene: Scene, *, cache: FrameCache | None = None, threads: int = 0):
         self.scene = scene
-        self.caster = RayCaster(scene)
+        self.caster = RayCaster(scene, threads)
         ids = np.asarray(scene.face_object_ids, dtype=np.int32)
         # one extra slot at the end: the primitive id of a miss (INVALID_ID) is clamped onto it
         self._face_ids = np.append(ids, np.int32(NO_OBJECT))
@@ -105,7 +109,8 @@ class Renderer:
             colors[np.append(ids == oid, False)] = color
         self._face_colors = colors
         self._ray_buffers: dict = {}
-        self._owner = new_owner()
+        self.cache = cache
+        self._owner = None if cache is None else cache.new_owner()
         self._boxes = None
         self._vertex_colors = None
         if scene.vertex_colors is not None:
@@ -178,18 +183,18 @@ class Renderer:
         the strided rows from that one down: ``[row_start * stride::stride, ::stride]``. Without
         ``with_ids`` the instance ids are ``None`` (a sparse frame's depth is all its reader uses).
 
-        Depth alone (neither ids nor RGB) comes from the process's frame cache
+        Depth alone (neither ids nor RGB) comes from the renderer's frame cache
         (:mod:`evaltool.frame_cache`) when this renderer cast the same frame before: the same
         values, in a read-only array.
         """
-        if not (with_ids or with_rgb):
+        if not (with_ids or with_rgb) and self.cache is not None:
             T = np.asarray(T_world_camera, dtype=np.float64)
 
             def cast() -> np.ndarray:
                 return self._depth(self.caster.cast(self.rays(intrinsics, T, stride, row_start)), min_depth, max_depth)
 
             key = self.frame_key(intrinsics, T, stride, row_start, min_depth, max_depth)
-            return frame_cache().get(key, cast), None, None
+            return self.cache.get(key, cast), None, None
         rays = self.rays(intrinsics, T_world_camera, stride, row_start)
         ans = self.caster.cast(rays)
         depth = self._depth(ans, min_depth, max_depth)
@@ -205,6 +210,11 @@ class Renderer:
         with the same key give the same depth, bit for bit (:mod:`evaltool.frame_cache`)."""
         T = np.asarray(T_world_camera, dtype=np.float64)
         return (self._owner, intrinsics, int(stride), int(row_start), float(min_depth), float(max_depth), T.tobytes())
+
+    def cached_key(self, *args, **kwargs) -> FrameKey | None:
+        """:meth:`frame_key` (same arguments) with this renderer's cache, for the frame's readers to keep
+        what they make of it there; ``None`` without a cache."""
+        return None if self.cache is None else FrameKey(self.frame_key(*args, **kwargs), self.cache)
 
     @staticmethod
     def _depth(ans: dict, min_depth: float, max_depth: float) -> np.ndarray:

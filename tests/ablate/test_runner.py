@@ -255,17 +255,21 @@ rows:
 
 def test_rows_are_the_same_with_and_without_the_frame_cache(two_bench, tmp_path, monkeypatch):
     """An episode's rows run one after the other in one worker, so the second casts from the first's
-    frames wherever their poses agree; the rows equal those of a session without the cache."""
-    from evaltool import frame_cache as fc
+    frames wherever their poses agree; the rows equal those of a session without the cache (by the
+    speed config or by its environment override), and so does the config hash of every run."""
+    from evaltool.runs.speed import CACHE_ENV, SpeedConfig
 
     table = write_table(tmp_path / "shared.yaml", SHARED_POSES)
-    monkeypatch.setenv(fc.SIZE_ENV, "0")
-    fc.reset_frame_cache()
-    off = run_ablations([table], _options(two_bench, tmp_path / "off"))
-    monkeypatch.delenv(fc.SIZE_ENV)
-    fc.reset_frame_cache()
+    monkeypatch.delenv(CACHE_ENV, raising=False)
+    off = run_ablations([table], _options(two_bench, tmp_path / "off", speed=SpeedConfig(frame_cache_mb=0)))
+    monkeypatch.setenv(CACHE_ENV, "0")
+    env_off = run_ablations([table], _options(two_bench, tmp_path / "env-off"))
+    monkeypatch.delenv(CACHE_ENV)
     on = run_ablations([table], _options(two_bench, tmp_path / "on"))  # jobs 1: in this process
-    fc.reset_frame_cache()
+    assert env_off.frames_cached == 0 and env_off.frames_cast == off.frames_cast
+    assert sorted(on.runs) == sorted(off.runs) == sorted(env_off.runs)  # the same config hashes
+    manifest = json.loads((next(iter(off.runs.values())).out / "manifest.json").read_text())
+    assert manifest["config"]["speed"]["frame_cache_mb"] == 0  # the settings the run went by
     assert on.episodes_run == off.episodes_run == 12
     # the same frames, some of them from the cache; the session says how many
     assert off.frames_cached == 0 and on.frames_cached > 0 and on.frames_cast > 0

@@ -2,32 +2,17 @@ import ctypes
 
 import pytest
 
-from evaltool.errors import ConfigError
 from evaltool.runs import allocator
 
 
-def test_the_switch_reads_1_0_or_unset_and_refuses_anything_else(monkeypatch):
-    monkeypatch.delenv(allocator.ENV, raising=False)
-    assert allocator.tuning_enabled()
-    for raw, want in (("1", True), (" 0 ", False), ("", True)):
-        monkeypatch.setenv(allocator.ENV, raw)
-        assert allocator.tuning_enabled() is want
-    for bad in ("yes", "2", "off"):
-        monkeypatch.setenv(allocator.ENV, bad)
-        with pytest.raises(ConfigError, match=f"EVALTOOL_MALLOC_TUNING = '{bad}'"):
-            allocator.keep_freed_memory()
-
-
 def test_off_leaves_the_allocator_alone(monkeypatch):
-    monkeypatch.setenv(allocator.ENV, "0")
     monkeypatch.setattr(allocator, "_applied", None)
-    assert allocator.keep_freed_memory() is False
+    assert allocator.keep_freed_memory(False) is False
     assert allocator._applied is None  # never called mallopt
 
 
 @pytest.mark.skipif(not allocator._glibc(), reason="glibc's mallopt only")
 def test_on_glibc_the_thresholds_are_raised_once(monkeypatch):
-    monkeypatch.delenv(allocator.ENV, raising=False)
     monkeypatch.setattr(allocator, "_applied", None)
     calls = []
     real = ctypes.CDLL(None).mallopt

@@ -12,6 +12,7 @@ from evaltool.cli.main import main
 from evaltool.errors import SimulationError
 from evaltool.runs.config import RecordConfig, RunConfig
 from evaltool.runs.runner import run_benchmark
+from evaltool.runs.speed import SpeedConfig
 
 METRICS = ("sr", "spl", "ne", "osr", "ndtw", "cls", "pl", "steps")
 
@@ -209,7 +210,7 @@ def test_sparse_frames_give_the_same_run_as_whole_frames(tiny_bench, tmp_path, m
     a = run_benchmark(_config(tiny_bench, tmp_path / "sparse", policy="sparsenav", policy_config=SEMANTIC, limit=2))
     assert sum(partial) >= 3  # frames of the asked objects only were read
     b = run_benchmark(_config(tiny_bench, tmp_path / "whole", policy="sparsenav", policy_config=SEMANTIC, limit=2,
-                              sparse_frames=False))
+                              speed=SpeedConfig(sparse_frames=False)))
     assert (a.out_dir / "predictions.json").read_bytes() == (b.out_dir / "predictions.json").read_bytes()
 
     def timeless(x):  # wall times aside
@@ -224,11 +225,4 @@ def test_sparse_frames_give_the_same_run_as_whole_frames(tiny_bench, tmp_path, m
     assert ra == rb and sum(r["perception"]["segmentation_calls"] for r in ra) > 0  # grounding saw whole frames
     ma, mb = (json.loads((r.out_dir / "manifest.json").read_text()) for r in (a, b))
     assert ma["config_hash"] == mb["config_hash"]  # sparse_frames changes no result: not part of the identity
-
-
-@pytest.mark.parametrize("bad", ["yes", 1, None])
-def test_sparse_frames_must_be_a_bool(bad):
-    from evaltool.errors import ConfigError
-
-    with pytest.raises(ConfigError, match="sparse_frames"):
-        RunConfig(sparse_frames=bad)
+    assert ma["config"]["speed"]["sparse_frames"] is True and mb["config"]["speed"]["sparse_frames"] is False

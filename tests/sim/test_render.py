@@ -199,41 +199,13 @@ def test_a_strided_render_is_the_full_frame_at_those_pixels_bit_for_bit():
                 r.render(intr, T, 0.0, max_depth, with_rgb=False, stride=2, row_start=intr.height)
 
 
-def test_cast_threads_come_from_the_environment_and_do_not_change_the_frame(big_room, monkeypatch):
-    from evaltool.sim.raycast import THREADS_ENV, cast_threads
-
+def test_cast_threads_are_given_and_do_not_change_the_frame(big_room):
     T = camera_pose_habitat([0.3, 1.2, -0.4], 0.7, pitch=0.2)
-    monkeypatch.delenv(THREADS_ENV, raising=False)
-    assert cast_threads() == 0
+    assert big_room.caster.threads == 0  # open3d's default: every core
     depth, ids, _ = big_room.render(INTR, T, 0.0, 10.0, with_rgb=False)
     depth, ids = depth.copy(), ids.copy()
-    monkeypatch.setenv(THREADS_ENV, "1")
-    one = Renderer(big_room.scene)
+    one = Renderer(big_room.scene, threads=1)
     assert one.caster.threads == 1
     d1, ids1, _ = one.render(INTR, T, 0.0, 10.0, with_rgb=False)
     np.testing.assert_array_equal(d1, depth)
     np.testing.assert_array_equal(ids1, ids)
-    for bad in ("two", "-1", "1.5"):
-        monkeypatch.setenv(THREADS_ENV, bad)
-        with pytest.raises(ConfigError, match=f"EVALTOOL_CAST_THREADS = '{bad}'"):
-            Renderer(big_room.scene)
-
-
-def test_a_pool_worker_casts_on_its_share_of_the_cores_unless_told(monkeypatch):
-    import os
-
-    from evaltool.sim.raycast import THREADS_ENV, default_threads
-
-    monkeypatch.setattr(os, "cpu_count", lambda: 8)
-    env: dict = {}
-    default_threads(env, 2)
-    assert env[THREADS_ENV] == "4"
-    env = {}
-    default_threads(env, 16)  # more workers than cores: one thread each, never 0 (0 means every core)
-    assert env[THREADS_ENV] == "1"
-    env = {THREADS_ENV: "3"}
-    default_threads(env, 2)  # the user's setting wins
-    assert env[THREADS_ENV] == "3"
-    env = {THREADS_ENV: " "}
-    default_threads(env, 4)
-    assert env[THREADS_ENV] == "2"
