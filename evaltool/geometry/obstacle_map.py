@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -19,48 +18,21 @@ import numpy as np
 from evaltool.data.observation import CameraIntrinsics, Observation
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import GeometryError
+from evaltool.geometry.cell_window import Box, NavComponents, inner, mark_flat
 from evaltool.geometry.config import MapConfig
+from evaltool.geometry.frame_product import frame_product
 from evaltool.geometry.grid import GridFrame
-from evaltool.geometry.projection import (
-    DepthCounts,
-    camera_plane_forward,
-    check_depth,
-    check_pose,
-    classify_depth,
-    frame_free_space,
-)
+from evaltool.geometry.projection import DepthCounts, check_depth, check_pose
+
+__all__ = ["LAYERS", "NavComponents", "ObstacleMap", "UpdateStats", "disk", "ellipse"]
 
 
-@dataclass(frozen=True)
-class FrameProduct:
-    """What a frame gives the map before the map's own state enters: its obstacle points, the
-    free-space polygon of its rays (``None``: none) and the counts of :class:`UpdateStats` (read-only
-    arrays; ``nbytes`` for :mod:`evaltool.frame_cache`)."""
-
-    obstacles: np.ndarray
-    polygon: np.ndarray | None
-    pixels: DepthCounts
-    obstacle_points: int
-    floor_points: int
-    overhead_points: int
-    below_floor_points: int
-
-    def __post_init__(self):
-        for a in (self.obstacles, self.polygon):
-            if a is not None:
-                a.setflags(write=False)
-
-    @property
-    def nbytes(self) -> int:
-        """The memory the product keeps: its arrays' (the whole array a view is of) and a little more."""
-        return _held_bytes(self.obstacles) + (0 if self.polygon is None else _held_bytes(self.polygon)) + 256
-
-
-def _held_bytes(a: np.ndarray) -> int:
-    """The bytes an array keeps alive: its own, or those of the array it is a view of."""
-    while isinstance(a.base, np.ndarray):
-        a = a.base
-    return int(a.nbytes)
+def _corners(obst: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The per-axis minima and maxima (each (2,)) of (N, 2) points, from 1-D columns; ``None`` for none."""
+    if not len(obst):
+        return None
+    ox, oy = obst[:, 0], obst[:, 1]
+    return np.array([ox.min(), oy.min()]), np.array([ox.max(), oy.max()])
 
 
 def ellipse(size: int) -> np.ndarray:
@@ -95,107 +67,12 @@ class UpdateStats:
     grew: bool
 
 
-class _Box(NamedTuple):
-    """A half-open cell window ``[r0, r1) x [c0, c1)``; empty when ``r0 >= r1`` or ``c0 >= c1``."""
-
-    r0: int
-    r1: int
-    c0: int
-    c1: int
-
-    @classmethod
-    def empty(cls) -> _Box:
-        return cls(0, 0, 0, 0)
-
-    @classmethod
-    def around_pixels(cls, pts: np.ndarray, scale: int, shape) -> _Box:
-        """The window (clipped to ``shape``) holding (N, 2) fixed-point ``(x, y)`` pixel coordinates
-        (``scale`` units per pixel), with a margin of two cells."""
-        lo = np.floor_divide(pts.min(axis=0), scale)
-        hi = np.floor_divide(pts.max(axis=0), scale)
-        return cls(int(lo[1]) - 2, int(hi[1]) + 3, int(lo[0]) - 2, int(hi[0]) + 3).clip(shape)
-
-    @property
-    def is_empty(self) -> bool:
-        return self.r0 >= self.r1 or self.c0 >= self.c1
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.r1 - self.r0, self.c1 - self.c0
-
-    @property
-    def slices(self) -> tuple[slice, slice]:
-        return slice(self.r0, self.r1), slice(self.c0, self.c1)
-
-    def union(self, other: _Box | None) -> _Box:
-        if other is None or other.is_empty:
-            return self
-        if self.is_empty:
-            return other
-        return _Box(min(self.r0, other.r0), max(self.r1, other.r1), min(self.c0, other.c0), max(self.c1, other.c1))
-
-    def grow(self, k: int, shape) -> _Box:
-        """This window widened by ``k`` cells on every side, clipped to ``shape``."""
-        if self.is_empty:
-            return self
-        return _Box(self.r0 - k, self.r1 + k, self.c0 - k, self.c1 + k).clip(shape)
-
-    def clip(self, shape) -> _Box:
-        return _Box(max(self.r0, 0), min(self.r1, shape[0]), max(self.c0, 0), min(self.c1, shape[1]))
-
-
 LAYERS = ("obstacles", "inflated", "explored", "free", "navigable", "unknown")
-
-
-def _inner(win: _Box, src: _Box) -> tuple[slice, slice]:
-    """The slices of ``win`` inside an array covering ``src`` (``win`` lies inside ``src``)."""
-    return slice(win.r0 - src.r0, win.r1 - src.r0), slice(win.c0 - src.c0, win.c1 - src.c0)
-
-
-@dataclass(frozen=True)
-class NavComponents:
-    """The 8-connected components of a map version's navigable cells, labelled inside ``box``.
-
-    Attributes:
-        version: the map version they belong to.
-        box: the window labelled (``labels`` covers it; every cell outside is impassable).
-        labels: (box rows, box cols) int32 labels, 0 = impassable.
-        shape: the map's shape.
-    """
-
-    version: int
-    box: _Box
-    labels: np.ndarray
-    shape: tuple[int, int]
-
-    def label(self, cell) -> int:
-        """The component of ``(row, col)``; 0 for an impassable cell or one off the grid."""
-        r, c = int(cell[0]) - self.box.r0, int(cell[1]) - self.box.c0
-        if 0 <= r < self.labels.shape[0] and 0 <= c < self.labels.shape[1]:
-            return int(self.labels[r, c])
-        return 0
-
-    def reachable_from(self, cell) -> np.ndarray:
-        """(H, W) bool mask of the component of ``cell`` (all False when it is impassable)."""
-        out = np.zeros(self.shape, dtype=bool)
-        lab = self.label(cell)
-        if lab:
-            out[self.box.slices] = self.labels == lab
-        return out
 
 
 def _layer(name: str, doc: str) -> property:
     """A read-only derived layer of :class:`ObstacleMap` (recomputed once per map version)."""
     return property(lambda self: self._derived(name), doc=doc)
-
-
-def _mark_flat(grid: np.ndarray, flat: np.ndarray) -> None:
-    """Set the cells at C-order flat indices ``flat`` to 1: through a 1-D view of a C-contiguous grid
-    (a third of ``np.put``'s time here, the same cells), else with ``np.put``."""
-    if grid.flags.c_contiguous:
-        grid.reshape(-1)[flat] = 1
-    else:
-        np.put(grid, flat, 1)
 
 
 class ObstacleMap:
@@ -216,9 +93,9 @@ class ObstacleMap:
         self._layers: dict[str, np.ndarray] = {}
         # incremental upkeep: the map version the dirty windows lead to (-1: recompute everything)
         self._pending_version = -1
-        self._dirty_hits = _Box.empty()
-        self._dirty_explored = _Box.empty()
-        self._explored_box: _Box | None = None
+        self._dirty_hits = Box.empty()
+        self._dirty_explored = Box.empty()
+        self._explored_box: Box | None = None
         self._box_version = -1
         self._components: NavComponents | None = None
 
@@ -268,70 +145,82 @@ class ObstacleMap:
         if not np.isfinite(floor_height):
             raise GeometryError(f"floor height {floor_height} is not finite")
         cam = habitat_to_plane(T[:3, 3])
-
-        def product() -> FrameProduct:
-            fp = classify_depth(d, intrinsics, T, cfg.min_depth, cfg.max_depth, floor_height, cfg.z_min, cfg.z_max,
-                                cfg.stride_for(intrinsics))
-            poly = frame_free_space(cam, camera_plane_forward(T), fp, np.deg2rad(cfg.ray_angle_step_deg))
-            return FrameProduct(fp.obstacles, poly, fp.counts, fp.obstacle_count, fp.floor_count, fp.overhead,
-                                fp.below_floor)
-
-        if frame_key is None:
-            fp = product()
-        else:
-            key = ("map frame", frame_key.key, float(floor_height), float(cfg.min_depth), float(cfg.max_depth),
-                   float(cfg.z_min), float(cfg.z_max), cfg.stride_for(intrinsics), float(cfg.ray_angle_step_deg),
-                   float(cfg.rotation_tolerance))
-            fp = frame_key.cache.get(key, product, kind="map frame")
+        fp = frame_product(d, intrinsics, T, cam, floor_height, cfg, frame_key)
         poly, obst = fp.polygon, fp.obstacles
-        # the extent of what this frame adds (per-axis minima and maxima of 1-D columns)
+        corners = _corners(obst)
+        if agent_plane is not None:
+            agent_plane = np.asarray(agent_plane, dtype=float).reshape(2)
+        tracked = self.version in (self._cache_version, self._pending_version)
+        grew = self._grow_for(cam, corners, poly, agent_plane)
+        self.floor_height = float(floor_height)
+        touched = self._carve(poly).union(self._mark_agent(agent_plane))
+        hit_box = self._mark_hits(obst, corners)
+        self.version += 1
+        self._track(tracked, grew, hit_box, touched)
+        return UpdateStats(
+            pixels=fp.pixels, obstacle_points=fp.obstacle_points, floor_points=fp.floor_points,
+            overhead_points=fp.overhead_points, below_floor_points=fp.below_floor_points,
+            free_carved=poly is not None, grew=grew,
+        )
+
+    def _grow_for(self, cam: np.ndarray, corners, poly, agent_plane) -> bool:
+        """Grow the grid to hold what a frame adds: the camera, its points' extent (``corners``), its
+        free-space polygon and the agent's footprint; whether it grew."""
         extent = [cam[None]]
-        if len(obst):
-            ox, oy = obst[:, 0], obst[:, 1]
-            obst_lo, obst_hi = np.array([ox.min(), oy.min()]), np.array([ox.max(), oy.max()])
-            extent += [obst_lo[None], obst_hi[None]]
+        if corners is not None:
+            extent += [corners[0][None], corners[1][None]]
         if poly is not None:
             extent.append(poly)
         if agent_plane is not None:
-            agent_plane = np.asarray(agent_plane, dtype=float).reshape(2)
-            extent.append(agent_plane[None] + np.array([[-1.0, -1.0], [1.0, 1.0]]) * cfg.agent_radius)
+            extent.append(agent_plane[None] + np.array([[-1.0, -1.0], [1.0, 1.0]]) * self.config.agent_radius)
         box = np.vstack(extent)
-        tracked = self.version in (self._cache_version, self._pending_version)
-        grew = self.ensure_contains(box.min(axis=0), box.max(axis=0))
-        self.floor_height = float(floor_height)
+        return self.ensure_contains(box.min(axis=0), box.max(axis=0))
 
-        # free space is drawn in a window around what this frame carves (the whole polygon lies
-        # inside the grid after ensure_contains, so the window changes no pixel of the raster)
-        touched = _Box.empty()
-        if poly is not None:
-            pts = np.round(self._to_pixel_coords(poly) * 16).astype(np.int32)
-            win = _Box.around_pixels(pts, 16, self.frame.shape)
-            sub = np.zeros(win.shape, dtype=np.uint8)
-            cv2.fillPoly(sub, [pts - np.array([win.c0 * 16, win.r0 * 16], dtype=np.int32)], 1,
-                         lineType=cv2.LINE_8, shift=4)
-            np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
-            touched = touched.union(win)
-        if agent_plane is not None:
-            self._trajectory.append((float(agent_plane[0]), float(agent_plane[1])))
-            c = self.frame.to_cell(agent_plane)
-            radius = max(self.config.inflation_cells, 1)
-            win = _Box(int(c[0]) - radius - 1, int(c[0]) + radius + 2, int(c[1]) - radius - 1,
-                       int(c[1]) + radius + 2).clip(self.frame.shape)
-            if not win.is_empty:
-                sub = np.zeros(win.shape, dtype=np.uint8)
-                cv2.circle(sub, (int(c[1]) - win.c0, int(c[0]) - win.r0), radius, 1, thickness=-1)
-                np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
-                touched = touched.union(win)
-        if len(obst):  # the grid holds every point (ensure_contains above)
-            flat = self.frame.to_flat(obst)
-            _mark_flat(self.hits, flat)
-            _mark_flat(self.explored_raw, flat)
-        # to_cell is monotone per axis, so the cells' window is that of the points' extent
-        hit_box = _Box.empty()
-        if len(obst):  # the two corners' cells, each by to_cell's one-point path
-            (r0, c0), (r1, c1) = self.frame.to_cell(obst_lo).tolist(), self.frame.to_cell(obst_hi).tolist()
-            hit_box = _Box(r0, r1 + 1, c0, c1 + 1)
-        self.version += 1
+    def _carve(self, poly) -> Box:
+        """Mark a frame's free-space polygon explored; the window drawn. The polygon is drawn in a window
+        around it (the whole polygon lies inside the grid after ``ensure_contains``, so the window
+        changes no pixel of the raster)."""
+        if poly is None:
+            return Box.empty()
+        pts = np.round(self._to_pixel_coords(poly) * 16).astype(np.int32)
+        win = Box.around_pixels(pts, 16, self.frame.shape)
+        sub = np.zeros(win.shape, dtype=np.uint8)
+        cv2.fillPoly(sub, [pts - np.array([win.c0 * 16, win.r0 * 16], dtype=np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+        np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
+        return win
+
+    def _mark_agent(self, agent_plane) -> Box:
+        """Append the agent's position to the trajectory and mark its footprint explored; the window drawn."""
+        if agent_plane is None:
+            return Box.empty()
+        self._trajectory.append((float(agent_plane[0]), float(agent_plane[1])))
+        c = self.frame.to_cell(agent_plane)
+        radius = max(self.config.inflation_cells, 1)
+        win = Box(int(c[0]) - radius - 1, int(c[0]) + radius + 2, int(c[1]) - radius - 1,
+                  int(c[1]) + radius + 2).clip(self.frame.shape)
+        if win.is_empty:
+            return Box.empty()
+        sub = np.zeros(win.shape, dtype=np.uint8)
+        cv2.circle(sub, (int(c[1]) - win.c0, int(c[0]) - win.r0), radius, 1, thickness=-1)
+        np.maximum(self.explored_raw[win.slices], sub, out=self.explored_raw[win.slices])
+        return win
+
+    def _mark_hits(self, obst: np.ndarray, corners) -> Box:
+        """Mark a frame's obstacle points in B_t and explored (the grid holds every point after
+        ``ensure_contains``); the cells' window."""
+        if corners is None:
+            return Box.empty()
+        flat = self.frame.to_flat(obst)
+        mark_flat(self.hits, flat)
+        mark_flat(self.explored_raw, flat)
+        # to_cell is monotone per axis, so the cells' window is that of the points' extent: the two
+        # corners' cells, each by to_cell's one-point path
+        (r0, c0), (r1, c1) = self.frame.to_cell(corners[0]).tolist(), self.frame.to_cell(corners[1]).tolist()
+        return Box(r0, r1 + 1, c0, c1 + 1)
+
+    def _track(self, tracked: bool, grew: bool, hit_box: Box, touched: Box) -> None:
+        """After an update: the windows the derived layers must be recomputed in (only those when they
+        were ``tracked`` before it and the grid did not grow; else everything), and the explored box."""
         if tracked and not grew:
             self._dirty_hits = self._dirty_hits.union(hit_box)
             self._dirty_explored = self._dirty_explored.union(touched).union(hit_box)
@@ -341,11 +230,6 @@ class ObstacleMap:
         if self._box_version == self.version - 1 and not grew:
             self._explored_box = self._explored_box.union(touched).union(hit_box)
             self._box_version = self.version
-        return UpdateStats(
-            pixels=fp.pixels, obstacle_points=fp.obstacle_points, floor_points=fp.floor_points,
-            overhead_points=fp.overhead_points, below_floor_points=fp.below_floor_points,
-            free_carved=poly is not None, grew=grew,
-        )
 
     def _to_pixel_coords(self, points_2d) -> np.ndarray:
         """Plane points -> continuous (x=col, y=row) image coordinates with cell centres at integers."""
@@ -428,7 +312,7 @@ class ObstacleMap:
                 self._update_windows()
             else:
                 self._recompute()
-            self._dirty_hits = self._dirty_explored = _Box.empty()
+            self._dirty_hits = self._dirty_explored = Box.empty()
             self._pending_version = -1
             self._cache_version = self.version
         return self._cache[name]
@@ -459,7 +343,7 @@ class ObstacleMap:
             view.setflags(write=False)
             self._cache[k] = view
         self._layers = layers
-        self._combine(_Box(0, self.frame.shape[0], 0, self.frame.shape[1]))
+        self._combine(Box(0, self.frame.shape[0], 0, self.frame.shape[1]))
 
     def _update_windows(self) -> None:
         """The derived layers recomputed only where this version's updates can change them.
@@ -477,17 +361,17 @@ class ObstacleMap:
             w_obst = self._dirty_hits.grow(reach, shape)
             src = w_obst.grow(reach + 1, shape)
             b = self._closed(np.ascontiguousarray(self.hits[src.slices]))
-            self._work["b"][w_obst.slices] = b[_inner(w_obst, src)]
+            self._work["b"][w_obst.slices] = b[inner(w_obst, src)]
             k = cfg.inflation_cells
             w_infl = w_obst.grow(k, shape)
             src = w_infl.grow(k + 1, shape)
             infl = self._inflate(np.ascontiguousarray(self._work["b"][src.slices]))
-            self._work["infl"][w_infl.slices] = infl[_inner(w_infl, src)]
+            self._work["infl"][w_infl.slices] = infl[inner(w_infl, src)]
             win = win.union(w_infl)
         if not win.is_empty:
             self._combine(win)
 
-    def _combine(self, win: _Box) -> None:
+    def _combine(self, win: Box) -> None:
         """The boolean layers inside ``win`` from B''_t, its inflation and the raw explored cells."""
         sl = win.slices
         L = self._layers
@@ -502,15 +386,15 @@ class ObstacleMap:
         L["navigable"][sl] = free & ~infl
         L["unknown"][sl] = ~explored
 
-    def explored_box(self) -> _Box:
+    def explored_box(self) -> Box:
         """The smallest window holding every raw explored cell (every free and navigable cell lies in it)."""
         if self.frame is None:
             raise GeometryError("the map is empty: integrate an observation first")
         if self._box_version != self.version:
             rows = np.flatnonzero(self.explored_raw.any(axis=1))
             cols = np.flatnonzero(self.explored_raw.any(axis=0))
-            self._explored_box = (_Box(int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
-                                  if rows.size else _Box.empty())
+            self._explored_box = (Box(int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
+                                  if rows.size else Box.empty())
             self._box_version = self.version
         return self._explored_box
 

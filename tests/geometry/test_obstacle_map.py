@@ -211,13 +211,13 @@ def test_grid_cells_of_one_point_and_flat_indices_equal_the_general_path():
 
 
 def test_cells_marked_by_flat_index_are_np_puts_on_c_and_fortran_ordered_grids():
-    from evaltool.geometry.obstacle_map import _mark_flat
+    from evaltool.geometry.cell_window import mark_flat
 
     rng = np.random.default_rng(11)
     flat = rng.integers(0, 40 * 30, 300)
     for grid in (np.zeros((40, 30), np.uint8), np.asfortranarray(np.zeros((40, 30), np.uint8))):
         want = grid.copy(order="K")
         np.put(want, flat, 1)
-        _mark_flat(grid, flat)
+        mark_flat(grid, flat)
         np.testing.assert_array_equal(grid, want)
         assert grid.sum() == len(set(flat.tolist()))
