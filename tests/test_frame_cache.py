@@ -8,6 +8,7 @@ from evaltool.data.observation import CameraIntrinsics
 from evaltool.data.pose import camera_pose_habitat
 from evaltool.runs.speed import SpeedConfig
 from evaltool.sim.render import Renderer
+from evaltool.sim.sparse import SparseFrames
 from tests.sim.factories import box, room_parts, scene_from_parts
 
 INTR = CameraIntrinsics.from_hfov(96, 72, 90.0)
@@ -147,8 +148,7 @@ def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_f
     navmap = compute_navigable_map(scene, agent_radius=0.1, agent_height=1.5)
     ep = episode([-1.5, 0.0, 1.5], [1.5, 0.0, -1.5], heading=0.3)
     renderer = Renderer(scene, cache=cache)
-    env = SimEnv(scene, ep, "r2r", navmap=navmap, renderer=renderer, render_rgb=False, frame_stride=2,
-                 frame_ceiling=(1.5, 0.1))
+    env = SimEnv(scene, ep, "r2r", navmap=navmap, renderer=renderer, render_rgb=False, frames=SparseFrames(2, (1.5, 0.1)))
     actions = [Action.LEFT, Action.FORWARD, Action.FORWARD, Action.RIGHT, Action.RIGHT, Action.FORWARD, Action.LEFT]
     frames = _walk(env, actions)
     keys = [f.extras["frame_key"] for f in frames]
@@ -181,8 +181,8 @@ def test_a_noiseless_sparse_frame_carries_its_key_and_the_map_takes_its_points_f
     ObstacleMap(cfg).update(frames[0], floor_height=0.05)
     assert cache.misses == before + 1
 
-    noisy = SimEnv(scene, ep, "r2r", navmap=navmap, renderer=renderer, render_rgb=False, frame_stride=2,
+    noisy = SimEnv(scene, ep, "r2r", navmap=navmap, renderer=renderer, render_rgb=False, frames=SparseFrames(2),
                    noise=DepthNoise(seed=3))
     assert "frame_key" not in noisy.reset().extras
-    uncached = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frame_stride=2)  # a renderer of no cache
+    uncached = SimEnv(scene, ep, "r2r", navmap=navmap, render_rgb=False, frames=SparseFrames(2))  # a renderer of no cache
     assert "frame_key" not in uncached.reset().extras

@@ -51,6 +51,7 @@ from evaltool.sim.env import SimEnv
 from evaltool.sim.presets import get_preset
 from evaltool.sim.render import DepthNoise, Renderer
 from evaltool.sim.scene_cache import SceneCache
+from evaltool.sim.sparse import SparseFrames
 
 __all__ = ["CHECKOUT", "EpisodeReport", "RunResult", "Scenes", "episode_env", "episode_row", "episode_seed",
            "interrupted", "load_split", "run_benchmark", "run_identity", "run_one", "seed_episode", "session_scenes"]
@@ -137,12 +138,9 @@ def episode_env(policy, episode, scenes: Scenes, cfg: RunConfig):
         noise = DepthNoise(**asdict(cfg.depth_noise), seed=episode_seed(cfg.seed, episode.episode_id))
     render_rgb = policy.needs_rgb or (cfg.record.enabled and cfg.record.rgb)
     sparse = not (render_rgb or cfg.record.enabled or not cfg.speed.sparse_frames)
-    stride = policy.frame_stride(scenes.preset) if sparse else 1
-    ceiling = policy.frame_ceiling(scenes.preset) if sparse else None
-    return SimEnv(
-        scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
-        render_rgb=render_rgb, frame_stride=stride, frame_ceiling=ceiling,
-    )
+    frames = SparseFrames(policy.frame_stride(scenes.preset), policy.frame_ceiling(scenes.preset)) if sparse else None
+    return SimEnv(scene, episode, scenes.preset, navmap=navmap, renderer=renderer, noise=noise, max_steps=cfg.max_steps,
+                  render_rgb=render_rgb, frames=frames)
 
 
 def run_one(policy, episode, scenes: Scenes, cfg: RunConfig, folder: RunFolder | None, log_meta: dict[str, str]):

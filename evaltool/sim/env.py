@@ -27,6 +27,7 @@ from evaltool.sim.motion import try_move
 from evaltool.sim.navigable import NavigableMap, compute_navigable_map
 from evaltool.sim.presets import SimPreset, get_preset
 from evaltool.sim.render import DepthNoise, Renderer
+from evaltool.sim.sparse import SparseFrames
 
 #: :meth:`SimEnv.observation_of` renders the whole frame when its window holds more of the image than this
 WHOLE_SHARE = 0.6
@@ -46,18 +47,12 @@ class SimEnv:
         max_steps: overrides the preset's step limit.
         render_rgb: render the RGB image in :meth:`observe` (``False`` leaves ``Observation.rgb``
             ``None`` and saves the shading and, where the cameras differ, a second cast).
-        frame_stride: k > 1 makes :meth:`observe` cast only every k-th depth pixel's ray along both
-            axes (a *sparse frame*: depth 0, i.e. invalid, elsewhere; no instance ids, no RGB), for
-            an agent that reads no more than that between decisions (an obstacle map at depth
-            stride k); :meth:`full_observation` renders the same pose's whole frame when needed.
-            Every rendered pixel equals the full frame's, depth noise included, so an agent that
-            reads only those pixels acts exactly as with full frames.
-        frame_ceiling: ``(height, min_depth)``: the agent also ignores, between decisions, every depth
-            point at or above ``height`` (m) over its floor and every depth below ``min_depth`` (m),
-            as an obstacle map with ``z_max = height`` does. Sparse frames then leave out the top
-            pixel rows whose rays all point upward steeply enough that any depth of at least
-            ``min_depth`` gives such a point (with a 1 um margin over floating-point rounding): for a
-            level camera at the agent's height, the upper half of the image. Those pixels read 0.
+        frames: sparse frames (:class:`~evaltool.sim.sparse.SparseFrames`: a pixel stride, a ceiling):
+            :meth:`observe` casts only the pixels a reader that takes no more between decisions reads
+            (depth 0, i.e. invalid, elsewhere; no instance ids, no RGB; it needs ``render_rgb=False``);
+            :meth:`full_observation` renders the same pose's whole frame when needed. Every rendered
+            pixel equals the full frame's, depth noise included, so a reader of only those pixels acts
+            exactly as with full frames. ``None``: whole frames.
     """
 
     def __init__(
@@ -71,31 +66,14 @@ class SimEnv:
         noise: DepthNoise | None = None,
         max_steps: int | None = None,
         render_rgb: bool = True,
-        frame_stride: int = 1,
-        frame_ceiling: tuple[float, float] | None = None,
+        frames: SparseFrames | None = None,
     ):
         self.scene = scene
         self.render_rgb = bool(render_rgb)
-        if isinstance(frame_stride, bool) or not isinstance(frame_stride, int) or frame_stride < 1:
-            raise SimulationError(f"frame_stride = {frame_stride!r}: expected an integer >= 1 (pixels)",
-                                  record=episode.episode_id)
-        if frame_stride > 1 and self.render_rgb:
-            raise SimulationError("frame_stride > 1 renders sparse depth only: it needs render_rgb=False",
-                                  record=episode.episode_id)
-        self.frame_stride = int(frame_stride)
-        if frame_ceiling is not None:
-            try:
-                height, min_depth = (float(v) for v in frame_ceiling)
-            except (TypeError, ValueError):
-                height = min_depth = float("nan")
-            if not (np.isfinite(height) and np.isfinite(min_depth) and min_depth >= 0):
-                raise SimulationError(f"frame_ceiling = {frame_ceiling!r}: expected (height m, min_depth m >= 0)",
-                                      record=episode.episode_id)
-            if self.render_rgb:
-                raise SimulationError("frame_ceiling renders sparse depth only: it needs render_rgb=False",
-                                      record=episode.episode_id)
-            frame_ceiling = (height, min_depth)
-        self.frame_ceiling = frame_ceiling
+        self.frames = frames if frames is not None else SparseFrames()
+        if self.frames.sparse and self.render_rgb:
+            raise SimulationError("sparse frames (frame_stride > 1, frame_ceiling) render depth only: they need "
+                                  "render_rgb=False", record=episode.episode_id)
         self.episode = episode
         self.preset = get_preset(preset)
         self.max_steps = self.preset.max_steps if max_steps is None else int(max_steps)
@@ -227,8 +205,8 @@ class SimEnv:
 
     def observe(self) -> Observation:
         """Render the current view: depth and instance ids at the depth camera, RGB at the RGB camera
-        (with ``frame_stride`` > 1: a sparse frame, see the class doc)."""
-        if self.frame_stride > 1 or self.frame_ceiling is not None:
+        (with sparse ``frames``: a sparse frame, see the class doc)."""
+        if self.frames.sparse:
             return self._observe_sparse()
         return self._observe_full(self._rng)
 
@@ -312,10 +290,10 @@ class SimEnv:
     def _observe_sparse(self) -> Observation:
         import copy
 
-        p, k = self.preset, self.frame_stride
+        p, k = self.preset, self.frames.stride
         T = self.camera_pose()
         d_intr = p.depth_intrinsics
-        r0 = self._first_needed_row(T)
+        r0 = self.frames.first_row(d_intr, T, self._height)
         sub, _, _ = self.renderer.render(d_intr, T, p.min_depth, p.max_depth, with_rgb=False, stride=k, row_start=r0,
                                          with_ids=False)
         depth = np.zeros((d_intr.height, d_intr.width), dtype=np.float32)
@@ -332,25 +310,6 @@ class SimEnv:
         obs = self._observation(depth, T, None, None, extra)
         self._last = (self._pose_key(), obs, before)
         return obs
-
-    def _first_needed_row(self, T: np.ndarray) -> int:
-        """The first strided pixel row a sparse frame casts: the rows above it are those whose every
-        ray can only give a point the agent ignores (``frame_ceiling``); 0 without a ceiling."""
-        if self.frame_ceiling is None:
-            return 0
-        height, min_depth = self.frame_ceiling
-        intr, k = self.preset.depth_intrinsics, self.frame_stride
-        y = (np.arange(0, intr.height, k) + 0.5 - intr.cy) / intr.fy
-        x = (np.arange(0, intr.width, k) + 0.5 - intr.cx) / intr.fx
-        R = np.asarray(T, dtype=float)[:3, :3]
-        # the smallest world-up component of each row's rays (camera z = 1: a point at planar depth z
-        # lies z * up above the camera), and the camera's height over the agent's floor
-        up = R[1, 1] * y + R[1, 2] + float(np.min(R[1, 0] * x))
-        over_floor = float(T[1, 3]) - float(self.position[1])
-        ignored = (up >= 0) & (over_floor + min_depth * up >= height + 1e-6)
-        if ignored.all():
-            return len(y) - 1
-        return int(np.argmin(ignored))  # the rows before the first needed one
 
     def _observe_full(self, rng) -> Observation:
         p = self.preset

@@ -13,6 +13,7 @@ from evaltool.sim.env import SimEnv
 from evaltool.sim.geodesic import geodesic_distance
 from evaltool.sim.navigable import compute_navigable_map
 from evaltool.sim.render import DepthNoise
+from evaltool.sim.sparse import SparseFrames
 from tests.sim.factories import box, box_room, episode, room_parts, scene_from_parts
 
 ROOM = dict(size_x=6.02, size_z=8.02, thickness=0.12)
@@ -173,7 +174,7 @@ def _noisy_pair(seed: int, stride: int) -> tuple[SimEnv, SimEnv]:
     ep = episode(a, b, scene_id=scene.scene_id)
     noise = DepthNoise(sigma_quadratic=0.003, dropout=0.05, seed=5)
     return (SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False),
-            SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False, frame_stride=stride))
+            SimEnv(scene, ep, "rxr", navmap=nav, noise=noise, render_rgb=False, frames=SparseFrames(stride)))
 
 
 def test_sparse_frames_are_the_full_frames_at_every_kth_pixel_noise_included():
@@ -254,8 +255,7 @@ def test_a_frame_ceiling_leaves_out_only_rows_the_obstacle_map_ignores(preset, s
                     depth_stride=stride)
     noise = DepthNoise(sigma_quadratic=0.003, dropout=0.05, seed=5)
     whole = SimEnv(scene, ep, preset, navmap=nav, noise=noise, render_rgb=False)
-    culled = SimEnv(scene, ep, preset, navmap=nav, noise=noise, render_rgb=False, frame_stride=stride,
-                    frame_ceiling=(cfg.z_max, cfg.min_depth))
+    culled = SimEnv(scene, ep, preset, navmap=nav, noise=noise, render_rgb=False, frames=SparseFrames(stride, (cfg.z_max, cfg.min_depth)))
     maps = ObstacleMap(cfg), ObstacleMap(cfg)
     pairs = [(whole.reset(), culled.reset())]
     looks = p.tilt_angle > 0
@@ -288,17 +288,17 @@ def test_a_frame_ceiling_leaves_out_only_rows_the_obstacle_map_ignores(preset, s
 @pytest.mark.parametrize("bad", [(1.5,), ("a", 0.1), (1.5, -0.1), (float("nan"), 0.1), 3])
 def test_frame_ceiling_is_checked(room, room_map, bad):
     with pytest.raises(SimulationError, match="frame_ceiling"):
-        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, render_rgb=False, frame_ceiling=bad)
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, render_rgb=False, frames=SparseFrames(ceiling=bad))
     with pytest.raises(SimulationError, match="render_rgb=False"):
-        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, frame_ceiling=(1.5, 0.05))
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, frames=SparseFrames(ceiling=(1.5, 0.05)))
 
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True, "3"])
 def test_frame_stride_must_be_a_positive_integer(room, room_map, bad):
     with pytest.raises(SimulationError, match="frame_stride"):
-        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, render_rgb=False, frame_stride=bad)
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, render_rgb=False, frames=SparseFrames(bad))
 
 
 def test_sparse_frames_render_no_rgb(room, room_map):
     with pytest.raises(SimulationError, match="render_rgb=False"):
-        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, frame_stride=2)
+        SimEnv(room, episode([0.0, 0.0, 2.0], [0.0, 0.0, -2.0]), "r2r", navmap=room_map, frames=SparseFrames(2))
