@@ -20,11 +20,14 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.ablate.executors import EXECUTORS
+from evaltool.ablate.outputs import check_reports, write_reports
 from evaltool.ablate.overrides import apply_sets
 from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
 from evaltool.ablate.work import RunWork, make_units
 from evaltool.agent.policy import make_policy
 from evaltool.errors import ConfigError
+from evaltool.io.outputs import check_output_dir
+from evaltool.paths import datasets_root
 from evaltool.reports.power import DISCORDANT, detect_episodes
 from evaltool.runs.folder import RunFolder, read_manifest
 from evaltool.runs.interrupts import checkpoint, critical, interruptible
@@ -213,10 +216,6 @@ def _open(st: RunState, options: AblateOptions) -> None:
 def _check_out(out: Path, tables, options: AblateOptions) -> None:
     """Before any work: ``out`` is no input (a table file, the datasets root) and its report files that
     no session wrote are not replaced without ``overwrite``."""
-    from evaltool.ablate.outputs import check_reports
-    from evaltool.io.outputs import check_output_dir
-    from evaltool.paths import datasets_root
-
     inputs = [*(t.path for t in tables), datasets_root(options.datasets_root, manifests=options.manifest_dir)]
     check_output_dir(out, inputs=inputs, what="--out")
     if options.reports:
@@ -276,10 +275,6 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions) -> Abl
                           options.executor, frames_cast=cast, frames_cached=cached,
                           detect=None if options.detect is None else (options.detect, options.discordant, options.episodes))
     if options.reports:
-        from evaltool.ablate.outputs import (
-            write_reports,  # the reports' modules load only when reports are written
-        )
-
         result.reports = write_reports(result, n_boot=options.n_boot, examples=options.examples)
     return result
 

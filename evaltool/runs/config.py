@@ -12,8 +12,14 @@ from pathlib import Path
 from typing import Any
 
 from evaltool.agent.configs import build_dataclass
-from evaltool.errors import ConfigError
+from evaltool.agent.policy import POLICIES, make_policy
+from evaltool.datasets.real import REAL_BENCHMARKS
+from evaltool.errors import ConfigError, RegistryError
+from evaltool.io.outputs import check_output_dir, check_plain_name
+from evaltool.io.yamlfiles import load_yaml_mapping
+from evaltool.paths import datasets_root
 from evaltool.runs.speed import SpeedConfig
+from evaltool.scoring import check_score_settings
 
 
 @dataclass(frozen=True)
@@ -134,9 +140,6 @@ class RunConfig:
             raise ConfigError(f"limit = {self.limit}: expected >= 1 episodes")
         if self.max_steps is not None and self.max_steps < 1:
             raise ConfigError(f"max_steps = {self.max_steps}: expected >= 1 actions")
-        from evaltool.datasets.real import REAL_BENCHMARKS
-        from evaltool.scoring import check_score_settings
-
         check_score_settings(self.success_distance, self.bootstrap, self.seed, prefix="")
         if self.benchmark not in REAL_BENCHMARKS and (self.scenes_dir or self.episodes_dir):
             raise ConfigError(f"scenes_dir / episodes_dir are for the real benchmarks ({', '.join(REAL_BENCHMARKS)}); "
@@ -152,8 +155,6 @@ class RunConfig:
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
-    from evaltool.io.yamlfiles import load_yaml_mapping
-
     return load_yaml_mapping(path, "the run config")
 
 
@@ -166,14 +167,10 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
     given = _episode_ids({k: v for k, v in (overrides or {}).items() if v is not None}, where="--episodes")
     cfg = build_dataclass(RunConfig, given, base=cfg)
     _check_policy_config(cfg, path, given)
-    from evaltool.io.outputs import check_output_dir, check_plain_name
-
     for key in ("benchmark", "split"):  # folder names of the datasets root and of the default run folder
         from_file = key not in given and path is not None
         check_plain_name(getattr(cfg, key), key=key if from_file else f"--{key}", path=path if from_file else None)
     if cfg.out is not None:  # a run folder: never an existing file, never an input (the config, the data)
-        from evaltool.paths import datasets_root
-
         where = "--out" if "out" in given else "out"
         inputs = [path, cfg.scenes_dir, cfg.episodes_dir, datasets_root(cfg.datasets_root, manifests=cfg.manifest_dir)]
         try:
@@ -188,9 +185,6 @@ def load_run_config(path: str | Path | None = None, overrides: Mapping[str, Any]
 def _check_policy_config(cfg: RunConfig, path: str | Path | None, given: Mapping[str, Any]) -> None:
     """The policy name and its ``policy_config`` checked now, so that an error names the config file
     where the value came from it (the runner builds the policy from the same mapping later)."""
-    from evaltool.agent.policy import POLICIES
-    from evaltool.errors import RegistryError
-
     try:
         POLICIES.get(cfg.policy)
     except RegistryError as exc:
@@ -201,8 +195,6 @@ def _check_policy_config(cfg: RunConfig, path: str | Path | None, given: Mapping
     cls = POLICIES.get(cfg.policy)
     mapping = cfg.policy_mapping()
     if mapping is not None and not isinstance(mapping, cls.Config):
-        from evaltool.agent.policy import make_policy
-
         try:  # the policy itself: its components' configs (e.g. a VLM client's key and cache folder) too
             make_policy(cfg.policy, mapping, path=path)
         except ConfigError as exc:

@@ -21,7 +21,8 @@ from evaltool.data.observation import Observation
 from evaltool.data.pose import camera_pose_habitat, quaternion_to_heading, wrap_angle
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import SimulationError
-from evaltool.scenes.scene import Scene
+from evaltool.scenes.scene import NO_OBJECT, Scene
+from evaltool.sim.driver import drive_to
 from evaltool.sim.geodesic import distances_to_goal
 from evaltool.sim.motion import try_move
 from evaltool.sim.navigable import NavigableMap, compute_navigable_map
@@ -194,8 +195,6 @@ class SimEnv:
     def goto(self, waypoint_habitat, tolerance: float | None = None, max_actions: int | None = None):
         """Drive to a waypoint with discrete actions along the geodesic path (see
         :func:`evaltool.sim.driver.drive_to`); every action is recorded."""
-        from evaltool.sim.driver import drive_to
-
         return drive_to(self, waypoint_habitat, tolerance=tolerance, max_actions=max_actions)
 
     # --- sensing --------------------------------------------------------------------------------
@@ -257,8 +256,6 @@ class SimEnv:
     def _cast_window(self, want: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cast the pixels of ``want`` (flat bool) not cast yet at this pose; (cast, raw depth, ids),
         flat: this pose's buffers, which later casts fill further."""
-        from evaltool.scenes.scene import NO_OBJECT
-
         key, p = self._pose_key(), self.preset
         intr = p.depth_intrinsics
         if self._window is None or self._window[0] != key:

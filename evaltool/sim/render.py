@@ -18,6 +18,7 @@ from evaltool.data.observation import CameraIntrinsics
 from evaltool.errors import ConfigError
 from evaltool.frame_cache import FrameCache, FrameKey
 from evaltool.scenes.scene import NO_OBJECT, Scene
+from evaltool.sim.footprint import ObjectBoxes, pixel_window
 from evaltool.sim.raycast import RayCaster
 
 #: RGB of faces that belong to no object (walls, floor, unlabelled meshes)
@@ -230,16 +231,12 @@ class Renderer:
     def object_boxes(self):
         """The scene's per-object boxes (:class:`~evaltool.sim.footprint.ObjectBoxes`), made on first use."""
         if self._boxes is None:
-            from evaltool.sim.footprint import ObjectBoxes
-
             self._boxes = ObjectBoxes.of(self.scene)
         return self._boxes
 
     def window(self, intrinsics: CameraIntrinsics, T_world_camera: np.ndarray, object_ids, pad: int = 0) -> np.ndarray:
         """(H, W) bool: the pixels that may show one of ``object_ids``, and ``pad`` more around them
         (:func:`~evaltool.sim.footprint.pixel_window`)."""
-        from evaltool.sim.footprint import pixel_window
-
         lo, hi = self.object_boxes.select(object_ids)
         return pixel_window(lo, hi, intrinsics, T_world_camera, pad)
 

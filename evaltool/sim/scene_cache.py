@@ -36,8 +36,20 @@ from pathlib import Path
 import numpy as np
 
 from evaltool.geometry.grid import GridFrame
+from evaltool.io.files import write_atomic
+from evaltool.scenes.loaders import LoadConfig
+from evaltool.scenes.resolve import open_scene, resolve_scene_path
 from evaltool.scenes.scene import Scene
-from evaltool.sim.navigable import NavigableConfig, NavigableMap
+from evaltool.scenes.sidecar import find_sidecar
+from evaltool.sim import SIM_VERSION, geodesic
+from evaltool.sim.meshcheck import scene_label
+from evaltool.sim.navigable import (
+    NavigableConfig,
+    NavigableMap,
+    compute_floor_map,
+    floor_of,
+    select_component,
+)
 
 #: layout of the cache files; bump when it changes
 CACHE_FORMAT = 1
@@ -51,8 +63,6 @@ KEY_SOURCES = ("scenes/*.py", "sim/navigable.py", "sim/geodesic.py", "sim/meshch
 @lru_cache(maxsize=1)
 def code_digest() -> str:
     """Digest of :data:`SIM_VERSION`, :data:`CACHE_FORMAT` and the source of :data:`KEY_SOURCES`."""
-    from evaltool.sim import SIM_VERSION
-
     h = hashlib.blake2b(f"sim{SIM_VERSION}:fmt{CACHE_FORMAT}".encode(), digest_size=16)
     for pattern in KEY_SOURCES:
         for path in sorted(_PACKAGE.glob(pattern)):
@@ -70,9 +80,6 @@ def _file_stamp(path: Path | None) -> str:
 
 def scene_key(scene_id: str, mesh: Path) -> str:
     """The cache key of a scene loaded from ``mesh`` (see the module doc)."""
-    from evaltool.scenes.loaders import LoadConfig
-    from evaltool.scenes.sidecar import find_sidecar
-
     h = hashlib.blake2b(digest_size=16)
     for part in (code_digest(), scene_id, _file_stamp(mesh), _file_stamp(find_sidecar(mesh)), repr(LoadConfig())):
         h.update(part.encode())
@@ -96,8 +103,6 @@ class _SceneUnpickler(pickle.Unpickler):
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    from evaltool.io.files import write_atomic
-
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(path, data)
 
@@ -142,15 +147,11 @@ class SceneCache:
     def _key(self, scene_id: str) -> str:
         key = self._keys.get(scene_id)
         if key is None:
-            from evaltool.scenes.resolve import resolve_scene_path
-
             key = self._keys[scene_id] = scene_key(scene_id, resolve_scene_path(scene_id, self.root))
         return key
 
     def scene(self, scene_id: str) -> Scene:
         """The scene ``scene_id`` under the root (:func:`~evaltool.scenes.resolve.open_scene`)."""
-        from evaltool.scenes.resolve import open_scene
-
         if not self.enabled:
             return open_scene(scene_id, self.root)
         path = self.dir / f"{self._key(scene_id)}.scene.pkl"
@@ -172,9 +173,6 @@ class SceneCache:
     def navigable_map(self, scene: Scene, start, agent_radius: float, agent_height: float, *, caster=None) -> NavigableMap:
         """:func:`~evaltool.sim.navigable.compute_navigable_map` of ``scene`` for ``start`` (the
         start's component of its floor), with the floor's map from the cache."""
-        from evaltool.sim.meshcheck import scene_label
-        from evaltool.sim.navigable import compute_floor_map, floor_of, select_component
-
         config = NavigableConfig(agent_radius=agent_radius, agent_height=agent_height)
         floor = floor_of(scene, start, config)
         base = None
@@ -206,8 +204,6 @@ class SceneCache:
     def prepare_goals(self, navmap: NavigableMap, goals) -> None:
         """Put the distance field of every goal (Habitat points) into ``navmap``'s field cache: read
         from disk, or solved (Dijkstra) and written. A map not made by this cache is left alone."""
-        from evaltool.sim import geodesic
-
         tag = navmap._cache.get("scene_cache")
         if tag is None:
             return
