@@ -142,3 +142,13 @@ def test_a_run_folder_of_before_resumes_under_other_speed_settings(tiny_bench, t
     assert resumed.completed == whole.completed == 3
     for name in ("predictions.json", "trajectories.jsonl"):
         assert (resumed.out_dir / name).read_bytes() == (whole.out_dir / name).read_bytes()
+
+
+@pytest.mark.bad_input("inputs", "run")
+@pytest.mark.parametrize("var, raw", [(THREADS_ENV, "two"), (CACHE_ENV, "-5"), (MALLOC_ENV, "yes")])
+def test_a_bad_override_stops_a_run_before_any_work(capsys, tmp_path, monkeypatch, var, raw):
+    monkeypatch.setenv(var, raw)
+    guard = Unchanged(tmp_path)
+    code, _, err = run_cli(capsys, "run", "--benchmark", "gen-r2r", "--out", tmp_path / "out", "--quiet")
+    assert_error(code, err, f"${var} = '{raw}'")
+    guard.check()
