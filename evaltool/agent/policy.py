@@ -85,7 +85,7 @@ class Policy(ABC):
 
     def frame_stride(self, preset) -> int:
         """k > 1: between decisions the policy reads only every k-th depth pixel along both axes (no
-        instance ids, no RGB), so the runner may hand it sparse frames (``SimEnv(frame_stride=k)``)
+        instance ids, no RGB), so the runner may hand it sparse frames (``SparseFrames(stride=k)``)
         and the policy asks ``env.full_observation()`` where it needs a whole frame. 1: full frames."""
         return 1
 
@@ -93,7 +93,7 @@ class Policy(ABC):
         """``(height, min_depth)`` where, between decisions, the policy also ignores every depth point
         at or above ``height`` over the agent's floor and every depth below ``min_depth`` (an obstacle
         map's ``z_max`` and ``min_depth``): the runner's sparse frames then leave out the pixel rows
-        that can only give such points (``SimEnv(frame_ceiling=...)``). ``None``: every row."""
+        that can only give such points (``SparseFrames(ceiling=...)``). ``None``: every row."""
         return None
 
     @property
