@@ -177,7 +177,7 @@ def test_an_example_reruns_the_tables_episode_as_the_run_drove_it(uninterrupted,
     assert st_noisy.spec.config.depth_noise is not None
     for st in [*res.runs.values(), st_noisy]:
         ep, env, _ = rerun_first_episode(st)
-        assert env.frame_stride > 1 or env.frame_ceiling is not None or st.spec.config.policy == "reference"
+        assert env.frames.sparse or st.spec.config.policy == "reference"
         saved = json.loads((st.out / "predictions.json").read_text())[ep.episode_id]
         traj = env.trajectory()
         assert len(saved) == len(traj.positions)
