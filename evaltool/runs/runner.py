@@ -44,7 +44,6 @@ from evaltool.runs.session import (
     interrupted,
     start_process,
 )
-from evaltool.runs.speed import SpeedConfig
 from evaltool.scoring import ScoreOptions, score
 from evaltool.secrets import redact
 from evaltool.sim.env import SimEnv
@@ -54,7 +53,7 @@ from evaltool.sim.scene_cache import SceneCache
 from evaltool.sim.sparse import SparseFrames
 
 __all__ = ["CHECKOUT", "EpisodeReport", "RunResult", "Scenes", "episode_env", "episode_row", "episode_seed",
-           "interrupted", "load_split", "run_benchmark", "run_identity", "run_one", "seed_episode", "session_scenes"]
+           "interrupted", "load_split", "run_benchmark", "run_identity", "run_one", "seed_episode"]
 
 
 @dataclass(frozen=True)
@@ -247,7 +246,8 @@ def _run_benchmark(cfg: RunConfig, progress, resume: bool) -> RunResult:
     out = Path(cfg.out) if cfg.out else _default_out(cfg)
     session = _open_session(cfg, policy, build, all_eps, episodes, root, preset, out, resume)
     options = ScoreOptions(distance=f"geodesic:{root}", success_distance=cfg.success_distance, n_boot=0)
-    scenes = session_scenes(root, preset, cfg.speed)
+    # one process on the machine: casting on every core unless told, one frame cache for the run's renderers
+    scenes = Scenes(root, preset, cache=FrameCache(cfg.speed.frame_cache_bytes), threads=cfg.speed.threads_for(1))
     described = policy.describe()
     log_meta = {"policy": described["policy"], "stand_ins": json.dumps(described["stand_ins"])}
     pending = [e for e in episodes if e.episode_id not in session.rows]
@@ -272,12 +272,6 @@ def _run_benchmark(cfg: RunConfig, progress, resume: bool) -> RunResult:
     m = session.manifest
     return RunResult(out, summary, m["counts"]["completed"], m["counts"]["failed"], m["seconds"],
                      tuple(m.get("warnings", ())), tuple(m.get("stand_ins") or ()))
-
-
-def session_scenes(root: Path, preset, speed: SpeedConfig, workers: int = 1) -> Scenes:
-    """The scenes of one process of ``workers`` sharing the machine, their renderers casting on its
-    share of the threads and keeping their frames in one cache of ``speed``'s size."""
-    return Scenes(root, preset, cache=FrameCache(speed.frame_cache_bytes), threads=speed.threads_for(workers))
 
 
 def seed_episode(cfg: RunConfig, episode_id: str) -> None:
