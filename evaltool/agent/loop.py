@@ -124,7 +124,7 @@ class EpisodeLoop:
         self.last_obs = obs
 
     def whole_frame(self):
-        """The last observation as a whole frame (a sparse frame of ``SimEnv(frame_stride=k)`` is
+        """The last observation as a whole frame (a sparse frame of ``SimEnv(frames=SparseFrames(k))`` is
         rendered in full for its pose): what perception reads at a decision, without instance image
         (the privileged parts read that frame's through the handle, ``truth.frame``)."""
         obs = self.last_obs
