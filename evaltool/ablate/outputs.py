@@ -6,7 +6,8 @@ tables/<table>.failures.csv        the failure breakdown per row
 tables/<table>.png                 values with CI bars, the paper's values marked
 tables/<table>.example.png         the default row's first episode: the BEV at up to 4 of its decisions
 README.md                          index of tables and figures, what each stand-in means
-ablate.json                        the session: cells -> run folders, MISSING reasons, timing, and
+ablate.json                        the session: cells -> run folders, MISSING reasons, timing, the
+                                   executor's report (Ray: nodes, dead nodes, retried units), and
                                    ``files``: every report file a session wrote under ``<out>/``
 run_dirs.txt                       every run folder of the session, one per line (for ``evaltool regress``)
 ```
@@ -267,6 +268,7 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
                    "episodes_resumed": result.episodes_resumed, "episodes_per_second": round(result.episodes_per_second, 4),
                    "jobs": result.jobs, "executor": result.executor,
                    "sparse_frames": {"cast": result.frames_cast, "from_cache": result.frames_cached}},
+        "executor": result.executor_report,
     }
     written += [out / SESSION_FILE, out / "run_dirs.txt"]
     kept = {n for n in written_before(out) if (out / n).is_file()}

@@ -38,7 +38,7 @@ class AblateOptions:
     overwrite: replace report files under ``out`` that no ablation session wrote.
     datasets_root, manifest_dir: where benchmarks are built / defined (``None``: the checkout's).
     build: build a missing split (else a missing split is an error saying how to build it).
-    progress: show a progress bar on stderr.
+    progress: show the progress line on stderr (:mod:`evaltool.ablate.progress`).
     n_boot: bootstrap resamples of the reports (count).
     reports: write the reports after running.
     examples: with the reports, an example BEV strip of each table's default row (one episode rerun).
@@ -113,6 +113,9 @@ class AblateResult:
     seconds: float
     jobs: int
     executor: str
+    #: what the executor says it did (:attr:`RayExecutor.report <evaltool.ablate.executors.RayExecutor.report>`:
+    #: the nodes and their units, the dead nodes, the retried units)
+    executor_report: dict[str, Any] = field(default_factory=dict)
     reports: list[Path] = field(default_factory=list)
     #: the sparse frames of the episodes run: cast, and taken from a worker's frame cache
     frames_cast: int = 0
@@ -282,13 +285,14 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None)
                 _open(st, options)
         resumed = sum(len(st.results) for st in runs.values())
         pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
-        units = make_units(pending, jobs)
+        # as many units as the executor runs at once size them (a Ray cluster's CPUs: it joins the cluster now)
+        units = make_units(pending, executor.workers(jobs) if pending else jobs)
         works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
         bar = None
         if options.progress and pending:
-            from tqdm import tqdm
+            from evaltool.ablate.progress import ProgressLine
 
-            bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
+            bar = ProgressLine(len(pending), where=executor.describe())
         done = 0
         frames = [0, 0]
         try:
@@ -306,7 +310,6 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None)
                     st.folder.write_manifest(st.manifest)
                 done += 1
                 if bar is not None:
-                    bar.set_postfix_str(f"{done / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
                     bar.update(1)
             for st in runs.values():
                 with critical():
@@ -326,13 +329,15 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions | None)
                     bar.close()
                 for st in runs.values():
                     if st.folder is not None:
+                        st.manifest["executor"] = executor.about(st.key)
                         st.manifest["end_time"] = _now()
                         st.folder.write_manifest(st.manifest)
                         st.folder.close()
     seconds = time.perf_counter() - t0
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
     result = AblateResult(Path(options.out), tables, cells, runs, run_dirs, cell_run, done, resumed, seconds, jobs,
-                          options.executor, frames_cast=frames[0], frames_cached=frames[1],
+                          options.executor, executor_report=executor.session_report(),
+                          frames_cast=frames[0], frames_cached=frames[1],
                           detect=None if options.detect is None else (options.detect, options.discordant, options.episodes))
     if options.reports:
         from evaltool.ablate.outputs import write_reports

@@ -20,6 +20,7 @@ def format_session(result) -> str:
     lines.append(f"runs: {len(result.runs)} unique configs; episodes run {result.episodes_run}, resumed {result.episodes_resumed}")
     lines.append(f"wall time {result.seconds:.1f} s, {result.episodes_per_second:.3f} episodes/s "
                  f"({result.jobs} jobs, {result.executor} executor)")
+    lines += ray_lines(getattr(result, "executor_report", {}))
     frames = result.frames_cast + result.frames_cached
     if frames:
         lines.append(f"sparse frames: {frames}, {result.frames_cached} ({100 * result.frames_cached / frames:.1f} %) "
@@ -36,6 +37,20 @@ def format_session(result) -> str:
     lines += stand_in_summary(result)
     lines.append(f"reports: {result.out / 'README.md'}")
     return "\n".join(lines)
+
+
+def ray_lines(report: dict) -> list[str]:
+    """A Ray session's nodes (units and episodes each), the nodes that died and the units run again."""
+    if report.get("executor") != "ray":
+        return []
+    ran = [(node, n) for node, n in report["nodes"].items() if n["units"]]
+    lines = [f"ray: {len(ran)} of {len(report['nodes'])} nodes ran units: "
+             + "; ".join(f"{node[:8]} {n['units']} units, {n['episodes']} episodes" for node, n in ran)]
+    if report["retries"]:
+        dead = ", ".join(node[:8] for node in report["dead_nodes"]) or "none"
+        lines.append(f"ray: {len(report['retries'])} units lost with their node or worker and run again (dead nodes: {dead}); "
+                     "each episode's row is written once, when its unit ends")
+    return lines
 
 
 def stand_in_summary(result) -> list[str]:
