@@ -10,7 +10,7 @@ export EVALTOOL_SHARED_DATA ?= $(SHARED_DATA)
 export EVALTOOL_DATASETS ?= $(CURDIR)/datasets/build
 SYSTEM_LIBS := libgl1 libegl1 libusb-1.0-0 libgomp1 libx11-6
 
-.PHONY: all setup system-libs ablations ablations-scaling scaling-check gate baseline test test-fast bench lint clean
+.PHONY: all setup system-libs ablations executor-check ablations-scaling scaling-check gate baseline test test-fast bench lint clean
 
 all: test
 
@@ -42,6 +42,9 @@ setup: system-libs $(STAMP)
 #                    cannot see, BEV view and frame memory, are then measured); reports under reports/out-NAME/
 #   VLM_BASE_URL=URL, VLM_MODEL=NAME, VLM_API_KEY_ENV=VAR   the vlm maker's server, model, key variable
 #   VLM_CACHE=DIR    replay the recorded reply cache in DIR (cache_mode replay-only: a miss is an error)
+#   EXECUTOR=ray     run the work units as Ray tasks (default local: a process pool of JOBS workers)
+#   ADDRESS=HOST:PORT  with EXECUTOR=ray: the head of a running Ray cluster (`ray start --head`, or
+#                    `ray up deploy/ray-cluster.yaml`; docs/performance.md); without it a local Ray instance
 #   SCALING=N        also measure --jobs 2 vs --jobs 1 on N episodes of the oracle waypoint table
 #                    (SCALING_ROUNDS=K rounds, alternated; default 2; SCALING_TABLES=all: every
 #                    table above instead, the suite's own mix of splits and rows)
@@ -67,12 +70,20 @@ ABL_SET := $(if $(DECISIONS),--set decision_maker=$(DECISIONS)) \
   $(if $(VLM_BASE_URL),--set $(VLM_SET).base_url=$(VLM_BASE_URL)) $(if $(VLM_MODEL),--set $(VLM_SET).model=$(VLM_MODEL)) \
   $(if $(VLM_API_KEY_ENV),--set $(VLM_SET).api_key_env=$(VLM_API_KEY_ENV)) \
   $(if $(VLM_CACHE),--set $(VLM_SET).cache_mode=replay-only --set $(VLM_SET).cache_dir=$(VLM_CACHE))
+EXECUTOR ?= local
+ADDRESS ?=
+ABL_EXEC := $(if $(filter-out local,$(EXECUTOR)),--executor $(EXECUTOR)) $(if $(ADDRESS),--address $(ADDRESS))
 ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out$(if $(DECISIONS),-$(DECISIONS)))
 BASELINE := reports/baseline.json
 
-ablations: $(if $(SCALING),scaling-check) setup
+ablations: executor-check $(if $(SCALING),scaling-check) setup
 	$(EVALTOOL) datasets build
-	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT) $(strip $(ABL_SET))
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT) $(strip $(ABL_EXEC) $(ABL_SET))
+
+# EXECUTOR and ADDRESS, checked before any work
+executor-check:
+	@case "$(EXECUTOR)" in local|ray) ;; *) echo "EXECUTOR=$(EXECUTOR): expected local or ray" >&2; exit 2;; esac
+	@if [ -n "$(ADDRESS)" ] && [ "$(EXECUTOR)" != ray ]; then echo "ADDRESS=$(ADDRESS) is a Ray cluster's: give EXECUTOR=ray too" >&2; exit 2; fi
 	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
 
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with
