@@ -33,6 +33,18 @@ rows:
   - {name: ref again, run: {policy: reference}}
 """
 
+#: one row, the reference policy (no simulation of decisions): the cheapest table that runs episodes
+REFERENCE_TABLE = """\
+table: one
+title: One run
+base: {policy: reference}
+splits: [{benchmark: test-two, split: val_unseen, metrics: [sr]}]
+default: ref
+paper_source: "made up"
+rows:
+  - {name: ref}
+"""
+
 
 @pytest.fixture(scope="session")
 def two_bench(tmp_path_factory):

@@ -10,7 +10,7 @@ import pytest
 from evaltool.ablate.executors import EXECUTORS, LocalExecutor
 from evaltool.ablate.runner import AblateOptions, run_ablations
 from evaltool.errors import ConfigError
-from tests.ablate.conftest import write_table
+from tests.ablate.conftest import REFERENCE_TABLE, write_table
 
 
 def _no_children(timeout: float = 10.0) -> bool:
@@ -59,16 +59,7 @@ def test_more_jobs_than_units_gives_the_same_rows(two_bench, tmp_path):
     from tests.ablate.test_runner import _all_rows
 
     mdir, root = two_bench
-    table = write_table(tmp_path / "t.yaml", """\
-table: one
-title: One run
-base: {policy: reference}
-splits: [{benchmark: test-two, split: val_unseen, metrics: [sr]}]
-default: ref
-paper_source: "made up"
-rows:
-  - {name: ref}
-""")
+    table = write_table(tmp_path / "t.yaml", REFERENCE_TABLE)
 
     def opts(out, jobs):
         return AblateOptions(out=str(tmp_path / out), manifest_dir=str(mdir), datasets_root=str(root), jobs=jobs,

@@ -9,7 +9,7 @@ import pytest
 
 from evaltool.ablate.progress import EVERY, ProgressLine, duration
 from evaltool.cli.main import main
-from tests.ablate.conftest import write_table
+from tests.ablate.conftest import REFERENCE_TABLE, write_table
 
 
 class Clock:
@@ -62,16 +62,7 @@ def test_durations(secs, text):
 
 def test_the_cli_prints_the_line_on_stderr_and_quiet_silences_it(capsys, tmp_path, two_bench):
     mdir, root = two_bench
-    table = write_table(tmp_path / "t.yaml", """\
-table: ref
-title: Reference only
-base: {policy: reference}
-splits: [{benchmark: test-two, split: val_unseen, metrics: [sr]}]
-default: ref
-paper_source: "made up"
-rows:
-  - {name: ref}
-""")
+    table = write_table(tmp_path / "t.yaml", REFERENCE_TABLE)
     argv = ["ablate", str(table), "--manifest-dir", str(mdir), "--datasets-root", str(root), "--episodes", "2",
             "--jobs", "1", "--bootstrap", "20", "--no-examples"]
     assert main([*argv, "--out", str(tmp_path / "a")]) == 0

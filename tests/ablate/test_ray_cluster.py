@@ -56,13 +56,14 @@ def _no_timing(line: str) -> str:
 def local_rows(two_bench, tmp_path_factory):
     table = write_table(tmp_path_factory.mktemp("local") / "t.yaml")
     res = run_ablations([table], _options(two_bench, table.parent / "out", jobs=1, reports=False))
-    return table, _rows(res)
+    return table, _rows(res), {key: json.loads((st.out / "predictions.json").read_text()) for key, st in res.runs.items()}
 
 
 def test_a_two_node_cluster_runs_units_on_both_nodes_with_the_local_rows(cluster, local_rows, two_bench, tmp_path):
-    table, local = local_rows
+    table, local, predictions = local_rows
     res = run_ablations([table], _options(two_bench, tmp_path / "ray", executor="ray", address=cluster.address, jobs=1))
     assert _rows(res) == local
+    assert {key: json.loads((st.out / "predictions.json").read_text()) for key, st in res.runs.items()} == predictions
     report = res.executor_report
     assert report["address"] == cluster.address and report["retries"] == [] and report["dead_nodes"] == []
     nodes = report["nodes"]
@@ -78,7 +79,7 @@ def test_a_worker_node_killed_mid_run_loses_nothing_and_the_session_says_so(clus
     """The worker node is killed (its raylet and workers, SIGKILL) while it runs a unit: that unit runs
     again on the head, the rows equal the local executor's, and ablate.json and the manifests name the
     dead node and the retried units."""
-    table, local = local_rows
+    table, local, _ = local_rows
     worker = cluster.nodes[1]
     killed = threading.Event()
 
