@@ -90,6 +90,19 @@ class RayCluster:
             found |= more
 
     @classmethod
+    def cpu_seconds(cls, node: subprocess.Popen) -> float:
+        """The CPU seconds the node's processes have used (their own and their waited-for children's)."""
+        total = 0
+        for pid in cls.processes(node):
+            try:
+                with open(f"/proc/{pid}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                total += sum(int(v) for v in fields[11:15])  # utime stime cutime cstime
+            except (OSError, ValueError):
+                continue
+        return total / os.sysconf("SC_CLK_TCK")
+
+    @classmethod
     def busy(cls, node: subprocess.Popen, task: str = "_ray_unit") -> bool:
         """Whether a worker of ``node`` runs ``task`` now (Ray names a worker ``ray::TASK`` while it runs it)."""
         return any(c.startswith(f"ray::{task}") for c in cls.processes(node).values())
