@@ -83,3 +83,18 @@ def test_which_ray_errors_lose_a_unit_with_its_node():
     assert _lost_on(ray, died) == node
     assert _lost_on(ray, ray.exceptions.WorkerCrashedError()) == ""  # lost, on a node it does not name
     assert _lost_on(ray, ray.exceptions.RayTaskError("f", "Traceback ...", ValueError("bug"))) is None  # not retried
+
+
+def test_the_session_end_names_the_nodes_the_dead_node_and_the_retries():
+    from evaltool.ablate.summary import ray_lines
+
+    a, b = "a" * 56, "b" * 56
+    report = {"executor": "ray", "address": "h:1", "dead_nodes": [b],
+              "nodes": {a: {"ip": "h", "cpus": 1, "units": 5, "episodes": 9}, b: {"ip": "h", "cpus": 1, "units": 1, "episodes": 3}},
+              "retries": [{"unit": 2, "scene": "s", "attempt": 1, "node": b, "error": "NodeDiedError", "runs": ["r"],
+                           "episodes": ["1", "2"]}]}
+    assert ray_lines(report) == [
+        "ray: 2 of 2 nodes ran units: aaaaaaaa 5 units, 9 episodes; bbbbbbbb 1 units, 3 episodes",
+        "ray: 1 units lost with their node or worker and run again (dead nodes: bbbbbbbb); each episode's row is "
+        "written once, when its unit ends"]
+    assert ray_lines({"executor": "local", "jobs": 2}) == []
