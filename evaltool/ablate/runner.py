@@ -22,6 +22,7 @@ from typing import Any
 from evaltool.ablate.executors import EXECUTORS
 from evaltool.ablate.outputs import check_reports, write_reports
 from evaltool.ablate.overrides import apply_sets
+from evaltool.ablate.progress import ProgressLine
 from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
 from evaltool.ablate.work import RunWork, make_units
 from evaltool.agent.policy import make_policy
@@ -50,7 +51,7 @@ class AblateOptions:
     overwrite: replace report files under ``out`` that no ablation session wrote.
     datasets_root, manifest_dir: where benchmarks are built / defined (``None``: the checkout's).
     build: build a missing split (else a missing split is an error saying how to build it).
-    progress: show a progress bar on stderr.
+    progress: show the progress line on stderr (:mod:`evaltool.ablate.progress`).
     n_boot: bootstrap resamples of the reports (count).
     reports: write the reports after running.
     examples: with the reports, an example BEV strip of each table's default row (one episode rerun).
@@ -131,6 +132,9 @@ class AblateResult:
     seconds: float
     jobs: int
     executor: str
+    #: what the executor says it did (:attr:`RayExecutor.report <evaltool.ablate.executors.RayExecutor.report>`:
+    #: the nodes and their units, the dead nodes, the retried units)
+    executor_report: dict[str, Any] = field(default_factory=dict)
     reports: list[Path] = field(default_factory=list)
     #: the sparse frames of the episodes run: cast, and taken from a worker's frame cache
     frames_cast: int = 0
@@ -269,11 +273,12 @@ def _run_ablations(table_paths: list[str | Path], options: AblateOptions) -> Abl
             with critical(hold=True):  # every folder closed, a signal waiting until then
                 for st in runs.values():
                     if st.session is not None:
+                        st.session.manifest["executor"] = executor.about(st.key)
                         st.session.close()
     done, cast, cached = progress
     run_dirs = {cell: runs[key].out for cell, key in cell_run.items()}
     result = AblateResult(out, tables, cells, runs, run_dirs, cell_run, done, resumed, time.perf_counter() - t0, jobs,
-                          options.executor, frames_cast=cast, frames_cached=cached,
+                          options.executor, executor_report=executor.session_report(), frames_cast=cast, frames_cached=cached,
                           detect=None if options.detect is None else (options.detect, options.discordant, options.episodes))
     if options.reports:
         result.reports = write_reports(result, n_boot=options.n_boot, examples=options.examples)
@@ -285,20 +290,16 @@ def _run_pending(executor, runs: dict[str, RunState], jobs: int, session: str, s
     ``progress``: [episodes done, frames cast, frames from a cache], counted as they come."""
     pending = [(st.key, e) for st in runs.values() for e in st.episodes if e.episode_id not in st.results]
     works = {st.key: RunWork(st.spec.config, str(st.root), st.preset.name) for st in runs.values()}
-    bar = None
-    if show and pending:
-        from tqdm import tqdm  # the progress bar's import only where one is shown
-
-        bar = tqdm(total=len(pending), unit="ep", desc="ablate", dynamic_ncols=True, smoothing=0.1)
-    t0 = time.perf_counter()
+    # as many units as the executor runs at once size them (a Ray cluster's CPUs: it joins the cluster now)
+    units = make_units(pending, executor.workers(jobs) if pending else jobs)
+    bar = ProgressLine(len(pending), where=executor.describe()) if show and pending else None
     try:
-        for res in executor.run(session, works, make_units(pending, jobs)):
+        for res in executor.run(session, works, units):
             progress[1] += res.frames[0]
             progress[2] += res.frames[1]
             runs[res.run].session.add(res.episode_id, res.trajectory, res.row)
             progress[0] += 1
             if bar is not None:
-                bar.set_postfix_str(f"{progress[0] / max(time.perf_counter() - t0, 1e-9):.3f} ep/s", refresh=False)
                 bar.update(1)
     finally:
         if bar is not None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from evaltool.configs import to_plain
 
+from evaltool.configs import to_plain
 from evaltool.errors import ConfigError
 from evaltool.runs.config import NoiseConfig, RunConfig, load_run_config
 from evaltool.runs.folder import canonical_hash, config_identity
