@@ -36,6 +36,10 @@ class DecisionContext:
         state: the agent state M_t at this decision (landmarks, recent frames, progress, query).
         truth: privileged makers only: the ground-truth handle (``truth.goal_distance(points)`` is
             the simulator's geodesic distance to the goal, m); ``None`` for everyone else.
+        sightings: for a maker whose :meth:`DecisionMaker.recognition` is set: ``sightings(labels)``
+            gives the frame-recognition stand-in's :class:`~evaltool.perception.frame_recognition.Sighting`
+            of those labels in the frames of E_t now (label, bearing, apparent size, frame age; no
+            position); ``None`` where there are none to give (no such maker, or no ground truth).
     """
 
     task: Any
@@ -48,6 +52,7 @@ class DecisionContext:
     bev: Callable[[], np.ndarray] | None = None
     state: Any = None
     truth: Any = None
+    sightings: Callable[[tuple[str, ...]], tuple] | None = None
 
 
 @dataclass(frozen=True)
@@ -77,6 +82,21 @@ class DecisionMaker(ABC):
 
     def __init__(self, config: Any = None):
         self.config = config if config is not None else self.Config()
+
+    @classmethod
+    def recognition(cls, config: Any) -> Any | None:
+        """The :class:`~evaltool.perception.frame_recognition.FrameRecognitionConfig` this maker reads
+        ``DecisionContext.sightings`` with, for its ``config``; ``None``: it reads none (the default).
+        A maker that falls back on another (``config.fallback`` names it, ``config.fallback_config``
+        holds its settings, as the ``vlm`` maker's) reads what its fallback reads."""
+        fallback = getattr(config, "fallback", None)
+        if not isinstance(fallback, str):
+            return None
+        from evaltool.agent.configs import build_dataclass
+
+        fb = DECISION_MAKERS.get(fallback)
+        raw = getattr(config, "fallback_config", None)
+        return fb.recognition(raw if isinstance(raw, fb.Config) else build_dataclass(fb.Config, raw, where="fallback_config"))
 
     def reset(self, task) -> None:  # noqa: B027  (optional hook)
         """Called at the start of each episode with its goal-free :class:`~evaltool.agent.task.TaskView`."""

@@ -4,10 +4,12 @@ instruction by rules over the structured state a VLM would see (a stand-in for t
 It never looks at pixels. Per decision it reads the active sub-goal of the instruction manager (its
 verb, relation, direction and landmark labels; the instruction only ever reaches it through the
 manager's :class:`~evaltool.agent.task.TaskView`), the progress q_t, the landmark memory M_S (label and
-centre of each entry), the candidates (kind, position, visited) and the agent pose, and decides:
+centre of each entry), the sightings of the frame-recognition stand-in (which asked labels the frames
+of E_t show, at what bearing and apparent size; :mod:`evaltool.perception.frame_recognition`), the
+candidates (kind, position, visited) and the agent pose, and decides:
 
-- the active landmark is not in M_S: explore, the nearest unvisited frontier (ahead preferred; a
-  local front candidate when there is no frontier);
+- the active landmark is neither in M_S nor seen in E_t: explore, the nearest unvisited frontier
+  (ahead preferred; a local front candidate when there is no frontier);
 - ``turn`` with a direction (``turn left at the couch``): go to the landmark; within ``reach_radius``
   take the candidate farthest to the named side and complete the sub-goal;
 - ``past``: go to the landmark; once within ``pass_radius``, complete (the next sub-goal leads on);
@@ -16,28 +18,35 @@ centre of each entry), the candidates (kind, position, visited) and the agent po
   brings the agent ``min_gain`` closer;
 - every other relation (to, toward, into, at, through, ...): go to the landmark; complete within
   ``reach_radius`` or when no candidate gets closer.
-A sub-goal whose landmark is unknown while the next one's is in M_S completes (passed unseen); with
-``patience`` > 0 so does one that found nothing in that many decisions (never the last). Without the
-progress q_t (progress tracking off) it cannot know which sub-goal is active and heads for the final
-sub-goal's landmark. When every sub-goal is complete it stops.
+M_S comes first: it has positions. A landmark M_S does not hold but E_t shows is followed by sight
+(the latest frame that shows it, its largest sighting there): turn toward it (the candidate nearest
+its bearing, within ``approach_deg``), and once it is *near* (in the latest frame, at least
+``near_size`` of the image and within ``centred_deg`` of straight ahead) it counts as reached: stop
+for the last sub-goal (also on the way, between decisions), the side candidate for a ``turn``,
+complete for the others. A sub-goal whose landmark is unknown while the next one's is in M_S or seen
+completes (passed unseen); with ``patience`` > 0 so does one that found nothing in that many
+decisions (never the last). Without the progress q_t (progress tracking off) it cannot know which
+sub-goal is active and heads for the final sub-goal's landmark. When every sub-goal is complete it
+stops.
 
 In ``full`` instruction mode the one sub-goal is the whole instruction and its labels are every
 landmark in the order the instruction names them, so the route's order: the rules head for the
-latest-named landmark already in M_S (the farthest known point along the route), explore on once
-they reach one that is not the last, and stop only at the last-named landmark (within
-``stop_radius``, or when no candidate gets closer to it).
+latest-named landmark already in M_S or seen in E_t (the farthest known point along the route; M_S's
+where it is as late), explore on once they reach one that is not the last, and stop only at the
+last-named landmark (within ``stop_radius``, near by sight, or when no candidate gets closer to it).
 
 What can change its choices: the instruction manager and instruction mode (which sub-goals and
 labels), progress tracking, the semantic scope, schedule, trigger, segmenter and landmark memory (what
-M_S holds and when), the candidate set, the step budget. What cannot: the BEV view and size and the
-last-k frames (it reads neither image), since no rule depends on them.
+M_S holds and when), the frame memory E_t (which frames the recognition stand-in reads: 0 = none), the
+candidate set, the step budget. What cannot: the BEV view and size (it reads no BEV image), since no
+rule depends on them.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +54,7 @@ from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, 
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import ConfigError
 from evaltool.geometry.egocentric import to_egocentric
+from evaltool.perception.frame_recognition import FrameRecognitionConfig, Sighting
 
 #: relations the rules treat alike (``reach``); others are ``turn``, ``past``, ``between``, ``stop``
 _PAST = frozenset({"past", "by", "along", "beyond"})
@@ -66,6 +76,14 @@ class LanguageRulesConfig:
         frontier at the agent's feet is the edge of what it has not turned to see yet.
     patience: decisions a sub-goal (not the last) may spend exploring for a landmark never found
         before it is taken as passed unseen and completed (count; 0 = wait for it forever).
+    recognition: the frame-recognition stand-in's settings (``enabled: false``: no sightings, the
+        rules then see landmarks only through M_S).
+    near_size: a landmark seen in the latest frame of E_t covering at least this share of the image
+        (0-1) and within ``centred_deg`` of straight ahead (degrees) is near: reached by sight.
+    centred_deg: see ``near_size`` (degrees).
+    approach_deg: to approach a landmark seen, a candidate must lie within this bearing of it (degrees).
+    approach_step: the cost of a candidate's distance against its bearing off the sighting when
+        approaching (rad per m: nearer candidates, so that the agent looks again sooner).
     """
 
     reach_radius: float = 1.5
@@ -77,8 +95,20 @@ class LanguageRulesConfig:
     ahead_weight: float = 0.5
     explore_min_distance: float = 1.0
     patience: int = 0
+    recognition: FrameRecognitionConfig = field(default_factory=FrameRecognitionConfig)
+    near_size: float = 0.04
+    centred_deg: float = 20.0
+    approach_deg: float = 45.0
+    approach_step: float = 0.2
 
     def __post_init__(self):
+        if not 0.0 < self.near_size <= 1.0:
+            raise ConfigError(f"near_size = {self.near_size!r}: expected a share of the image in (0, 1]")
+        if self.approach_step < 0:
+            raise ConfigError(f"approach_step = {self.approach_step!r}: expected >= 0 (rad per m)")
+        for name in ("centred_deg", "approach_deg"):
+            if not 0.0 < getattr(self, name) <= 180.0:
+                raise ConfigError(f"{name} = {getattr(self, name)!r}: expected degrees in (0, 180]")
         for name in ("reach_radius", "pass_radius", "stop_radius", "min_gain", "turn_min_lateral"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: expected > 0 m")
@@ -187,13 +217,85 @@ class RuleFollower:
         i = int(np.argmax(lateral))
         return cands[i] if lateral[i] >= self.cfg.turn_min_lateral else None
 
+    # --- by sight (the frame-recognition stand-in) ------------------------------------------------
+    @staticmethod
+    def sighted(labels, sightings) -> Sighting | None:
+        """Of the first of ``labels`` (in order) that E_t shows: its largest sighting in the latest
+        frame that shows it; ``None`` when none is seen (or there are no sightings to ask)."""
+        if sightings is None or not labels:
+            return None
+        seen = sightings(tuple(str(x).lower() for x in labels))
+        for lab in labels:
+            hits = [x for x in seen if x.label == str(lab).lower()]
+            if hits:
+                return min(hits, key=lambda x: (x.age, -x.size))
+        return None
+
+    def near(self, seen: Sighting) -> bool:
+        """Reached by sight: in the latest frame, large (``near_size``) and centred (``centred_deg``)."""
+        return seen.age == 0 and seen.size >= self.cfg.near_size and abs(seen.bearing) <= math.radians(self.cfg.centred_deg)
+
+    @staticmethod
+    def describe(seen: Sighting) -> str:
+        deg = math.degrees(seen.bearing)
+        side = "ahead" if abs(deg) < 0.5 else f"{abs(deg):.0f} deg {'left' if deg > 0 else 'right'}"
+        return f"{seen.label} seen {side}, {100 * seen.size:.1f} % of the image" + (f" ({seen.age} frames ago)" if seen.age else "")
+
+    def facing(self, seen: Sighting, agent, heading, cands):
+        """The candidate toward a sighting: the least bearing off it plus ``approach_step`` per metre
+        (short steps, looking again after each), within ``approach_deg``; visited ones count
+        ``approach_deg`` worse; ones nearer than ``explore_min_distance`` only when no other."""
+        if not cands:
+            return None
+        ego = to_egocentric(np.stack([c.plane for c in cands]), agent, heading)
+        dist = np.hypot(ego[:, 0], ego[:, 1])
+        off = np.abs(np.angle(np.exp(1j * (np.arctan2(ego[:, 1], ego[:, 0]) - seen.bearing))))
+        cone = math.radians(self.cfg.approach_deg)
+        cost = (off + self.cfg.approach_step * dist + np.where([c.visited for c in cands], cone, 0.0)
+                + np.where(dist < self.cfg.explore_min_distance, 2 * cone, 0.0))
+        cost[(off > cone) | (dist < 1e-6)] = np.inf
+        i = int(np.argmin(cost))
+        return cands[i] if np.isfinite(cost[i]) else None
+
+    def by_sight(self, kind: str, direction, seen: Sighting, tag: str, done: bool, agent, heading, cands,
+                 onward=None) -> Decision:
+        """One decision on a landmark M_S does not hold but E_t shows (see the module); ``onward()``:
+        the candidate to take once a ``reach``/``past``/``between`` sub-goal is done (``None``: explore)."""
+        what = self.describe(seen)
+        if self.near(seen):
+            if kind == "stop":
+                return Decision(None, stop=True, rationale=f"{tag}: {what}: near: stop", subinstruction_complete=done)
+            if kind == "turn":
+                side = self._side(direction, agent, heading, cands)
+                if side is not None:
+                    return Decision(side.id, rationale=f"{tag}: {what}: near; turn {direction} to candidate {side.id}",
+                                    subinstruction_complete=done)
+            c, why = (onward() if onward is not None and kind != "turn" else None), "toward the next landmark"
+            if c is None:
+                c, why = self.explore(agent, heading, cands)
+            return Decision(None if c is None else c.id, subinstruction_complete=done, rationale=f"{tag}: {what}: near, {kind} done; {why}")
+        c = self.facing(seen, agent, heading, cands)
+        if c is None:
+            c, why = self.explore(agent, heading, cands)
+            return Decision(None if c is None else c.id, rationale=f"{tag}: {what}, no candidate toward it; {why}")
+        return Decision(c.id, rationale=f"{tag}: {what}; candidate {c.id} toward it")
+
     # --- one decision ---------------------------------------------------------------------------
-    def along_route(self, labels, memory: list[Landmark], agent, heading, cands) -> Decision:
+    def along_route(self, labels, memory: list[Landmark], agent, heading, cands, sightings=None) -> Decision:
         """Whole-instruction mode: ``labels`` in route order (see the module)."""
         final = len(labels) - 1
         known = [(k, hit[0]) for k, lab in enumerate(labels) if k > self.reached
                  for hit in [_match((lab,), memory, agent)] if hit]
         tag = f"whole instruction ({len(labels)} landmarks)"
+        seen = [(k, hit) for k, lab in enumerate(labels) if k > max(self.reached, known[-1][0] if known else -1)
+                for hit in [self.sighted((lab,), sightings)] if hit is not None]
+        if seen:  # a later landmark than any M_S holds is in view
+            k, hit = seen[-1]
+            d = self.by_sight("stop" if k == final else "reach", None, hit, f"{tag}, landmark {k + 1}/{final + 1}",
+                              False, agent, heading, cands)
+            if self.near(hit) and k < final:
+                self.reached = k
+            return d
         if not known:
             c, why = self.explore(agent, heading, cands)
             if c is None:
@@ -218,13 +320,14 @@ class RuleFollower:
         return Decision(best.id, rationale=f"{tag}: {where}; candidate {best.id} gets {gain:.1f} m closer")
 
     def decide(self, sub_goals, active: int | None, memory: list[Landmark], agent, heading, cands,
-               whole: bool = False) -> Decision:
+               whole: bool = False, sightings=None) -> Decision:
         """``active``: index of the active sub-goal (``None``: progress unknown; ``len`` = all done);
-        ``whole``: the one sub-goal is the whole instruction (``full`` mode), its labels in route order."""
+        ``whole``: the one sub-goal is the whole instruction (``full`` mode), its labels in route order;
+        ``sightings``: labels -> the frame-recognition stand-in's sightings in E_t (``None``: none)."""
         agent = np.asarray(agent, dtype=float)
         n = len(sub_goals)
         if whole and n == 1 and getattr(sub_goals[0], "landmarks", ()):
-            return self.along_route(tuple(sub_goals[0].landmarks), memory, agent, heading, cands)
+            return self.along_route(tuple(sub_goals[0].landmarks), memory, agent, heading, cands, sightings)
         if n == 0:
             c, why = self.explore(agent, heading, cands)
             return Decision(None if c is None else c.id, stop=c is None, rationale=f"no sub-goals; {why}")
@@ -244,8 +347,19 @@ class RuleFollower:
                 c, why = self.explore(agent, heading, cands)
                 return Decision(None if c is None else c.id, rationale=f"{tag}: nothing to look for; {why}",
                                 subinstruction_complete=done)
-            nxt = _match(tuple(getattr(sub_goals[i + 1], "landmarks", ()) or ()), memory, agent) if tracked and i + 1 < n else []
-            if nxt:  # the next landmark is already known: the current step was passed unseen
+            next_labels = tuple(getattr(sub_goals[i + 1], "landmarks", ()) or ()) if tracked and i + 1 < n else ()
+            seen = self.sighted(labels, sightings)
+            if seen is not None:  # not in M_S, but in view
+                def onward():  # once it is done: toward the next landmark, known or in view
+                    nxt = _match(next_labels, memory, agent)
+                    if nxt:
+                        return self._toward(nxt[0].plane, agent, cands)[0]
+                    nxt_seen = self.sighted(next_labels, sightings)
+                    return None if nxt_seen is None else self.facing(nxt_seen, agent, heading, cands)
+
+                return self.by_sight(kind, getattr(sub, "direction", None), seen, tag, done, agent, heading, cands, onward)
+            if _match(next_labels, memory, agent) or self.sighted(next_labels, sightings) is not None:
+                # the next landmark is already known or in view: the current step was passed unseen
                 return Decision(None, rationale=f"{tag}: landmark not seen, the next one is known: complete",
                                 subinstruction_complete=True)
             self.searching[i] = self.searching.get(i, 0) + 1
@@ -300,8 +414,13 @@ class LanguageRulesMaker(DecisionMaker):
     name = "language-rules"
     Config = LanguageRulesConfig
     privileged = False
-    stand_ins = ("decision maker: language-rules (rules over the instruction manager's sub-goals, progress "
-                 "and landmark memory; reads no image) instead of a VLM",)
+    stand_ins = ("decision maker: language-rules (rules over the instruction manager's sub-goals, progress, "
+                 "landmark memory and the frame-recognition sightings; reads no image) instead of a VLM",)
+
+    @classmethod
+    def recognition(cls, config: LanguageRulesConfig) -> FrameRecognitionConfig | None:
+        """The rules read the frame-recognition stand-in's sightings, unless ``recognition.enabled`` is off."""
+        return config.recognition if config.recognition.enabled else None
 
     def reset(self, task) -> None:
         self._rules = RuleFollower(self.config)
@@ -318,7 +437,7 @@ class LanguageRulesMaker(DecisionMaker):
             self.reset(getattr(ctx, "task", None))
         subs, active, memory = self._inputs(ctx)
         return self._rules.decide(subs, active, memory, ctx.agent_plane, ctx.heading, list(ctx.candidates),
-                                  whole=self._whole(ctx))
+                                  whole=self._whole(ctx), sightings=getattr(ctx, "sightings", None))
 
     @staticmethod
     def _whole(ctx: DecisionContext) -> bool:
@@ -338,4 +457,10 @@ class LanguageRulesMaker(DecisionMaker):
             d = float(np.hypot(*(found[0].plane - np.asarray(ctx.agent_plane, dtype=float))))
             if d <= self.config.stop_radius:
                 return f"final landmark {found[0].label} {d:.1f} m away (within {self.config.stop_radius:g} m): stop"
+            return None
+        if not hasattr(self, "_rules"):
+            self.reset(getattr(ctx, "task", None))
+        seen = self._rules.sighted(labels, getattr(ctx, "sightings", None))
+        if seen is not None and self._rules.near(seen):
+            return f"final landmark {RuleFollower.describe(seen)}: near: stop"
         return None

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any
 
 from evaltool.agent.configs import build_dataclass
@@ -33,6 +34,7 @@ from evaltool.agent.truth import GroundTruth
 from evaltool.data.actions import Action
 from evaltool.errors import ConfigError, GeometryError
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
+from evaltool.perception.frame_recognition import FrameRecognizer, frame_recognizer
 from evaltool.perception.instructions import INSTRUCTION_MANAGERS, InstructionManager
 from evaltool.perception.memory import LandmarkMemory, MemoryConfig
 from evaltool.perception.segmenters import SEGMENTERS, make_segmenter
@@ -204,6 +206,7 @@ class EpisodeLoop:
         base = cfg.follower or FollowerConfig()
         self.follower = PathFollower(replace(base, forward_step=preset.forward_step, turn_angle_deg=preset.turn_angle_deg))
         self.maker_truth = truth if maker.privileged else None
+        self.recognizer = frame_recognizer(maker, env, truth)  # privileged; its sightings reach the maker
         self.stats: Counter = Counter()
 
     def observe(self, obs) -> None:
@@ -297,6 +300,7 @@ class EpisodeLoop:
             task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
             candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, labels, bev_cfg).image,
             state=view, truth=self.maker_truth,
+            sightings=None if self.recognizer is None else partial(self.recognizer.sightings, view.frames, th),
         )
 
     def outcome_stats(self) -> dict:
@@ -386,6 +390,9 @@ class SparseNavPolicy(Policy):
             fb = self.maker_config.fallback
             out.append(f"vlm dry run: no request is sent; every decision is the fallback {fb!r}'s" if self.maker_config.dry_run
                        else f"vlm fallback: {fb!r} decides where the reply stays invalid after one repair (rows: vlm_fallbacks)")
+        recognition = DECISION_MAKERS.get(cfg.decision_maker).recognition(self.maker_config)
+        if recognition is not None and cfg.frame_memory > 0:
+            out += FrameRecognizer.stand_ins_of(recognition)
         if cfg.semantic_scope == "none":
             out.append("semantics: none (no trigger, segmentation or landmark memory)")
             return tuple(out)
@@ -434,7 +441,9 @@ class SparseNavPolicy(Policy):
         if not maker.reads_bev:
             why = f"the {cfg.decision_maker} decision maker reads no BEV image"
             out.update(bev_view=why, bev_size=why)
-        if not maker.needs_rgb:  # E_t reaches only the maker (the loop pushes frames; nothing else reads them)
+        # E_t reaches only the maker (the loop pushes frames; nothing else reads them): as RGB, or as
+        # the frame-recognition stand-in's sightings
+        if not maker.needs_rgb and maker.recognition(self.maker_config) is None:
             out["frame_memory"] = f"the {cfg.decision_maker} decision maker reads no frames of E_t"
         return out
 

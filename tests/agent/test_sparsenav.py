@@ -158,8 +158,11 @@ def test_frame_stride_and_unread_settings_follow_what_the_components_read():
     r2r, rxr = get_preset("r2r"), get_preset("rxr")
     rules = make_policy("sparsenav", {"decision_maker": "language-rules"})
     assert rules.frame_stride(r2r) == 1 and rules.frame_stride(rxr) == 2  # the map's auto depth stride
-    assert set(rules.unread_config()) == {"bev_view", "bev_size", "frame_memory"}
-    assert "reads no frames of E_t" in rules.unread_config()["frame_memory"]
+    # E_t reaches the rules through the frame-recognition stand-in: frame_memory is read, the BEV is not
+    assert set(rules.unread_config()) == {"bev_view", "bev_size"}
+    blind = make_policy("sparsenav", {"decision_maker_config": {"recognition": {"enabled": False}}})
+    assert set(blind.unread_config()) == {"bev_view", "bev_size", "frame_memory"}
+    assert "reads no frames of E_t" in blind.unread_config()["frame_memory"]
     assert "language-rules decision maker reads no BEV image" in rules.unread_config()["bev_view"]
     vlm = {"decision_maker": "vlm", "decision_maker_config": {"dry_run": True, "client": {"model": "m"}}}
     assert make_policy("sparsenav", {**vlm, "frame_memory": 3}).frame_stride(rxr) == 1  # E_t's frames go to the model
