@@ -172,10 +172,10 @@ class FrameRecognizer:
         from evaltool.scenes.lookup import scene_category
 
         frames = tuple(frames or ())
-        if not self.config.enabled or not frames or not labels:
-            return ()
         keys = [self._key(f) for f in frames]
         self._frames = {k: self._frames[k] for k in keys if k in self._frames}  # only what E_t holds
+        if not self.config.enabled or not frames or not labels:
+            return ()
         truth, c = self.truth, self.config
         cats = set(truth.categories)
         out: list[Sighting] = []

@@ -163,3 +163,100 @@ def test_check_stop_in_full_mode_waits_for_the_last_named_landmark():
     assert maker.check_stop(ctx("subinstructions", (1.2, 0.0)))  # the first label near: an ordinary last step stops
     assert maker.check_stop(ctx("full", (1.2, 0.0))) is None
     assert "final landmark bed" in maker.check_stop(ctx("full", (5.5, 0.0)))
+
+
+# --- by sight: the frame-recognition stand-in's sightings where M_S holds no entry --------------------
+def looking(*seen):
+    """A ``DecisionContext.sightings`` stand-in: the given sightings, of the labels asked."""
+    from evaltool.perception.frame_recognition import Sighting
+
+    items = [Sighting(label, np.radians(deg), size, age) for label, deg, size, age in seen]
+    asked = []
+
+    def sightings(labels):
+        asked.append(tuple(labels))
+        return tuple(s for s in items if s.label in labels)
+
+    sightings.asked = asked
+    return sightings
+
+
+STOP_AT_BED = [sub("Walk to the table.", ["table"], "walk", "to"), sub("Stop next to the bed.", ["bed"], "stop", "next to")]
+
+
+@pytest.mark.parametrize("deg,expect", [(40.0, 3), (-40.0, 4), (0.0, 0)])
+def test_a_landmark_seen_far_is_approached_along_its_bearing(deg, expect):
+    d = RuleFollower(LanguageRulesConfig()).decide(STOP_AT_BED, 1, [], (0.0, 0.0), 0.0, JUNCTION,
+                                                   sightings=looking(("bed", deg, 0.01, 0)))
+    assert d.candidate_id == expect and not d.stop and "bed seen" in d.rationale
+
+
+def test_a_landmark_seen_near_and_centred_in_the_latest_frame_stops_the_last_sub_goal():
+    rules = RuleFollower(LanguageRulesConfig())
+    assert rules.decide(STOP_AT_BED, 1, [], (0, 0), 0.0, JUNCTION, sightings=looking(("bed", 5.0, 0.2, 0))).stop
+    # large but off to the side, or large only in an older frame: not yet
+    for seen in (("bed", 35.0, 0.2, 0), ("bed", 5.0, 0.2, 1), ("bed", 5.0, 0.01, 0)):
+        assert not rules.decide(STOP_AT_BED, 1, [], (0, 0), 0.0, JUNCTION, sightings=looking(seen)).stop
+
+
+def test_a_reach_sub_goal_seen_near_completes_and_a_turn_takes_its_side():
+    rules = RuleFollower(LanguageRulesConfig())
+    d = rules.decide(STOP_AT_BED, 0, [], (0, 0), 0.0, JUNCTION, sightings=looking(("table", 0.0, 0.1, 0)))
+    assert d.subinstruction_complete and not d.stop
+    turn = [sub("Turn left at the couch.", ["couch"], "turn", "at", "left"), sub("Stop by the lamp.", ["lamp"], "stop", "by")]
+    d = rules.decide(turn, 0, [], (0, 0), 0.0, JUNCTION, sightings=looking(("couch", 0.0, 0.1, 0)))
+    assert d.candidate_id == 1 and d.subinstruction_complete
+
+
+def test_the_next_landmark_in_view_completes_a_step_never_seen():
+    d = RuleFollower(LanguageRulesConfig()).decide(STOP_AT_BED, 0, [], (0, 0), 0.0, JUNCTION,
+                                                   sightings=looking(("bed", 10.0, 0.01, 2)))
+    assert d.subinstruction_complete and d.candidate_id is None
+
+
+def test_landmark_memory_comes_first():
+    mem = [Landmark("bed", np.array([5.0, 0.0]))]
+    seen = looking(("bed", -40.0, 0.3, 0))  # seen near on the right, but M_S knows where it is
+    with_sight = RuleFollower(LanguageRulesConfig()).decide(STOP_AT_BED, 1, mem, (0, 0), 0.0, JUNCTION, sightings=seen)
+    without = RuleFollower(LanguageRulesConfig()).decide(STOP_AT_BED, 1, mem, (0, 0), 0.0, JUNCTION)
+    assert (with_sight.candidate_id, with_sight.stop) == (without.candidate_id, without.stop) == (0, False)
+    assert seen.asked == []  # it did not even ask
+
+
+def test_whole_instruction_by_sight_stops_only_at_the_last_named():
+    whole = [sub("Walk past the table and stop by the bed.", ["table", "bed"], "walk")]
+    rules = RuleFollower(LanguageRulesConfig())
+    d = rules.decide(whole, 0, [], (0, 0), 0.0, JUNCTION, whole=True, sightings=looking(("table", 0.0, 0.3, 0)))
+    assert not d.stop and rules.reached == 0
+    d = rules.decide(whole, 0, [], (0, 0), 0.0, JUNCTION, whole=True, sightings=looking(("bed", 0.0, 0.3, 0)))
+    assert d.stop
+
+
+def test_check_stop_by_sight_and_the_vlm_fallback_reads_the_same_recognition():
+    from evaltool.agent.decision import DecisionContext
+    from evaltool.agent.task import TaskView
+    from evaltool.perception.frame_recognition import FrameRecognitionConfig
+
+    maker = DECISION_MAKERS.get("language-rules")(LanguageRulesConfig())
+    task = TaskView("e", "s", "Walk to the table. Stop next to the bed.", None, tuple(STOP_AT_BED), "subinstructions")
+    state = NS(landmarks=[], progress=NS(active=1))
+
+    def ctx(seen):
+        return DecisionContext(task=task, index=0, step=0, agent_plane=np.zeros(2), heading=0.0, candidates=[], omap=None,
+                               state=state, sightings=looking(seen))
+
+    assert "bed seen" in maker.check_stop(ctx(("bed", 3.0, 0.2, 0)))
+    assert maker.check_stop(ctx(("bed", 3.0, 0.01, 0))) is None
+    rules_cls, vlm_cls = DECISION_MAKERS.get("language-rules"), DECISION_MAKERS.get("vlm")
+    assert rules_cls.recognition(LanguageRulesConfig()) == FrameRecognitionConfig()
+    assert rules_cls.recognition(build_dataclass(LanguageRulesConfig, {"recognition": {"enabled": False}})) is None
+    vlm_cfg = build_dataclass(vlm_cls.Config, {"dry_run": True, "client": {"model": "m"},
+                                               "fallback_config": {"recognition": {"miss_rate": 0.5}}})
+    assert vlm_cls.recognition(vlm_cfg).miss_rate == 0.5  # what its fallback reads
+    assert DECISION_MAKERS.get("oracle").recognition(DECISION_MAKERS.get("oracle").Config()) is None
+
+
+@pytest.mark.parametrize("field,value", [("near_size", 0.0), ("centred_deg", 0.0), ("approach_deg", 200.0), ("approach_step", -1.0)])
+def test_by_sight_settings_are_validated(field, value):
+    with pytest.raises(ConfigError, match=field):
+        build_dataclass(LanguageRulesConfig, {field: value})

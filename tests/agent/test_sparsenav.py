@@ -151,6 +151,19 @@ def test_vlm_maker_names_its_fallback_as_a_stand_in(dry_run, words):
     assert sum(words in s for s in stand_ins) == 1
 
 
+@pytest.mark.parametrize("cfg, named", [
+    ({}, True),
+    ({"semantic_scope": "none"}, True),
+    ({"frame_memory": 0}, False),  # E_t holds no frame: nothing to recognise
+    ({"decision_maker_config": {"recognition": {"enabled": False}}}, False),
+    ({"decision_maker": "vlm", "decision_maker_config": {"dry_run": True, "client": {"model": "m"}}}, True),  # its fallback's
+    ({"decision_maker": "oracle"}, False),
+])
+def test_frame_recognition_is_a_named_stand_in_where_a_maker_reads_it(cfg, named):
+    stand_ins = make_policy("sparsenav", cfg).describe()["stand_ins"]
+    assert sum(s.startswith("frame recognition: privileged") for s in stand_ins) == int(named)
+
+
 def test_frame_stride_and_unread_settings_follow_what_the_components_read():
     from evaltool.agent.policy import make_policy
     from evaltool.sim.presets import get_preset
