@@ -36,10 +36,10 @@ class DecisionContext:
         state: the agent state M_t at this decision (landmarks, recent frames, progress, query).
         truth: privileged makers only: the ground-truth handle (``truth.goal_distance(points)`` is
             the simulator's geodesic distance to the goal, m); ``None`` for everyone else.
-        sightings: for a maker whose :meth:`DecisionMaker.recognition` is set: ``sightings(labels)``
-            gives the frame-recognition stand-in's :class:`~evaltool.perception.frame_recognition.Sighting`
-            of those labels in the frames of E_t now (label, bearing, apparent size, frame age; no
-            position); ``None`` where there are none to give (no such maker, or no ground truth).
+        sightings: for a maker whose :meth:`DecisionMaker.recognition` is set, the frame-recognition
+            stand-in's :class:`~evaltool.perception.frame_recognition.Sighting` of the instruction's
+            landmark labels in the frames of E_t now (label, bearing, apparent size, frame age; plain
+            data: no position, nothing that reaches the truth); empty for every other maker.
     """
 
     task: Any
@@ -52,7 +52,7 @@ class DecisionContext:
     bev: Callable[[], np.ndarray] | None = None
     state: Any = None
     truth: Any = None
-    sightings: Callable[[tuple[str, ...]], tuple] | None = None
+    sightings: tuple = ()
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,9 @@ instruction by rules over the structured state a VLM would see (a stand-in for t
 It never looks at pixels. Per decision it reads the active sub-goal of the instruction manager (its
 verb, relation, direction and landmark labels; the instruction only ever reaches it through the
 manager's :class:`~evaltool.agent.task.TaskView`), the progress q_t, the landmark memory M_S (label and
-centre of each entry), the sightings of the frame-recognition stand-in (which asked labels the frames
-of E_t show, at what bearing and apparent size; :mod:`evaltool.perception.frame_recognition`), the
+centre of each entry), the sightings of the frame-recognition stand-in (which of the instruction's
+labels the frames of E_t show, at what bearing and apparent size;
+:mod:`evaltool.perception.frame_recognition`), the
 candidates (kind, position, visited) and the agent pose, and decides:
 
 - the active landmark is neither in M_S nor seen in E_t: explore, the nearest unvisited frontier
@@ -221,11 +222,9 @@ class RuleFollower:
     @staticmethod
     def sighted(labels, sightings) -> Sighting | None:
         """Of the first of ``labels`` (in order) that E_t shows: its largest sighting in the latest
-        frame that shows it; ``None`` when none is seen (or there are no sightings to ask)."""
-        if sightings is None or not labels:
-            return None
-        seen = sightings(tuple(str(x).lower() for x in labels))
-        for lab in labels:
+        frame that shows it; ``None`` when none is seen (``sightings``: the context's, or none)."""
+        seen = tuple(sightings or ())
+        for lab in labels if seen else ():
             hits = [x for x in seen if x.label == str(lab).lower()]
             if hits:
                 return min(hits, key=lambda x: (x.age, -x.size))
@@ -323,7 +322,7 @@ class RuleFollower:
                whole: bool = False, sightings=None) -> Decision:
         """``active``: index of the active sub-goal (``None``: progress unknown; ``len`` = all done);
         ``whole``: the one sub-goal is the whole instruction (``full`` mode), its labels in route order;
-        ``sightings``: labels -> the frame-recognition stand-in's sightings in E_t (``None``: none)."""
+        ``sightings``: the frame-recognition stand-in's sightings in E_t (``DecisionContext.sightings``)."""
         agent = np.asarray(agent, dtype=float)
         n = len(sub_goals)
         if whole and n == 1 and getattr(sub_goals[0], "landmarks", ()):
@@ -437,7 +436,7 @@ class LanguageRulesMaker(DecisionMaker):
             self.reset(getattr(ctx, "task", None))
         subs, active, memory = self._inputs(ctx)
         return self._rules.decide(subs, active, memory, ctx.agent_plane, ctx.heading, list(ctx.candidates),
-                                  whole=self._whole(ctx), sightings=getattr(ctx, "sightings", None))
+                                  whole=self._whole(ctx), sightings=getattr(ctx, "sightings", ()))
 
     @staticmethod
     def _whole(ctx: DecisionContext) -> bool:
@@ -460,7 +459,7 @@ class LanguageRulesMaker(DecisionMaker):
             return None
         if not hasattr(self, "_rules"):
             self.reset(getattr(ctx, "task", None))
-        seen = self._rules.sighted(labels, getattr(ctx, "sightings", None))
+        seen = self._rules.sighted(labels, getattr(ctx, "sightings", ()))
         if seen is not None and self._rules.near(seen):
             return f"final landmark {RuleFollower.describe(seen)}: near: stop"
         return None

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field, replace
-from functools import partial
 from typing import Any
 
 from evaltool.agent.configs import build_dataclass
@@ -300,7 +299,7 @@ class EpisodeLoop:
             task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
             candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, labels, bev_cfg).image,
             state=view, truth=self.maker_truth,
-            sightings=None if self.recognizer is None else partial(self.recognizer.sightings, view.frames, th),
+            sightings=() if self.recognizer is None else self.recognizer.sightings(view.frames, th, self.task),
         )
 
     def outcome_stats(self) -> dict:

@@ -4,12 +4,15 @@ frames of E_t.
 A VLM that decides from the BEV and the last k camera frames recognises the landmarks it is asked
 about in those frames, semantic map or not: "the couch is ahead, a little to the left, and looks
 close", never where the couch is. A decision maker that reads no image (``language-rules``, and so
-the ``vlm`` maker's fallback) gets that capability from this stand-in. For the labels it asks about,
-:meth:`FrameRecognizer.sightings` gives the :class:`Sighting` of each recognised object in each frame
-E_t holds at this decision: the label, its bearing from the agent's current heading, its apparent
-size (share of the image) and the frame's age. Nothing else: no depth is read, no position, distance
-or object id is given, and nothing is kept beyond E_t (a frame that left E_t is seen no more; the
-instance images of the frames in E_t are cached only while they are there).
+the ``vlm`` maker's fallback) gets that capability from this stand-in. For the instruction's
+landmark labels (every sub-goal's, as the instruction manager extracted them; the maker picks those it
+needs), :meth:`FrameRecognizer.sightings` gives the :class:`Sighting` of each recognised object in
+each frame E_t holds at this decision: the label, its bearing from the agent's current heading, its
+apparent size (share of the image) and the frame's age. Nothing else: no depth is read, no position,
+distance or object id is given, and nothing is kept beyond E_t (a frame that left E_t is seen no more;
+the instance images of the frames in E_t are cached only while they are there). The loop computes the
+sightings when it builds a decision context and hands the maker plain data
+(``DecisionContext.sightings``): nothing in it reaches the ground-truth handle or the scene.
 
 Per frame, the instance image at the frame's camera pose (the simulator's renderer, every
 ``stride``-th pixel) is read through the :class:`~evaltool.agent.truth.GroundTruth` handle (which
@@ -166,11 +169,14 @@ class FrameRecognizer:
 
     # --- E_t ------------------------------------------------------------------------------------------
     def sightings(self, frames, heading: float, labels) -> tuple[Sighting, ...]:
-        """The sightings of ``labels`` in ``frames`` (E_t, oldest first) from an agent facing
+        """The sightings of ``labels`` (labels, or a task view: the landmark labels of all its
+        sub-goals, :func:`instruction_labels`) in ``frames`` (E_t, oldest first) from an agent facing
         ``heading`` now; newest frame first, then by size (largest first)."""
         from evaltool.perception.segmenters.oracle import LOOKALIKES
         from evaltool.scenes.lookup import scene_category
 
+        if hasattr(labels, "sub_goals"):
+            labels = instruction_labels(labels)
         frames = tuple(frames or ())
         keys = [self._key(f) for f in frames]
         self._frames = {k: self._frames[k] for k in keys if k in self._frames}  # only what E_t holds
@@ -201,6 +207,12 @@ class FrameRecognizer:
                         seen.append(Sighting(label, bearing_of(ray, heading), size, age))
             out += sorted(seen, key=lambda x: -x.size)
         return tuple(out)
+
+
+def instruction_labels(task) -> tuple[str, ...]:
+    """Every landmark label of a task view's sub-goals, in order, once each (lower case): what the
+    maker asks the stand-in about (the instruction names them; the maker picks the ones it needs)."""
+    return tuple(dict.fromkeys(str(lab).lower() for g in getattr(task, "sub_goals", ()) for lab in getattr(g, "landmarks", ())))
 
 
 def bearing_of(ray_world, heading: float) -> float:

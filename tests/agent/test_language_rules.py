@@ -167,18 +167,10 @@ def test_check_stop_in_full_mode_waits_for_the_last_named_landmark():
 
 # --- by sight: the frame-recognition stand-in's sightings where M_S holds no entry --------------------
 def looking(*seen):
-    """A ``DecisionContext.sightings`` stand-in: the given sightings, of the labels asked."""
+    """``DecisionContext.sightings``: the given (label, bearing in degrees, size, age) sightings."""
     from evaltool.perception.frame_recognition import Sighting
 
-    items = [Sighting(label, np.radians(deg), size, age) for label, deg, size, age in seen]
-    asked = []
-
-    def sightings(labels):
-        asked.append(tuple(labels))
-        return tuple(s for s in items if s.label in labels)
-
-    sightings.asked = asked
-    return sightings
+    return tuple(Sighting(label, float(np.radians(deg)), size, age) for label, deg, size, age in seen)
 
 
 STOP_AT_BED = [sub("Walk to the table.", ["table"], "walk", "to"), sub("Stop next to the bed.", ["bed"], "stop", "next to")]
@@ -219,8 +211,8 @@ def test_landmark_memory_comes_first():
     seen = looking(("bed", -40.0, 0.3, 0))  # seen near on the right, but M_S knows where it is
     with_sight = RuleFollower(LanguageRulesConfig()).decide(STOP_AT_BED, 1, mem, (0, 0), 0.0, JUNCTION, sightings=seen)
     without = RuleFollower(LanguageRulesConfig()).decide(STOP_AT_BED, 1, mem, (0, 0), 0.0, JUNCTION)
-    assert (with_sight.candidate_id, with_sight.stop) == (without.candidate_id, without.stop) == (0, False)
-    assert seen.asked == []  # it did not even ask
+    assert (with_sight.candidate_id, with_sight.stop, with_sight.rationale) == (without.candidate_id, without.stop, without.rationale)
+    assert (without.candidate_id, without.stop) == (0, False)
 
 
 def test_whole_instruction_by_sight_stops_only_at_the_last_named():

@@ -89,6 +89,6 @@ def test_the_loop_hands_the_maker_sightings_of_e_t_only(k):
     for _ in range(4):
         loop.act(Action.FORWARD)
     ctx = loop.context(0, [])
-    seen = ctx.sightings(("plant",))
-    assert seen and {s.age for s in seen} == set(range(k)) and ctx.truth is None
+    seen = ctx.sightings
+    assert seen and {s.label for s in seen} == {"plant"} and {s.age for s in seen} == set(range(k)) and ctx.truth is None
     assert all(set(vars(s)) == {"label", "bearing", "size", "age"} and abs(s.bearing) < 0.2 for s in seen)  # ahead

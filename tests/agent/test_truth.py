@@ -36,8 +36,21 @@ class _Spy(DecisionMaker):
         return Decision(ctx.candidates[0].id if ctx.candidates else None, rationale="first")
 
 
+class _SeeingSpy(_Spy):
+    """The spy with the frame-recognition stand-in's sightings in its contexts (as language-rules has)."""
+
+    name = "test-seeing-spy"
+
+    @classmethod
+    def recognition(cls, config):
+        from evaltool.perception.frame_recognition import FrameRecognitionConfig
+
+        return FrameRecognitionConfig(miss_rate=0.0)
+
+
 if "test-spy" not in DECISION_MAKERS:
     DECISION_MAKERS.add("test-spy", _Spy)
+    DECISION_MAKERS.add("test-seeing-spy", _SeeingSpy)
 
 
 def _reachable(root, limit=200_000):
@@ -71,13 +84,19 @@ def _reachable(root, limit=200_000):
     return out
 
 
-def test_a_non_privileged_makers_context_holds_no_goal(tiny_bench):
+@pytest.mark.parametrize("maker", ["test-spy", "test-seeing-spy"])
+def test_a_non_privileged_makers_context_holds_no_goal(tiny_bench, maker):
     _, root, build = tiny_bench
     ep = load_tiny(build)[0]
     _Spy.seen.clear()
     _Spy.tasks.clear()
     env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r", max_steps=80)
-    make_policy("sparsenav", {"decision_maker": "test-spy", "frame_memory": 2}).run_episode(env, EpisodeHooks())
+    make_policy("sparsenav", {"decision_maker": maker, "frame_memory": 2}).run_episode(env, EpisodeHooks())
+    if maker == "test-seeing-spy":  # the sightings are plain data: they pass the same walk below
+        assert all(type(s).__name__ == "Sighting" for ctx in _Spy.seen for s in ctx.sightings)
+        assert any(ctx.sightings for ctx in _Spy.seen), "no landmark seen in the episode: the walk proves little"
+    else:
+        assert all(ctx.sightings == () for ctx in _Spy.seen)
     assert len(_Spy.seen) >= 2 and _Spy.tasks[0].instruction == ep.instruction.text
     goal = ep.goal_positions[0]
     for ctx in _Spy.seen:
