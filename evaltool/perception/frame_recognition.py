@@ -50,7 +50,10 @@ class FrameRecognitionConfig:
     miss_rate: probability that a recognisable object of an asked label is not recognised (0-1).
     confusion_rate: probability that a visible look-alike of an asked label is recognised as it (0-1).
     stride: the instance image of each frame is read at every ``stride``-th pixel along both axes
-        (pixels; sizes and bearings are those of the full image up to that sampling).
+        (pixels; sizes and bearings are those of the full image up to that sampling). Each new frame
+        of E_t is cast once more for it: at 4 on R2R-CE's 256x256 camera that is a 64x64 cast per
+        action, about a quarter more CPU time per action than without recognition (at 2, about three
+        quarters more; docs/ablations.md, "Frame recognition", for what the stride changed).
     seed: noise seed (combined with the episode, the frame, the object and the label).
     """
 
@@ -58,7 +61,7 @@ class FrameRecognitionConfig:
     min_pixels: int = 50
     miss_rate: float = 0.05
     confusion_rate: float = 0.3
-    stride: int = 2
+    stride: int = 4
     seed: int = 0
 
     def __post_init__(self):

@@ -293,8 +293,9 @@ rows:
 
 
 def test_rows_whose_axis_the_maker_cannot_read_say_so_in_every_format(two_bench, tmp_path, capsys):
-    """Under language-rules (reads no image) the BEV-view and frame-memory rows are the default's run:
-    their cells say so instead of numbers, the default and the candidate-set row keep theirs; every
+    """Under language-rules (reads no BEV image) the BEV-view row is the default's run: its cells say
+    so instead of numbers; the default, the candidate-set row and the frame-memory row (E_t reaches the
+    rules through the frame-recognition stand-in) keep theirs; every
     row names its stand-ins (markers and legend), the row's note is under the table, the paper column
     says what the paper ran; the session's end lists the stand-ins per row."""
     import csv
@@ -307,7 +308,7 @@ def test_rows_whose_axis_the_maker_cannot_read_say_so_in_every_format(two_bench,
     res = run_ablations([path], _options(two_bench, tmp_path / "out"))
     text = "not measurable with decision maker language-rules (reads no image)"
     split = "test-two/val_unseen"
-    assert unmeasured_cells(res, res.tables[0]) == {("global", split): text, ("no frames", split): text}
+    assert unmeasured_cells(res, res.tables[0]) == {("global", split): text}
     tdir = res.out / "tables"
     md = (tdir / "unread.md").read_text()
     head = md.splitlines()[2]
@@ -316,23 +317,26 @@ def test_rows_whose_axis_the_maker_cannot_read_say_so_in_every_format(two_bench,
     assert global_row.count(text) == 2 and "| 30.3 |" in global_row
     frontier = next(x for x in md.splitlines() if x.startswith("| frontier |"))
     assert text not in frontier and "[" in frontier  # measured: a value with its interval
+    no_frames = next(x for x in md.splitlines() if x.startswith("| no frames |"))
+    assert text not in no_frames and "[" in no_frames  # frame memory is read (by the frame-recognition stand-in)
     against = md.split("**Failure breakdown**")[0].split("**Against the default")[-1]
-    assert "- frontier" in against and "- global" not in against and "- no frames" not in against  # no comparison
+    assert "- frontier" in against and "- no frames" in against and "- global" not in against  # no comparison
     assert "**Row notes:**\n- global: the paper's worst view" in md
     marks = frontier.split(" | ")[2]
     legend = md.split("**Stand-ins**")[1].split("\n\n")[0]
     assert marks and all(f"- {m}: " in legend for m in marks.split(","))
-    assert "language-rules" in legend and "semantics: none" in legend
+    assert "language-rules" in legend and "semantics: none" in legend and "frame recognition: privileged" in legend
+    assert no_frames.split(" | ")[2] != marks  # with no frame in E_t the row has no frame-recognition stand-in
     rows = list(csv.DictReader(io.StringIO((tdir / "unread.csv").read_text())))
     g = [r for r in rows if r["row"] == "global"]
     assert {r["status"] for r in g} == {"not measurable"} and {r["value"] for r in g} == {""}
     assert {r["not_measurable"] for r in g} == {text} and g[0]["row_note"] == "the paper's worst view"
     assert g[0]["stand_ins"] == marks and "language-rules" in g[0]["stand_ins_text"]
     tex = (tdir / "unread.tex").read_text()
-    assert tex.count(r"\textit{" + text + "}") == 4 and "Stand-ins per row" in tex
+    assert tex.count(r"\textit{" + text + "}") == 2 and "Stand-ins per row" in tex  # the global row's two cells
     assert (tdir / "unread.png").stat().st_size > 0
     session = format_session(res)
-    assert "stand-ins of this session:" in session and f"unread: global {marks}; no frames {marks}" in session
+    assert "stand-ins of this session:" in session and f"unread: global {marks}; no frames " in session
 
 
 def test_set_overrides_every_base_and_a_maker_that_reads_images_measures_those_rows(two_bench, tmp_path):

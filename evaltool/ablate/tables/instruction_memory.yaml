@@ -17,6 +17,7 @@ rows:
   - name: + temporal memory
     set: {instruction_mode: full, frame_memory: 3, progress_tracking: false, landmark_memory: false}
     paper: {sr: 0.315}
+    note: "E_t of 3 frames against none: under language-rules the frames reach the maker through the frame-recognition stand-in (which landmarks the frames show, at what bearing and apparent size; docs/ablations.md, Frame recognition)"
   - name: sub-instructions
     set: {instruction_mode: subinstructions, frame_memory: 3, progress_tracking: false, landmark_memory: false}
     paper: {sr: 0.332}

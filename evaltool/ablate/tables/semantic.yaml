@@ -9,7 +9,10 @@ splits:
 default: instruction + on-demand
 paper_source: "SparseNav paper, semantic strategy table, R2R-CE Val-Unseen, GPT-5 VLM"
 rows:
-  - {name: none, set: {semantic_scope: none}, paper: {sr: 0.346}}
+  - name: none
+    set: {semantic_scope: none}
+    paper: {sr: 0.346}
+    note: "no grounding and no landmark memory: under language-rules the maker knows a landmark only while the last 3 frames (E_t) show it, by the frame-recognition stand-in (bearing and apparent size, no position); every row has that recognition (a VLM sees E_t in every row), so this row against the instruction rows measures the metric landmark memory (docs/ablations.md, Frame recognition)"
   - {name: dense + continuous, set: {semantic_scope: dense, schedule: continuous}, paper: {sr: 0.367}}
   - {name: dense + on-demand, set: {semantic_scope: dense, schedule: on-demand}, paper: {sr: 0.388}}
   - {name: instruction + continuous, set: {semantic_scope: instruction, schedule: continuous}, paper: {sr: 0.402}}
