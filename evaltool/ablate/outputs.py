@@ -45,6 +45,9 @@ STAND_IN_MEANING = {
                "object is visible, so localization error comes from depth and clustering only",
     "visibility": "the trigger's visibility judgement is simulated from ground truth: trigger precision/recall "
                   "measure the trigger logic, not a detector",
+    "frame recognition": "which instruction landmarks the maker's last k frames show (bearing, apparent size) is "
+                         "simulated from the simulator's instance image with seeded misses and look-alike confusions: "
+                         "rows measure rules acting on what a VLM could see in E_t, not a VLM's recognition",
     "oracle": "the oracle decision maker knows the geodesic distance to the goal: an upper bound of the geometry "
               "with a perfect chooser, not an agent result",
 }

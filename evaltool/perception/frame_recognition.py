@@ -127,7 +127,7 @@ class FrameRecognizer:
     @staticmethod
     def stand_ins_of(config: FrameRecognitionConfig) -> tuple[str, ...]:
         c = config
-        return (f"frame recognition: privileged (the asked landmarks in the frames of E_t from the simulator's instance "
+        return (f"frame recognition: privileged (the instruction's landmarks in the frames of E_t from the simulator's instance "
                 f"image: label, bearing, apparent size; no position; miss {c.miss_rate:g}, look-alike confusion "
                 f"{c.confusion_rate:g}, >= {c.min_pixels} px) instead of the VLM's own recognition",)
 
