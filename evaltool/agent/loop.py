@@ -38,6 +38,7 @@ from evaltool.geometry.config import FollowerConfig, MapConfig
 from evaltool.geometry.follower import PathFollower
 from evaltool.geometry.obstacle_map import ObstacleMap
 from evaltool.geometry.render import MapLabel, RenderConfig, render_bev
+from evaltool.perception.frame_recognition import frame_recognizer
 from evaltool.perception.instructions import InstructionManager
 from evaltool.scenes.generator.catalogue import CATALOGUE
 
@@ -113,6 +114,7 @@ class EpisodeLoop:
         base = cfg.follower or FollowerConfig()
         self.follower = PathFollower(replace(base, forward_step=preset.forward_step, turn_angle_deg=preset.turn_angle_deg))
         self.maker_truth = truth if maker.privileged else None
+        self.recognizer = frame_recognizer(maker, truth)  # privileged; only its sightings reach the maker
         self.decides = not isinstance(maker, NoDecisions)
         self.index = 0
         self.stats: Counter = Counter()
@@ -219,6 +221,7 @@ class EpisodeLoop:
             task=self.task, index=index, step=self.env.num_actions, agent_plane=p, heading=th,
             candidates=candidates, omap=omap, bev=lambda: render_bev(omap, p, th, candidates, labels, bev_cfg).image,
             state=view, truth=self.maker_truth,
+            sightings=() if self.recognizer is None else self.recognizer.sightings(view.frames, th, self.task),
         )
 
     def apply(self, decision) -> None:

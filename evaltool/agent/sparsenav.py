@@ -36,6 +36,7 @@ from evaltool.errors import ConfigError
 from evaltool.geometry.candidates import CANDIDATE_SETS
 from evaltool.geometry.config import CandidateConfig, FollowerConfig, MapConfig
 from evaltool.geometry.egocentric import BEV_VIEWS
+from evaltool.perception.frame_recognition import FrameRecognizer
 from evaltool.perception.instructions import INSTRUCTION_MANAGERS
 from evaltool.perception.memory import LandmarkMemory, MemoryConfig
 from evaltool.perception.segmenters import SEGMENTERS, make_segmenter
@@ -186,6 +187,8 @@ class SparseNavPolicy(Policy):
             fb = self.maker_config.fallback
             out.append(f"vlm dry run: no request is sent; every decision is the fallback {fb!r}'s" if self.maker_config.dry_run
                        else f"vlm fallback: {fb!r} decides where the reply stays invalid after one repair (rows: vlm_fallbacks)")
+        if self.reads_sightings:
+            out += FrameRecognizer.stand_ins_of(DECISION_MAKERS.get(cfg.decision_maker).recognition(self.maker_config))
         if cfg.semantic_scope == "none":
             out.append("semantics: none (no trigger, segmentation or landmark memory)")
             return tuple(out)
@@ -219,6 +222,12 @@ class SparseNavPolicy(Policy):
         return out
 
     @property
+    def reads_sightings(self) -> bool:
+        """Whether the decision maker reads the frame-recognition stand-in's sightings of E_t."""
+        recognition = DECISION_MAKERS.get(self.config.decision_maker).recognition(self.maker_config)
+        return recognition is not None and recognition.enabled and self.config.frame_memory > 0
+
+    @property
     def needs_rgb(self) -> bool:
         """The sam3 segmenter reads RGB (directly or under box / vlm-coarse); so does a decision maker
         that sends the last-k frames (``needs_rgb`` of its class, with ``frame_memory`` > 0)."""
@@ -247,7 +256,9 @@ class SparseNavPolicy(Policy):
         if not maker.reads_bev:
             why = f"the {cfg.decision_maker} decision maker reads no BEV image"
             out.update(bev_view=why, bev_size=why)
-        if not maker.needs_rgb:  # E_t reaches only the maker (the loop pushes frames; nothing else reads them)
+        # E_t reaches only the maker (the loop pushes frames; nothing else reads them): as RGB, or as
+        # the frame-recognition stand-in's sightings
+        if not maker.needs_rgb and maker.recognition(self.maker_config) is None:
             out["frame_memory"] = f"the {cfg.decision_maker} decision maker reads no frames of E_t"
         return out
 

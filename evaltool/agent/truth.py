@@ -63,6 +63,9 @@ class GroundTruth:
             ``None`` (:meth:`set_frames` may give it later).
         goal_path: (3,) Habitat start -> (N, 3) shortest geodesic path to the nearest goal, or ``None``.
         navigable: (N, 2) plane points -> (N,) bool on the navigable map, or ``None``.
+        instances_at: (frame, stride) -> the instance image at that frame's camera pose, every
+            ``stride``-th pixel (the simulator's renderer), or ``None`` (a log replay: only the
+            current frame's, through ``frames``).
     """
 
     privileged = True
@@ -70,13 +73,15 @@ class GroundTruth:
     def __init__(self, objects: dict, sub_instructions: tuple[SubInstruction, ...],
                  goal_distance: Callable[[np.ndarray], np.ndarray] | None, episode_id: str = "", *,
                  frames: FrameSource | None = None, goal_path: Callable[[np.ndarray], np.ndarray] | None = None,
-                 navigable: Callable[[np.ndarray], np.ndarray] | None = None):
+                 navigable: Callable[[np.ndarray], np.ndarray] | None = None,
+                 instances_at: Callable[[object, int], np.ndarray] | None = None):
         self._objects = dict(objects)
         self._subs = tuple(sub_instructions)
         self._goal_distance = goal_distance
         self._frames = frames
         self._goal_path = goal_path
         self._navigable = navigable
+        self._instances_at = instances_at
         self.episode_id = str(episode_id)
         ids = np.array(sorted(self._objects), dtype=np.int64)
         self._ids = ids
@@ -101,9 +106,16 @@ class GroundTruth:
             return np.asarray(distance(np.asarray(points, dtype=float).reshape(-1, 3)), dtype=float)
 
         navmap = getattr(env, "navmap", None)
+        renderer = getattr(env, "renderer", None)
+        instances_at = None
+        if renderer is not None and hasattr(renderer, "render"):
+            def instances_at(frame, stride: int) -> np.ndarray:
+                _, ids, _ = renderer.render(frame.intrinsics, frame.T_world_camera, with_rgb=False, stride=stride)
+                return ids
+
         return cls(scene.objects, tuple(episode.sub_instructions), goal_distance, str(episode.episode_id),
                    frames=getattr(env, "truth_frame", None), goal_path=getattr(env, "path_to_goal", None),
-                   navigable=None if navmap is None else navmap.is_navigable_plane)
+                   navigable=None if navmap is None else navmap.is_navigable_plane, instances_at=instances_at)
 
     # --- goal -------------------------------------------------------------------------------------
     def goal_distance(self, points) -> np.ndarray:
@@ -149,6 +161,20 @@ class GroundTruth:
         if f.instance_ids is None:
             raise PerceptionError("this frame has no instance image", record=self.episode_id)
         return f.instance_ids
+
+    @property
+    def renders_instances(self) -> bool:
+        """Whether :meth:`instances_at` can give the instance image at any frame's pose."""
+        return self._instances_at is not None
+
+    def instances_at(self, frame, stride: int = 1) -> np.ndarray:
+        """(H/stride, W/stride) int32 object id per pixel (-1 none) at ``frame``'s camera pose (its
+        intrinsics and ``T_world_camera``), every ``stride``-th pixel along both axes: what the
+        simulator's camera saw there (a frame of E_t, after the loop moved on)."""
+        if self._instances_at is None:
+            raise PerceptionError("this episode's ground truth renders no instance images (only the current "
+                                  "frame's is known)", record=self.episode_id)
+        return self._instances_at(frame, int(stride))
 
     # --- objects ----------------------------------------------------------------------------------
     @property

@@ -301,6 +301,9 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
         handle = _truth_handle(policy, strategy, reader, src, options, episode, preset, truth, cache, row)
         agent = LoggedAgent(episode, preset, steps)
         ep = policy.start_episode(agent, handle, decisions=strategy.config.decisions)  # as the closed loop builds it
+        if ep.decides and ep.recognizer is None and policy.reads_sightings:
+            row["notes"].append("frame recognition: no sightings in an open-loop replay (the log holds no instance image "
+                                "at the poses of E_t); this maker's decisions may differ from a closed-loop run's")
         instances = ep.grounding is not None and S.TRUTH_INSTANCES.topic in reader.topics()
         feed = TruthFeed()  # the instance images reach the loop's privileged parts only through the handle
         if handle is not None:

@@ -14,6 +14,7 @@ from evaltool.agent.policy import EpisodeHooks, make_policy
 from evaltool.agent.task import TaskView
 from evaltool.agent.truth import GroundTruth, LoggedFrames
 from evaltool.agent.vlm.visibility import VLMVisibilityJudge
+from evaltool.data.actions import Action
 from evaltool.data.episode import Episode
 from evaltool.data.observation import Observation, TruthFrame
 from evaltool.errors import ConfigError, PerceptionError
@@ -48,8 +49,21 @@ class _Spy(DecisionMaker):
         return Decision(ctx.candidates[0].id if ctx.candidates else None, rationale="first")
 
 
+class _SeeingSpy(_Spy):
+    """The spy with the frame-recognition stand-in's sightings in its contexts (as language-rules has)."""
+
+    name = "test-seeing-spy"
+
+    @classmethod
+    def recognition(cls, config):
+        from evaltool.perception.frame_recognition import FrameRecognitionConfig
+
+        return FrameRecognitionConfig(miss_rate=0.0)
+
+
 if "test-spy" not in DECISION_MAKERS:
     DECISION_MAKERS.add("test-spy", _Spy)
+    DECISION_MAKERS.add("test-seeing-spy", _SeeingSpy)
 
 
 def _reachable(root, limit=200_000):
@@ -98,13 +112,19 @@ def assert_blind(root, goal) -> None:
             assert not np.any(np.all(np.isclose(a.reshape(-1, 3), goal, atol=1e-6), axis=1))
 
 
-def test_a_non_privileged_makers_context_holds_no_goal(tiny_bench):
+@pytest.mark.parametrize("maker", ["test-spy", "test-seeing-spy"])
+def test_a_non_privileged_makers_context_holds_no_goal(tiny_bench, maker):
     _, root, build = tiny_bench
     ep = load_tiny(build)[0]
     _Spy.seen.clear()
     _Spy.tasks.clear()
     env = SimEnv(open_scene(ep.scene_id, root), ep, "r2r", max_steps=80)
-    make_policy("sparsenav", {"decision_maker": "test-spy", "frame_memory": 2}).run_episode(env, EpisodeHooks())
+    make_policy("sparsenav", {"decision_maker": maker, "frame_memory": 2}).run_episode(env, EpisodeHooks())
+    if maker == "test-seeing-spy":  # the sightings are plain data: they pass the same walk below
+        assert all(type(s).__name__ == "Sighting" for ctx in _Spy.seen for s in ctx.sightings)
+        assert any(ctx.sightings for ctx in _Spy.seen), "no landmark seen in the episode: the walk proves little"
+    else:
+        assert all(ctx.sightings == () for ctx in _Spy.seen)
     assert len(_Spy.seen) >= 2 and _Spy.tasks[0].instruction == ep.instruction.text
     for ctx in _Spy.seen:
         assert ctx.truth is None
@@ -280,9 +300,16 @@ def test_ground_truth_from_a_simulator_episode(tiny_bench):
     with pytest.raises(PerceptionError, match="no instance image"):
         truth.visible_objects(None)
     assert GroundTruth.from_env(types.SimpleNamespace(episode=ep)) is None  # a log replay has no truth
+    # at a pose the loop has left, the handle renders what the camera saw there (frame recognition)
+    assert truth.renders_instances and np.array_equal(truth.instances_at(frame, 1), image)
+    assert np.array_equal(truth.instances_at(frame, 4), image[::4, ::4])
+    env.step(Action.LEFT)
+    assert np.array_equal(truth.instances_at(frame, 2), image[::2, ::2])
     bare = GroundTruth({}, (), None, "e9")
+    assert not bare.renders_instances
     for ask, what in ((bare.frame, "no frames"), (lambda: bare.goal_path(ep.start_position), "no geodesic paths"),
-                      (lambda: bare.is_navigable_plane(np.zeros((1, 2))), "no navigable map")):
+                      (lambda: bare.is_navigable_plane(np.zeros((1, 2))), "no navigable map"),
+                      (lambda: bare.instances_at(frame, 4), "renders no instance images")):
         with pytest.raises(PerceptionError, match=what):
             ask()
 
