@@ -35,7 +35,9 @@ setup: system-libs $(STAMP)
 # The main job: every table of the paper (evaltool/ablate/tables/*.yaml, see docs/ablations.md) through the
 # resumable ablation runner; identical configs run once; rows whose component does not exist yet are
 # listed as MISSING in the reports (never dropped). Reports under reports/out/ (README.md indexes them).
-#   EPISODES=N|all   episodes per split (default 100; all = the full splits)
+#   EPISODES=N|all   episodes per split (default 100, all with SIZE; all = the full splits)
+#   SIZE=NAME        benchmark size (docs/datasets.md): large (>= 1,200 val_unseen episodes per benchmark over
+#                    >= 60 scenes) or SCENESxEPISODES; built first; reports under reports/out-NAME/
 #   QUICK=1          4 episodes per split into reports/out/quick (what `make test` gates)
 #   JOBS=N           worker processes (default: the core count)
 #   DECISIONS=NAME   the decision maker of every table's base (e.g. vlm: the rows whose axis language-rules
@@ -51,7 +53,9 @@ TABLES := main semantic waypoints grounding instruction_memory trigger bev waypo
 TABLES_DIR := evaltool/ablate/tables
 table_files = $(addprefix $(TABLES_DIR)/,$(addsuffix .yaml,$(1)))
 TABLE_FILES := $(call table_files,$(TABLES))
-EPISODES ?= 100
+SIZE ?=
+ABL_SIZE := $(filter-out default,$(SIZE))
+EPISODES ?= $(if $(ABL_SIZE),all,100)
 QUICK ?=
 QUICK_EPISODES := 4
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
@@ -67,12 +71,12 @@ ABL_SET := $(if $(DECISIONS),--set decision_maker=$(DECISIONS)) \
   $(if $(VLM_BASE_URL),--set $(VLM_SET).base_url=$(VLM_BASE_URL)) $(if $(VLM_MODEL),--set $(VLM_SET).model=$(VLM_MODEL)) \
   $(if $(VLM_API_KEY_ENV),--set $(VLM_SET).api_key_env=$(VLM_API_KEY_ENV)) \
   $(if $(VLM_CACHE),--set $(VLM_SET).cache_mode=replay-only --set $(VLM_SET).cache_dir=$(VLM_CACHE))
-ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out$(if $(DECISIONS),-$(DECISIONS)))
+ABL_OUT := $(if $(QUICK),reports/out/quick,reports/out$(if $(DECISIONS),-$(DECISIONS)))$(if $(ABL_SIZE),-$(ABL_SIZE))
 BASELINE := reports/baseline.json
 
 ablations: $(if $(SCALING),scaling-check) setup
-	$(EVALTOOL) datasets build
-	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT) $(strip $(ABL_SET))
+	$(EVALTOOL) datasets build $(if $(ABL_SIZE),--size $(ABL_SIZE))
+	$(EVALTOOL) ablate $(TABLE_FILES) --episodes $(ABL_EPISODES) --jobs $(JOBS) --out $(ABL_OUT) $(strip $(ABL_SET) $(if $(ABL_SIZE),--size $(ABL_SIZE)))
 	@if [ -n "$(SCALING)" ]; then $(MAKE) --no-print-directory ablations-scaling; fi
 
 # --jobs 2 vs --jobs 1 episodes/s, side by side on the same fresh work (fresh folders, no resume): with

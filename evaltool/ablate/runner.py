@@ -37,6 +37,7 @@ class AblateOptions:
     force: start over in a run folder that holds another config's run.
     overwrite: replace report files under ``out`` that no ablation session wrote.
     datasets_root, manifest_dir: where benchmarks are built / defined (``None``: the checkout's).
+    size: the benchmarks' size (:mod:`evaltool.datasets.sizes`; ``default``: as the manifests write them).
     build: build a missing split (else a missing split is an error saying how to build it).
     progress: show a progress bar on stderr.
     n_boot: bootstrap resamples of the reports (count).
@@ -58,6 +59,7 @@ class AblateOptions:
     overwrite: bool = False
     datasets_root: str | None = None
     manifest_dir: str | None = None
+    size: str = "default"
     build: bool = True
     progress: bool = True
     n_boot: int = 2000
@@ -133,7 +135,7 @@ def _split_loader(options: AblateOptions):
     cache: dict[tuple, Any] = {}
 
     def load(cfg):
-        key = (cfg.benchmark, cfg.split, cfg.datasets_root, cfg.manifest_dir, cfg.limit)
+        key = (cfg.benchmark, cfg.split, cfg.datasets_root, cfg.manifest_dir, cfg.limit, cfg.size)
         if key not in cache:
             if not options.build:
                 _require_built(cfg)
@@ -144,13 +146,11 @@ def _split_loader(options: AblateOptions):
 
 
 def _require_built(cfg) -> None:
+    from evaltool.datasets.builder import require_built
     from evaltool.runs.runner import CHECKOUT
 
     root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
-    if not (root / cfg.benchmark / cfg.split / "build_report.json").is_file():
-        raise ConfigError(f"split {cfg.benchmark}/{cfg.split} is not built under {root}: build it with "
-                          f"`evaltool datasets build --benchmark {cfg.benchmark} --split {cfg.split}"
-                          f"{' --out ' + str(root) if cfg.datasets_root else ''}` (or drop --no-build)")
+    require_built(cfg.benchmark, cfg.split, root, size=cfg.size, manifest_dir=cfg.manifest_dir, out_flag=bool(cfg.datasets_root))
 
 
 def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, RunState], dict[tuple[str, str, str], str]]:
@@ -165,7 +165,7 @@ def plan(tables, options: AblateOptions) -> tuple[dict[str, list], dict[str, Run
     cell_run: dict[tuple[str, str, str], str] = {}
     for t in tables:
         resolved = resolve_table(t, datasets_root=options.datasets_root, manifest_dir=options.manifest_dir,
-                                 limit=options.episodes)
+                                 limit=options.episodes, size=options.size)
         cells[t.id] = resolved.cells
         for c in resolved.cells:
             if isinstance(c, Missing):

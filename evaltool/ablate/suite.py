@@ -322,7 +322,8 @@ def _registered(key: str, value: Any) -> bool:
 
 
 def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str | None = None,
-                manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None) -> RunSpec | Missing:
+                manifest_dir: str | None = None, limit: int | None = None, success_distance: float | None = None,
+                size: str | None = None) -> RunSpec | Missing:
     """The :class:`RunSpec` of (row, split), or :class:`Missing` with the reason; a typo (a name outside
     the shared vocabulary, an unknown key) raises a ``ConfigError`` naming the file and the row."""
     from evaltool.agent.configs import build_dataclass
@@ -332,7 +333,7 @@ def resolve_row(table: Table, row: Row, split: SplitSpec, *, datasets_root: str 
     mapping = row_mapping(table, row, split)
     explicit = copy.deepcopy(mapping)
     for k, v in (("datasets_root", datasets_root), ("manifest_dir", manifest_dir), ("limit", limit),
-                 ("success_distance", success_distance)):
+                 ("success_distance", success_distance), ("size", size)):
         if v is not None:
             mapping[k] = v
     mapping.setdefault("bootstrap", 0)  # the reports bootstrap from per-episode rows

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from evaltool.cli.args import count_or_all
+from evaltool.cli.datasets_cmd import SIZE_HELP
 
 #: episodes per split unless told
 EPISODES = 100
@@ -23,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("tables", nargs="*", metavar="TABLE", help="packaged table names (see --list) or table files (.yaml)")
     p.add_argument("--list", action="store_true", help="list the packaged tables (name, title, file) and exit")
     p.add_argument("--episodes", type=count_or_all, default=_DEFAULT, metavar="N|all",
-                   help=f"episodes per split (default {EPISODES}; all = every episode)")
+                   help=f"episodes per split (default {EPISODES}, all with a --size other than default; all = every episode)")
     p.add_argument("--detect", type=float, metavar="DIFF",
                    help="choose the episodes per split that detect this SR difference (a fraction, e.g. 0.04) with "
                         "power 0.8 (exact McNemar, alpha 0.05); capped by the split size; not with --episodes")
@@ -38,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--datasets-root", metavar="DIR", help="where benchmarks are built (default datasets/build)")
     p.add_argument("--manifest-dir", metavar="DIR", help="where benchmark manifests live (default datasets/)")
     p.add_argument("--no-build", action="store_true", help="do not build missing benchmark splits (error instead)")
+    p.add_argument("--size", default="default", help=SIZE_HELP + "; its runs and reports are its own")
     p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples of the reports (default 2000)")
     p.add_argument("--no-examples", action="store_true", help="no example BEV renders (they rerun one episode per table)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
@@ -64,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.tables:
         raise ConfigError("give at least one table (a packaged name from --list, or a table file)")
-    episodes = EPISODES if args.episodes is _DEFAULT else args.episodes
+    episodes = (EPISODES if args.size == "default" else None) if args.episodes is _DEFAULT else args.episodes
     if args.detect is not None and args.episodes is not _DEFAULT:
         raise ConfigError("--detect chooses the episodes per split: give --detect or --episodes, not both")
     if args.discordant is not None and args.detect is None:
@@ -72,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     discordant = DISCORDANT if args.discordant is None else args.discordant
     options = AblateOptions(out=args.out, episodes=episodes, jobs=args.jobs, executor=args.executor, address=args.address,
                             force=args.force, overwrite=args.overwrite, build=not args.no_build,
-                            datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, progress=not args.quiet, n_boot=args.bootstrap,
+                            datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, size=args.size,
+                            progress=not args.quiet, n_boot=args.bootstrap,
                             examples=not args.no_examples, detect=args.detect, discordant=discordant,
                             base_set=parse_sets(args.sets))
     result = run_ablations(args.tables, options)

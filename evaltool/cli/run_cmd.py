@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from evaltool.cli.datasets_cmd import SIZE_HELP
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -26,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--datasets-root", metavar="DIR", help="built benchmarks (default $EVALTOOL_DATASETS, else "
                    "$XDG_CACHE_HOME/evaltool/datasets; built there when missing)")
     p.add_argument("--manifests", metavar="DIR", dest="manifest_dir", help="benchmark manifests (default: the ones shipped with evaltool)")
+    p.add_argument("--size", help=SIZE_HELP)
     p.add_argument("--record", action="store_true", default=None, help="write one episode log per episode (episodes/<id>.mcap)")
     p.add_argument("--seed", type=int, help="run seed (depth noise; default 0)")
     p.add_argument("--scenes-dir", metavar="DIR", help="r2r-ce / rxr-ce: your scans (habitat's scene_datasets or its mp3d/)")
@@ -46,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = {k: getattr(args, k) for k in ("benchmark", "split", "policy", "candidates", "limit", "episodes",
                                                "out", "overwrite", "seed", "scenes_dir", "episodes_dir",
-                                               "datasets_root", "manifest_dir")}
+                                               "datasets_root", "manifest_dir", "size")}
     if args.record:
         overrides["record"] = {"enabled": True}
     config = load_run_config(args.config, overrides)

@@ -6,6 +6,7 @@ directory or ``$EVALTOOL_DATASETS``; the checkout's Makefile uses its git-ignore
     scenes/scene_<seed>.glb, scene_<seed>.objects.json   (scene id gen/<benchmark>/scene_<seed>.glb)
     <split>/<split>.json.gz, <split>/<split>_gt.json.gz  (VLN-CE episodes + gt)
     <split>/build_report.json                            (counts, rejection reasons, timing, cache key)
+    sizes/<size>/<split>/...                             (the split at another size, evaltool.datasets.sizes)
 
 A split is rebuilt only when its cache key (manifest hash + generator version) differs from the one
 in its report or a file is missing; ``force`` rebuilds anyway. Episodes are generated on the scene
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
+from evaltool.datasets.sizes import DEFAULT_SIZE, check_size, sized_splits, split_folder
 from evaltool.errors import ConfigError, DataError
 from evaltool.io.outputs import check_output_dir
 from evaltool.paths import PACKAGED_MANIFESTS, datasets_root
@@ -56,11 +58,16 @@ def scene_id_of(benchmark: str, seed: int) -> str:
     return f"gen/{benchmark}/{scene_name(seed)}.glb"
 
 
-def cache_key(manifest: BenchmarkManifest, split: str) -> str:
+def cache_key(manifest: BenchmarkManifest, split: str, spec: SplitSpec | None = None) -> str:
+    """The build cache key of ``split`` (``spec``: the split at a size); a split whose scenes or episodes
+    per scene differ from the manifest's carries them (``val_unseen@1000-1100x13``), so that a run's
+    dataset identity tells the sizes apart."""
     from evaltool.datasets.instructions import WORDING_VERSION
     from evaltool.scenes.generator import GENERATOR_VERSION
     from evaltool.sim import SIM_VERSION
 
+    if spec is not None and spec != manifest.splits[split]:
+        split = f"{split}@{spec.seeds[0]}-{spec.seeds[1]}x{spec.episodes_per_scene}"
     return f"{manifest.hash()}:{split}:gen{GENERATOR_VERSION}:b{BUILDER_VERSION}:sim{SIM_VERSION}:w{WORDING_VERSION}"
 
 
@@ -121,18 +128,19 @@ def ensure_scene(manifest: BenchmarkManifest, seed: int, scenes_dir: Path, *, fo
     return load_scene(glb, scene_id=sid)
 
 
-def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *, force: bool = False) -> SplitBuild:
-    """Build (or reuse) one split."""
+def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *, force: bool = False,
+                size: str = DEFAULT_SIZE) -> SplitBuild:
+    """Build (or reuse) one split; ``spec`` is the split at ``size`` (:func:`evaltool.datasets.sizes.sized_splits`)."""
     from evaltool.datasets.episodes import scene_episodes
     from evaltool.sim.navigable import compute_navigable_map
     from evaltool.sim.presets import get_preset
 
     _check_version(manifest)
     bench_dir = out_root / manifest.name
-    split_dir = bench_dir / spec.name
+    split_dir = split_folder(bench_dir, spec.name, size)
     ep_path, gt_path = split_dir / f"{spec.name}.json.gz", split_dir / f"{spec.name}_gt.json.gz"
     report_path = split_dir / REPORT_NAME
-    key = cache_key(manifest, spec.name)
+    key = cache_key(manifest, spec.name, spec)
     if not force and not report_path.is_file() and (ep_path.exists() or gt_path.exists()):
         raise ConfigError(f"{ep_path.name} / {gt_path.name} exist without a {REPORT_NAME}: not written by "
                           "`evaltool datasets build`; pass --force to replace them", path=split_dir)
@@ -172,6 +180,7 @@ def build_split(manifest: BenchmarkManifest, spec: SplitSpec, out_root: Path, *,
     report = {
         "benchmark": manifest.name,
         "split": spec.name,
+        "size": size,
         "cache_key": key,
         "manifest": manifest.source,
         "manifest_hash": manifest.hash(),
@@ -228,8 +237,10 @@ def build_datasets(
     force: bool = False,
     manifest_dir: str | Path | None = None,
     out_root: str | Path | None = None,
+    size: str = DEFAULT_SIZE,
 ) -> list[SplitBuild]:
-    """Build every default split of every benchmark (or the one named); returns what each did."""
+    """Build every default split of every benchmark (or the one named) at ``size``
+    (:mod:`evaltool.datasets.sizes`); returns what each did."""
     mdir = resolve_manifest_dir(manifest_dir)
     manifests = find_manifests(mdir)
     if not manifests:
@@ -250,16 +261,18 @@ def build_datasets(
             continue
         # the benchmark's folder (its name, a plain name) is no manifest: e.g. name `x.yaml` with --out = the manifests
         check_output_dir(out / name, inputs=[m.source for m in manifests.values()], what=f"benchmark {name!r} folder")
-        for spec in manifest.splits.values():
+        for spec in sized_splits(manifest, size).values():
             if (split is None and spec.default) or spec.name == split:
-                results.append(build_split(manifest, spec, out, force=force))
+                results.append(build_split(manifest, spec, out, force=force, size=size))
     if split is not None and not results:
         raise ConfigError(f"no benchmark has a split {split!r}")
     return results
 
 
-def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None) -> list[str]:
-    """One line per benchmark split: seeds, sizes, default flag, build state."""
+def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Path | None = None,
+                  size: str | None = None) -> list[str]:
+    """One line per benchmark split and size (``size``: only that one; ``None``: the default and every
+    named size): seeds, episodes per scene, default flag, build state."""
     mdir = resolve_manifest_dir(manifest_dir)
     out = datasets_root(out_root, manifests=manifest_dir)
     lines = [f"manifests: {mdir}", f"datasets root: {out}"]
@@ -268,14 +281,44 @@ def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Pat
         raise ConfigError("no benchmark manifests (*.yaml) found", path=mdir)
     for name, m in manifests.items():
         lines.append(f"{name}: {m.description} (style {m.style}, preset {m.preset}, generator {m.generator_version})")
-        for spec in m.splits.values():
-            report = out / name / spec.name / REPORT_NAME
-            state = "not built"
-            if report.is_file():
-                rep = read_build_report(report)
-                state = f"built, {rep['episodes']} episodes" + ("" if rep.get("cache_key") == cache_key(m, spec.name) else " (stale)")
-            lines.append(
-                f"  {spec.name}: seeds [{spec.seeds[0]}, {spec.seeds[1]}), {spec.episodes_per_scene} episodes/scene, "
-                f"geodesic {spec.geodesic_range[0]:g}-{spec.geodesic_range[1]:g} m{'' if spec.default else ', not default'}: {state}"
-            )
+        sizes = [check_size(size, m)] if size is not None else [DEFAULT_SIZE, *m.sizes]
+        specs = {s: sized_splits(m, s) for s in sizes}
+        for split in m.splits:
+            for s in sizes:
+                spec = specs[s][split]
+                head = f"  {split}:" if s == DEFAULT_SIZE else f"    size {s}:" if size is None else f"  {split} (size {s}):"
+                lines.append(
+                    f"{head} seeds [{spec.seeds[0]}, {spec.seeds[1]}), {spec.episodes_per_scene} episodes/scene"
+                    + (f", geodesic {spec.geodesic_range[0]:g}-{spec.geodesic_range[1]:g} m" if s == DEFAULT_SIZE else "")
+                    + f"{'' if spec.default else ', not default'}: {_build_state(m, spec, split_folder(out / name, split, s))}"
+                )
     return lines
+
+
+def _build_state(manifest: BenchmarkManifest, spec: SplitSpec, split_dir: Path) -> str:
+    report = split_dir / REPORT_NAME
+    if not report.is_file():
+        return "not built"
+    rep = read_build_report(report)
+    return f"built, {rep['episodes']} episodes" + ("" if rep.get("cache_key") == cache_key(manifest, spec.name, spec) else " (stale)")
+
+
+def require_built(benchmark: str, split: str, root: Path, *, size: str = DEFAULT_SIZE,
+                  manifest_dir: str | Path | None = None, out_flag: bool = False) -> None:
+    """A ConfigError saying how to build ``benchmark``/``split`` at ``size`` unless its build report is
+    under ``root`` (``out_flag``: the command names ``--out root``); an unknown benchmark or size is its own error."""
+    from evaltool.datasets.real import is_real_benchmark
+
+    if is_real_benchmark(benchmark):
+        return
+    mdir = resolve_manifest_dir(manifest_dir)
+    manifest = find_manifests(mdir).get(benchmark)
+    if manifest is None:
+        raise ConfigError(f"unknown benchmark {benchmark!r}", path=mdir)
+    check_size(size, manifest)
+    if not (split_folder(root / benchmark, split, size) / REPORT_NAME).is_file():
+        at = "" if size == DEFAULT_SIZE else f" at size {size}"
+        raise ConfigError(f"split {benchmark}/{split}{at} is not built under {root}: build it with "
+                          f"`evaltool datasets build --benchmark {benchmark} --split {split}"
+                          f"{'' if size == DEFAULT_SIZE else ' --size ' + size}{' --out ' + str(root) if out_flag else ''}`"
+                          " (or drop --no-build)")

@@ -4,7 +4,8 @@ A manifest names the benchmark, the generator version it was written for, the si
 (agent size and turn angle of the navigable map and the gt follower), the instruction style, the
 generator's layout overrides, and one entry per split: its scene seed range (``[first, last)``,
 disjoint across the benchmark's splits), episodes per scene, geodesic range, sub-instruction range,
-via-landmark range and whether ``evaltool datasets build`` makes it by default.
+via-landmark range and whether ``evaltool datasets build`` makes it by default; optionally named
+``sizes`` (scenes and episodes per scene of every split, :mod:`evaltool.datasets.sizes`).
 """
 
 from __future__ import annotations
@@ -64,7 +65,9 @@ class BenchmarkManifest:
         style: instruction style, ``r2r`` (short, category names) or ``rxr`` (longer, colours, sides).
         preset: simulator preset name (``r2r`` or ``rxr``) for the navigable map and the gt follower.
         layout: overrides of :class:`evaltool.scenes.generator.layout.LayoutConfig` fields.
-        splits: split name -> spec.
+        splits: split name -> spec (the default size).
+        sizes: size name -> split name -> :class:`~evaltool.datasets.sizes.SplitSize` (not part of
+            :meth:`hash`: a split at a size has its own cache key, :func:`evaltool.datasets.builder.cache_key`).
         description: one line for ``evaltool datasets list``.
         source: the manifest file.
     """
@@ -77,11 +80,13 @@ class BenchmarkManifest:
     layout: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     source: str | None = None
+    sizes: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def hash(self) -> str:
-        """sha256 of the manifest's content (the build cache key, with the generator version)."""
+        """sha256 of the manifest's content but its sizes (the build cache key, with the generator version)."""
         doc = asdict(self)
         doc.pop("source", None)
+        doc.pop("sizes", None)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -117,7 +122,7 @@ def _word(value, *, path, record):
 
 _SPLIT_KEYS = {"seeds", "episodes_per_scene", "geodesic_range", "sub_instructions", "via_landmarks", "default",
                "max_attempts_per_episode", "wording"}
-_TOP_KEYS = {"name", "generator_version", "style", "preset", "splits", "layout", "description"}
+_TOP_KEYS = {"name", "generator_version", "style", "preset", "splits", "layout", "description", "sizes"}
 
 
 def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkManifest:
@@ -195,7 +200,9 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
     from evaltool.agent.configs import build_dataclass
 
     build_dataclass(LayoutConfig, layout, path=path, where="layout")  # types and ranges, before any scene is generated
-    return BenchmarkManifest(
+    from evaltool.datasets.sizes import parse_sizes, sized_splits
+
+    manifest = BenchmarkManifest(
         name=str(doc["name"]),
         generator_version=str(doc["generator_version"]),
         style=str(doc["style"]),
@@ -204,7 +211,11 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         layout=dict(layout),
         description=str(doc.get("description", "")),
         source=None if path is None else str(path),
+        sizes=parse_sizes(doc.get("sizes"), splits, path=path),
     )
+    for size in manifest.sizes:
+        sized_splits(manifest, size)  # a named size's seeds overlap no other split's
+    return manifest
 
 
 def load_manifest(path: str | Path) -> BenchmarkManifest:

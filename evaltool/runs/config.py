@@ -93,6 +93,9 @@ class RunConfig:
             ``<manifest_dir>/build`` when ``manifest_dir`` is set, else ``$EVALTOOL_DATASETS``, else
             ``$XDG_CACHE_HOME/evaltool/datasets`` (:func:`evaltool.paths.datasets_root`).
         manifest_dir: where benchmark manifests live; ``None``: the ones shipped in the package.
+        size: the generated benchmark's size (``default``, a size its manifest names such as ``large``,
+            or ``SCENESxEPISODES``; :mod:`evaltool.datasets.sizes`), built when missing; part of the
+            dataset's cache key, so runs at two sizes never share a run folder.
         success_distance: success threshold for scoring (m).
         bootstrap: bootstrap resamples for the summary's 95% intervals (count).
         scenes_dir: real benchmarks (``r2r-ce``, ``rxr-ce``) only: the root of your scans (habitat's
@@ -121,6 +124,7 @@ class RunConfig:
     depth_noise: NoiseConfig | None = None
     datasets_root: str | None = None
     manifest_dir: str | None = None
+    size: str = "default"
     success_distance: float = 3.0
     bootstrap: int = 1000
     scenes_dir: str | None = None
@@ -141,6 +145,9 @@ class RunConfig:
         if self.benchmark not in REAL_BENCHMARKS and (self.scenes_dir or self.episodes_dir):
             raise ConfigError(f"scenes_dir / episodes_dir are for the real benchmarks ({', '.join(REAL_BENCHMARKS)}); "
                               f"benchmark {self.benchmark!r} builds its own scenes")
+        if self.benchmark in REAL_BENCHMARKS and self.size != "default":
+            raise ConfigError(f"size = {self.size!r}: sizes are for the generated benchmarks; {self.benchmark} is "
+                              "its VLN-CE files as they are")
 
     def policy_mapping(self) -> Any:
         """``policy_config`` with ``candidates`` folded in as ``candidate_set``."""

@@ -68,13 +68,13 @@ def config_identity(config_plain: dict[str, Any], policy_config: Any, dataset_ke
     """What decides a run's per-episode results: the fields hashed into ``config_hash``.
 
     The run config without where it is written or which episodes are selected (``out``,
-    ``overwrite``, ``limit``, ``episodes``, ``bootstrap``, ``record``, folders, and ``sparse_frames``,
-    which changes no result), the policy's resolved config (defaults filled in), the dataset's cache
-    key, the folder schema and :data:`RESULTS_VERSION`. So a run extended to
+    ``overwrite``, ``limit``, ``episodes``, ``bootstrap``, ``record``, folders, ``sparse_frames``,
+    which changes no result, and ``size``, which the cache key carries), the policy's resolved config
+    (defaults filled in), the dataset's cache key, the folder schema and :data:`RESULTS_VERSION`. So a run extended to
     more episodes, or a table rerun with a different episode count, resumes the same folder.
     """
     skip = {"out", "overwrite", "limit", "episodes", "bootstrap", "record", "datasets_root", "manifest_dir",
-            "policy_config", "candidates", "sparse_frames"}
+            "policy_config", "candidates", "sparse_frames", "size"}  # size: in the dataset's cache key
     return {"schema": RUN_SCHEMA_VERSION, "results": RESULTS_VERSION,
             "run": {k: v for k, v in config_plain.items() if k not in skip},
             "policy_config": policy_config, "dataset": dataset_key}

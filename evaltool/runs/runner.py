@@ -194,7 +194,8 @@ def load_split(cfg: RunConfig):
         build = open_real_benchmark(cfg.benchmark, cfg.split, cfg.scenes_dir, cfg.episodes_dir)
         return build, build.episodes, build.select(cfg.episodes, cfg.limit), build.scenes_root
     root = datasets_root(cfg.datasets_root, manifests=cfg.manifest_dir)
-    (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
+    (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root,
+                              size=cfg.size)
     all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
     return build, all_eps, _select(all_eps, cfg, build.episodes_path), root
 
@@ -233,7 +234,7 @@ def build_manifest(cfg: RunConfig, policy, build, root: Path, all_eps: list, epi
         "policy_config": described["config"],
         "stand_ins": described["stand_ins"],
         "unread_config": policy.unread_config(),
-        "dataset": {"benchmark": cfg.benchmark, "split": cfg.split, "manifest_hash": build.report.get("manifest_hash"),
+        "dataset": {"benchmark": cfg.benchmark, "split": cfg.split, "size": cfg.size, "manifest_hash": build.report.get("manifest_hash"),
                     "cache_key": build.report.get("cache_key"), "episodes_file": str(build.episodes_path),
                     "gt_file": str(build.gt_path), "scenes_root": str(root), "episodes_in_split": len(all_eps),
                     "episodes_selected": len(episodes)},

@@ -22,3 +22,9 @@ splits:
     sub_instructions: [2, 4]
     via_landmarks: [0, 1]
     wording: heldout   # held-out template bank: phrasings, verbs, relations val_unseen never uses
+# --size large (the paper-resolution size): the same splits with more scenes (seeds from the split's
+# first seed on) and more episodes per scene; `evaltool datasets build --size large`.
+sizes:
+  large:
+    val_unseen: {scenes: 100, episodes_per_scene: 13}
+    test: {scenes: 60, episodes_per_scene: 10}
