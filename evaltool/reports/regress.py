@@ -38,20 +38,23 @@ _KEY_SKIP = {"benchmark", "split", "limit", "episodes", "datasets_root", "manife
 
 
 def run_key(manifest: dict[str, Any]) -> str:
-    """The gate's name for a run: benchmark/split and the config as written (not defaults)."""
-    ds = manifest.get("dataset") or {}
+    """The gate's name for a run: benchmark/split (@size) and the config as written (not defaults)."""
     explicit = (manifest.get("ablation") or {}).get("explicit_config")
     if explicit is None:
         cfg = manifest.get("config") or {}
         explicit = {k: cfg.get(k) for k in ("policy", "policy_config", "candidates", "max_steps", "seed", "depth_noise",
                                             "success_distance") if cfg.get(k) is not None}
     body = json.dumps({k: v for k, v in explicit.items() if k not in _KEY_SKIP}, sort_keys=True, separators=(",", ":"))
-    return f"{ds.get('benchmark')}/{ds.get('split')} {body}"
+    return f"{_split_of(manifest)} {body}"
 
 
 def _split_of(manifest: dict[str, Any]) -> str:
+    """``benchmark/split``, ``@size`` at a size other than the default (another size's episode 7 is
+    another episode: never gated against this one's)."""
+    from evaltool.datasets.sizes import split_label
+
     ds = manifest.get("dataset") or {}
-    return f"{ds.get('benchmark')}/{ds.get('split')}"
+    return split_label(ds.get("benchmark"), ds.get("split"), ds.get("size"))
 
 
 def _rows_of(manifest: dict[str, Any], run_dir: str | Path) -> list[str]:

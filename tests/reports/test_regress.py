@@ -155,6 +155,20 @@ def test_gate_fails_when_a_baseline_run_is_not_given(gated, capsys):
     assert code == 1 and "GONE   t/local" in out and "1 baseline runs not given" in out
 
 
+def test_a_run_at_another_size_is_never_gated_against_the_default_sizes(gated, capsys):
+    """Episode 2 of the large size is another episode than the default size's episode 2."""
+    base, runs = gated
+    m = runs[2] / "manifest.json"
+    doc = json.loads(m.read_text())
+    doc["dataset"]["size"] = "large"
+    m.write_text(json.dumps(doc))
+    code, out = _gate(capsys, base, runs)
+    assert code == 1 and "gen-r2r/val_unseen@large: not in the baseline" in out and "GONE   t/local" in out
+    doc["dataset"]["size"] = "default"  # the default size, named: the baseline's run
+    m.write_text(json.dumps(doc))
+    assert _gate(capsys, base, runs)[0] == 0
+
+
 def test_update_keeps_the_tolerances_of_the_baseline_it_replaces(gated, capsys):
     base, runs = gated
     doc = json.loads(base.read_text())
