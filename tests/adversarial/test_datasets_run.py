@@ -61,6 +61,27 @@ MANIFEST_CASES = {
 }
 
 
+def _sizes(sizes):
+    return lambda d: d.__setitem__("sizes", sizes)
+
+
+_SIZE = {"scenes": 2, "episodes_per_scene": 3}
+MANIFEST_CASES.update({
+    "sizes-not-a-mapping": (_sizes([1, 2]), "sizes must be a mapping"),
+    "sizes-split-missing": (_sizes({"big": {}}), "size big", "expected an entry for each split ['val_unseen'], got []"),
+    "sizes-unknown-split": (_sizes({"big": {"val_unseen": _SIZE, "tset": _SIZE}}), "size big", "got ['tset', 'val_unseen']"),
+    "sizes-reserved-default": (_sizes({"default": {"val_unseen": _SIZE}}), "size default", "is reserved"),
+    "sizes-reserved-custom": (_sizes({"3x4": {"val_unseen": _SIZE}}), "size 3x4", "is reserved"),
+    "sizes-not-a-plain-name": (_sizes({"../big": {"val_unseen": _SIZE}}), "size name = '../big'"),
+    "sizes-scenes-zero": (_sizes({"big": {"val_unseen": {**_SIZE, "scenes": 0}}}), "size big, split val_unseen",
+                          "scenes must be an integer >= 1, got 0"),
+    "sizes-episodes-boolean": (_sizes({"big": {"val_unseen": {**_SIZE, "episodes_per_scene": True}}}),
+                               "episodes_per_scene must be an integer >= 1, got True"),
+    "sizes-unknown-key": (_sizes({"big": {"val_unseen": {"scenes": 2, "episodes": 3}}}), "expected {scenes, episodes_per_scene}"),
+})
+
+
+@pytest.mark.bad_input("inputs", "datasets")
 @pytest.mark.parametrize("action", ["build", "list"])
 @pytest.mark.parametrize("case", sorted(MANIFEST_CASES))
 def test_malformed_manifest(case, action, tmp_path, capsys):

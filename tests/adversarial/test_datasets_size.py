@@ -1,5 +1,5 @@
-"""Benchmark sizes (``--size``) on hostile input: unknown sizes, malformed ``sizes`` in a manifest,
-sizes that reach a held-out split, a size asked of a real benchmark, a size that is not built; and the
+"""Benchmark sizes (``--size``) on hostile input: unknown sizes, sizes that reach a held-out split
+(malformed ``sizes`` in a manifest: test_datasets_run.MANIFEST_CASES), a size asked of a real benchmark, a size that is not built; and the
 run identity: a run at one size never resumes a run folder of another."""
 
 from __future__ import annotations
@@ -11,8 +11,6 @@ import yaml
 
 from tests.adversarial.conftest import Unchanged, assert_error, run_cli
 from tests.runs.bench import MANIFEST, build_tiny
-
-ENTRY = {"scenes": 2, "episodes_per_scene": 3}
 
 
 @pytest.fixture(scope="module")
@@ -34,37 +32,9 @@ def _manifest(tmp_path, sizes=None, test_seeds=None):
     return d, d / "test-tiny.yaml"
 
 
-SIZES_CASES = {
-    "not-a-mapping": ([1, 2], "sizes must be a mapping"),
-    "split-missing": ({"big": {}}, "size big", "expected an entry for each split ['val_unseen'], got []"),
-    "unknown-split": ({"big": {"val_unseen": ENTRY, "tset": ENTRY}}, "size big", "got ['tset', 'val_unseen']"),
-    "reserved-default": ({"default": {"val_unseen": ENTRY}}, "size default", "is reserved"),
-    "reserved-custom": ({"3x4": {"val_unseen": ENTRY}}, "size 3x4", "is reserved"),
-    "not-a-plain-name": ({"../big": {"val_unseen": ENTRY}}, "size name = '../big'"),
-    "scenes-zero": ({"big": {"val_unseen": {**ENTRY, "scenes": 0}}}, "size big, split val_unseen",
-                    "scenes must be an integer >= 1, got 0"),
-    "episodes-boolean": ({"big": {"val_unseen": {**ENTRY, "episodes_per_scene": True}}},
-                         "episodes_per_scene must be an integer >= 1, got True"),
-    "unknown-key": ({"big": {"val_unseen": {"scenes": 2, "episodes": 3}}}, "expected {scenes, episodes_per_scene}"),
-}
-
-
-@pytest.mark.bad_input("inputs", "datasets")
-@pytest.mark.parametrize("action", ["build", "list"])
-@pytest.mark.parametrize("case", sorted(SIZES_CASES))
-def test_malformed_sizes_in_a_manifest(case, action, tmp_path, capsys):
-    sizes, *needles = SIZES_CASES[case]
-    mdir, path = _manifest(tmp_path, sizes)
-    guard = Unchanged(tmp_path)
-    code, out, err = run_cli(capsys, "datasets", "--manifests", mdir, action, "--out", tmp_path / "build")
-    assert_error(code, err, path, *needles)
-    assert out == ""
-    guard.check()
-
-
 @pytest.mark.bad_input("inputs", "datasets")
 def test_a_named_size_reaching_a_held_out_split_is_refused(tmp_path, capsys):
-    mdir, path = _manifest(tmp_path, {"big": {"val_unseen": {**ENTRY, "scenes": 6}, "test": ENTRY}}, test_seeds=[1005, 1006])
+    mdir, path = _manifest(tmp_path, {"big": {"val_unseen": {"scenes": 6, "episodes_per_scene": 3}, "test": {"scenes": 2, "episodes_per_scene": 3}}}, test_seeds=[1005, 1006])
     code, _, err = run_cli(capsys, "datasets", "--manifests", mdir, "list")
     # the splits in file order (test first): test at size big, [1005, 1007), meets val_unseen's [1000, 1006)
     assert_error(code, err, path, "size big: split test's seeds [1005, 1007) overlap split val_unseen's [1000, 1006) "
