@@ -1,1 +1,1 @@
-"""The embedded benchmarks: manifests, routes, instructions, episode generation, the cached builder."""
+"""The embedded benchmarks: manifests, routes, instructions, episode generation, sizes, the cached builder."""

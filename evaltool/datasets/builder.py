@@ -286,7 +286,12 @@ def list_datasets(*, manifest_dir: str | Path | None = None, out_root: str | Pat
         for split in m.splits:
             for s in sizes:
                 spec = specs[s][split]
-                head = f"  {split}:" if s == DEFAULT_SIZE else f"    size {s}:" if size is None else f"  {split} (size {s}):"
+                if s == DEFAULT_SIZE:
+                    head = f"  {split}:"
+                elif size is None:  # under its split's line
+                    head = f"    size {s}:"
+                else:
+                    head = f"  {split} (size {s}):"
                 lines.append(
                     f"{head} seeds [{spec.seeds[0]}, {spec.seeds[1]}), {spec.episodes_per_scene} episodes/scene"
                     + (f", geodesic {spec.geodesic_range[0]:g}-{spec.geodesic_range[1]:g} m" if s == DEFAULT_SIZE else "")
