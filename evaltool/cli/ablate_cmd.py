@@ -33,13 +33,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: the core count)")
     p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
     p.add_argument("--address", metavar="HOST:PORT", help="Ray cluster address (default: start a local Ray instance)")
-    p.add_argument("--out", default="reports/out", metavar="DIR", help="output root (default reports/out)")
+    p.add_argument("--out", metavar="DIR", help="output root (default reports/out; reports/out-SIZE with --size SIZE)")
     p.add_argument("--force", action="store_true", help="start over in run folders that hold another config's run")
     p.add_argument("--overwrite", action="store_true", help="replace report files in --out that evaltool did not write")
     p.add_argument("--datasets-root", metavar="DIR", help="where benchmarks are built (default datasets/build)")
     p.add_argument("--manifest-dir", metavar="DIR", help="where benchmark manifests live (default datasets/)")
     p.add_argument("--no-build", action="store_true", help="do not build missing benchmark splits (error instead)")
-    p.add_argument("--size", default="default", help=SIZE_HELP + "; its runs and reports are its own")
+    p.add_argument("--size", default="default", help=SIZE_HELP + "; runs at a size never resume another size's")
     p.add_argument("--bootstrap", type=int, default=2000, metavar="N", help="bootstrap resamples of the reports (default 2000)")
     p.add_argument("--no-examples", action="store_true", help="no example BEV renders (they rerun one episode per table)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     if args.discordant is not None and args.detect is None:
         raise ConfigError("--discordant is the assumption of --detect: give --detect too")
     discordant = DISCORDANT if args.discordant is None else args.discordant
-    options = AblateOptions(out=args.out, episodes=episodes, jobs=args.jobs, executor=args.executor, address=args.address,
+    out = args.out or ("reports/out" if args.size == "default" else f"reports/out-{args.size}")
+    options = AblateOptions(out=out, episodes=episodes, jobs=args.jobs, executor=args.executor, address=args.address,
                             force=args.force, overwrite=args.overwrite, build=not args.no_build,
                             datasets_root=args.datasets_root, manifest_dir=args.manifest_dir, size=args.size,
                             progress=not args.quiet, n_boot=args.bootstrap,
