@@ -26,6 +26,7 @@ from evaltool.ablate.progress import ProgressLine
 from evaltool.ablate.suite import Missing, RunSpec, load_tables, resolve_table
 from evaltool.ablate.work import RunWork, make_units
 from evaltool.agent.policy import make_policy
+from evaltool.datasets.builder import require_built
 from evaltool.errors import ConfigError
 from evaltool.io.outputs import check_output_dir
 from evaltool.io.run_files import read_manifest
@@ -50,6 +51,7 @@ class AblateOptions:
     force: start over in a run folder that holds another config's run.
     overwrite: replace report files under ``out`` that no ablation session wrote.
     datasets_root, manifest_dir: where benchmarks are built / defined (``None``: the checkout's).
+    size: the benchmarks' size (:mod:`evaltool.datasets.sizes`; ``default``: as the manifests write them).
     build: build a missing split (else a missing split is an error saying how to build it).
     progress: show the progress line on stderr (:mod:`evaltool.ablate.progress`).
     n_boot: bootstrap resamples of the reports (count).
@@ -73,6 +75,7 @@ class AblateOptions:
     overwrite: bool = False
     datasets_root: str | None = None
     manifest_dir: str | None = None
+    size: str = "default"
     build: bool = True
     progress: bool = True
     n_boot: int = 2000
@@ -153,7 +156,7 @@ def _split_loader(options: AblateOptions):
     cache: dict[tuple, Any] = {}
 
     def load(cfg):
-        key = (cfg.benchmark, cfg.split, cfg.datasets_root, cfg.manifest_dir, cfg.limit)
+        key = (cfg.benchmark, cfg.split, cfg.datasets_root, cfg.manifest_dir, cfg.limit, cfg.size)
         if key not in cache:
             if not options.build:
                 _require_built(cfg)
@@ -165,10 +168,7 @@ def _split_loader(options: AblateOptions):
 
 def _require_built(cfg) -> None:
     root = Path(cfg.datasets_root) if cfg.datasets_root else CHECKOUT / "datasets" / "build"
-    if not (root / cfg.benchmark / cfg.split / "build_report.json").is_file():
-        raise ConfigError(f"split {cfg.benchmark}/{cfg.split} is not built under {root}: build it with "
-                          f"`evaltool datasets build --benchmark {cfg.benchmark} --split {cfg.split}"
-                          f"{' --out ' + str(root) if cfg.datasets_root else ''}` (or drop --no-build)")
+    require_built(cfg.benchmark, cfg.split, root, size=cfg.size, manifest_dir=cfg.manifest_dir, out_flag=bool(cfg.datasets_root))
 
 
 def plan(tables, options: AblateOptions, speed: SpeedConfig | None = None
@@ -182,7 +182,7 @@ def plan(tables, options: AblateOptions, speed: SpeedConfig | None = None
     cell_run: dict[tuple[str, str, str], str] = {}
     for t in tables:
         resolved = resolve_table(t, datasets_root=options.datasets_root, manifest_dir=options.manifest_dir,
-                                 limit=options.episodes)
+                                 limit=options.episodes, size=options.size)
         cells[t.id] = resolved.cells
         for c in resolved.cells:
             if isinstance(c, Missing):

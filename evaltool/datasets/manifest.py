@@ -4,7 +4,8 @@ A manifest names the benchmark, the generator version it was written for, the si
 (agent size and turn angle of the navigable map and the gt follower), the instruction style, the
 generator's layout overrides, and one entry per split: its scene seed range (``[first, last)``,
 disjoint across the benchmark's splits), episodes per scene, geodesic range, sub-instruction range,
-via-landmark range and whether ``evaltool datasets build`` makes it by default.
+via-landmark range and whether ``evaltool datasets build`` makes it by default; optionally named
+``sizes`` (scenes and episodes per scene of every split, :mod:`evaltool.datasets.sizes`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 from evaltool.configs import build_dataclass
 from evaltool.datasets.instructions import TEMPLATE_BANKS
+from evaltool.datasets.sizes import parse_sizes, sized_splits
 from evaltool.errors import ConfigError
 from evaltool.io.outputs import check_plain_name
 from evaltool.io.yamlfiles import load_yaml
@@ -68,7 +70,9 @@ class BenchmarkManifest:
         style: instruction style, ``r2r`` (short, category names) or ``rxr`` (longer, colours, sides).
         preset: simulator preset name (``r2r`` or ``rxr``) for the navigable map and the gt follower.
         layout: overrides of :class:`evaltool.scenes.generator.layout.LayoutConfig` fields.
-        splits: split name -> spec.
+        splits: split name -> spec (the default size).
+        sizes: size name -> split name -> :class:`~evaltool.datasets.sizes.SplitSize` (not part of
+            :meth:`hash`: a split at a size has its own cache key, :func:`evaltool.datasets.builder.cache_key`).
         description: one line for ``evaltool datasets list``.
         source: the manifest file.
     """
@@ -81,11 +85,13 @@ class BenchmarkManifest:
     layout: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     source: str | None = None
+    sizes: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def hash(self) -> str:
-        """sha256 of the manifest's content (the build cache key, with the generator version)."""
+        """sha256 of the manifest's content but its sizes (the build cache key, with the generator version)."""
         doc = asdict(self)
         doc.pop("source", None)
+        doc.pop("sizes", None)
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -121,7 +127,7 @@ def _word(value, *, path, record):
 
 _SPLIT_KEYS = {"seeds", "episodes_per_scene", "geodesic_range", "sub_instructions", "via_landmarks", "default",
                "max_attempts_per_episode", "wording"}
-_TOP_KEYS = {"name", "generator_version", "style", "preset", "splits", "layout", "description"}
+_TOP_KEYS = {"name", "generator_version", "style", "preset", "splits", "layout", "description", "sizes"}
 
 
 def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkManifest:
@@ -149,7 +155,7 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         _check_disjoint(spec, splits.values(), path=path)
         splits[spec.name] = spec
     layout = _parse_layout(doc.get("layout") or {}, path=path)
-    return BenchmarkManifest(
+    manifest = BenchmarkManifest(
         name=str(doc["name"]),
         generator_version=str(doc["generator_version"]),
         style=str(doc["style"]),
@@ -158,7 +164,11 @@ def parse_manifest(doc: Any, *, path: str | Path | None = None) -> BenchmarkMani
         layout=dict(layout),
         description=str(doc.get("description", "")),
         source=None if path is None else str(path),
+        sizes=parse_sizes(doc.get("sizes"), splits, path=path),
     )
+    for size in manifest.sizes:
+        sized_splits(manifest, size)  # a named size's seeds overlap no other split's
+    return manifest
 
 
 def _parse_split(name: Any, raw: Any, *, path: str | Path | None) -> SplitSpec:

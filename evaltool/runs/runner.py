@@ -194,7 +194,8 @@ def load_split(cfg: RunConfig):
         build = open_real_benchmark(cfg.benchmark, cfg.split, cfg.scenes_dir, cfg.episodes_dir)
         return build, build.episodes, build.select(cfg.episodes, cfg.limit), build.scenes_root
     root = datasets_root(cfg.datasets_root, manifests=cfg.manifest_dir)
-    (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root)
+    (build,) = build_datasets(benchmark=cfg.benchmark, split=cfg.split, manifest_dir=cfg.manifest_dir, out_root=root,
+                              size=cfg.size)
     all_eps = attach_gt(read_episodes(build.episodes_path), read_gt(build.gt_path), gt_path=build.gt_path)
     return build, all_eps, _select(all_eps, cfg, build.episodes_path), root
 

@@ -89,7 +89,7 @@ def build_manifest(cfg, policy, build, root: Path, all_eps: list, episodes: list
         "policy_config": described["config"],
         "stand_ins": described["stand_ins"],
         "unread_config": policy.unread_config(),
-        "dataset": {"benchmark": cfg.benchmark, "split": cfg.split, "manifest_hash": build.report.get("manifest_hash"),
+        "dataset": {"benchmark": cfg.benchmark, "split": cfg.split, "size": cfg.size, "manifest_hash": build.report.get("manifest_hash"),
                     "cache_key": build.report.get("cache_key"), "episodes_file": str(build.episodes_path),
                     "gt_file": str(build.gt_path), "scenes_root": str(root), "episodes_in_split": len(all_eps),
                     "episodes_selected": len(episodes)},
