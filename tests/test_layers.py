@@ -15,8 +15,8 @@ PACKAGE = ROOT / "evaltool"
 #: the CLI imports each command's library when the command runs (its fast start): exempt as a whole
 CLI = PACKAGE / "cli"
 #: packages and modules whose function-level imports wait to be hoisted after their redesign (not checked yet)
-PENDING = {"agent", "replay", "ablate", "runs", "sim", "perception", "metrics"}
-PENDING_FILES = {"datasets/episodes.py", "geometry/obstacle_map.py", "reports/ablation.py"}
+PENDING: set[str] = set()
+PENDING_FILES: set[str] = set()
 #: what a function-level import of our own modules may be for: its comment names one of these
 REASONS = ("open3d", "torch", "ray", "mcap", "cycle", "optional extra", "fast start", "ignored import")
 
