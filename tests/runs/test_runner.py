@@ -194,18 +194,18 @@ def test_sparse_frames_give_the_same_run_as_whole_frames(tiny_bench, tmp_path, m
     """Sparse frames between decisions, and at decisions frames cast only where the asked objects can
     show (then completed where the segmenter needs more): the same run as whole frames throughout."""
     from evaltool.agent.policy import make_policy
-    from evaltool.sim.env import SimEnv
+    from evaltool.sim.camera import SimCamera
     from evaltool.sim.presets import get_preset
 
     partial = []
-    observation_of = SimEnv.observation_of
+    observation_of = SimCamera.observation_of
 
     def counted(self, object_ids, pad=0):
         obs = observation_of(self, object_ids, pad)
         partial.append(bool(obs.extras.get("partial")))
         return obs
 
-    monkeypatch.setattr(SimEnv, "observation_of", counted)
+    monkeypatch.setattr(SimCamera, "observation_of", counted)
     assert make_policy("sparsenav", SEMANTIC).frame_stride(get_preset("r2r")) == 2
     a = run_benchmark(_config(tiny_bench, tmp_path / "sparse", policy="sparsenav", policy_config=SEMANTIC, limit=2))
     assert sum(partial) >= 3  # frames of the asked objects only were read
