@@ -15,6 +15,8 @@ from evaltool.data.episode import Episode
 from evaltool.data.results import EpisodeResult, ScoreResult
 from evaltool.data.trajectory import Trajectory
 from evaltool.errors import ConfigError, DataError
+from evaltool.io.predictions import read_predictions
+from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
 from evaltool.metrics.aggregate import aggregate_many
 from evaltool.metrics.context import MetricContext
 from evaltool.metrics.distance import DistanceProvider, check_distance_name, make_distance
@@ -238,9 +240,6 @@ def score_files(
     prediction_format: str = "auto",
 ) -> ScoreResult:
     """Read a VLN-CE episode file, its gt file and prediction files, then :func:`score` them."""
-    from evaltool.io.predictions import read_predictions
-    from evaltool.io.vlnce import attach_gt, read_episodes, read_gt
-
     named = [("--episodes", episodes_path), ("--gt", gt_path), *(("--predictions", q) for q in prediction_paths)]
     seen: dict[Path, str] = {}
     for flag, q in named:

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from evaltool.agent.policy import EpisodeHooks
+from evaltool.agent.truth import GroundTruth
+from evaltool.runs.runner import Scenes, episode_env, seed_episode
 
 #: BEV frames per example (evenly spaced over the episode's decisions)
 FRAMES = 4
@@ -32,9 +34,6 @@ def rerun_first_episode(state):
     """``state``'s (a runner ``RunState``) first episode run again as the run ran it: (episode, its
     simulator after the run, the decisions' BEV captures); ``None`` without episodes."""
     from dataclasses import replace
-
-    from evaltool.agent.truth import GroundTruth
-    from evaltool.runs.runner import Scenes, episode_env, seed_episode
 
     if not state.episodes:
         return None

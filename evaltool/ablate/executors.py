@@ -25,16 +25,14 @@ from collections.abc import Iterator
 from evaltool.ablate.work import EpisodeDone, RunWork, Unit, Worker, run_unit_list
 from evaltool.errors import ConfigError, SimulationError
 from evaltool.registry import Registry
+from evaltool.sim.raycast import import_open3d
 
 EXECUTORS: Registry = Registry("executor")
 
 
 def _warm_up() -> None:
-    """What every unit needs imported (the loop, the scoring, open3d): done while the parent plans."""
-    import evaltool.runs.runner  # noqa: F401
-    import evaltool.scoring  # noqa: F401
-    from evaltool.sim.raycast import import_open3d
-
+    """What every unit needs imported (the loop, the scoring, open3d): done while the parent plans. The
+    loop and the scoring come with this module (:mod:`evaltool.ablate.work` imports them); open3d here."""
     import_open3d()
 
 

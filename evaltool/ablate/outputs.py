@@ -22,10 +22,14 @@ import json
 from pathlib import Path
 from typing import Any
 
+from evaltool.ablate.examples import example_bevs
 from evaltool.ablate.suite import Missing, row_mapping
+from evaltool.errors import EvaltoolError
 from evaltool.io.files import write_atomic
+from evaltool.io.outputs import check_folder_outputs
 from evaltool.reports.ablation import Cell, build_table
 from evaltool.reports.ablation_formats import format_csv, format_failures_csv, format_latex, format_markdown
+from evaltool.reports.plots import plot_table
 from evaltool.reports.run_data import load_run_data
 from evaltool.reports.table_power import table_power
 
@@ -77,8 +81,6 @@ def written_before(out: str | Path) -> set[str]:
 
 def check_reports(out: str | Path, tables, *, overwrite: bool = False) -> None:
     """Refuse, before any work, a report file in ``out`` that no session wrote (unless ``overwrite``)."""
-    from evaltool.io.outputs import check_folder_outputs
-
     before = written_before(out)
     check_folder_outputs(out, report_names(tables), ours=before.__contains__, overwrite=overwrite, what="--out")
 
@@ -102,9 +104,6 @@ def _table_cells(result, table) -> tuple[dict[tuple[str, str], Cell], list[tuple
 
 def _example(result, table, tdir: Path) -> Path | None:
     """The default row's example BEV strip (first split), when that row ran and shows a BEV."""
-    from evaltool.ablate.examples import example_bevs
-    from evaltool.errors import EvaltoolError
-
     key = result.cell_runs.get((table.id, table.default, table.splits[0].key))
     if key is None:
         return None
@@ -238,8 +237,6 @@ def write_reports(result, *, n_boot: int = 2000, examples: bool = True) -> list[
             written.append(p)
         png = tdir / f"{table.id}.png"
         try:
-            from evaltool.reports.plots import plot_table
-
             plot_table(rep, png)
             written.append(png)
         except ImportError:

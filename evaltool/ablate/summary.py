@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 from evaltool.ablate.suite import Missing
+from evaltool.errors import ConfigError, EvaltoolError
+from evaltool.io.jsonfiles import loads
+from evaltool.io.run_files import PER_EPISODE, read_jsonl
 from evaltool.reports import power
+from evaltool.reports.standins import StandInLegend
 from evaltool.reports.stats import sr_half_width
 from evaltool.reports.table_power import session_line
 
@@ -55,8 +59,6 @@ def ray_lines(report: dict) -> list[str]:
 
 def stand_in_summary(result) -> list[str]:
     """Every stand-in of the session once (a marker each), then per table each row's markers."""
-    from evaltool.reports.standins import StandInLegend
-
     per_cell = {}  # (table, row) -> stand-ins of its runs (every split)
     for t in result.tables:
         for c in result.cells[t.id]:
@@ -113,9 +115,6 @@ SCALING_SETTINGS = (("", "defaults: --jobs 1 casts on every core, a worker on it
 
 def _episode_seconds(session) -> float:
     """The summed ``seconds`` of a session's per-episode rows (every run folder under ``runs/``)."""
-    from evaltool.errors import ConfigError
-    from evaltool.io.run_files import PER_EPISODE, read_jsonl
-
     total, files = 0.0, sorted(session.glob(f"runs/*/*/{PER_EPISODE}"))
     if not files:
         raise ConfigError(f"{session}: no {PER_EPISODE} under runs/; run make ablations-scaling")
@@ -140,9 +139,6 @@ def scaling_report(root: str, rounds: int) -> str:
     pool's efficiency. Under the defaults that bound is below 2x: one job casts rays on every core.
     """
     from pathlib import Path
-
-    from evaltool.errors import ConfigError
-    from evaltool.io.jsonfiles import loads
 
     def timing(name: str) -> dict:
         path = Path(root) / name / "ablate.json"
@@ -199,8 +195,6 @@ def _join(values, fmt: str) -> str:
 def _main(argv: list[str]) -> int:
     """``python -m evaltool.ablate.summary ROOT ROUNDS``: :func:`scaling_report` (for the Makefile)."""
     import sys
-
-    from evaltool.errors import ConfigError, EvaltoolError
 
     try:
         if len(argv) != 2 or not argv[1].strip().isdigit():

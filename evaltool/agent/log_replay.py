@@ -15,6 +15,7 @@ from pathlib import Path
 
 from evaltool.agent.decision import DECISION_MAKERS, Decision, DecisionContext, DecisionMaker
 from evaltool.errors import ConfigError, LogError
+from evaltool.logs.reader import EpisodeLogReader
 
 
 @dataclass(frozen=True)
@@ -39,8 +40,6 @@ class LogReplayDecisionMaker(DecisionMaker):
                  "policy_config.decision_maker_config.log_dir names the logs)",)
 
     def reset(self, task) -> None:
-        from evaltool.logs.reader import EpisodeLogReader
-
         path = Path(self.config.log_dir) / f"{task.episode_id}.mcap"
         if not path.is_file():
             raise LogError(f"no episode log to replay for episode {task.episode_id}", path=path)

@@ -27,6 +27,7 @@ import numpy as np
 from evaltool.datasets.episodes import scene_episodes
 from evaltool.datasets.instructions import WORDING_VERSION
 from evaltool.datasets.manifest import BenchmarkManifest, SplitSpec, find_manifests
+from evaltool.datasets.real import is_real_benchmark
 from evaltool.datasets.sizes import DEFAULT_SIZE, check_size, sized_splits, split_folder
 from evaltool.errors import ConfigError, DataError
 from evaltool.io.files import write_atomic
@@ -301,8 +302,6 @@ def require_built(benchmark: str, split: str, root: Path, *, size: str = DEFAULT
                   manifest_dir: str | Path | None = None, out_flag: bool = False) -> None:
     """A ConfigError saying how to build ``benchmark``/``split`` at ``size`` unless its build report is
     under ``root`` (``out_flag``: the command names ``--out root``); an unknown benchmark or size is its own error."""
-    from evaltool.datasets.real import is_real_benchmark
-
     if is_real_benchmark(benchmark):
         return
     mdir = resolve_manifest_dir(manifest_dir)

@@ -17,7 +17,9 @@ from evaltool.datasets.instructions import InstructionConfig, RouteDescriber, jo
 from evaltool.datasets.manifest import SplitSpec
 from evaltool.datasets.routes import Rejection, Route, RouteConfig, approach_points, sample_route
 from evaltool.scenes.scene import Scene
+from evaltool.sim.geodesic import shortest_path
 from evaltool.sim.navigable import NavigableMap
+from evaltool.sim.render import Renderer
 
 
 @dataclass
@@ -32,8 +34,9 @@ class SceneEpisodes:
 
 def reference_path(navmap: NavigableMap, start: np.ndarray, waypoints) -> np.ndarray:
     """Start, the string-pulled corners of the geodesic path through each waypoint, the goal."""
+    # geometry.astar imports cv2, and `evaltool datasets list` (which imports this module) runs on the
+    # base install: cv2 is an optional extra ([sim])
     from evaltool.geometry.astar import simplify_path
-    from evaltool.sim.geodesic import shortest_path
 
     points = [start]
     prev = start
@@ -132,8 +135,6 @@ def scene_episodes(
 ) -> SceneEpisodes:
     """Up to ``spec.episodes_per_scene`` episodes of one scene, ids from ``first_id``: candidates are
     drawn until enough are kept or ``max_attempts_per_episode`` per wanted episode were tried."""
-    from evaltool.sim.render import Renderer
-
     route_cfg = route_cfg or RouteConfig()
     instruction_cfg = instruction_cfg or InstructionConfig()
     out = SceneEpisodes()

@@ -176,7 +176,7 @@ def dtw_many(paths: Sequence[np.ndarray], refs: Sequence[np.ndarray], mode: str 
     if mode == "exact":
         return dtw_exact_many(paths, refs)
     if mode == "fastdtw":
-        from evaltool.metrics.fastdtw import fastdtw_many
+        from evaltool.metrics.fastdtw import fastdtw_many  # a cycle: fastdtw builds on this module's batches
 
         return fastdtw_many(paths, refs)
     raise ValueError(f"unknown DTW mode {mode!r}; valid: {', '.join(DTW_MODES)}")

@@ -39,6 +39,8 @@ import numpy as np
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import ConfigError, PerceptionError
 from evaltool.geometry.egocentric import to_egocentric
+from evaltool.perception.segmenters.oracle import LOOKALIKES
+from evaltool.scenes.lookup import scene_category
 
 
 @dataclass(frozen=True)
@@ -156,9 +158,6 @@ class FrameRecognizer:
         """The sightings of ``labels`` (labels, or a task view: the landmark labels of all its
         sub-goals, :func:`instruction_labels`) in ``frames`` (E_t, oldest first) from an agent facing
         ``heading`` now; newest frame first, then by size (largest first)."""
-        from evaltool.perception.segmenters.oracle import LOOKALIKES
-        from evaltool.scenes.lookup import scene_category
-
         if hasattr(labels, "sub_goals"):
             labels = instruction_labels(labels)
         frames = tuple(frames or ())

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from evaltool.datasets.sizes import split_label
 from evaltool.errors import DataError
 from evaltool.io.files import write_atomic
 from evaltool.io.jsonfiles import loads
@@ -56,8 +57,6 @@ def run_key(manifest: dict[str, Any]) -> str:
 def _split_of(manifest: dict[str, Any]) -> str:
     """``benchmark/split``, ``@size`` at a size other than the default (another size's episode 7 is
     another episode: never gated against this one's)."""
-    from evaltool.datasets.sizes import split_label
-
     ds = manifest.get("dataset") or {}
     return split_label(ds.get("benchmark"), ds.get("split"), ds.get("size"))
 

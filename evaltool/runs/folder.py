@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from evaltool.data.trajectory import Trajectory
 from evaltool.errors import ConfigError
 from evaltool.io.files import write_atomic
 from evaltool.io.jsonfiles import loads
@@ -99,8 +100,6 @@ def trajectory_record(traj) -> dict[str, Any]:
 
 def trajectory_from_record(rec: dict[str, Any]):
     """The :class:`~evaltool.data.trajectory.Trajectory` of a ``trajectories.jsonl`` line."""
-    from evaltool.data.trajectory import Trajectory
-
     extras = {} if rec.get("collisions") is None else {"collisions": np.array(rec["collisions"], dtype=bool)}
     return Trajectory(
         episode_id=str(rec["episode_id"]), positions=np.array(rec["positions"], dtype=float).reshape(-1, 3),

@@ -23,12 +23,14 @@ from evaltool.reports.trajectory_plot import (
     draw_episode,
     is_episode_picture,
 )
+from evaltool.runs.config import RunConfig, load_run_config
 from evaltool.runs.folder import read_trajectories
+from evaltool.runs.runner import load_split
+from evaltool.sim.render import Renderer
+from evaltool.sim.scene_cache import SceneCache
 
 
 def _run_config(root: Path, manifest: dict):
-    from evaltool.runs.config import RunConfig, load_run_config
-
     config = manifest.get("config")
     if not isinstance(config, dict):
         raise DataError("the manifest has no run config: not a run folder of evaltool run / ablate", path=root / "manifest.json")
@@ -38,8 +40,6 @@ def _run_config(root: Path, manifest: dict):
 
 def _top_down(scenes, episode, radius: float, height: float) -> TopDownMap | None:
     """The navigable map of the episode's floor for the run's body, ``None`` where the scene cannot be loaded."""
-    from evaltool.sim.render import Renderer
-
     try:
         scene = scenes.scene(episode.scene_id)
         navmap = scenes.navigable_map(scene, np.asarray(episode.start_position, dtype=float), radius, height,
@@ -68,9 +68,6 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None, *, episodes: Se
     """Write ``<out>/<episode id>.png`` (default ``out``: ``RUN_DIR/plots``) for the chosen episodes (default:
     every episode the run has a trajectory of, up to ``limit``); returns the files written. A PNG already
     there that ``evaltool plot`` did not write is never replaced."""
-    from evaltool.runs.runner import load_split
-    from evaltool.sim.scene_cache import SceneCache
-
     root = Path(run_dir)
     manifest = require_manifest(root)
     if not (root / TRAJECTORIES).is_file():

@@ -12,14 +12,18 @@ from __future__ import annotations
 from pathlib import Path
 
 from evaltool.agent.policy import EpisodeHooks
+from evaltool.agent.truth import GroundTruth
+from evaltool.io.jsonfiles import loads
+from evaltool.logs.recorder import EpisodeRecorder, RecorderConfig
+from evaltool.logs.truth import TruthRecorder
+from evaltool.logs.writer import LogConfig
+from evaltool.metrics.perception import from_block, summarize
 from evaltool.runs.config import RecordConfig
+from evaltool.sim.driver import drive_to
 
 
 def make_recorder(path: Path, episode, cfg: RecordConfig, metadata: dict[str, str] | None = None):
     """An ``EpisodeRecorder`` for ``episode`` at ``path``; ``metadata`` goes into the log's metadata record."""
-    from evaltool.logs.recorder import EpisodeRecorder, RecorderConfig
-    from evaltool.logs.writer import LogConfig
-
     log = LogConfig(compression=cfg.compression, depth_encoding=cfg.depth_encoding, metadata=dict(metadata or {}))
     return EpisodeRecorder(path, episode, RecorderConfig(log=log, record_rgb=cfg.rgb, record_depth=cfg.observation_every > 0))
 
@@ -34,9 +38,6 @@ class RecordingEnv:
         self._last_obs_step = -1
         self._truth = None
         if cfg.truth:
-            from evaltool.agent.truth import GroundTruth
-            from evaltool.logs.truth import TruthRecorder
-
             handle = GroundTruth.from_env(env)  # privileged: the recorder writes the truth a replay scores with
             self._truth = None if handle is None else TruthRecorder(recorder, env.episode, handle, instances=cfg.truth_instances)
 
@@ -83,8 +84,6 @@ class RecordingEnv:
         return self._log_observation(self._env.observe())
 
     def goto(self, waypoint_habitat, tolerance: float | None = None, max_actions: int | None = None):
-        from evaltool.sim.driver import drive_to
-
         return drive_to(self, waypoint_habitat, tolerance=tolerance, max_actions=max_actions)
 
 
@@ -129,9 +128,6 @@ def with_perception(summary_json: str, rows_path: Path, n_boot: int = 1000) -> s
     """The run summary with the pooled perception metrics of every row of ``rows_path`` that has a
     ``stats.perception`` block (rows of earlier, resumed sessions included); unchanged without any."""
     import json
-
-    from evaltool.io.jsonfiles import loads
-    from evaltool.metrics.perception import from_block, summarize
 
     eps = []
     if Path(rows_path).is_file():

@@ -36,6 +36,7 @@ from evaltool.paths import datasets_root
 from evaltool.runs.config import RunConfig
 from evaltool.runs.folder import RunFolder, canonical_hash, check_log_names, config_identity
 from evaltool.runs.interrupts import checkpoint, critical, interruptible
+from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder
 from evaltool.runs.session import (
     CHECKOUT,
     RunSession,
@@ -150,8 +151,6 @@ def run_one(policy, episode, scenes: Scenes, cfg: RunConfig, folder: RunFolder |
         env = episode_env(policy, episode, scenes, cfg)
         driven, hooks = env, EpisodeHooks()
         if cfg.record.enabled:  # mcap, an optional extra, only when recording
-            from evaltool.runs.recording import RecordingEnv, RecordingHooks, make_recorder
-
             recorder = make_recorder(folder.add_log(episode.episode_id), episode, cfg.record, log_meta)
             driven = RecordingEnv(env, recorder, cfg.record)
             hooks = RecordingHooks(recorder, cfg.record, driven)

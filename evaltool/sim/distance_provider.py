@@ -17,6 +17,7 @@ import numpy as np
 from evaltool.data.episode import Episode
 from evaltool.errors import ConfigError, SimulationError
 from evaltool.metrics.distance import DISTANCES, DistanceProvider
+from evaltool.scenes.resolve import open_scene
 from evaltool.sim.geodesic import distances_to_goal
 from evaltool.sim.navigable import NavigableConfig, NavigableMap, compute_navigable_map, floor_of
 
@@ -38,8 +39,6 @@ class GeodesicDistance(DistanceProvider):
 
     def _scene(self, scene_id: str):
         if scene_id not in self._scenes:
-            from evaltool.scenes.resolve import open_scene
-
             self._scenes[scene_id] = open_scene(scene_id, self.root)
         return self._scenes[scene_id]
 
