@@ -41,6 +41,8 @@ labels), progress tracking, the semantic scope, schedule, trigger, segmenter and
 M_S holds and when), the frame memory E_t (which frames the recognition stand-in reads: 0 = none), the
 candidate set, the step budget. What cannot: the BEV view and size (it reads no BEV image), since no
 rule depends on them.
+
+The moves among candidates and by sight are in :mod:`evaltool.agent.sight_rules`.
 """
 
 from __future__ import annotations
