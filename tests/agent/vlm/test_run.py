@@ -87,7 +87,11 @@ def test_llm_manager_and_vlm_visibility_judge_in_the_loop(tmp_path):
     ep = episode(sc.scene_id, "Walk down the hallway and stop next to the plant.", (0.0, 0.0, -9.3))
     with ScriptedServer(default=_llm_and_judge) as srv:
         client = {"base_url": srv.base_url, "model": "m", "api_key_env": "", "cache_mode": "off", "cache_dir": ""}
+        # the rules without the frame-recognition stand-in: this test is of the LLM manager and the VLM
+        # judge; with it the rules turn toward a far sighting of the plant, explore back and give up
+        # 10.3 m away in this corridor (the memory never grounds it), a behaviour of the stand-in's rules
         policy = make_policy("sparsenav", {"decision_maker": "language-rules", "semantic_scope": "instruction",
+                                           "decision_maker_config": {"recognition": {"enabled": False}},
                                            "instruction_manager": "llm", "instruction_manager_config": {"client": client},
                                            "visibility_judge": "vlm", "visibility_judge_config": client})
         assert policy.needs_rgb and not any("visibility: privileged" in s for s in policy.stand_ins)
