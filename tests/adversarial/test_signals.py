@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from evaltool.errors import EvaltoolError
+from evaltool.logs.reader import EpisodeLogReader
 from tests.adversarial.conftest import Unchanged, assert_error, run_cli
 from tests.replay_fixtures import write_strategies
 from tests.signal_helpers import (
@@ -101,14 +103,25 @@ def test_a_signalled_run_is_interrupted_and_resumes_exactly(how, bench, uninterr
 def test_a_recording_killed_with_kill_9_leaves_a_log_replay_recover_uses(bench, tmp_path, capsys):
     out = tmp_path / "rec"
 
-    def unfinished_log_grew() -> bool:
+    def unfinished_log_has_steps() -> bool:
+        # a log on disk with its agent steps: the first chunks written by size may hold only the first
+        # frame's images (a kill then leaves a log with no step to replay: a clear error, not this test)
         done = {json.loads(x)["episode_id"] for x in (out / "per_episode.jsonl").read_text().splitlines()} \
             if (out / "per_episode.jsonl").is_file() else set()
         logs = (out / "episodes").glob("*.mcap") if (out / "episodes").is_dir() else []
-        return any(p.stem not in done and p.stat().st_size > 100_000 for p in logs)
+        for p in logs:
+            if p.stem in done or p.stat().st_size < 100_000:
+                continue
+            try:
+                with EpisodeLogReader(p, recover=True) as reader:
+                    if reader.messages("/agent/step"):
+                        return True
+            except (EvaltoolError, OSError, ValueError):
+                continue  # caught mid-write: look again
+        return False
 
     proc = start(*_run(bench, out, "--record"))
-    wait_for(proc, unfinished_log_grew, "an unfinished episode's log reached 100 kB")
+    wait_for(proc, unfinished_log_has_steps, "an unfinished episode's log reached 100 kB with its steps on disk")
     kill9(proc)
     done = {r["episode_id"] for r in rows(out / "per_episode.jsonl")}
     (log,) = [p for p in (out / "episodes").glob("*.mcap") if p.stem not in done]
