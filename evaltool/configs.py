@@ -24,6 +24,15 @@ _SCALARS = (bool, int, float, str)
 YAML11_BOOLEANS = frozenset({"yes", "no", "on", "off", "y", "n"})
 
 
+def check_probabilities(config: Any, names: tuple[str, ...], prefix: str) -> None:
+    """Each field of ``names`` of ``config`` a probability in [0, 1]; else a ConfigError naming
+    ``prefix.name`` (the config's key in a run config) and the value."""
+    for name in names:
+        v = getattr(config, name)
+        if not 0.0 <= v <= 1.0:
+            raise ConfigError(f"{prefix}.{name} = {v!r}: expected a probability in [0, 1]")
+
+
 def not_text_hint(value: Any) -> str:
     """What to write instead when text is expected and YAML gave a null or a boolean."""
     if value is None:

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evaltool.configs import check_probabilities
 from evaltool.data.pose import habitat_to_plane
 from evaltool.errors import ConfigError, PerceptionError
 from evaltool.geometry.egocentric import to_egocentric
@@ -66,10 +67,7 @@ class FrameRecognitionConfig:
     seed: int = 0
 
     def __post_init__(self):
-        for name in ("miss_rate", "confusion_rate"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"recognition.{name} = {v!r}: expected a probability in [0, 1]")
+        check_probabilities(self, ("miss_rate", "confusion_rate"), "recognition")
         if self.min_pixels < 1:
             raise ConfigError(f"recognition.min_pixels = {self.min_pixels!r}: expected a count >= 1")
         if self.stride < 1:

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evaltool.configs import check_probabilities
 from evaltool.errors import ConfigError, PerceptionError
 from evaltool.scenes.lookup import scene_category
 
@@ -33,10 +34,7 @@ class VisibilityConfig:
     def __post_init__(self):
         if self.min_pixels < 1:
             raise ConfigError(f"visibility.min_pixels = {self.min_pixels!r}: expected a count >= 1")
-        for name in ("miss_rate", "false_alarm_rate"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"visibility.{name} = {v!r}: expected a probability in [0, 1]")
+        check_probabilities(self, ("miss_rate", "false_alarm_rate"), "visibility")
 
 
 class VisibilityModel:

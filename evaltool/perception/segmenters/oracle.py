@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evaltool.configs import check_probabilities
 from evaltool.errors import ConfigError, PerceptionError
 from evaltool.perception.segmenters import SEGMENTERS, Segment, Segmenter
 from evaltool.scenes.generator.catalogue import LOOKALIKE_PAIRS
@@ -50,10 +51,7 @@ class OracleSegmenterConfig:
     seed: int = 0
 
     def __post_init__(self):
-        for name in ("miss_rate", "confusion_rate", "false_positive_rate", "boundary_rate"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"segmenter_config.{name} = {v!r}: expected a probability in [0, 1]")
+        check_probabilities(self, ("miss_rate", "confusion_rate", "false_positive_rate", "boundary_rate"), "segmenter_config")
         if self.min_pixels < 1:
             raise ConfigError(f"segmenter_config.min_pixels = {self.min_pixels!r}: expected a count >= 1")
         if self.boundary_px < 0:
