@@ -88,7 +88,7 @@ class LoggedAgent:
         raise ConfigError("open-loop replay: the logged agent does not act")
 
 
-class LoggedFrames:
+class LogFrameStream:
     """The log's frames in order; :meth:`upto` gives every frame at or before a step to ``observe``
     (the loop's step 1, M_G).
 

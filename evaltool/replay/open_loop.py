@@ -28,7 +28,7 @@ import numpy as np
 
 from evaltool.agent.loop import EpisodeLoop, LoopStep
 from evaltool.agent.policy import EpisodeHooks
-from evaltool.agent.truth import LoggedFrames as TruthFeed
+from evaltool.agent.truth import LoggedFrames
 from evaltool.errors import ConfigError
 from evaltool.logs import schemas as S
 from evaltool.logs.reader import EpisodeLogReader
@@ -36,8 +36,8 @@ from evaltool.logs.truth import log_ground_truth
 from evaltool.metrics import perception as PM
 from evaltool.replay.env import CostMeter
 from evaltool.replay.logged import (
+    LogFrameStream,
     LoggedAgent,
-    LoggedFrames,
     frame_cutoff,
     logged_candidates,
     plane,
@@ -122,7 +122,7 @@ class _Driver:
     replay compares: agreement with the logged decisions, candidate sets and trigger evaluations, and
     the per-decision trigger records the P/R is computed from."""
 
-    def __init__(self, ep: EpisodeLoop, agent: LoggedAgent, frames: LoggedFrames, reader, steps: dict[int, dict],
+    def __init__(self, ep: EpisodeLoop, agent: LoggedAgent, frames: LogFrameStream, reader, steps: dict[int, dict],
                  truth, options: ReplayOptions, meter: CostMeter):
         self.ep, self.agent, self.frames, self.steps = ep, agent, frames, steps
         self.truth, self.options, self.meter = truth, options, meter
@@ -305,10 +305,10 @@ def replay_episode(src: ReplaySource, strategy: Strategy, options: ReplayOptions
             row["notes"].append("frame recognition: no sightings in an open-loop replay (the log holds no instance image "
                                 "at the poses of E_t); this maker's decisions may differ from a closed-loop run's")
         instances = ep.grounding is not None and S.TRUTH_INSTANCES.topic in reader.topics()
-        feed = TruthFeed()  # the instance images reach the loop's privileged parts only through the handle
+        feed = LoggedFrames()  # the instance images reach the loop's privileged parts only through the handle
         if handle is not None:
             handle.set_frames(feed)
-        frames = LoggedFrames(reader.observations(decode_rgb=bool(policy.needs_rgb), instances=instances),
+        frames = LogFrameStream(reader.observations(decode_rgb=bool(policy.needs_rgb), instances=instances),
                               lambda f: ep.observe(feed.feed(f)), meter, frame_cutoff(reader, frame_steps))
         driver = _Driver(ep, agent, frames, reader, steps, truth, options, meter)
         driver.run(logged, row["notes"])
